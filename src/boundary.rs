@@ -1,0 +1,60 @@
+//! The computational domain: open, or periodic along chosen axes (Sod: y and z; Sedov: all).
+//! Pair separations use the minimum image; positions are wrapped back into the box.
+
+use crate::particles::V3;
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Domain {
+    pub min: V3,
+    pub max: V3,
+    pub periodic: [bool; 3],
+}
+
+impl Domain {
+    pub fn open() -> Self {
+        Domain {
+            min: V3::zeros(),
+            max: V3::zeros(),
+            periodic: [false; 3],
+        }
+    }
+    pub fn any_periodic(&self) -> bool {
+        self.periodic.iter().any(|&p| p)
+    }
+    pub fn length(&self, k: usize) -> f64 {
+        self.max[k] - self.min[k]
+    }
+    /// Minimum-image separation a − b.
+    #[inline(always)]
+    pub fn sep(&self, a: &V3, b: &V3) -> V3 {
+        let mut d = a - b;
+        if self.any_periodic() {
+            for k in 0..3 {
+                if self.periodic[k] {
+                    let l = self.max[k] - self.min[k];
+                    if d[k] > 0.5 * l {
+                        d[k] -= l;
+                    } else if d[k] < -0.5 * l {
+                        d[k] += l;
+                    }
+                }
+            }
+        }
+        d
+    }
+    /// Wrap a position into the box along periodic axes.
+    #[inline]
+    pub fn wrap(&self, x: &mut V3) {
+        for k in 0..3 {
+            if self.periodic[k] {
+                let l = self.max[k] - self.min[k];
+                if x[k] < self.min[k] || x[k] >= self.max[k] {
+                    x[k] = self.min[k] + (x[k] - self.min[k]).rem_euclid(l);
+                    if x[k] >= self.max[k] {
+                        x[k] = self.min[k];
+                    }
+                }
+            }
+        }
+    }
+}

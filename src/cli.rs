@@ -1,0 +1,100 @@
+//! The command line: `sph setup`, `sph run`, `sph info`.
+
+use crate::error::{Error, Result};
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "sph",
+    version,
+    about = "Smoothed particle hydrodynamics for star formation, with Phantom-compatible files",
+    long_about = "sph sets up and runs SPH simulations and writes Phantom's dump, .ev and .in files, \
+                  so that Splash and sarracen read them as they read Phantom's.\n\n\
+                  Typical use:\n  sph setup sod tube     # writes tube.setup, tube.in, tube_00000.tmp\n  \
+                  sph run tube.in        # writes tube_00000, tube_00001, ..., tube01.ev"
+)]
+pub struct Cli {
+    /// Number of threads (default: RAYON_NUM_THREADS, else all cores).
+    #[arg(long, global = true)]
+    pub threads: Option<usize>,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Write <prefix>.setup, <prefix>.in and <prefix>_00000.tmp for a scene.
+    ///
+    /// If <prefix>.setup exists it is read instead of the defaults (edit it and rerun, as with
+    /// phantomsetup); <prefix>.in is written only when it does not exist yet.
+    Setup {
+        /// Scene name (see --list).
+        scene: Option<String>,
+        /// Prefix of the files to write.
+        prefix: Option<PathBuf>,
+        /// List the scenes and exit.
+        #[arg(long)]
+        list: bool,
+    },
+    /// Run from a .in file to tmax, writing dumps every dtmax and the .ev file.
+    ///
+    /// The run starts from the dump named by 'dumpfile' in the .in (a setup's .tmp file or any
+    /// full dump, ours or Phantom's); after each full dump the .in is rewritten to point at it.
+    /// nmax = 0 computes the derivatives once, writes a full dump and stops.
+    Run {
+        /// The runtime parameter file (Phantom .in layout).
+        infile: PathBuf,
+        /// Print no progress lines.
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Print a dump's header (time, counts, units, EOS) and each array's min and max.
+    Info {
+        /// A Phantom dump (ours or Phantom's own).
+        dump: PathBuf,
+    },
+}
+
+pub fn main_with(cli: Cli) -> Result<()> {
+    if let Some(n) = cli.threads.or_else(|| std::env::var("RAYON_NUM_THREADS").ok().and_then(|s| s.parse().ok())) {
+        if n == 0 {
+            return Err(Error::Input("--threads must be at least 1".into()));
+        }
+        let _ = rayon::ThreadPoolBuilder::new().num_threads(n).build_global();
+    }
+    match cli.command {
+        Command::Setup { list: true, .. } => {
+            for s in crate::setup::SCENES {
+                println!("{:<10} {}", s.name, s.summary);
+            }
+            Ok(())
+        }
+        Command::Setup { scene: Some(scene), prefix: Some(prefix), .. } => {
+            let f = crate::setup::run_setup(&scene, &prefix)?;
+            for r in &f.report {
+                println!("  {r}");
+            }
+            println!("wrote {}", f.setup.display());
+            println!("wrote {}", f.dump.display());
+            if f.in_written {
+                println!("wrote {}", f.infile.display());
+            } else {
+                println!("kept existing {} (delete it to get a fresh one)", f.infile.display());
+            }
+            println!("next: sph run {}", f.infile.display());
+            Ok(())
+        }
+        Command::Setup { .. } => Err(Error::Input(
+            "usage: sph setup <scene> <prefix>  (or sph setup --list)".into(),
+        )),
+        Command::Run { infile, quiet } => {
+            crate::simulation::run(&infile, &crate::simulation::RunOptions { quiet })?;
+            Ok(())
+        }
+        Command::Info { dump } => {
+            print!("{}", crate::info::info(&dump)?);
+            Ok(())
+        }
+    }
+}

@@ -1,0 +1,183 @@
+//! Global quantities for the `.ev` file, with Phantom's column labels (phantom-formats.md §4).
+//! Sums run in a fixed order so the file is the same whatever the thread count.
+
+use crate::eos::Eos;
+use crate::parallel::{det_sum, det_sum3};
+use crate::particles::{IBOUNDARY, IGAS};
+use crate::state::State;
+use crate::units::{ATOMIC_MASS_UNIT, KBOLTZ};
+
+/// Column labels for this state (boundary particles and barotropic EOS add columns as in Phantom).
+pub fn labels(st: &State) -> Vec<&'static str> {
+    let mut l = vec![
+        "time", "ekin", "etherm", "emag", "epot", "etot", "erad", "totmom", "angtot", "rho max", "rho ave", "dt",
+        "totentrop", "rmsmach", "vrms", "xcom", "ycom", "zcom",
+    ];
+    if st.parts.count_of_type(IBOUNDARY) > 0 {
+        l.extend(["rho gas max", "rho gas ave", "rho bdy max", "rho bdy ave"]);
+    }
+    l.push("alpha max");
+    if matches!(st.eos, Eos::Barotropic(_)) {
+        l.extend(["temp max", "temp ave", "temp min"]);
+    }
+    l
+}
+
+/// Totals used for conservation checks and the `.ev` file.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Totals {
+    pub mass: f64,
+    pub ekin: f64,
+    pub etherm: f64,
+    pub epot: f64,
+    pub etot: f64,
+    pub mom: [f64; 3],
+    pub angmom: [f64; 3],
+}
+
+impl Totals {
+    pub fn totmom(&self) -> f64 {
+        (self.mom[0].powi(2) + self.mom[1].powi(2) + self.mom[2].powi(2)).sqrt()
+    }
+    pub fn angtot(&self) -> f64 {
+        (self.angmom[0].powi(2) + self.angmom[1].powi(2) + self.angmom[2].powi(2)).sqrt()
+    }
+}
+
+pub fn totals(st: &State) -> Totals {
+    let p = &st.parts;
+    let n = p.len();
+    let live = |i: usize| p.h[i] > 0.0;
+    let mass = det_sum(n, |i| if live(i) { p.mass(i) } else { 0.0 });
+    let ekin = det_sum(n, |i| if live(i) { 0.5 * p.mass(i) * p.vel[i].norm_squared() } else { 0.0 });
+    let etherm = match st.eos {
+        Eos::Adiabatic { .. } => det_sum(n, |i| if live(i) { p.mass(i) * p.u[i] } else { 0.0 }),
+        _ => 1.5 * st.eos.polyk() * mass,
+    };
+    let epot = det_sum(n, |i| if live(i) && !st.derived.poten.is_empty() { st.derived.poten[i] } else { 0.0 });
+    let mut mom = det_sum3(n, |i| {
+        if live(i) {
+            let m = p.mass(i);
+            [m * p.vel[i][0], m * p.vel[i][1], m * p.vel[i][2]]
+        } else {
+            [0.0; 3]
+        }
+    });
+    let mut angmom = det_sum3(n, |i| {
+        if live(i) {
+            let l = p.pos[i].cross(&p.vel[i]) * p.mass(i);
+            [l[0], l[1], l[2]]
+        } else {
+            [0.0; 3]
+        }
+    });
+    for s in &st.sinks {
+        for k in 0..3 {
+            mom[k] += s.mass * s.vel[k];
+        }
+        let l = s.pos.cross(&s.vel) * s.mass + s.spin;
+        for k in 0..3 {
+            angmom[k] += l[k];
+        }
+    }
+    let ekin = ekin + st.sinks.iter().map(|s| 0.5 * s.mass * s.vel.norm_squared()).sum::<f64>();
+    Totals {
+        mass,
+        ekin,
+        etherm,
+        epot,
+        etot: ekin + etherm + epot,
+        mom,
+        angmom,
+    }
+}
+
+/// One `.ev` row matching [`labels`].
+pub fn row(st: &State, dt: f64, mu: f64) -> Vec<f64> {
+    let p = &st.parts;
+    let n = p.len();
+    let t = totals(st);
+    let rho = |i: usize| {
+        if st.derived.rho.len() == n {
+            st.derived.rho[i]
+        } else {
+            st.rho_from_h(i)
+        }
+    };
+    let gas: Vec<usize> = (0..n).filter(|&i| p.itype[i] == IGAS && p.h[i] > 0.0).collect();
+    let bdy: Vec<usize> = (0..n).filter(|&i| p.itype[i] == IBOUNDARY).collect();
+    let live: Vec<usize> = (0..n).filter(|&i| p.h[i] > 0.0).collect();
+    let maxave = |idx: &[usize]| {
+        if idx.is_empty() {
+            return (0.0, 0.0);
+        }
+        let mx = idx.iter().map(|&i| rho(i)).fold(0.0, f64::max);
+        let av = idx.iter().map(|&i| rho(i)).sum::<f64>() / idx.len() as f64;
+        (mx, av)
+    };
+    let (rmax, rave) = maxave(&live);
+    let gamma = st.eos.gamma();
+    let cs = |i: usize| {
+        if st.derived.cs.len() == n {
+            st.derived.cs[i]
+        } else {
+            st.eos.pressure_cs(rho(i), p.u.get(i).copied().unwrap_or(0.0)).1
+        }
+    };
+    let totentrop: f64 = live
+        .iter()
+        .map(|&i| {
+            let r = rho(i);
+            let pr = st.eos.pressure_cs(r, p.u.get(i).copied().unwrap_or(0.0)).0;
+            p.mass(i) * pr / r.powf(gamma)
+        })
+        .sum();
+    let nl = live.len().max(1) as f64;
+    let v2 = live.iter().map(|&i| p.vel[i].norm_squared()).sum::<f64>() / nl;
+    let mach2 = live
+        .iter()
+        .map(|&i| {
+            let c = cs(i);
+            if c > 0.0 { p.vel[i].norm_squared() / (c * c) } else { 0.0 }
+        })
+        .sum::<f64>()
+        / nl;
+    let mut com = [0.0; 3];
+    let mut mt = 0.0;
+    for &i in &live {
+        let m = p.mass(i);
+        mt += m;
+        for k in 0..3 {
+            com[k] += m * p.pos[i][k];
+        }
+    }
+    for s in &st.sinks {
+        mt += s.mass;
+        for k in 0..3 {
+            com[k] += s.mass * s.pos[k];
+        }
+    }
+    if mt > 0.0 {
+        com.iter_mut().for_each(|c| *c /= mt);
+    }
+    let mut r = vec![
+        st.time, t.ekin, t.etherm, 0.0, t.epot, t.etot, 0.0, t.totmom(), t.angtot(), rmax, rave, dt, totentrop,
+        mach2.sqrt(), v2.sqrt(), com[0], com[1], com[2],
+    ];
+    if !bdy.is_empty() {
+        let (gm, ga) = maxave(&gas);
+        let (bm, ba) = maxave(&bdy);
+        r.extend([gm, ga, bm, ba]);
+    }
+    r.push(live.iter().map(|&i| p.alpha[i]).fold(0.0, f64::max));
+    if let Eos::Barotropic(_) = st.eos {
+        // T = μ m_u (P/ρ) / k_B in kelvin
+        let tfac = mu * ATOMIC_MASS_UNIT / KBOLTZ * st.units.unit_ergg();
+        let temps: Vec<f64> = live.iter().map(|&i| tfac * st.eos.pressure_cs(rho(i), 0.0).0 / rho(i)).collect();
+        let tmax = temps.iter().cloned().fold(0.0, f64::max);
+        let tmin = temps.iter().cloned().fold(f64::INFINITY, f64::min);
+        let tave = temps.iter().sum::<f64>() / temps.len().max(1) as f64;
+        r.extend([tmax, tave, if tmin.is_finite() { tmin } else { 0.0 }]);
+    }
+    r
+}

@@ -1,0 +1,166 @@
+//! Exact solution of the Riemann problem for an ideal gas (Toro 2009, "Riemann Solvers and
+//! Numerical Methods for Fluid Dynamics", ch. 4): the star-region pressure by Newton iteration on
+//! f_L(p) + f_R(p) + Δu = 0 (Toro eq. 4.5), then sampling at ξ = (x − x₀)/t (Toro §4.5).
+
+#[derive(Clone, Copy, Debug)]
+pub struct GasState {
+    pub rho: f64,
+    pub u: f64,
+    pub p: f64,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct Riemann {
+    pub left: GasState,
+    pub right: GasState,
+    pub gamma: f64,
+    /// Star-region pressure and velocity.
+    pub p_star: f64,
+    pub u_star: f64,
+}
+
+impl Riemann {
+    pub fn new(left: GasState, right: GasState, gamma: f64) -> Self {
+        let mut r = Riemann {
+            left,
+            right,
+            gamma,
+            p_star: 0.0,
+            u_star: 0.0,
+        };
+        r.solve();
+        r
+    }
+
+    fn cs(&self, s: &GasState) -> f64 {
+        (self.gamma * s.p / s.rho).sqrt()
+    }
+
+    /// Toro eqs. 4.6–4.7 and derivative.
+    fn f(&self, p: f64, s: &GasState) -> (f64, f64) {
+        let g = self.gamma;
+        let c = self.cs(s);
+        if p > s.p {
+            let a = 2.0 / ((g + 1.0) * s.rho);
+            let b = (g - 1.0) / (g + 1.0) * s.p;
+            let q = (a / (p + b)).sqrt();
+            ((p - s.p) * q, q * (1.0 - 0.5 * (p - s.p) / (p + b)))
+        } else {
+            let e = (g - 1.0) / (2.0 * g);
+            let f = 2.0 * c / (g - 1.0) * ((p / s.p).powf(e) - 1.0);
+            (f, (p / s.p).powf(-(g + 1.0) / (2.0 * g)) / (s.rho * c))
+        }
+    }
+
+    fn solve(&mut self) {
+        let (l, r) = (self.left, self.right);
+        let du = r.u - l.u;
+        let mut p = 0.5 * (l.p + r.p);
+        for _ in 0..100 {
+            let (fl, dfl) = self.f(p, &l);
+            let (fr, dfr) = self.f(p, &r);
+            let pn = (p - (fl + fr + du) / (dfl + dfr)).max(1e-12 * p);
+            let done = (2.0 * (pn - p) / (pn + p)).abs() < 1e-14;
+            p = pn;
+            if done {
+                break;
+            }
+        }
+        let (fl, _) = self.f(p, &l);
+        let (fr, _) = self.f(p, &r);
+        self.p_star = p;
+        self.u_star = 0.5 * (l.u + r.u) + 0.5 * (fr - fl);
+    }
+
+    /// (ρ, u, p) at similarity coordinate ξ = x/t (Toro §4.5, Fig. 4.14).
+    pub fn sample(&self, xi: f64) -> GasState {
+        let g = self.gamma;
+        let (ps, us) = (self.p_star, self.u_star);
+        let gm = (g - 1.0) / (g + 1.0);
+        if xi <= us {
+            let s = self.left;
+            let c = self.cs(&s);
+            if ps > s.p {
+                let sl = s.u - c * ((g + 1.0) / (2.0 * g) * ps / s.p + (g - 1.0) / (2.0 * g)).sqrt();
+                if xi < sl {
+                    s
+                } else {
+                    let rho = s.rho * (ps / s.p + gm) / (gm * ps / s.p + 1.0);
+                    GasState { rho, u: us, p: ps }
+                }
+            } else {
+                let shl = s.u - c;
+                let cst = c * (ps / s.p).powf((g - 1.0) / (2.0 * g));
+                let stl = us - cst;
+                if xi < shl {
+                    s
+                } else if xi > stl {
+                    GasState {
+                        rho: s.rho * (ps / s.p).powf(1.0 / g),
+                        u: us,
+                        p: ps,
+                    }
+                } else {
+                    let f = 2.0 / (g + 1.0) + gm / c * (s.u - xi);
+                    GasState {
+                        rho: s.rho * f.powf(2.0 / (g - 1.0)),
+                        u: 2.0 / (g + 1.0) * (c + (g - 1.0) / 2.0 * s.u + xi),
+                        p: s.p * f.powf(2.0 * g / (g - 1.0)),
+                    }
+                }
+            }
+        } else {
+            let s = self.right;
+            let c = self.cs(&s);
+            if ps > s.p {
+                let sr = s.u + c * ((g + 1.0) / (2.0 * g) * ps / s.p + (g - 1.0) / (2.0 * g)).sqrt();
+                if xi > sr {
+                    s
+                } else {
+                    let rho = s.rho * (ps / s.p + gm) / (gm * ps / s.p + 1.0);
+                    GasState { rho, u: us, p: ps }
+                }
+            } else {
+                let shr = s.u + c;
+                let cst = c * (ps / s.p).powf((g - 1.0) / (2.0 * g));
+                let str_ = us + cst;
+                if xi > shr {
+                    s
+                } else if xi < str_ {
+                    GasState {
+                        rho: s.rho * (ps / s.p).powf(1.0 / g),
+                        u: us,
+                        p: ps,
+                    }
+                } else {
+                    let f = 2.0 / (g + 1.0) - gm / c * (s.u - xi);
+                    GasState {
+                        rho: s.rho * f.powf(2.0 / (g - 1.0)),
+                        u: 2.0 / (g + 1.0) * (-c + (g - 1.0) / 2.0 * s.u + xi),
+                        p: s.p * f.powf(2.0 * g / (g - 1.0)),
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    /// The star state of Sod's problem with γ = 5/3, as in the Phantom reference README.
+    #[test]
+    fn sod_star_state() {
+        let r = Riemann::new(
+            GasState { rho: 1.0, u: 0.0, p: 1.0 },
+            GasState { rho: 0.125, u: 0.0, p: 0.1 },
+            5.0 / 3.0,
+        );
+        assert!((r.p_star - 0.293945).abs() < 2e-6, "{}", r.p_star);
+        assert!((r.u_star - 0.841195).abs() < 2e-6, "{}", r.u_star);
+        let l = r.sample(r.u_star - 1e-9);
+        let rr = r.sample(r.u_star + 1e-9);
+        assert!((l.rho - 0.479689).abs() < 2e-6);
+        assert!((rr.rho - 0.229806).abs() < 2e-6);
+    }
+}

@@ -1,0 +1,9 @@
+//! Files: Fortran records, Phantom dumps, `.ev` and `.in` text formats, atomic writes.
+
+pub mod atomic;
+pub mod dump;
+pub mod ev;
+pub mod fortran;
+pub mod fortran_fmt;
+pub mod infile;
+pub mod snapshot;

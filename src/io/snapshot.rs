@@ -1,0 +1,384 @@
+//! Mapping between the engine's [`State`] and Phantom's dump layout (phantom-formats.md §1.5–1.9):
+//! which header tags and arrays a Phantom build with the same physics writes, in its order.
+
+use super::dump::{Block, DType, Data, Dump};
+use crate::boundary::Domain;
+use crate::eos::{Barotropic, Eos};
+use crate::error::{Error, Result};
+use crate::particles::{IGAS, Particles, Sink, V3};
+use crate::state::State;
+use crate::units::Units;
+use std::path::Path;
+
+/// Dump-format version we write (the Phantom release whose layout we follow).
+pub const FORMAT_VERSION: (i64, i64, i64) = (2026, 0, 1);
+
+/// Run parameters that go into the header alongside the state.
+#[derive(Clone, Debug)]
+pub struct HeaderParams {
+    pub dtmax: f64,
+    pub tolh: f64,
+    pub c_cour: f64,
+    pub c_force: f64,
+    pub alpha: f64,
+    pub alphau: f64,
+    pub curlv: bool,
+}
+
+impl HeaderParams {
+    pub fn from_params(p: &crate::params::Params) -> Self {
+        HeaderParams {
+            dtmax: p.dtmax,
+            tolh: p.tolh,
+            c_cour: p.c_cour,
+            c_force: p.c_force,
+            alpha: p.alpha,
+            alphau: p.alphau,
+            curlv: p.curlv,
+        }
+    }
+}
+
+/// The file identifier: `FT:Phantom:sph-<version>:<sha> (hydro[+grav]): <date>`.
+pub fn fileid(full: bool, gravity: bool, when: &str) -> String {
+    format!(
+        "{}T:Phantom:sph-{}:{} (hydro{}): {}",
+        if full { 'F' } else { 'S' },
+        env!("CARGO_PKG_VERSION"),
+        option_env!("SPH_GIT_SHA").unwrap_or("0000000"),
+        if gravity { "+grav" } else { "" },
+        when
+    )
+}
+
+/// Build the dump of a state. `full = false` gives a small dump (positions and h only).
+pub fn to_dump(st: &State, hp: &HeaderParams, full: bool, fileid: &str) -> Dump {
+    let p = &st.parts;
+    let n = p.len();
+    let mut d = Dump::new(fileid, !full);
+    let mut npartoftype = [0i64; 8];
+    for &t in &p.itype {
+        npartoftype[(t.clamp(1, 8) - 1) as usize] += 1;
+    }
+    let nsink = st.sinks.len();
+    // block 1: default int
+    d.push_int(DType::Int, "nparttot", n as i64);
+    d.push_int(DType::Int, "ntypes", 8);
+    for c in npartoftype {
+        d.push_int(DType::Int, "npartoftype", c);
+    }
+    for (tag, v) in [
+        ("nblocks", 1),
+        ("nptmass", nsink as i64),
+        ("ndustlarge", 0),
+        ("ndustsmall", 0),
+        ("idust", 7),
+        ("idtmax_n", 1),
+        ("idtmax_frac", 0),
+        ("idumpfile", st.idumpfile),
+        ("majorv", FORMAT_VERSION.0),
+        ("minorv", FORMAT_VERSION.1),
+        ("microv", FORMAT_VERSION.2),
+        ("isink", 0),
+    ] {
+        d.push_int(DType::Int, tag, v);
+    }
+    d.push_int(DType::I4, "iexternalforce", 0);
+    d.push_int(DType::I4, "ieos", st.eos.ieos() as i64);
+    if st.domain.any_periodic() {
+        let bits = st.domain.periodic.iter().enumerate().map(|(k, &b)| (b as i64) << k).sum();
+        d.push_int(DType::I4, "iperiodic", bits);
+    }
+    d.push_int(DType::I8, "nparttot", n as i64);
+    d.push_int(DType::I8, "ntypes", 8);
+    for c in npartoftype {
+        d.push_int(DType::I8, "npartoftype", c);
+    }
+    let polyk = st.eos.polyk();
+    let r = |d: &mut Dump, tag: &str, v: f64| d.push_real(DType::Real, tag, v);
+    r(&mut d, "gamma", st.eos.gamma());
+    r(&mut d, "RK2", 1.5 * polyk);
+    r(&mut d, "polyk2", 0.0);
+    r(&mut d, "qfacdisc", 0.75);
+    r(&mut d, "qfacdisc2", 0.75);
+    r(&mut d, "cs_min", 0.0);
+    r(&mut d, "time", st.time);
+    r(&mut d, "dtmax", hp.dtmax);
+    r(&mut d, "rhozero", st.rhozero);
+    r(&mut d, "hfact", st.hfact);
+    r(&mut d, "tolh", hp.tolh);
+    r(&mut d, "C_cour", hp.c_cour);
+    r(&mut d, "C_force", hp.c_force);
+    r(&mut d, "alpha", hp.alpha);
+    r(&mut d, "alphau", hp.alphau);
+    r(&mut d, "alphaB", 1.0);
+    for m in p.massoftype {
+        r(&mut d, "massoftype", m);
+    }
+    r(&mut d, "Bextx", 0.0);
+    r(&mut d, "Bexty", 0.0);
+    r(&mut d, "Bextz", 0.0);
+    r(&mut d, "dum", 0.0);
+    if st.domain.any_periodic() {
+        for (k, ax) in ["x", "y", "z"].iter().enumerate() {
+            r(&mut d, &format!("{ax}min"), st.domain.min[k]);
+            r(&mut d, &format!("{ax}max"), st.domain.max[k]);
+        }
+    }
+    r(&mut d, "get_conserv", st.get_conserv);
+    for (tag, v) in ["mtot_in", "etot_in", "angtot_in", "totmom_in"].iter().zip(st.conserv_in) {
+        r(&mut d, tag, v);
+    }
+    let u = st.units;
+    d.push_real(DType::R8, "udist", u.udist);
+    d.push_real(DType::R8, "umass", u.umass);
+    d.push_real(DType::R8, "utime", u.utime);
+    d.push_real(DType::R8, "umagfd", u.umagfd());
+
+    // block 1: particles
+    let mut gas = Block { n, arrays: Vec::new() };
+    if npartoftype[1..].iter().any(|&c| c > 0) {
+        gas.arrays.push(("itype".into(), Data::I1(p.itype.iter().map(|&t| t as i8).collect())));
+    }
+    let comp = |v: &[V3], k: usize| Data::Real(v.iter().map(|x| x[k]).collect());
+    if full {
+        gas.arrays.push(("iorig".into(), Data::I8(p.iorig.clone())));
+    }
+    for (k, tag) in ["x", "y", "z"].iter().enumerate() {
+        gas.arrays.push((tag.to_string(), comp(&p.pos, k)));
+    }
+    if full {
+        for (k, tag) in ["vx", "vy", "vz"].iter().enumerate() {
+            gas.arrays.push((tag.to_string(), comp(&p.vel, k)));
+        }
+        if st.eos.has_u() {
+            gas.arrays.push(("u".into(), Data::Real(p.u.clone())));
+        }
+        if matches!(st.eos, Eos::Barotropic(_)) {
+            let pr = if st.derived.pressure.len() == n {
+                st.derived.pressure.clone()
+            } else {
+                (0..n).map(|i| st.eos.pressure_cs(st.rho_from_h(i), 0.0).0).collect()
+            };
+            gas.arrays.push(("pressure".into(), Data::Real(pr)));
+        }
+    }
+    gas.arrays.push(("h".into(), Data::R4(p.h.iter().map(|&x| x as f32).collect())));
+    if full {
+        let f4 = |v: &[f64]| Data::R4(if v.len() == n { v.iter().map(|&x| x as f32).collect() } else { vec![0.0; n] });
+        gas.arrays.push(("alpha".into(), f4(&p.alpha)));
+        gas.arrays.push(("divv".into(), f4(&st.derived.divv)));
+        if hp.curlv {
+            for (k, tag) in ["curlvx", "curlvy", "curlvz"].iter().enumerate() {
+                let c: Vec<f64> = if st.derived.curlv.len() == n {
+                    st.derived.curlv.iter().map(|v| v[k]).collect()
+                } else {
+                    vec![0.0; n]
+                };
+                gas.arrays.push((tag.to_string(), f4(&c)));
+            }
+        }
+        if st.gravity {
+            gas.arrays.push(("poten".into(), f4(&st.derived.poten)));
+        }
+    }
+    d.blocks.push(gas);
+
+    // block 2: sinks, all default real (Splash maps them by position)
+    let mut sb = Block { n: nsink, arrays: Vec::new() };
+    if nsink > 0 {
+        let col = |f: &dyn Fn(&Sink) -> f64| Data::Real(st.sinks.iter().map(f).collect());
+        let extra = |s: &Sink, tag: &str| s.extra.iter().find(|(t, _)| t == tag).map_or(0.0, |(_, v)| *v);
+        for tag in SINK_TAGS {
+            let data = match *tag {
+                "x" => col(&|s| s.pos[0]),
+                "y" => col(&|s| s.pos[1]),
+                "z" => col(&|s| s.pos[2]),
+                "m" => col(&|s| s.mass),
+                "h" => col(&|s| s.h_acc),
+                "hsoft" => col(&|s| s.h_soft),
+                "maccreted" => col(&|s| s.maccreted),
+                "spinx" => col(&|s| s.spin[0]),
+                "spiny" => col(&|s| s.spin[1]),
+                "spinz" => col(&|s| s.spin[2]),
+                "tlast" => col(&|s| s.tlast),
+                "mdotav" => col(&|s| s.mdotav),
+                "mprev" => col(&|s| s.mprev),
+                "tbirth" => col(&|s| s.tbirth),
+                t => col(&|s| extra(s, t)),
+            };
+            sb.arrays.push((tag.to_string(), data));
+        }
+        if full {
+            for (k, tag) in ["vx", "vy", "vz"].iter().enumerate() {
+                sb.arrays.push((tag.to_string(), col(&|s| s.vel[k])));
+            }
+        }
+    }
+    d.blocks.push(sb);
+    d
+}
+
+/// The 30 sink properties of Phantom HEAD, in order (velocities follow in full dumps).
+pub const SINK_TAGS: &[&str] = &[
+    "x", "y", "z", "m", "h", "hsoft", "maccreted", "spinx", "spiny", "spinz", "tlast", "lum", "Teff", "Reff",
+    "mdotloss", "mdotav", "mprev", "massenc", "J2", "Rstrom", "rate_ion", "tbirth", "vwind", "Twind", "ieject",
+    "sftype", "nseed", "Rbondi", "Pr_Bondi", "alpha",
+];
+
+/// Read a dump file into a state (EOS from the header; the run may replace it from its `.in`).
+pub fn read_state(path: &Path) -> Result<State> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let dump = Dump::from_bytes(&bytes).map_err(|m| Error::dump(path, m))?;
+    from_dump(&dump, path)
+}
+
+pub fn read_dump(path: &Path) -> Result<Dump> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    Dump::from_bytes(&bytes).map_err(|m| Error::dump(path, m))
+}
+
+pub fn from_dump(d: &Dump, path: &Path) -> Result<State> {
+    let err = |m: String| Error::dump(path, m);
+    let gas = d.blocks.first().ok_or_else(|| err("no particle block".into()))?;
+    let n = gas.n;
+    if let Some(nt) = d.int("nparttot") {
+        if nt as usize != n {
+            return Err(err(format!("header says nparttot = {nt} but the particle block holds {n}")));
+        }
+    }
+    if n == 0 {
+        return Err(err("the dump holds no particles".into()));
+    }
+    let real = |tag: &str| -> Result<Vec<f64>> {
+        gas.get(tag)
+            .map(|a| a.to_f64())
+            .ok_or_else(|| err(format!("array '{tag}' missing")))
+    };
+    let (x, y, z, h) = (real("x")?, real("y")?, real("z")?, real("h")?);
+    let small = !d.is_full() || gas.get("vx").is_none();
+    let (vx, vy, vz) = if small {
+        (vec![0.0; n], vec![0.0; n], vec![0.0; n])
+    } else {
+        (real("vx")?, real("vy")?, real("vz")?)
+    };
+    let mut p = Particles::default();
+    let mass = d.array("massoftype");
+    for (k, m) in mass.iter().take(8).enumerate() {
+        p.massoftype[k] = *m;
+    }
+    let itype: Vec<u8> = match gas.get("itype") {
+        Some(a) => (0..n).map(|i| a.get(i).abs() as u8).collect(),
+        None => vec![IGAS; n],
+    };
+    for i in 0..n {
+        let pos = V3::new(x[i], y[i], z[i]);
+        let vel = V3::new(vx[i], vy[i], vz[i]);
+        if !(pos.iter().all(|v| v.is_finite())) {
+            return Err(err(format!("particle {}: position is not finite", i + 1)));
+        }
+        if !(vel.iter().all(|v| v.is_finite())) {
+            return Err(err(format!("particle {}: velocity is not finite", i + 1)));
+        }
+        if !h[i].is_finite() || h[i] == 0.0 {
+            return Err(err(format!("particle {}: smoothing length h = {} (must be finite and non-zero)", i + 1, h[i])));
+        }
+        let t = itype[i];
+        if !(1..=8).contains(&t) {
+            return Err(err(format!("particle {}: type {t} is not supported", i + 1)));
+        }
+        if !(p.massoftype[(t - 1) as usize] > 0.0) {
+            return Err(err(format!(
+                "particle {}: massoftype({t}) = {} (must be > 0)",
+                i + 1,
+                p.massoftype[(t - 1) as usize]
+            )));
+        }
+        p.push(pos, vel, h[i], t);
+    }
+    if let Some(Data::I8(io)) = gas.get("iorig") {
+        p.iorig = io.clone();
+    }
+    if let Some(a) = gas.get("alpha") {
+        p.alpha = a.to_f64();
+    }
+    let ieos = d.int("ieos").unwrap_or(1);
+    let gamma = d.real("gamma").unwrap_or(5.0 / 3.0);
+    let polyk = d.real("RK2").unwrap_or(0.0) / 1.5;
+    if let Some(a) = gas.get("u") {
+        p.u = a.to_f64();
+        if let Some(i) = p.u.iter().position(|u| !u.is_finite() || *u < 0.0) {
+            return Err(err(format!("particle {}: u = {} (must be finite and >= 0)", i + 1, p.u[i])));
+        }
+    }
+    let eos = match ieos {
+        2 => Eos::Adiabatic { gamma },
+        8 => Eos::Barotropic(Barotropic::new(polyk, [1e-13, 1e-10, 1e-3, 1e-1], [1.4, 1.1, 5.0 / 3.0, 1.1])),
+        _ => Eos::Isothermal { cs2: polyk },
+    };
+    let units = Units {
+        udist: d.real("udist").unwrap_or(1.0),
+        umass: d.real("umass").unwrap_or(1.0),
+        utime: d.real("utime").unwrap_or(1.0),
+    };
+    let mut domain = Domain::open();
+    let bounds: Option<Vec<f64>> = ["xmin", "xmax", "ymin", "ymax", "zmin", "zmax"].iter().map(|t| d.real(t)).collect();
+    if let Some(b) = bounds {
+        domain.min = V3::new(b[0], b[2], b[4]);
+        domain.max = V3::new(b[1], b[3], b[5]);
+        let bits = d.int("iperiodic").unwrap_or(7);
+        domain.periodic = [bits & 1 != 0, bits & 2 != 0, bits & 4 != 0];
+    }
+    let hfact = d.real("hfact").unwrap_or(1.2);
+    let mut st = State::new(p, domain, units, eos, hfact);
+    st.time = d.real("time").unwrap_or(0.0);
+    st.rhozero = d.real("rhozero").unwrap_or(0.0);
+    st.gravity = d.fileid.contains("+grav");
+    st.get_conserv = d.real("get_conserv").unwrap_or(1.0);
+    for (k, tag) in ["mtot_in", "etot_in", "angtot_in", "totmom_in"].iter().enumerate() {
+        st.conserv_in[k] = d.real(tag).unwrap_or(0.0);
+    }
+    st.idumpfile = d.int("idumpfile").unwrap_or(0);
+    if let Some(pot) = gas.get("poten") {
+        st.derived.poten = pot.to_f64();
+    }
+    if let Some(dv) = gas.get("divv") {
+        st.derived.divv = dv.to_f64();
+    }
+    if let Some(pr) = gas.get("pressure") {
+        st.derived.pressure = pr.to_f64();
+    }
+    if let Some(sb) = d.blocks.get(1) {
+        for k in 0..sb.n {
+            let g = |tag: &str| sb.get(tag).map_or(0.0, |a| a.get(k));
+            let mut s = Sink {
+                pos: V3::new(g("x"), g("y"), g("z")),
+                mass: g("m"),
+                h_acc: g("h"),
+                h_soft: g("hsoft"),
+                maccreted: g("maccreted"),
+                spin: V3::new(g("spinx"), g("spiny"), g("spinz")),
+                tlast: g("tlast"),
+                mdotav: g("mdotav"),
+                mprev: g("mprev"),
+                tbirth: g("tbirth"),
+                ..Default::default()
+            };
+            // velocities: the last three arrays named vx, vy, vz
+            let vel = |tag: &str| sb.arrays.iter().rev().find(|(t, _)| t == tag).map_or(0.0, |(_, a)| a.get(k));
+            s.vel = V3::new(vel("vx"), vel("vy"), vel("vz"));
+            for (tag, a) in &sb.arrays {
+                let known = matches!(
+                    tag.as_str(),
+                    "x" | "y" | "z" | "m" | "h" | "hsoft" | "maccreted" | "spinx" | "spiny" | "spinz" | "tlast"
+                        | "mdotav" | "mprev" | "tbirth" | "vx" | "vy" | "vz"
+                );
+                if !known {
+                    s.extra.push((tag.clone(), a.get(k)));
+                }
+            }
+            st.sinks.push(s);
+        }
+    }
+    Ok(st)
+}

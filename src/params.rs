@@ -1,0 +1,453 @@
+//! Runtime parameters: Phantom's `.in` keys with Phantom's defaults, validation, and the `.in`
+//! reader and writer (phantom-formats.md §6).
+
+use crate::error::{Error, Result};
+use crate::io::infile::{self, int_line, logical_line, real_line, string_line, time_line};
+use std::path::Path;
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Params {
+    pub logfile: String,
+    pub dumpfile: String,
+    pub tmax: f64,
+    pub dtmax: f64,
+    pub nmax: i64,
+    pub nout: i64,
+    /// Wall-time limit [s] (0 = none).
+    pub twallmax: f64,
+    pub nfulldump: i64,
+    pub iverbose: i64,
+    pub dtwallmax: f64,
+    pub c_cour: f64,
+    pub c_force: f64,
+    pub tolv: f64,
+    pub tree_accuracy: f64,
+    pub hfact: f64,
+    pub tolh: f64,
+    pub alpha: f64,
+    pub alphamax: f64,
+    pub beta: f64,
+    pub alphau: f64,
+    pub ieos: i64,
+    pub mu: f64,
+    pub drhocrit: f64,
+    /// rhocrit0..4 [g cm⁻³]
+    pub rhocrit: [f64; 5],
+    /// gamma1..4
+    pub gammas: [f64; 4],
+    pub ipdv_heating: i64,
+    pub ishock_heating: i64,
+    pub icooling: i64,
+    pub isink_potential: i64,
+    pub icreate_sinks: i64,
+    pub rho_crit_cgs: f64,
+    pub r_crit: f64,
+    pub h_acc: f64,
+    pub h_soft_sinkgas: f64,
+    pub h_soft_sinksink: f64,
+    pub f_acc: f64,
+    pub r_merge_uncond: f64,
+    pub r_merge_cond: f64,
+    pub iexternalforce: i64,
+    pub irealvisc: i64,
+    pub shearparam: f64,
+    pub bulkvisc: f64,
+    pub rkill: f64,
+    pub curlv: bool,
+    pub track_lum: bool,
+    pub calc_erot: bool,
+    pub gw: bool,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params {
+            logfile: "sph01.log".into(),
+            dumpfile: "sph_00000.tmp".into(),
+            tmax: 10.0,
+            dtmax: 1.0,
+            nmax: -1,
+            nout: -1,
+            twallmax: 0.0,
+            nfulldump: 10,
+            iverbose: 0,
+            dtwallmax: 24.0 * 3600.0,
+            c_cour: 0.3,
+            c_force: 0.25,
+            tolv: 1e-2,
+            tree_accuracy: 0.5,
+            hfact: 1.2,
+            tolh: 1e-4,
+            alpha: 0.0,
+            alphamax: 1.0,
+            beta: 2.0,
+            alphau: 1.0,
+            ieos: 2,
+            mu: 2.381,
+            drhocrit: 0.5,
+            rhocrit: [1e-18, 1e-14, 1e-10, 1e-3, 1e-1],
+            gammas: [1.4, 1.1, 5.0 / 3.0, 1.1],
+            ipdv_heating: 1,
+            ishock_heating: 1,
+            icooling: 0,
+            isink_potential: 0,
+            icreate_sinks: 0,
+            rho_crit_cgs: 1e-10,
+            r_crit: 5e-3,
+            h_acc: 1e-3,
+            h_soft_sinkgas: 0.0,
+            h_soft_sinksink: 0.0,
+            f_acc: 0.8,
+            r_merge_uncond: 0.0,
+            r_merge_cond: 0.0,
+            iexternalforce: 0,
+            irealvisc: 0,
+            shearparam: 0.1,
+            bulkvisc: 0.0,
+            rkill: -1.0,
+            curlv: false,
+            track_lum: false,
+            calc_erot: false,
+            gw: false,
+        }
+    }
+}
+
+/// What the `.in` writer needs to know about the run to pick its sections (as Phantom's writer
+/// depends on the build and the EOS).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct InLayout {
+    pub gravity: bool,
+    pub sinks_section: bool,
+}
+
+/// Keys Phantom knows and `sph` accepts without acting on them, with the value at which they
+/// are harmless; any other value is refused rather than silently ignored.
+const ACCEPTED_INERT: &[&str] = &[
+    "tolv",
+    "dtwallmax",
+    "track_lum",
+    "gw",
+    "calc_erot",
+    "isink_potential",
+    "r_merge_uncond",
+    "r_merge_cond",
+    "shearparam",
+    "bulkvisc",
+    "avdecayconst",
+    "nmaxdumps",
+    "dtmax_dratio",
+    "dtmax_max",
+    "dtmax_min",
+    "C_cool",
+    "Tfloor",
+    "rhofinal_cgs",
+];
+
+impl Params {
+    /// Set one key from its text value. `Ok(false)` means the key is unknown.
+    fn set(&mut self, key: &str, v: &str) -> std::result::Result<bool, String> {
+        let real = |v: &str| infile::real(v).ok_or_else(|| format!("'{key}' expects a real number, found '{v}'"));
+        let int = |v: &str| infile::int(v).ok_or_else(|| format!("'{key}' expects an integer, found '{v}'"));
+        let logical = |v: &str| infile::logical(v).ok_or_else(|| format!("'{key}' expects T or F, found '{v}'"));
+        let time = |v: &str| infile::time_value(v).ok_or_else(|| format!("'{key}' expects hhh:mm, found '{v}'"));
+        match key {
+            "logfile" => self.logfile = v.to_string(),
+            "dumpfile" => self.dumpfile = v.to_string(),
+            "tmax" => self.tmax = real(v)?,
+            "dtmax" => self.dtmax = real(v)?,
+            "nmax" => self.nmax = int(v)?,
+            "nout" => self.nout = int(v)?,
+            "twallmax" => self.twallmax = time(v)?,
+            "nfulldump" => self.nfulldump = int(v)?,
+            "iverbose" => self.iverbose = int(v)?,
+            "dtwallmax" => self.dtwallmax = time(v)?,
+            "C_cour" => self.c_cour = real(v)?,
+            "C_force" => self.c_force = real(v)?,
+            "tolv" => self.tolv = real(v)?,
+            "tree_accuracy" => self.tree_accuracy = real(v)?,
+            "hfact" => self.hfact = real(v)?,
+            "tolh" => self.tolh = real(v)?,
+            "alpha" => self.alpha = real(v)?,
+            "alphamax" => self.alphamax = real(v)?,
+            "beta" => self.beta = real(v)?,
+            "alphau" => self.alphau = real(v)?,
+            "ieos" => self.ieos = int(v)?,
+            "mu" => self.mu = real(v)?,
+            "drhocrit" => self.drhocrit = real(v)?,
+            "rhocrit0" => self.rhocrit[0] = real(v)?,
+            "rhocrit1" => self.rhocrit[1] = real(v)?,
+            "rhocrit2" => self.rhocrit[2] = real(v)?,
+            "rhocrit3" => self.rhocrit[3] = real(v)?,
+            "rhocrit4" => self.rhocrit[4] = real(v)?,
+            "gamma1" => self.gammas[0] = real(v)?,
+            "gamma2" => self.gammas[1] = real(v)?,
+            "gamma3" => self.gammas[2] = real(v)?,
+            "gamma4" => self.gammas[3] = real(v)?,
+            "ipdv_heating" => self.ipdv_heating = int(v)?,
+            "ishock_heating" => self.ishock_heating = int(v)?,
+            "icooling" => self.icooling = int(v)?,
+            "isink_potential" => self.isink_potential = int(v)?,
+            "icreate_sinks" => self.icreate_sinks = int(v)?,
+            "rho_crit_cgs" => self.rho_crit_cgs = real(v)?,
+            "r_crit" => self.r_crit = real(v)?,
+            "h_acc" => self.h_acc = real(v)?,
+            "h_soft_sinkgas" => self.h_soft_sinkgas = real(v)?,
+            "h_soft_sinksink" => self.h_soft_sinksink = real(v)?,
+            "f_acc" => self.f_acc = real(v)?,
+            "r_merge_uncond" => self.r_merge_uncond = real(v)?,
+            "r_merge_cond" => self.r_merge_cond = real(v)?,
+            "iexternalforce" => self.iexternalforce = int(v)?,
+            "irealvisc" => self.irealvisc = int(v)?,
+            "shearparam" => self.shearparam = real(v)?,
+            "bulkvisc" => self.bulkvisc = real(v)?,
+            "rkill" => self.rkill = real(v)?,
+            "curlv" => self.curlv = logical(v)?,
+            "track_lum" => self.track_lum = logical(v)?,
+            "calc_erot" => self.calc_erot = logical(v)?,
+            "gw" => self.gw = logical(v)?,
+            k if ACCEPTED_INERT.contains(&k) => {}
+            _ => return Ok(false),
+        }
+        Ok(true)
+    }
+
+    /// Read a `.in` file: unknown keys and malformed values are errors naming file and line.
+    pub fn read(path: &Path) -> Result<Params> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::parse(&text, path)
+    }
+
+    pub fn parse(text: &str, path: &Path) -> Result<Params> {
+        let entries = infile::parse(text).map_err(|(l, m)| Error::parse(path, l, m))?;
+        let mut p = Params::default();
+        let mut seen = std::collections::HashSet::new();
+        for e in &entries {
+            match p.set(&e.key, &e.value) {
+                Ok(true) => {}
+                Ok(false) => {
+                    return Err(Error::parse(path, e.line, format!("unknown key '{}'", e.key)));
+                }
+                Err(m) => return Err(Error::parse(path, e.line, m)),
+            }
+            seen.insert(e.key.clone());
+        }
+        for req in ["dumpfile", "tmax", "dtmax"] {
+            if !seen.contains(req) {
+                return Err(Error::parse(path, 0, format!("missing required key '{req}'")));
+            }
+        }
+        p.validate().map_err(|m| {
+            let line = entries.iter().find(|e| m.starts_with(&format!("'{}'", e.key))).map_or(0, |e| e.line);
+            Error::parse(path, line, m)
+        })?;
+        Ok(p)
+    }
+
+    /// Values that cannot give a correct run are refused, naming the key.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        let pos = |k: &str, x: f64| if x > 0.0 { Ok(()) } else { Err(format!("'{k}' must be > 0, found {x}")) };
+        pos("dtmax", self.dtmax)?;
+        pos("C_cour", self.c_cour)?;
+        pos("C_force", self.c_force)?;
+        pos("tolh", self.tolh)?;
+        if self.tmax < 0.0 {
+            return Err(format!("'tmax' must be >= 0, found {}", self.tmax));
+        }
+        if !(1.0..=5.0).contains(&self.hfact) {
+            return Err(format!("'hfact' must be in 1..5, found {}", self.hfact));
+        }
+        if self.nfulldump < 1 {
+            return Err(format!("'nfulldump' must be >= 1, found {}", self.nfulldump));
+        }
+        if !(0.0..=10.0).contains(&self.alphamax) || self.alpha < 0.0 || self.alpha > self.alphamax {
+            return Err(format!(
+                "'alpha' must be in 0..alphamax (alpha = {}, alphamax = {})",
+                self.alpha, self.alphamax
+            ));
+        }
+        if ![1, 2, 8].contains(&self.ieos) {
+            return Err(format!(
+                "'ieos' = {} is not supported (1 = isothermal, 2 = adiabatic, 8 = barotropic)",
+                self.ieos
+            ));
+        }
+        if self.ieos == 8 && self.rhocrit[0] > 0.0 {
+            return Err("'rhocrit0' > 0 (warm-medium transition) is not supported; set rhocrit0 = 0".into());
+        }
+        for (k, v) in [("icooling", self.icooling), ("iexternalforce", self.iexternalforce), ("irealvisc", self.irealvisc)] {
+            if v != 0 {
+                return Err(format!("'{k}' = {v} is not supported by sph (only 0)"));
+            }
+        }
+        if self.ipdv_heating != 1 || self.ishock_heating != 1 {
+            return Err("'ipdv_heating' and 'ishock_heating' must be 1".into());
+        }
+        if self.rkill > 0.0 {
+            return Err(format!("'rkill' = {} is not supported by sph (only -1)", self.rkill));
+        }
+        Ok(())
+    }
+
+    /// The `.in` text in Phantom's layout.
+    pub fn to_in_string(&self, layout: InLayout, when: &str) -> String {
+        let mut s = String::new();
+        s += &format!("# Runtime options file for Phantom, written {when}\n");
+        s += "# Options not present assume their default values\n";
+        s += "# This file is updated automatically after a full dump\n";
+        s += "\n# job name\n";
+        s += &string_line("logfile", &self.logfile, "file to which output is directed");
+        s += &string_line("dumpfile", &self.dumpfile, "dump file to start from");
+        s += "\n# options controlling run time and input/output\n";
+        s += &real_line("tmax", self.tmax, "end time");
+        s += &real_line("dtmax", self.dtmax, "time between dumps");
+        s += &int_line("nmax", self.nmax, "maximum number of timesteps (0=just get derivs and stop)");
+        s += &int_line("nout", self.nout, "write dumpfile every n dtmax (-ve=ignore)");
+        s += &time_line("twallmax", self.twallmax, "maximum wall time (hhh:mm, 000:00=ignore)");
+        s += &int_line("nfulldump", self.nfulldump, "full dump every n dumps");
+        s += &int_line(
+            "iverbose",
+            self.iverbose,
+            "verboseness of log (-1=quiet 0=default 1=allsteps 2=debug 5=max)",
+        );
+        s += &time_line("dtwallmax", self.dtwallmax, "maximum wall time between dumps (hhh:mm, 000:00=ignore)");
+        s += "\n# options controlling accuracy\n";
+        s += &real_line("C_cour", self.c_cour, "Courant factor");
+        s += &real_line("C_force", self.c_force, "dt_force factor");
+        s += &real_line("tolv", self.tolv, "tolerance on v iterations in timestepping");
+        if layout.gravity {
+            s += &real_line("tree_accuracy", self.tree_accuracy, "tree opening criterion (0.0-1.0)");
+        }
+        s += &real_line("hfact", self.hfact, "h in units of particle spacing [h = hfact(m/rho)^(1/3)]");
+        s += &real_line("tolh", self.tolh, "tolerance on h-rho iterations");
+        s += "\n# shock capturing\n";
+        s += &real_line("alpha", self.alpha, "MINIMUM shock viscosity parameter");
+        s += &real_line("alphamax", self.alphamax, "MAXIMUM shock viscosity parameter");
+        s += &real_line("beta", self.beta, "non-linear shock viscosity parameter");
+        if self.ieos == 2 {
+            s += &real_line("alphau", self.alphau, "shock conductivity parameter");
+        }
+        s += "\n# options controlling equation of state\n";
+        s += &int_line("ieos", self.ieos, "eqn of state (1=isoth;2=adiab;3=locally iso;8=barotropic)");
+        s += &real_line("mu", self.mu, "mean molecular weight");
+        if self.ieos == 8 {
+            s += &real_line(
+                "drhocrit",
+                self.drhocrit,
+                "transition size between rhocrit0 & 1 (fraction of rhocrit0; barotropic eos)",
+            );
+            for k in 0..5 {
+                s += &real_line(
+                    &format!("rhocrit{k}"),
+                    self.rhocrit[k],
+                    &format!("critical density {k} in g/cm^3 (barotropic eos)"),
+                );
+            }
+            for k in 0..4 {
+                s += &real_line(
+                    &format!("gamma{}", k + 1),
+                    self.gammas[k],
+                    &format!("adiabatic index {} (barotropic eos)", k + 1),
+                );
+            }
+        }
+        if self.ieos == 2 {
+            s += &int_line("ipdv_heating", self.ipdv_heating, "heating from PdV work (0=off, 1=on)");
+            s += &int_line("ishock_heating", self.ishock_heating, "shock heating (0=off, 1=on)");
+            s += "\n# options controlling cooling\n";
+            s += &int_line("icooling", self.icooling, "cooling function (0=off)");
+        }
+        if layout.sinks_section {
+            s += "\n# options controlling sink particles\n";
+            s += &int_line("isink_potential", self.isink_potential, "sink potential (0=1/r,1=surf)");
+            s += &int_line("icreate_sinks", self.icreate_sinks, "allow automatic sink particle creation");
+            if self.icreate_sinks > 0 {
+                s += &real_line(
+                    "rho_crit_cgs",
+                    self.rho_crit_cgs,
+                    "density above which sink particles are created (g/cm^3)",
+                );
+                s += &real_line(
+                    "r_crit",
+                    self.r_crit,
+                    "critical radius for point mass creation (no new sinks < r_crit from existing sink)",
+                );
+                s += &real_line("h_acc", self.h_acc, "accretion radius for new sink particles");
+                s += &real_line("h_soft_sinkgas", self.h_soft_sinkgas, "softening length for new sink particles");
+            }
+            s += &real_line("h_soft_sinksink", self.h_soft_sinksink, "softening length between sink particles");
+            s += &real_line("f_acc", self.f_acc, "particles < f_acc*h_acc accreted without checks");
+            if self.icreate_sinks > 0 {
+                s += &real_line(
+                    "r_merge_uncond",
+                    self.r_merge_uncond,
+                    "sinks will unconditionally merge within this separation",
+                );
+                s += &real_line("r_merge_cond", self.r_merge_cond, "sinks will merge if bound within this radius");
+            }
+        }
+        s += "\n# options relating to external forces\n";
+        s += &int_line("iexternalforce", self.iexternalforce, "1=star,2=coro,3=bina,4=prdr,5=toru,6=toys,7=exte,8=spir,9=Lens,10=dens,11=Eins,");
+        s += "\n# options controlling physical viscosity\n";
+        s += &int_line("irealvisc", self.irealvisc, "physical viscosity type (0=none,1=const,2=Shakura/Sunyaev)");
+        s += &real_line("shearparam", self.shearparam, "magnitude of shear viscosity (irealvisc=1) or alpha_SS (irealvisc=2)");
+        s += &real_line("bulkvisc", self.bulkvisc, "magnitude of bulk viscosity");
+        s += "\n# options for injecting/removing particles\n";
+        s += &real_line("rkill", self.rkill, "deactivate particles outside this radius (<0 is off)");
+        s += "\n# optional outputs\n";
+        s += &logical_line("curlv", self.curlv, "output curl v in dump files");
+        s += &logical_line("track_lum", self.track_lum, "write du/dt to dump files (for a \"lightcurve\")");
+        if self.calc_erot {
+            s += &logical_line("calc_erot", self.calc_erot, "include E_rot in the ev_file");
+        }
+        s += &logical_line("gw", self.gw, "calculate gravitational wave strain");
+        s
+    }
+}
+
+/// dd/mm/yyyy hh:mm:ss.s in UTC, as Phantom stamps its files.
+pub fn timestamp() -> String {
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs_f64())
+        .unwrap_or(0.0);
+    let days = (now / 86400.0).floor() as i64;
+    let secs = now - days as f64 * 86400.0;
+    // civil-from-days (Howard Hinnant's algorithm)
+    let z = days + 719468;
+    let era = z.div_euclid(146097);
+    let doe = z - era * 146097;
+    let yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + if m <= 2 { 1 } else { 0 };
+    let hh = (secs / 3600.0).floor();
+    let mm = ((secs - hh * 3600.0) / 60.0).floor();
+    let ss = secs - hh * 3600.0 - mm * 60.0;
+    format!("{d:02}/{m:02}/{y:04} {:02}:{:02}:{:04.1}", hh as i64, mm as i64, ss.min(59.9))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    #[test]
+    fn roundtrip_and_errors() {
+        let p = Params {
+            ieos: 8,
+            rhocrit: [0.0, 1e-13, 1e-10, 1e-3, 1e-1],
+            ..Params::default()
+        };
+        let text = p.to_in_string(InLayout { gravity: true, sinks_section: true }, "01/01/2026 00:00:00.0");
+        let q = Params::parse(&text, Path::new("x.in")).unwrap();
+        assert_eq!(p.ieos, q.ieos);
+        assert_eq!(p.rhocrit, q.rhocrit);
+        let bad = text.replace("     nmax =", "     foo =");
+        let e = Params::parse(&bad, Path::new("iso.in")).unwrap_err().to_string();
+        assert!(e.starts_with("iso.in:") && e.contains("unknown key 'foo'"), "{e}");
+        let bad = text.replace("tmax =   10.000", "tmax =  abc");
+        let e = Params::parse(&bad, Path::new("iso.in")).unwrap_err().to_string();
+        assert!(e.contains("'tmax' expects a real number"), "{e}");
+    }
+}

@@ -1,0 +1,32 @@
+//! Which passes a run needs, decided once at start-up (design.md "One step of the engine"): a pass
+//! that is off costs nothing per step and its arrays are neither stored nor written.
+
+use crate::params::Params;
+use crate::state::State;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Physics {
+    /// Evolve u with the energy equation (adiabatic EOS only).
+    pub energy: bool,
+    /// Artificial conductivity of u (adiabatic runs with α_u > 0).
+    pub conductivity: bool,
+    /// Evolve per-particle α with the switch (only when α_max > α_min).
+    pub switch: bool,
+    /// Tree self-gravity.
+    pub gravity: bool,
+    /// Sink passes (sinks exist or may form).
+    pub sinks: bool,
+}
+
+impl Physics {
+    pub fn decide(st: &State, p: &Params) -> Physics {
+        let energy = st.eos.has_u();
+        Physics {
+            energy,
+            conductivity: energy && p.alphau > 0.0,
+            switch: p.alphamax > p.alpha,
+            gravity: st.gravity,
+            sinks: !st.sinks.is_empty() || p.icreate_sinks > 0,
+        }
+    }
+}

@@ -1,0 +1,278 @@
+//! `sph run`: read the `.in` and the dump it names, then step to `tmax`, writing dumps every
+//! `dtmax`, the `.ev` file and the rewritten `.in` (Phantom's restart convention).
+
+use crate::energies;
+use crate::eos::{Barotropic, Eos};
+use crate::error::{Error, Result};
+use crate::io::atomic;
+use crate::io::ev::EvWriter;
+use crate::io::snapshot::{self, HeaderParams};
+use crate::params::{InLayout, Params, timestamp};
+use crate::physics::Physics;
+use crate::state::State;
+use crate::step::Engine;
+use crate::timing::Pass;
+use crate::units::{ATOMIC_MASS_UNIT, KBOLTZ};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// How a run went, for the caller and tests.
+#[derive(Clone, Debug)]
+pub struct RunSummary {
+    pub steps: u64,
+    pub wall: f64,
+    pub npart: usize,
+    pub dumps: Vec<PathBuf>,
+    pub final_time: f64,
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct RunOptions {
+    /// No progress lines (tests).
+    pub quiet: bool,
+}
+
+/// Dump naming: `<prefix>_NNNNN` (phantom-formats.md §1.11).
+pub fn dump_name(prefix: &str, n: i64) -> String {
+    format!("{prefix}_{n:05}")
+}
+
+/// Split a dump name into prefix, number and whether it is the setup's `.tmp` file.
+pub fn parse_dump_name(name: &str) -> Option<(String, i64, bool)> {
+    let (stem, tmp) = match name.strip_suffix(".tmp") {
+        Some(s) => (s, true),
+        None => (name, false),
+    };
+    let (prefix, num) = stem.rsplit_once('_')?;
+    let n: i64 = num.parse().ok()?;
+    Some((prefix.to_string(), n, tmp))
+}
+
+/// Replace the header EOS by the one the `.in` asks for (Phantom takes ieos from the `.in`).
+pub fn eos_from_params(st: &State, p: &Params, header_gamma: f64) -> Result<Eos> {
+    let polyk = st.eos.polyk();
+    Ok(match p.ieos {
+        1 => Eos::Isothermal { cs2: polyk },
+        2 => {
+            if st.parts.u.len() != st.parts.len() {
+                return Err(Error::Input(
+                    "ieos = 2 (adiabatic) but the dump has no 'u' array".into(),
+                ));
+            }
+            Eos::Adiabatic { gamma: header_gamma }
+        }
+        8 => {
+            let ud = st.units.unit_density();
+            let rc = [p.rhocrit[1] / ud, p.rhocrit[2] / ud, p.rhocrit[3] / ud, p.rhocrit[4] / ud];
+            Eos::Barotropic(Barotropic::new(polyk, rc, p.gammas))
+        }
+        k => return Err(Error::Input(format!("ieos = {k} is not supported"))),
+    })
+}
+
+/// Isothermal sound speed squared in code units for temperature T and mean molecular weight μ.
+pub fn cs2_code(t_kelvin: f64, mu: f64, units: &crate::units::Units) -> f64 {
+    KBOLTZ * t_kelvin / (mu * ATOMIC_MASS_UNIT) / units.unit_ergg()
+}
+
+struct Outputs {
+    dir: PathBuf,
+    prefix: String,
+    next_dump: i64,
+    dumps_this_run: i64,
+    in_path: PathBuf,
+    logfile_bumped: bool,
+}
+
+pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
+    let wall0 = Instant::now();
+    let mut prm = Params::read(in_path)?;
+    let dir = in_path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let dir = if dir.as_os_str().is_empty() { PathBuf::from(".") } else { dir };
+    let dump_path = dir.join(&prm.dumpfile);
+    let (prefix, num, fresh) = parse_dump_name(&prm.dumpfile).ok_or_else(|| {
+        Error::Input(format!(
+            "{}: dumpfile '{}' is not named <prefix>_NNNNN or <prefix>_NNNNN.tmp",
+            in_path.display(),
+            prm.dumpfile
+        ))
+    })?;
+    let mut st = snapshot::read_state(&dump_path)?;
+    let header_gamma = st.eos.gamma();
+    st.eos = eos_from_params(&st, &prm, header_gamma)?;
+    st.hfact = prm.hfact;
+    if st.parts.alpha.iter().all(|&a| a == 0.0) && prm.alphamax > prm.alpha && st.get_conserv > 0.0 {
+        // a fresh start with the switch: start at α_max so that shocks present at t = 0 are
+        // captured before the switch has a d(∇·v)/dt to work with
+        st.parts.alpha.iter_mut().for_each(|a| *a = prm.alphamax);
+    }
+    if !(prm.alphamax > prm.alpha) {
+        st.parts.alpha.iter_mut().for_each(|a| *a = prm.alpha);
+    }
+    let ph = Physics::decide(&st, &prm);
+    if ph.gravity {
+        return Err(Error::Input(format!(
+            "{}: the dump asks for self-gravity, which this version of sph does not have yet",
+            dump_path.display()
+        )));
+    }
+    let ev_path = dir.join(prm.logfile.replace(".log", ".ev"));
+    let mut out = Outputs {
+        dir: dir.clone(),
+        prefix,
+        next_dump: if fresh { num } else { num + 1 },
+        dumps_this_run: 0,
+        in_path: in_path.to_path_buf(),
+        logfile_bumped: false,
+    };
+    let hp = HeaderParams::from_params(&prm);
+    let mut eng = Engine::default();
+    eng.rebuild(&mut st);
+    eng.derivs(&mut st, &prm, &ph, 0.0)?;
+    if st.get_conserv > 0.0 {
+        let t = energies::totals(&st);
+        st.conserv_in = [t.mass, t.etot, t.angtot(), t.totmom()];
+    }
+    let labels = energies::labels(&st);
+    let mut ev = EvWriter::create(&ev_path, &labels)?;
+    ev.write(&energies::row(&st, 0.0, prm.mu))?;
+    let mut summary = RunSummary {
+        steps: 0,
+        wall: 0.0,
+        npart: st.parts.len(),
+        dumps: Vec::new(),
+        final_time: st.time,
+    };
+    if fresh || prm.nmax == 0 {
+        write_dump(&mut st, &mut prm, &hp, &mut out, true, &mut summary, &mut eng)?;
+    }
+    if prm.nmax == 0 {
+        summary.wall = wall0.elapsed().as_secs_f64();
+        return Ok(summary);
+    }
+    st.get_conserv = -1.0;
+    let npart = st.parts.len();
+    let eps = 1e-12 * prm.dtmax;
+    let mut tnext = st.time + prm.dtmax * if prm.nout > 0 { prm.nout as f64 } else { 1.0 };
+    // dumps fall on multiples of dtmax from the start
+    let mut last_print = Instant::now();
+    let mut dt_last = 0.0;
+    let mut steps_since_ev = 0u64;
+    let mut nsteps = 0u64;
+    let tstart_steps = Instant::now();
+    while st.time < prm.tmax - eps {
+        let (dtc, who, why) = eng.timestep(&st, &prm);
+        let mut dt = dtc.min(tnext - st.time).min(prm.tmax - st.time);
+        if !(dt.is_finite()) || dt <= 0.0 {
+            dt = (tnext - st.time).min(prm.tmax - st.time);
+        }
+        if dtc < 1e-12 * prm.dtmax {
+            return Err(Error::Run(format!(
+                "timestep collapsed to {dtc:.3e} at t = {} ({why} condition of particle {})",
+                st.time, st.parts.iorig[who]
+            )));
+        }
+        eng.step(&mut st, &prm, &ph, dt)?;
+        nsteps += 1;
+        steps_since_ev += 1;
+        dt_last = dt;
+        let at_dump = st.time >= tnext - eps;
+        if steps_since_ev >= 2 || at_dump {
+            let t = eng.timers.start();
+            ev.write(&energies::row(&st, dt, prm.mu))?;
+            eng.timers.stop(Pass::Output, t);
+            steps_since_ev = 0;
+        }
+        let finished = st.time >= prm.tmax - eps || (prm.nmax > 0 && nsteps as i64 >= prm.nmax);
+        if at_dump || finished {
+            out.dumps_this_run += 1;
+            let full = finished || out.dumps_this_run % prm.nfulldump == 0;
+            write_dump(&mut st, &mut prm, &hp, &mut out, full, &mut summary, &mut eng)?;
+            if at_dump {
+                tnext += prm.dtmax * if prm.nout > 0 { prm.nout as f64 } else { 1.0 };
+            }
+        }
+        if !opts.quiet && (last_print.elapsed().as_secs_f64() > 2.0 || at_dump || finished) {
+            let w = tstart_steps.elapsed().as_secs_f64();
+            println!(
+                "t = {:<12.6e} step {:>7}  dt = {:.3e}  wall {:>8.1} s  {:.3e} particle-updates/s",
+                st.time,
+                nsteps,
+                dt,
+                wall0.elapsed().as_secs_f64(),
+                npart as f64 * nsteps as f64 / w.max(1e-9)
+            );
+            last_print = Instant::now();
+        }
+        if finished {
+            break;
+        }
+        if prm.twallmax > 0.0 && wall0.elapsed().as_secs_f64() > prm.twallmax {
+            if !opts.quiet {
+                println!("wall-time limit twallmax reached; stopping");
+            }
+            break;
+        }
+    }
+    let _ = dt_last;
+    summary.steps = nsteps;
+    summary.wall = wall0.elapsed().as_secs_f64();
+    summary.final_time = st.time;
+    if !opts.quiet {
+        println!(
+            "finished: {} steps, {} particles, {:.2} s wall, {:.3e} particle-updates/s",
+            nsteps,
+            npart,
+            summary.wall,
+            npart as f64 * nsteps as f64 / summary.wall.max(1e-9)
+        );
+        println!("{}", eng.timers.table(summary.wall));
+    }
+    Ok(summary)
+}
+
+fn write_dump(
+    st: &mut State,
+    prm: &mut Params,
+    hp: &HeaderParams,
+    out: &mut Outputs,
+    full: bool,
+    summary: &mut RunSummary,
+    eng: &mut Engine,
+) -> Result<()> {
+    let t = eng.timers.start();
+    let name = dump_name(&out.prefix, out.next_dump);
+    st.idumpfile = out.next_dump;
+    let path = out.dir.join(&name);
+    let d = snapshot::to_dump(st, hp, full, &snapshot::fileid(full, st.gravity, &timestamp()));
+    atomic::write(&path, &d.to_bytes())?;
+    summary.dumps.push(path);
+    out.next_dump += 1;
+    if full {
+        // Phantom rewrites the .in after a full dump so that a rerun restarts from it
+        prm.dumpfile = name;
+        if !out.logfile_bumped {
+            prm.logfile = bump_logfile(&prm.logfile);
+            out.logfile_bumped = true;
+        }
+        let layout = InLayout {
+            gravity: st.gravity,
+            sinks_section: st.gravity || !st.sinks.is_empty(),
+        };
+        atomic::write(&out.in_path, prm.to_in_string(layout, &timestamp()).as_bytes())?;
+    }
+    eng.timers.stop(Pass::Output, t);
+    Ok(())
+}
+
+/// `iso01.log` → `iso02.log`.
+fn bump_logfile(s: &str) -> String {
+    let stem = s.strip_suffix(".log").unwrap_or(s);
+    let digits: String = stem.chars().rev().take_while(|c| c.is_ascii_digit()).collect::<Vec<_>>().into_iter().rev().collect();
+    if digits.is_empty() {
+        return format!("{stem}02.log");
+    }
+    let base = &stem[..stem.len() - digits.len()];
+    let n: u64 = digits.parse().unwrap_or(1);
+    format!("{base}{:0width$}.log", n + 1, width = digits.len())
+}

@@ -1,0 +1,90 @@
+//! The state of a simulation: particles, sinks, time, domain, units, EOS — everything a dump
+//! holds — plus the derived per-particle quantities of the last derivative evaluation.
+
+use crate::boundary::Domain;
+use crate::eos::Eos;
+use crate::particles::{Particles, Sink, V3};
+use crate::units::Units;
+
+#[derive(Clone, Debug)]
+pub struct State {
+    pub time: f64,
+    pub parts: Particles,
+    pub sinks: Vec<Sink>,
+    pub domain: Domain,
+    pub units: Units,
+    pub eos: Eos,
+    pub hfact: f64,
+    /// Reference (mean) density of the setup, code units (Phantom's `rhozero`).
+    pub rhozero: f64,
+    /// Self-gravity on (from the scene, or `+grav` in a Phantom file id).
+    pub gravity: bool,
+    /// 1 before the first step, −1 after (Phantom's `get_conserv`).
+    pub get_conserv: f64,
+    /// Initial totals: mtot_in, etot_in, angtot_in, totmom_in.
+    pub conserv_in: [f64; 4],
+    /// Number of the dump this state was read from (Phantom's `idumpfile`).
+    pub idumpfile: i64,
+    pub derived: Derived,
+}
+
+/// Per-particle quantities from the last derivative evaluation (not evolved).
+#[derive(Clone, Debug, Default)]
+pub struct Derived {
+    pub rho: Vec<f64>,
+    pub omega: Vec<f64>,
+    pub divv: Vec<f64>,
+    pub divv_prev: Vec<f64>,
+    pub curlv: Vec<V3>,
+    pub pressure: Vec<f64>,
+    pub cs: Vec<f64>,
+    pub acc: Vec<V3>,
+    pub dudt: Vec<f64>,
+    pub vsigmax: Vec<f64>,
+    pub poten: Vec<f64>,
+}
+
+impl Derived {
+    pub fn permute(&mut self, order: &[u32]) {
+        fn perm<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
+            if v.len() == order.len() {
+                *v = order.iter().map(|&k| v[k as usize]).collect();
+            }
+        }
+        perm(&mut self.rho, order);
+        perm(&mut self.omega, order);
+        perm(&mut self.divv, order);
+        perm(&mut self.divv_prev, order);
+        perm(&mut self.curlv, order);
+        perm(&mut self.pressure, order);
+        perm(&mut self.cs, order);
+        perm(&mut self.acc, order);
+        perm(&mut self.dudt, order);
+        perm(&mut self.vsigmax, order);
+        perm(&mut self.poten, order);
+    }
+}
+
+impl State {
+    pub fn new(parts: Particles, domain: Domain, units: Units, eos: Eos, hfact: f64) -> Self {
+        State {
+            time: 0.0,
+            parts,
+            sinks: Vec::new(),
+            domain,
+            units,
+            eos,
+            hfact,
+            rhozero: 0.0,
+            gravity: false,
+            get_conserv: 1.0,
+            conserv_in: [0.0; 4],
+            idumpfile: 0,
+            derived: Derived::default(),
+        }
+    }
+    /// Density from h, as Phantom and Splash recover it: ρ = m (h_fact/|h|)³.
+    pub fn rho_from_h(&self, i: usize) -> f64 {
+        self.parts.mass(i) * (self.hfact / self.parts.h[i].abs()).powi(3)
+    }
+}

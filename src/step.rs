@@ -1,0 +1,208 @@
+//! One global-timestep leapfrog step, kick–drift–kick in Phantom's form with velocity-dependent
+//! forces (physics.md "Time stepping"; Price et al. 2018 eqs. 70–73), and the timestep criteria.
+//!
+//! v^{n+½} = v^n + ½dt a^n; r^{n+1} = r^n + dt v^{n+½}; v* = v^{n+½} + ½dt a^n;
+//! a^{n+1} = a(r^{n+1}, v*); v^{n+1} = v^{n+½} + ½dt a^{n+1} (u likewise with du/dt).
+
+use crate::error::{Error, Result};
+use crate::hydro::density::{DensityOut, density};
+use crate::hydro::force::{ForceIn, ForceOpts, ForceOut, force};
+use crate::hydro::switch::update_alpha;
+use crate::params::Params;
+use crate::particles::V3;
+use crate::physics::Physics;
+use crate::state::State;
+use crate::timing::{Pass, Timers};
+use crate::tree::Tree;
+use rayon::prelude::*;
+
+/// Reusable engine buffers: the tree and every per-pass output, kept across steps.
+#[derive(Default)]
+pub struct Engine {
+    pub tree: Tree,
+    dens: DensityOut,
+    fin: ForceIn,
+    fout: ForceOut,
+    vhalf: Vec<V3>,
+    uhalf: Vec<f64>,
+    pub timers: Timers,
+}
+
+impl Engine {
+    /// Rebuild the tree and reorder the particles (and every derived array) along it.
+    pub fn rebuild(&mut self, st: &mut State) {
+        let t = self.timers.start();
+        let (tree, order) = Tree::build(&st.parts.pos);
+        st.parts.permute(&order);
+        st.derived.permute(&order);
+        self.tree = tree;
+        self.timers.stop(Pass::Tree, t);
+    }
+
+    /// All derivatives at the current positions and velocities: h–ρ, EOS, switch, forces.
+    /// `dt_prev` is the step that led here (0 at start-up), for the switch's d(∇·v)/dt.
+    pub fn derivs(&mut self, st: &mut State, prm: &Params, ph: &Physics, dt_prev: f64) -> Result<()> {
+        let n = st.parts.len();
+        let t = self.timers.start();
+        self.tree.refit(&st.parts.pos, &st.parts.h);
+        self.timers.stop(Pass::Tree, t);
+
+        let t = self.timers.start();
+        density(&st.parts, &self.tree, &st.domain, st.hfact, prm.tolh, &mut self.dens)?;
+        st.parts.h.copy_from_slice(&self.dens.h);
+        let d = &mut st.derived;
+        std::mem::swap(&mut d.divv_prev, &mut d.divv);
+        if d.divv_prev.len() != n {
+            d.divv_prev = self.dens.divv.clone();
+        }
+        d.rho.clone_from(&self.dens.rho);
+        d.omega.clone_from(&self.dens.omega);
+        d.divv.clone_from(&self.dens.divv);
+        d.curlv.clone_from(&self.dens.curlv);
+        // equation of state
+        let eos = &st.eos;
+        let u = &st.parts.u;
+        let rho = &d.rho;
+        let pc: Vec<(f64, f64)> = (0..n)
+            .into_par_iter()
+            .map(|i| eos.pressure_cs(rho[i], if ph.energy { u[i] } else { 0.0 }))
+            .collect();
+        d.pressure.clear();
+        d.cs.clear();
+        d.pressure.extend(pc.iter().map(|x| x.0));
+        d.cs.extend(pc.iter().map(|x| x.1));
+        if ph.switch {
+            update_alpha(&mut st.parts, &d.divv, &d.divv_prev, &d.curlv, &d.cs, dt_prev, prm.alpha, prm.alphamax);
+        }
+        self.timers.stop(Pass::Density, t);
+
+        let t = self.timers.start();
+        self.tree.refit(&st.parts.pos, &st.parts.h);
+        self.fin.rho.clone_from(&d.rho);
+        self.fin.omega.clone_from(&d.omega);
+        self.fin.pressure.clone_from(&d.pressure);
+        self.fin.cs.clone_from(&d.cs);
+        let opts = ForceOpts {
+            beta: prm.beta,
+            energy: ph.energy,
+            alphau: if ph.conductivity { prm.alphau } else { 0.0 },
+            cond_vsig_velocity: ph.gravity,
+        };
+        force(&st.parts, &self.tree, &st.domain, &self.fin, opts, &mut self.fout);
+        d.acc.clone_from(&self.fout.acc);
+        d.dudt.clone_from(&self.fout.dudt);
+        d.vsigmax.clone_from(&self.fout.vsigmax);
+        self.timers.stop(Pass::Force, t);
+        Ok(())
+    }
+
+    /// The next timestep: min over moving particles of the Courant and force criteria
+    /// (Price et al. 2018 eqs. 72–74). Returns (dt, particle index, which criterion).
+    pub fn timestep(&self, st: &State, prm: &Params) -> (f64, usize, &'static str) {
+        let p = &st.parts;
+        let d = &st.derived;
+        (0..p.len())
+            .into_par_iter()
+            .filter(|&i| p.is_active(i))
+            .map(|i| {
+                let h = p.h[i];
+                let vs = d.vsigmax[i];
+                let dtc = if vs > 0.0 { prm.c_cour * h / vs } else { f64::INFINITY };
+                let a = d.acc[i].norm();
+                let dtf = if a > 0.0 { prm.c_force * (h / a).sqrt() } else { f64::INFINITY };
+                if dtc <= dtf { (dtc, i, "Courant") } else { (dtf, i, "force") }
+            })
+            .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
+            .unwrap_or((f64::INFINITY, 0, "none"))
+    }
+
+    /// Advance the state by dt (derivatives must be current on entry and are current on exit).
+    pub fn step(&mut self, st: &mut State, prm: &Params, ph: &Physics, dt: f64) -> Result<()> {
+        self.rebuild(st);
+        let t = self.timers.start();
+        let hdt = 0.5 * dt;
+        let n = st.parts.len();
+        let p = &mut st.parts;
+        let d = &st.derived;
+        let dom = &st.domain;
+        self.vhalf.resize(n, V3::zeros());
+        let active: Vec<bool> = (0..n).map(|i| p.is_active(i)).collect();
+        // kick ½, drift, predict v*
+        p.vel
+            .par_iter_mut()
+            .zip(p.pos.par_iter_mut())
+            .zip(self.vhalf.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, ((v, x), vh))| {
+                if !active[i] {
+                    *vh = *v;
+                    return;
+                }
+                *vh = *v + d.acc[i] * hdt;
+                *x += *vh * dt;
+                dom.wrap(x);
+                *v = *vh + d.acc[i] * hdt;
+            });
+        if ph.energy {
+            self.uhalf.resize(n, 0.0);
+            p.u.par_iter_mut().zip(self.uhalf.par_iter_mut()).enumerate().for_each(|(i, (u, uh))| {
+                if !active[i] {
+                    *uh = *u;
+                    return;
+                }
+                *uh = *u + d.dudt[i] * hdt;
+                *u = *uh + d.dudt[i] * hdt;
+            });
+        }
+        st.time += dt;
+        self.timers.stop(Pass::Integrate, t);
+        self.derivs(st, prm, ph, dt)?;
+        // correct with the new accelerations
+        let t = self.timers.start();
+        let p = &mut st.parts;
+        let d = &st.derived;
+        p.vel.par_iter_mut().enumerate().for_each(|(i, v)| {
+            if active[i] {
+                *v = self.vhalf[i] + d.acc[i] * hdt;
+            }
+        });
+        if ph.energy {
+            p.u.par_iter_mut().enumerate().for_each(|(i, u)| {
+                if active[i] {
+                    *u = self.uhalf[i] + d.dudt[i] * hdt;
+                }
+            });
+        }
+        self.timers.stop(Pass::Integrate, t);
+        check_finite(st)
+    }
+}
+
+/// After each step: any non-finite or negative ρ, u, h, position or velocity stops the run.
+pub fn check_finite(st: &State) -> Result<()> {
+    let p = &st.parts;
+    let bad = (0..p.len()).into_par_iter().find_first(|&i| {
+        if p.h[i] < 0.0 {
+            return false;
+        }
+        !(p.pos[i].iter().all(|x| x.is_finite())
+            && p.vel[i].iter().all(|x| x.is_finite())
+            && p.h[i].is_finite()
+            && st.derived.rho.get(i).is_none_or(|r| r.is_finite() && *r > 0.0)
+            && p.u.get(i).is_none_or(|u| u.is_finite() && *u >= 0.0))
+    });
+    if let Some(i) = bad {
+        let u = p.u.get(i).copied();
+        return Err(Error::Run(format!(
+            "non-finite or negative value for particle {} at t = {}: x = {:?}, v = {:?}, h = {}, rho = {:?}, u = {:?}",
+            p.iorig[i],
+            st.time,
+            p.pos[i].as_slice(),
+            p.vel[i].as_slice(),
+            p.h[i],
+            st.derived.rho.get(i),
+            u
+        )));
+    }
+    Ok(())
+}

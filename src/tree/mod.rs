@@ -1,0 +1,8 @@
+//! The kd-tree: build (median splits, particles reordered along the tree), refit of node boxes
+//! and h_max after particles move, and neighbour-candidate queries that know about periodic axes.
+
+mod build;
+mod query;
+
+pub use build::{LEAF_SIZE, Node, Tree};
+pub use query::{box_gap2, candidates};

@@ -1,0 +1,64 @@
+//! Neighbour-candidate queries: every particle whose node box lies within a radius of a query box
+//! (optionally widened by the node's own 2 h_max, for the symmetric force pass). Candidates are
+//! then filtered by exact distance in the density and force loops.
+
+use super::{Node, Tree};
+use crate::boundary::Domain;
+
+/// Squared gap between two axis-aligned boxes given by centre and half-width, with the minimum
+/// image along periodic axes.
+#[inline]
+pub fn box_gap2(dom: &Domain, ca: &[f64; 3], ha: &[f64; 3], cb: &[f64; 3], hb: &[f64; 3]) -> f64 {
+    let mut g2 = 0.0;
+    for k in 0..3 {
+        let mut dc = ca[k] - cb[k];
+        if dom.periodic[k] {
+            let l = dom.max[k] - dom.min[k];
+            dc -= l * (dc / l).round();
+        }
+        let gap = dc.abs() - ha[k] - hb[k];
+        if gap > 0.0 {
+            g2 += gap * gap;
+        }
+    }
+    g2
+}
+
+/// Append to `out` the particles of every leaf within `radius` of the box (centre `c`,
+/// half-widths `hw`); with `use_node_h`, a node is also opened when it lies within 2 h_max of
+/// the box (its particles may reach into the box). `stack` is caller-owned scratch.
+pub fn candidates(
+    tree: &Tree,
+    dom: &Domain,
+    c: &[f64; 3],
+    hw: &[f64; 3],
+    radius: f64,
+    use_node_h: bool,
+    stack: &mut Vec<u32>,
+    out: &mut Vec<u32>,
+) {
+    out.clear();
+    if tree.nodes.is_empty() {
+        return;
+    }
+    stack.clear();
+    stack.push(0);
+    while let Some(k) = stack.pop() {
+        let nd: &Node = &tree.nodes[k as usize];
+        let r = if use_node_h {
+            radius.max(2.0 * nd.hmax)
+        } else {
+            radius
+        };
+        if box_gap2(dom, c, hw, &nd.centre(), &nd.half()) >= r * r {
+            continue;
+        }
+        if nd.is_leaf() {
+            out.extend(nd.start..nd.start + nd.count);
+        } else {
+            // right pushed first so the left subtree comes out first: candidate order is fixed
+            stack.push(nd.right);
+            stack.push(k + 1);
+        }
+    }
+}
