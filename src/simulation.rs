@@ -101,12 +101,8 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
     let header_gamma = st.eos.gamma();
     st.eos = eos_from_params(&st, &prm, header_gamma)?;
     st.hfact = prm.hfact;
-    if st.parts.alpha.iter().all(|&a| a == 0.0) && prm.alphamax > prm.alpha && st.get_conserv > 0.0 {
-        // a fresh start with the switch: start at α_max so that shocks present at t = 0 are
-        // captured before the switch has a d(∇·v)/dt to work with
-        st.parts.alpha.iter_mut().for_each(|a| *a = prm.alphamax);
-    }
-    if !(prm.alphamax > prm.alpha) {
+    if !(prm.alphamax > prm.alpha) || st.get_conserv > 0.0 {
+        // constant α, or a fresh start: every particle starts at α_min and the switch raises it
         st.parts.alpha.iter_mut().for_each(|a| *a = prm.alpha);
     }
     let ph = Physics::decide(&st, &prm);

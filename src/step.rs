@@ -110,7 +110,21 @@ impl Engine {
                 let dtc = if vs > 0.0 { prm.c_cour * h / vs } else { f64::INFINITY };
                 let a = d.acc[i].norm();
                 let dtf = if a > 0.0 { prm.c_force * (h / a).sqrt() } else { f64::INFINITY };
-                if dtc <= dtf { (dtc, i, "Courant") } else { (dtf, i, "force") }
+                // energy: u may not fall by more than a fraction C_cour per step (keeps u > 0
+                // and the steep start of a blast accurate)
+                let dtu = if !d.dudt.is_empty() && d.dudt[i] < 0.0 {
+                    prm.c_cour * p.u[i] / -d.dudt[i]
+                } else {
+                    f64::INFINITY
+                };
+                let mut best = (dtc, i, "Courant");
+                if dtf < best.0 {
+                    best = (dtf, i, "force");
+                }
+                if dtu < best.0 {
+                    best = (dtu, i, "energy");
+                }
+                best
             })
             .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
             .unwrap_or((f64::INFINITY, 0, "none"))

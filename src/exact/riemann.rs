@@ -164,3 +164,28 @@ mod tests {
         assert!((rr.rho - 0.229806).abs() < 2e-6);
     }
 }
+
+/// Volume-weighted L1 errors of ρ, v_x and P of the gas particles with x in (xmin, xmax)
+/// against the exact solution at time t with the interface at x = 0:
+/// Σ (m/ρ)|q − q_exact| / Σ (m/ρ) (as the Phantom reference README measures them).
+pub fn l1_errors(st: &crate::state::State, exact: &Riemann, xmin: f64, xmax: f64) -> [f64; 3] {
+    use crate::particles::IGAS;
+    let p = &st.parts;
+    let mut e = [0.0; 3];
+    let mut vol = 0.0;
+    for i in 0..p.len() {
+        let x = p.pos[i][0];
+        if p.itype[i] != IGAS || p.h[i] <= 0.0 || x <= xmin || x >= xmax {
+            continue;
+        }
+        let rho = st.rho_from_h(i);
+        let pr = st.eos.pressure_cs(rho, p.u[i]).0;
+        let ex = exact.sample(x / st.time);
+        let w = p.mass(i) / rho;
+        vol += w;
+        e[0] += w * (rho - ex.rho).abs();
+        e[1] += w * (p.vel[i][0] - ex.u).abs();
+        e[2] += w * (pr - ex.p).abs();
+    }
+    e.map(|x| x / vol)
+}

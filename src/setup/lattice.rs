@@ -38,3 +38,40 @@ pub fn close_packed(min: V3, nx: usize, ny: usize, nz: usize, dx: f64) -> Vec<V3
 pub fn even_count(l: f64, d: f64) -> usize {
     (((l / d) / 2.0).round() as usize).max(1) * 2
 }
+
+/// ρ_SPH / ρ_true for a particle deep inside an infinite close-packed lattice, with the h–ρ
+/// relation h = h_fact (m/ρ)^{1/3} solved exactly (cubic spline). The kernel estimate of a
+/// lattice's density is biased (−0.29% at h_fact = 1.2); setups divide the particle mass by this
+/// factor so that the SPH density of the unperturbed state is the one asked for.
+pub fn close_packed_density_bias(hfact: f64) -> f64 {
+    let dx = 1.0;
+    let n_true = 2f64.sqrt() / (dx * dx * dx);
+    let pts = close_packed(V3::new(-8.0, -8.0 * dy_of(dx), -8.0 * dz_of(dx)), 16, 16, 16, dx);
+    // the lattice site nearest the middle serves as the probe
+    let centre = pts
+        .iter()
+        .min_by(|a, b| a.norm_squared().total_cmp(&b.norm_squared()))
+        .copied()
+        .unwrap_or_default();
+    let mut h = hfact * (1.0 / n_true).cbrt();
+    let mut nsum = n_true;
+    for _ in 0..200 {
+        nsum = pts.iter().map(|p| crate::kernel::w((p - centre).norm(), h)).sum();
+        let hn = hfact * (1.0 / nsum).cbrt();
+        if ((hn - h) / h).abs() < 1e-13 {
+            break;
+        }
+        h = hn;
+    }
+    nsum / n_true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    #[test]
+    fn close_packed_bias_matches_direct_sum() {
+        // independent check by a Python lattice sum: 0.997084 at h_fact = 1.2
+        assert!((close_packed_density_bias(1.2) - 0.997084).abs() < 2e-5);
+    }
+}

@@ -42,7 +42,7 @@ pub fn build(sp: &SceneParams) -> Result<SetupOut> {
     let left = close_packed(min_l, nx, ny, ny, dxl);
     let right = close_packed(V3::new(0.0, -0.5 * ly, -0.5 * lz), nx / k, ny / k, ny / k, dxr);
     let vol_l = 0.5 * ly * lz;
-    let m = rho_l * vol_l / left.len() as f64;
+    let m = rho_l * vol_l / left.len() as f64 / super::lattice::close_packed_density_bias(HFACT);
     let h_l = HFACT * (m / rho_l).cbrt();
     let h_r = HFACT * (m / rho_r).cbrt();
     let mut p = Particles::default();
