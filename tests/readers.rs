@@ -1,0 +1,129 @@
+//! The real readers: Splash 3.6.0 (Debian `splash`) and sarracen (PyPI) load our dumps and report
+//! our particle counts, time, units and values (../shared/docs/reading-dumps-with-splash-and-sarracen.md).
+//! Missing readers skip with a message on a user's machine and fail under CI.
+
+mod common;
+use sph::io::snapshot::read_state;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn need(what: &str) -> bool {
+    if std::env::var("CI").as_deref() == Ok("true") {
+        panic!("{what} is missing under CI");
+    }
+    eprintln!("SKIP: {what} not found (run scripts/test.sh to install it)");
+    false
+}
+
+fn python() -> Option<PathBuf> {
+    let p = std::env::var("SPH_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|_| Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv-readers/bin/python"));
+    let ok = p.exists()
+        && Command::new(&p)
+            .args(["-c", "import sarracen"])
+            .output()
+            .is_ok_and(|o| o.status.success());
+    ok.then_some(p)
+}
+
+/// A short Sod run: a t = 0 dump and one after a few steps (with boundary particles, u, α, ∇·v).
+fn make_dumps(name: &str) -> (PathBuf, Vec<PathBuf>) {
+    let dir = common::scratch(name);
+    let inp = common::setup_scene(&dir, "sod", "rd", &[("nx", "16"), ("ny", "8"), ("tmax", "0.02"), ("dtmax", "0.01")]);
+    let s = sph::simulation::run(&inp, &common::quiet()).unwrap();
+    (dir, s.dumps)
+}
+
+#[test]
+fn splash_reads_our_dumps() {
+    if Command::new("splash").arg("--version").output().is_err() && !need("splash") {
+        return;
+    }
+    let (dir, dumps) = make_dumps("splash");
+    let dump = dumps.last().unwrap();
+    let st = read_state(dump).unwrap();
+    let tmp = dir.join("splash");
+    std::fs::create_dir_all(&tmp).unwrap();
+    std::os::unix::fs::symlink(dump, tmp.join("d00001")).unwrap();
+    let out = Command::new("timeout")
+        .args(["120", "splash", "-f", "phantom", "to", "csv", "--codeunits", "d00001"])
+        .current_dir(&tmp)
+        .stdin(std::process::Stdio::null())
+        .output()
+        .unwrap();
+    let log = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "splash failed: {log}");
+    assert!(!log.contains("ERROR") && !log.contains("error") && !log.contains("END OF FILE"), "{log}");
+    let ngas = st.parts.count_of_type(1);
+    let nb = st.parts.count_of_type(3);
+    let count = |label: &str| -> usize {
+        let i = log.find(label).unwrap_or_else(|| panic!("no '{label}' in: {log}"));
+        let rest = log[i + label.len()..].trim_start();
+        rest.split(|c: char| !c.is_ascii_digit()).next().unwrap().parse().unwrap()
+    };
+    assert_eq!(count("n(gas) ="), ngas);
+    assert_eq!(count("n(ghost) ="), nb, "boundary particles are Splash's 'ghost' type");
+    let csv = std::fs::read_to_string(tmp.join("d00001.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.trim().parse().unwrap_or(f64::NAN)).collect())
+        .collect();
+    assert_eq!(rows.len(), st.parts.len());
+    // splash writes gas first, then the other types; match by position
+    let mut by_pos: Vec<(i64, i64, i64, usize)> = (0..st.parts.len())
+        .map(|i| {
+            let p = st.parts.pos[i];
+            ((p[0] * 1e9) as i64, (p[1] * 1e9) as i64, (p[2] * 1e9) as i64, i)
+        })
+        .collect();
+    by_pos.sort();
+    for r in &rows {
+        let key = ((r[0] * 1e9) as i64, (r[1] * 1e9) as i64, (r[2] * 1e9) as i64);
+        let k = by_pos.binary_search_by(|e| (e.0, e.1, e.2).cmp(&key)).expect("splash row matches a particle");
+        let i = by_pos[k].3;
+        let rho = st.rho_from_h(i);
+        assert!((r[4] - st.parts.h[i] as f32 as f64).abs() <= 1e-6 * r[4].abs(), "h");
+        assert!((r[5] - rho).abs() <= 1e-5 * rho, "density {} vs {rho}", r[5]);
+        assert!((r[6] - st.parts.vel[i][0]).abs() <= 1e-13 + 1e-13 * r[6].abs(), "vx");
+        assert!((r[9] - st.parts.u[i]).abs() <= 1e-13 * st.parts.u[i].abs(), "u");
+    }
+    assert!(log.contains("time =") && log.contains("hfact =  1.20"), "{log}");
+}
+
+#[test]
+fn sarracen_reads_our_dumps() {
+    let Some(py) = python() else {
+        need("python with sarracen");
+        return;
+    };
+    let (_dir, dumps) = make_dumps("sarracen");
+    let dump = dumps.last().unwrap();
+    let st = read_state(dump).unwrap();
+    let script = r#"
+import sys, warnings; warnings.simplefilter("ignore"); import sarracen, numpy as np
+res = sarracen.read_phantom(sys.argv[1])
+gas = res[0] if isinstance(res, list) else res
+p = gas.params
+gas.calc_density()
+print(len(gas), repr(float(p["time"])), repr(float(p["udist"])), repr(float(p["hfact"])), p["nparttot"])
+print(repr(float(gas["rho"].sum())), repr(float(gas["u"].sum())), repr(float(gas["vx"].abs().sum())))
+"#;
+    let out = Command::new(py).args(["-c", script, dump.to_str().unwrap()]).output().unwrap();
+    let so = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "sarracen failed: {}", String::from_utf8_lossy(&out.stderr));
+    let l: Vec<Vec<&str>> = so.lines().map(|x| x.split_whitespace().collect()).collect();
+    assert_eq!(l[0][0].parse::<usize>().unwrap(), st.parts.len());
+    assert_eq!(l[0][1].parse::<f64>().unwrap(), st.time);
+    assert_eq!(l[0][2].parse::<f64>().unwrap(), st.units.udist);
+    assert_eq!(l[0][3].parse::<f64>().unwrap(), 1.2);
+    assert_eq!(l[0][4].parse::<usize>().unwrap(), st.parts.len());
+    let rho: f64 = (0..st.parts.len()).map(|i| st.rho_from_h(i)).sum();
+    let u: f64 = st.parts.u.iter().sum();
+    let vx: f64 = st.parts.vel.iter().map(|v| v[0].abs()).sum();
+    let rel = |a: &str, b: f64| (a.parse::<f64>().unwrap() - b).abs() / b.abs().max(1e-300);
+    assert!(rel(l[1][0], rho) < 1e-5, "rho sum");
+    assert!(rel(l[1][1], u) < 1e-12, "u sum");
+    assert!(rel(l[1][2], vx) < 1e-12, "vx sum");
+}

@@ -1,0 +1,52 @@
+//! Sod shock tube at t = 0.2 against the exact Riemann solution (L1 norms over −0.4 < x < 0.4,
+//! volume-weighted, as the Phantom reference measures them); results independent of threads.
+
+mod common;
+use sph::exact::riemann::{GasState, Riemann, l1_errors};
+use sph::io::snapshot::{read_dump, read_state};
+use sph::simulation::run;
+
+fn exact() -> Riemann {
+    Riemann::new(
+        GasState { rho: 1.0, u: 0.0, p: 1.0 },
+        GasState { rho: 0.125, u: 0.0, p: 0.1 },
+        5.0 / 3.0,
+    )
+}
+
+#[test]
+fn sod_nx64_l1_norms() {
+    let dir = common::scratch("sod64");
+    let inp = common::setup_scene(&dir, "sod", "sod", &[("nx", "64"), ("dtmax", "0.1")]);
+    let s = run(&inp, &common::quiet()).unwrap();
+    let st = read_state(s.dumps.last().unwrap()).unwrap();
+    assert!((st.time - 0.2).abs() < 1e-12);
+    let e = l1_errors(&st, &exact(), -0.4, 0.4);
+    eprintln!("Sod nx=64: L1 rho {:.4e} vx {:.4e} P {:.4e} ({} steps, {:.1} s)", e[0], e[1], e[2], s.steps, s.wall);
+    // Phantom (quintic, h_fact 1.0): 1.10e-2, 2.35e-2, 8.84e-3
+    assert!(e[0] <= 1.2e-2, "L1(rho) = {}", e[0]);
+    assert!(e[1] <= 2.5e-2, "L1(vx) = {}", e[1]);
+    assert!(e[2] <= 1.0e-2, "L1(P) = {}", e[2]);
+    // mass: every particle is still there with its mass
+    let st0 = read_state(&s.dumps[0]).unwrap();
+    assert_eq!(st0.parts.len(), st.parts.len());
+    let m0: f64 = (0..st0.parts.len()).map(|i| st0.parts.mass(i)).sum();
+    let m1: f64 = (0..st.parts.len()).map(|i| st.parts.mass(i)).sum();
+    assert_eq!(m0, m1);
+}
+
+#[test]
+fn results_identical_with_one_and_two_threads() {
+    let mut dumps = Vec::new();
+    for nt in [1, 2] {
+        let dir = common::scratch(&format!("sodthreads{nt}"));
+        let inp = common::setup_scene(&dir, "sod", "t", &[("nx", "16"), ("ny", "8"), ("tmax", "0.05"), ("dtmax", "0.05")]);
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(nt).build().unwrap();
+        let s = pool.install(|| run(&inp, &common::quiet()).unwrap());
+        let mut d = read_dump(s.dumps.last().unwrap()).unwrap();
+        d.fileid.clear(); // holds the wall-clock date
+        dumps.push((d, std::fs::read_to_string(dir.join("t01.ev")).unwrap()));
+    }
+    assert!(dumps[0].0 == dumps[1].0, "dumps differ between 1 and 2 threads");
+    assert_eq!(dumps[0].1, dumps[1].1, ".ev files differ between 1 and 2 threads");
+}
