@@ -26,6 +26,23 @@ pub struct Engine {
     vhalf: Vec<V3>,
     uhalf: Vec<f64>,
     pub timers: Timers,
+    /// Leading-order energy error of the last step relative to the energy scale, and the dt it
+    /// was made with (for the energy-error timestep control).
+    pub last_energy_err: f64,
+    pub last_dt: f64,
+}
+
+/// Largest leading-order energy error allowed per step, relative to the total energy (adiabatic
+/// runs). KDK's energy error over one step is ⅛ dt² Δ(Σ m |a|²) to leading order (from
+/// v^{n+1} − v^n = ½dt(a^n + a^{n+1}) and the semi-discrete conservation Σ m (v·a + du/dt) = 0);
+/// it matters only while accelerations change fast, e.g. the first steps of a blast wave.
+pub const ENERGY_TOL_PER_STEP: f64 = 1e-5;
+
+/// Σ m |a|² in a fixed order.
+fn sum_ma2(st: &State) -> f64 {
+    let p = &st.parts;
+    let a = &st.derived.acc;
+    crate::parallel::det_sum(p.len(), |i| if p.is_active(i) { p.mass(i) * a[i].norm_squared() } else { 0.0 })
 }
 
 impl Engine {
@@ -127,6 +144,16 @@ impl Engine {
                 best
             })
             .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
+            .map(|best| {
+                // energy-error control: the error per step scales as dt³
+                if self.last_energy_err > ENERGY_TOL_PER_STEP && self.last_dt > 0.0 {
+                    let dte = self.last_dt * (ENERGY_TOL_PER_STEP / self.last_energy_err).cbrt();
+                    if dte < best.0 {
+                        return (dte, best.1, "energy error");
+                    }
+                }
+                best
+            })
             .unwrap_or((f64::INFINITY, 0, "none"))
     }
 
@@ -134,6 +161,7 @@ impl Engine {
     pub fn step(&mut self, st: &mut State, prm: &Params, ph: &Physics, dt: f64) -> Result<()> {
         self.rebuild(st);
         let t = self.timers.start();
+        let ma2_old = if ph.energy { sum_ma2(st) } else { 0.0 };
         let hdt = 0.5 * dt;
         let n = st.parts.len();
         let p = &mut st.parts;
@@ -186,6 +214,12 @@ impl Engine {
                     *u = self.uhalf[i] + d.dudt[i] * hdt;
                 }
             });
+        }
+        if ph.energy {
+            let e = crate::energies::totals(st);
+            let scale = (e.ekin + e.etherm + e.epot.abs()).max(1e-300);
+            self.last_energy_err = 0.125 * dt * dt * (sum_ma2(st) - ma2_old).abs() / scale;
+            self.last_dt = dt;
         }
         self.timers.stop(Pass::Integrate, t);
         check_finite(st)
