@@ -1,121 +1,176 @@
-//! The M4 cubic spline kernel in 3D (support 2h) — physics.md "Kernel"; Price (2012) eq. 6.
+//! SPH kernels in 3D — physics.md "Kernel"; Price (2012) §2.1. The M4 cubic spline (support 2h,
+//! h_fact = 1.2, ≈ 58 neighbours) is the default; the M6 quintic spline (support 3h, h_fact = 1.0,
+//! ≈ 113 neighbours) is what Phantom's shock-tube setup is built with.
 //!
-//! W(r, h) = f(q) / (π h³), q = r/h. Everything is written in q so that the density and force
-//! loops compute q once per pair.
+//! W(r, h) = C f(q) / h³, q = r/h; ∇_a W_ab = r̂ F with F = C f'(q) / h⁴;
+//! ∂W/∂h = −C [3 f(q) + q f'(q)] / h⁴. The loops are generic over [`Kernel`], so each kernel gets
+//! its own compiled inner loops with no per-pair branch on the kind.
 
 use std::f64::consts::PI;
 
-/// Kernel support in units of h.
-pub const RADKERN: f64 = 2.0;
-pub const RADKERN2: f64 = RADKERN * RADKERN;
-/// Normalisation of f(q) in 3D.
-pub const CNORM: f64 = 1.0 / PI;
-
-/// f(q), the dimensionless kernel shape.
-#[inline(always)]
-pub fn f(q: f64) -> f64 {
-    if q < 1.0 {
-        1.0 - 1.5 * q * q + 0.75 * q * q * q
-    } else if q < 2.0 {
-        let t = 2.0 - q;
-        0.25 * t * t * t
-    } else {
-        0.0
+pub trait Kernel: Copy + Send + Sync + 'static {
+    /// Support radius in units of h.
+    const RADKERN: f64;
+    const RADKERN2: f64 = Self::RADKERN * Self::RADKERN;
+    /// Normalisation C of f(q) in 3D.
+    const CNORM: f64;
+    /// f(q) and f'(q).
+    fn f_and_df(q: f64) -> (f64, f64);
+    fn df(q: f64) -> f64 {
+        Self::f_and_df(q).1
+    }
+    fn w(r: f64, h: f64) -> f64 {
+        Self::CNORM * Self::f_and_df(r / h).0 / (h * h * h)
+    }
+    fn grad_w(r: f64, h: f64) -> f64 {
+        Self::CNORM * Self::df(r / h) / (h * h * h * h)
+    }
+    fn dw_dh(r: f64, h: f64) -> f64 {
+        let q = r / h;
+        let (f, df) = Self::f_and_df(q);
+        -Self::CNORM * (3.0 * f + q * df) / (h * h * h * h)
     }
 }
 
-/// f'(q) = df/dq.
-#[inline(always)]
-pub fn df(q: f64) -> f64 {
-    if q < 1.0 {
-        -3.0 * q + 2.25 * q * q
-    } else if q < 2.0 {
-        let t = 2.0 - q;
-        -0.75 * t * t
-    } else {
-        0.0
+/// M4 cubic spline: f = 1 − 3/2 q² + 3/4 q³ (q < 1); ¼ (2 − q)³ (q < 2); C = 1/π.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Cubic;
+
+impl Kernel for Cubic {
+    const RADKERN: f64 = 2.0;
+    const CNORM: f64 = 1.0 / PI;
+    #[inline(always)]
+    fn f_and_df(q: f64) -> (f64, f64) {
+        if q < 1.0 {
+            let q2 = q * q;
+            (1.0 - 1.5 * q2 + 0.75 * q2 * q, -3.0 * q + 2.25 * q2)
+        } else if q < 2.0 {
+            let t = 2.0 - q;
+            (0.25 * t * t * t, -0.75 * t * t)
+        } else {
+            (0.0, 0.0)
+        }
+    }
+    #[inline(always)]
+    fn df(q: f64) -> f64 {
+        if q < 1.0 {
+            -3.0 * q + 2.25 * q * q
+        } else if q < 2.0 {
+            let t = 2.0 - q;
+            -0.75 * t * t
+        } else {
+            0.0
+        }
     }
 }
 
-/// f(q) and f'(q) together (one branch for both).
-#[inline(always)]
-pub fn f_and_df(q: f64) -> (f64, f64) {
-    if q < 1.0 {
-        let q2 = q * q;
-        (1.0 - 1.5 * q2 + 0.75 * q2 * q, -3.0 * q + 2.25 * q2)
-    } else if q < 2.0 {
-        let t = 2.0 - q;
-        (0.25 * t * t * t, -0.75 * t * t)
-    } else {
-        (0.0, 0.0)
+/// M6 quintic spline: f = (3−q)⁵ − 6(2−q)⁵ + 15(1−q)⁵ with terms dropped beyond their
+/// support; C = 1/(120π).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Quintic;
+
+impl Kernel for Quintic {
+    const RADKERN: f64 = 3.0;
+    const CNORM: f64 = 1.0 / (120.0 * PI);
+    #[inline(always)]
+    fn f_and_df(q: f64) -> (f64, f64) {
+        let p5 = |t: f64| {
+            let t2 = t * t;
+            (t2 * t2 * t, -5.0 * t2 * t2)
+        };
+        if q < 1.0 {
+            let (a, da) = p5(3.0 - q);
+            let (b, db) = p5(2.0 - q);
+            let (c, dc) = p5(1.0 - q);
+            (a - 6.0 * b + 15.0 * c, da - 6.0 * db + 15.0 * dc)
+        } else if q < 2.0 {
+            let (a, da) = p5(3.0 - q);
+            let (b, db) = p5(2.0 - q);
+            (a - 6.0 * b, da - 6.0 * db)
+        } else if q < 3.0 {
+            p5(3.0 - q)
+        } else {
+            (0.0, 0.0)
+        }
     }
 }
 
-/// W(r, h).
-#[inline]
+/// The run-time choice of kernel (`.in` key `kernel`, default cubic).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum KernelKind {
+    #[default]
+    Cubic,
+    Quintic,
+}
+
+impl KernelKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            KernelKind::Cubic => "cubic",
+            KernelKind::Quintic => "quintic",
+        }
+    }
+    pub fn parse(s: &str) -> Option<Self> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "cubic" | "m4" => Some(KernelKind::Cubic),
+            "quintic" | "m6" => Some(KernelKind::Quintic),
+            _ => None,
+        }
+    }
+    pub fn radkern(self) -> f64 {
+        match self {
+            KernelKind::Cubic => Cubic::RADKERN,
+            KernelKind::Quintic => Quintic::RADKERN,
+        }
+    }
+}
+
+/// Cubic-spline conveniences used outside the hot loops.
 pub fn w(r: f64, h: f64) -> f64 {
-    CNORM * f(r / h) / (h * h * h)
-}
-
-/// F(r, h) with ∇_a W_ab = r̂ F: F = f'(q) / (π h⁴).
-#[inline]
-pub fn grad_w(r: f64, h: f64) -> f64 {
-    CNORM * df(r / h) / (h * h * h * h)
-}
-
-/// ∂W/∂h = −[3 f(q) + q f'(q)] / (π h⁴).
-#[inline]
-pub fn dw_dh(r: f64, h: f64) -> f64 {
-    let q = r / h;
-    let (fq, dfq) = f_and_df(q);
-    -CNORM * (3.0 * fq + q * dfq) / (h * h * h * h)
+    Cubic::w(r, h)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// ∫ W dV = 1 (radial quadrature, Simpson).
-    #[test]
-    fn normalised() {
-        let n = 20000;
+    fn check<K: Kernel>() {
+        // ∫ W dV = 1 (Simpson in r)
+        let n = 30000;
         let h = 0.7;
-        let dr = RADKERN * h / n as f64;
+        let dr = K::RADKERN * h / n as f64;
         let mut s = 0.0;
         for i in 0..=n {
             let r = i as f64 * dr;
-            let wgt = if i == 0 || i == n {
-                1.0
-            } else if i % 2 == 1 {
-                4.0
-            } else {
-                2.0
-            };
-            s += wgt * 4.0 * PI * r * r * w(r, h);
+            let wgt = if i == 0 || i == n { 1.0 } else if i % 2 == 1 { 4.0 } else { 2.0 };
+            s += wgt * 4.0 * PI * r * r * K::w(r, h);
         }
         s *= dr / 3.0;
         assert!((s - 1.0).abs() < 1e-10, "∫W = {s}");
-    }
-
-    /// F is the derivative of W, and ∂W/∂h matches a finite difference.
-    #[test]
-    fn gradients_match_finite_differences() {
-        let h = 1.3;
-        for i in 1..40 {
-            let r = i as f64 * 0.065;
+        // F and ∂W/∂h against finite differences
+        for i in 1..60 {
+            let r = i as f64 * K::RADKERN * h / 60.0;
             let e = 1e-6;
-            let fd = (w(r + e, h) - w(r - e, h)) / (2.0 * e);
-            assert!((grad_w(r, h) - fd).abs() < 1e-7, "r={r}");
-            let fdh = (w(r, h + e) - w(r, h - e)) / (2.0 * e);
-            assert!((dw_dh(r, h) - fdh).abs() < 1e-7, "r={r}");
+            let fd = (K::w(r + e, h) - K::w(r - e, h)) / (2.0 * e);
+            assert!((K::grad_w(r, h) - fd).abs() < 1e-6, "r={r}");
+            let fdh = (K::w(r, h + e) - K::w(r, h - e)) / (2.0 * e);
+            assert!((K::dw_dh(r, h) - fdh).abs() < 1e-6, "r={r}");
+        }
+        // smooth at the breaks
+        for q in 1..(K::RADKERN as usize + 1) {
+            let q = q as f64;
+            let (a, da) = K::f_and_df(q - 1e-12);
+            let (b, db) = K::f_and_df(q + 1e-12);
+            assert!((a - b).abs() < 1e-9 && (da - db).abs() < 1e-8);
         }
     }
 
     #[test]
-    fn continuous_at_breaks() {
-        for q in [1.0f64, 2.0] {
-            assert!((f(q - 1e-12) - f(q + 1e-12)).abs() < 1e-10);
-            assert!((df(q - 1e-12) - df(q + 1e-12)).abs() < 1e-10);
-        }
+    fn cubic_normalised_and_consistent() {
+        check::<Cubic>();
+    }
+    #[test]
+    fn quintic_normalised_and_consistent() {
+        check::<Quintic>();
     }
 }

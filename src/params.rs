@@ -57,6 +57,8 @@ pub struct Params {
     pub track_lum: bool,
     pub calc_erot: bool,
     pub gw: bool,
+    /// SPH kernel (sph's own key; written only when not the default cubic).
+    pub kernel: crate::kernel::KernelKind,
 }
 
 impl Default for Params {
@@ -109,6 +111,7 @@ impl Default for Params {
             track_lum: false,
             calc_erot: false,
             gw: false,
+            kernel: crate::kernel::KernelKind::Cubic,
         }
     }
 }
@@ -206,6 +209,10 @@ impl Params {
             "track_lum" => self.track_lum = logical(v)?,
             "calc_erot" => self.calc_erot = logical(v)?,
             "gw" => self.gw = logical(v)?,
+            "kernel" => {
+                self.kernel = crate::kernel::KernelKind::parse(v)
+                    .ok_or_else(|| format!("'kernel' expects cubic or quintic, found '{v}'"))?
+            }
             k if ACCEPTED_INERT.contains(&k) => {}
             _ => return Ok(false),
         }
@@ -317,6 +324,9 @@ impl Params {
         s += &real_line("tolv", self.tolv, "tolerance on v iterations in timestepping");
         if layout.gravity {
             s += &real_line("tree_accuracy", self.tree_accuracy, "tree opening criterion (0.0-1.0)");
+        }
+        if self.kernel != crate::kernel::KernelKind::Cubic {
+            s += &string_line("kernel", self.kernel.name(), "SPH kernel (cubic or quintic; sph only)");
         }
         s += &real_line("hfact", self.hfact, "h in units of particle spacing [h = hfact(m/rho)^(1/3)]");
         s += &real_line("tolh", self.tolh, "tolerance on h-rho iterations");
@@ -446,7 +456,11 @@ mod tests {
         let bad = text.replace("     nmax =", "     foo =");
         let e = Params::parse(&bad, Path::new("iso.in")).unwrap_err().to_string();
         assert!(e.starts_with("iso.in:") && e.contains("unknown key 'foo'"), "{e}");
-        let bad = text.replace("tmax =   10.000", "tmax =  abc");
+        let bad: String = text
+            .lines()
+            .map(|l| if l.trim_start().starts_with("tmax =") { "tmax = abc".to_string() } else { l.to_string() })
+            .collect::<Vec<_>>()
+            .join("\n");
         let e = Params::parse(&bad, Path::new("iso.in")).unwrap_err().to_string();
         assert!(e.contains("'tmax' expects a real number"), "{e}");
     }

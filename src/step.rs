@@ -65,7 +65,7 @@ impl Engine {
         self.timers.stop(Pass::Tree, t);
 
         let t = self.timers.start();
-        density(&st.parts, &self.tree, &st.domain, st.hfact, prm.tolh, &mut self.dens)?;
+        density(&st.parts, &self.tree, &st.domain, prm.kernel, st.hfact, prm.tolh, &mut self.dens)?;
         st.parts.h.copy_from_slice(&self.dens.h);
         let d = &mut st.derived;
         std::mem::swap(&mut d.divv_prev, &mut d.divv);
@@ -104,6 +104,7 @@ impl Engine {
             energy: ph.energy,
             alphau: if ph.conductivity { prm.alphau } else { 0.0 },
             cond_vsig_velocity: ph.gravity,
+            kernel: prm.kernel,
         };
         force(&st.parts, &self.tree, &st.domain, &self.fin, opts, &mut self.fout);
         d.acc.clone_from(&self.fout.acc);

@@ -28,7 +28,7 @@ fn check(pos: Vec<V3>, dom: Domain, radius: f64) {
     let mut total = 0;
     for i in (0..pos.len()).step_by(7) {
         let c = [pos[i][0], pos[i][1], pos[i][2]];
-        candidates(&tree, &dom, &c, &[0.0; 3], radius, false, &mut stack, &mut out);
+        candidates(&tree, &dom, &c, &[0.0; 3], radius, 0.0, &mut stack, &mut out);
         let got: std::collections::HashSet<u32> = out.iter().copied().collect();
         for j in 0..pos.len() {
             if dom.sep(&pos[i], &pos[j]).norm() < radius {
@@ -83,7 +83,7 @@ fn h_rho_converges_on_a_lattice() {
     p.permute(&order);
     tree.refit(&p.pos, &p.h);
     let mut out = DensityOut::default();
-    density(&p, &tree, &dom, 1.2, 1e-4, &mut out).unwrap();
+    density(&p, &tree, &dom, sph::kernel::KernelKind::Cubic, 1.2, 1e-4, &mut out).unwrap();
     for i in 0..p.len() {
         assert!((out.rho[i] - 1.0).abs() < 1e-3, "rho = {}", out.rho[i]);
         assert!((out.h[i] - 1.2 * dx).abs() / (1.2 * dx) < 1e-3);

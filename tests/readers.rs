@@ -89,7 +89,7 @@ fn splash_reads_our_dumps() {
         assert!((r[6] - st.parts.vel[i][0]).abs() <= 1e-13 + 1e-13 * r[6].abs(), "vx");
         assert!((r[9] - st.parts.u[i]).abs() <= 1e-13 * st.parts.u[i].abs(), "u");
     }
-    assert!(log.contains("time =") && log.contains("hfact =  1.20"), "{log}");
+    assert!(log.contains("time =") && log.contains(&format!("hfact = {:5.2}", st.hfact)), "{log}");
 }
 
 #[test]
@@ -117,7 +117,7 @@ print(repr(float(gas["rho"].sum())), repr(float(gas["u"].sum())), repr(float(gas
     assert_eq!(l[0][0].parse::<usize>().unwrap(), st.parts.len());
     assert_eq!(l[0][1].parse::<f64>().unwrap(), st.time);
     assert_eq!(l[0][2].parse::<f64>().unwrap(), st.units.udist);
-    assert_eq!(l[0][3].parse::<f64>().unwrap(), 1.2);
+    assert_eq!(l[0][3].parse::<f64>().unwrap(), st.hfact);
     assert_eq!(l[0][4].parse::<usize>().unwrap(), st.parts.len());
     let rho: f64 = (0..st.parts.len()).map(|i| st.rho_from_h(i)).sum();
     let u: f64 = st.parts.u.iter().sum();

@@ -6,11 +6,12 @@
 //! Ω_a = 1 + h_a/(3ρ_a) Σ_b m_b ∂W_ab/∂h_a, ∇·v_a and ∇×v_a (Price 2012 eqs. 28–29).
 //!
 //! Work is per tree leaf: one candidate search with a radius enlarged by [`ENLARGE`] over the
-//! leaf's largest h, so that h may grow during the iteration without a second walk.
+//! leaf's largest h, so that h may grow during the iteration without a second walk. The loops
+//! are generic over the kernel.
 
 use crate::boundary::Domain;
 use crate::error::{Error, Result};
-use crate::kernel::{self, CNORM};
+use crate::kernel::{Cubic, Kernel, KernelKind, Quintic};
 use crate::parallel::DisjointSlice;
 use crate::particles::{Particles, V3};
 use crate::tree::{Tree, candidates};
@@ -56,7 +57,7 @@ struct Cache {
 
 impl Cache {
     fn fill(&mut self, p: &Particles, dom: &Domain, tree: &Tree, c: &[f64; 3], hw: &[f64; 3], radius: f64) {
-        candidates(tree, dom, c, hw, radius, false, &mut self.stack, &mut self.idx);
+        candidates(tree, dom, c, hw, radius, 0.0, &mut self.stack, &mut self.idx);
         self.x.clear();
         self.v.clear();
         self.m.clear();
@@ -88,10 +89,10 @@ struct Sums {
 }
 
 #[inline]
-fn sums(xi: &[f64; 3], vi: &[f64; 3], h: f64, c: &Cache) -> Sums {
+fn sums<K: Kernel>(xi: &[f64; 3], vi: &[f64; 3], h: f64, c: &Cache) -> Sums {
     let hi1 = 1.0 / h;
     let hi21 = hi1 * hi1;
-    let h4 = 4.0 * h * h;
+    let h4 = K::RADKERN2 * h * h;
     let mut s = Sums::default();
     for k in 0..c.x.len() {
         let dx = xi[0] - c.x[k][0];
@@ -103,7 +104,7 @@ fn sums(xi: &[f64; 3], vi: &[f64; 3], h: f64, c: &Cache) -> Sums {
         }
         let q2 = r2 * hi21;
         let q = q2.sqrt();
-        let (f, df) = kernel::f_and_df(q);
+        let (f, df) = K::f_and_df(q);
         let m = c.m[k];
         s.rho += m * f;
         s.drhodh -= m * (3.0 * f + q * df);
@@ -121,9 +122,9 @@ fn sums(xi: &[f64; 3], vi: &[f64; 3], h: f64, c: &Cache) -> Sums {
         }
     }
     let h3 = h * h * h;
-    s.rho *= CNORM / h3;
-    s.drhodh *= CNORM / (h3 * h);
-    let g = CNORM / (h3 * h * h);
+    s.rho *= K::CNORM / h3;
+    s.drhodh *= K::CNORM / (h3 * h);
+    let g = K::CNORM / (h3 * h * h);
     s.divsum *= g;
     s.curlsum = [s.curlsum[0] * g, s.curlsum[1] * g, s.curlsum[2] * g];
     s
@@ -131,6 +132,21 @@ fn sums(xi: &[f64; 3], vi: &[f64; 3], h: f64, c: &Cache) -> Sums {
 
 /// Solve h–ρ for every live particle; `p.h` is the starting guess. Results go to `out`.
 pub fn density(
+    p: &Particles,
+    tree: &Tree,
+    dom: &Domain,
+    kernel: KernelKind,
+    hfact: f64,
+    tolh: f64,
+    out: &mut DensityOut,
+) -> Result<()> {
+    match kernel {
+        KernelKind::Cubic => density_k::<Cubic>(p, tree, dom, hfact, tolh, out),
+        KernelKind::Quintic => density_k::<Quintic>(p, tree, dom, hfact, tolh, out),
+    }
+}
+
+fn density_k<K: Kernel>(
     p: &Particles,
     tree: &Tree,
     dom: &Domain,
@@ -155,7 +171,7 @@ pub fn density(
                 let nd = &tree.nodes[leaf as usize];
                 let c = nd.centre();
                 let hw = nd.half();
-                let radius = 2.0 * nd.hmax * ENLARGE;
+                let radius = K::RADKERN * nd.hmax * ENLARGE;
                 cache.fill(p, dom, tree, &c, &hw, radius);
                 let cv = V3::new(c[0], c[1], c[2]);
                 for i in nd.start as usize..(nd.start + nd.count) as usize {
@@ -166,7 +182,7 @@ pub fn density(
                     let xi = [d[0], d[1], d[2]];
                     let vi = [p.vel[i][0], p.vel[i][1], p.vel[i][2]];
                     let m = p.mass(i);
-                    let Some((h, s)) = solve_h(p, dom, tree, i, &xi, &vi, m, hfact, tolh, radius, cache, own)
+                    let Some((h, s)) = solve_h::<K>(p, dom, tree, i, &xi, &vi, m, hfact, tolh, radius, cache, own)
                     else {
                         return Some(i);
                     };
@@ -199,7 +215,7 @@ pub fn density(
 
 /// Newton–Raphson on g(h) with a bisection fallback; returns the accepted h and the sums at it.
 #[allow(clippy::too_many_arguments)]
-fn solve_h(
+fn solve_h<K: Kernel>(
     p: &Particles,
     dom: &Domain,
     tree: &Tree,
@@ -218,16 +234,16 @@ fn solve_h(
     let mut own_radius = 0.0;
     let centre = p.pos[i];
     let eval = |h: f64, own: &mut Cache, own_radius: &mut f64| -> Sums {
-        if 2.0 * h <= radius {
-            sums(xi, vi, h, cache)
+        if K::RADKERN * h <= radius {
+            sums::<K>(xi, vi, h, cache)
         } else {
-            if 2.0 * h > *own_radius {
-                *own_radius = 2.0 * h * ENLARGE;
+            if K::RADKERN * h > *own_radius {
+                *own_radius = K::RADKERN * h * ENLARGE;
                 let c = [centre[0], centre[1], centre[2]];
                 own.fill(p, dom, tree, &c, &[0.0; 3], *own_radius);
             }
             // own cache positions are relative to the particle itself
-            sums(&[0.0; 3], vi, h, own)
+            sums::<K>(&[0.0; 3], vi, h, own)
         }
     };
     let mut h = p.h[i];

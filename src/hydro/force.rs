@@ -5,11 +5,11 @@
 //! dv_a/dt = −Σ_b m_b [(P_a + q^a_ab)/(Ω_a ρ_a²) F_a + (P_b + q^b_ab)/(Ω_b ρ_b²) F_b] r̂,
 //! q^a_ab = −½ ρ_a v_sig,a (v_ab·r̂) for approaching pairs, v_sig,a = α_a c_s,a + β |v_ab·r̂|;
 //! du_a/dt = P_a/(Ω_a ρ_a²) Σ_b m_b (v_ab·r̂) F_a + Λ_shock + Λ_cond (adiabatic only).
-//! Pairs are all (a, b) with r < 2 max(h_a, h_b); the sum is symmetric, so momentum and energy
+//! Pairs are all (a, b) within the kernel support of either h_a or h_b; the sum is symmetric, so momentum and energy
 //! are conserved to round-off.
 
 use crate::boundary::Domain;
-use crate::kernel::{self, CNORM};
+use crate::kernel::{Cubic, Kernel, KernelKind, Quintic};
 use crate::parallel::DisjointSlice;
 use crate::particles::{Particles, V3};
 use crate::tree::{Tree, candidates};
@@ -34,6 +34,7 @@ pub struct ForceOpts {
     pub alphau: f64,
     /// Use |v_ab·r̂| as the conductivity signal speed (with self-gravity, as Phantom today).
     pub cond_vsig_velocity: bool,
+    pub kernel: KernelKind,
 }
 
 #[derive(Default, Clone)]
@@ -52,6 +53,13 @@ struct Cache {
 }
 
 pub fn force(p: &Particles, tree: &Tree, dom: &Domain, fin: &ForceIn, opts: ForceOpts, out: &mut ForceOut) {
+    match opts.kernel {
+        KernelKind::Cubic => force_k::<Cubic>(p, tree, dom, fin, opts, out),
+        KernelKind::Quintic => force_k::<Quintic>(p, tree, dom, fin, opts, out),
+    }
+}
+
+fn force_k<K: Kernel>(p: &Particles, tree: &Tree, dom: &Domain, fin: &ForceIn, opts: ForceOpts, out: &mut ForceOut) {
     let n = p.len();
     out.acc.resize(n, V3::zeros());
     out.vsigmax.resize(n, 0.0);
@@ -68,7 +76,7 @@ pub fn force(p: &Particles, tree: &Tree, dom: &Domain, fin: &ForceIn, opts: Forc
         let nd = &tree.nodes[leaf as usize];
         let c = nd.centre();
         let hw = nd.half();
-        candidates(tree, dom, &c, &hw, 2.0 * nd.hmax, true, &mut cache.stack, &mut cache.idx);
+        candidates(tree, dom, &c, &hw, K::RADKERN * nd.hmax, K::RADKERN, &mut cache.stack, &mut cache.idx);
         let cv = V3::new(c[0], c[1], c[2]);
         cache.x.clear();
         for &b in &cache.idx {
@@ -99,8 +107,8 @@ pub fn force(p: &Particles, tree: &Tree, dom: &Domain, fin: &ForceIn, opts: Forc
             let pro2i = pri / (omi * rhoi * rhoi);
             let ui = if opts.energy { p.u[i] } else { 0.0 };
             let hi1 = 1.0 / hi;
-            let hi4 = CNORM * hi1 * hi1 * hi1 * hi1;
-            let hi2x4 = 4.0 * hi * hi;
+            let hi4 = K::CNORM * hi1 * hi1 * hi1 * hi1;
+            let hi2x4 = K::RADKERN2 * hi * hi;
             let mut a = [0.0f64; 3];
             let mut du_pdv = 0.0;
             let mut du_visc = 0.0;
@@ -116,7 +124,7 @@ pub fn force(p: &Particles, tree: &Tree, dom: &Domain, fin: &ForceIn, opts: Forc
                 let dy = xi[1] - cache.x[k][1];
                 let dz = xi[2] - cache.x[k][2];
                 let r2 = dx * dx + dy * dy + dz * dz;
-                let hj2x4 = 4.0 * hj * hj;
+                let hj2x4 = K::RADKERN2 * hj * hj;
                 if r2 >= hi2x4 && r2 >= hj2x4 || r2 == 0.0 {
                     continue;
                 }
@@ -124,13 +132,13 @@ pub fn force(p: &Particles, tree: &Tree, dom: &Domain, fin: &ForceIn, opts: Forc
                 let rinv = 1.0 / r;
                 let (rx, ry, rz) = (dx * rinv, dy * rinv, dz * rinv);
                 let fa = if r2 < hi2x4 {
-                    hi4 * kernel::df(r * hi1)
+                    hi4 * K::df(r * hi1)
                 } else {
                     0.0
                 };
                 let fb = if r2 < hj2x4 {
                     let hj1 = 1.0 / hj;
-                    CNORM * hj1 * hj1 * hj1 * hj1 * kernel::df(r * hj1)
+                    K::CNORM * hj1 * hj1 * hj1 * hj1 * K::df(r * hj1)
                 } else {
                     0.0
                 };

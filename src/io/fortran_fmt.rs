@@ -36,7 +36,7 @@ pub fn in_real(x: f64, force_es: bool) -> String {
     } else {
         0
     };
-    let decimals = (9 - intdigits.max(1)).max(3) as usize;
+    let decimals = (9 - intdigits).max(3) as usize;
     let mut s = format!("{:.*}", decimals, x);
     while s.ends_with('0') && s.len() - s.find('.').unwrap_or(0) > 4 {
         s.pop();

@@ -43,7 +43,7 @@ pub fn even_count(l: f64, d: f64) -> usize {
 /// relation h = h_fact (m/ρ)^{1/3} solved exactly (cubic spline). The kernel estimate of a
 /// lattice's density is biased (−0.29% at h_fact = 1.2); setups divide the particle mass by this
 /// factor so that the SPH density of the unperturbed state is the one asked for.
-pub fn close_packed_density_bias(hfact: f64) -> f64 {
+pub fn close_packed_density_bias<K: crate::kernel::Kernel>(hfact: f64) -> f64 {
     let dx = 1.0;
     let n_true = 2f64.sqrt() / (dx * dx * dx);
     let pts = close_packed(V3::new(-8.0, -8.0 * dy_of(dx), -8.0 * dz_of(dx)), 16, 16, 16, dx);
@@ -56,7 +56,7 @@ pub fn close_packed_density_bias(hfact: f64) -> f64 {
     let mut h = hfact * (1.0 / n_true).cbrt();
     let mut nsum = n_true;
     for _ in 0..200 {
-        nsum = pts.iter().map(|p| crate::kernel::w((p - centre).norm(), h)).sum();
+        nsum = pts.iter().map(|p| K::w((p - centre).norm(), h)).sum();
         let hn = hfact * (1.0 / nsum).cbrt();
         if ((hn - h) / h).abs() < 1e-13 {
             break;
@@ -72,6 +72,6 @@ mod tests {
     #[test]
     fn close_packed_bias_matches_direct_sum() {
         // independent check by a Python lattice sum: 0.997084 at h_fact = 1.2
-        assert!((close_packed_density_bias(1.2) - 0.997084).abs() < 2e-5);
+        assert!((close_packed_density_bias::<crate::kernel::Cubic>(1.2) - 0.997084).abs() < 2e-5);
     }
 }

@@ -28,7 +28,7 @@ pub fn build(sp: &SceneParams) -> Result<SetupOut> {
     let min = -0.5 * l;
     let pts = close_packed(min, nx, ny, nz, dx);
     let n = pts.len();
-    let m = rho0 * l[0] * l[1] * l[2] / n as f64 / super::lattice::close_packed_density_bias(HFACT);
+    let m = rho0 * l[0] * l[1] * l[2] / n as f64 / super::lattice::close_packed_density_bias::<crate::kernel::Cubic>(HFACT);
     let h = HFACT * (m / rho0).cbrt();
     let mut p = Particles::default();
     p.massoftype[(IGAS - 1) as usize] = m;

@@ -2,7 +2,8 @@
 //! x = 0 with equal particle masses (so the density ratio sets the spacing ratio), fixed boundary
 //! particles (type 3) at both x ends, periodic in y and z.
 
-use super::lattice::{close_packed, dy_of, dz_of};
+use super::lattice::{close_packed, close_packed_density_bias, dy_of, dz_of};
+use crate::kernel::{Cubic, KernelKind, Quintic};
 use super::scene::SceneParams;
 use super::SetupOut;
 use crate::boundary::Domain;
@@ -13,7 +14,6 @@ use crate::particles::{IBOUNDARY, IGAS, Particles, V3};
 use crate::state::State;
 use crate::units::Units;
 
-pub const HFACT: f64 = 1.2;
 
 pub fn build(sp: &SceneParams) -> Result<SetupOut> {
     let nx = sp.int_in("nx", 4, 4096)? as usize;
@@ -23,6 +23,12 @@ pub fn build(sp: &SceneParams) -> Result<SetupOut> {
     let p_l = sp.positive("p_left")?;
     let p_r = sp.positive("p_right")?;
     let gamma = sp.real_in("gamma", 1.0001, 10.0)?;
+    let kernel = KernelKind::parse(&sp.choice("kernel", &["cubic", "quintic"])?).unwrap_or_default();
+    let hfact = sp.real_in("hfact", 1.0, 2.0)?;
+    let bias = match kernel {
+        KernelKind::Cubic => close_packed_density_bias::<Cubic>(hfact),
+        KernelKind::Quintic => close_packed_density_bias::<Quintic>(hfact),
+    };
     let ratio = (rho_l / rho_r).cbrt();
     let iratio = ratio.round();
     if (ratio - iratio).abs() > 1e-9 || iratio < 1.0 || ny % (2 * iratio as usize) != 0 || nx % iratio as usize != 0 {
@@ -42,16 +48,16 @@ pub fn build(sp: &SceneParams) -> Result<SetupOut> {
     let left = close_packed(min_l, nx, ny, ny, dxl);
     let right = close_packed(V3::new(0.0, -0.5 * ly, -0.5 * lz), nx / k, ny / k, ny / k, dxr);
     let vol_l = 0.5 * ly * lz;
-    let m = rho_l * vol_l / left.len() as f64 / super::lattice::close_packed_density_bias(HFACT);
-    let h_l = HFACT * (m / rho_l).cbrt();
-    let h_r = HFACT * (m / rho_r).cbrt();
+    let m = rho_l * vol_l / left.len() as f64 / bias;
+    let h_l = hfact * (m / rho_l).cbrt();
+    let h_r = hfact * (m / rho_r).cbrt();
     let mut p = Particles::default();
     p.massoftype[(IGAS - 1) as usize] = m;
     p.massoftype[(IBOUNDARY - 1) as usize] = m;
-    // boundary layers two kernel supports (4h) deep, so every gas particle sees a full
+    // boundary layers two kernel supports deep, so every gas particle sees a full
     // neighbourhood of boundary particles that themselves have full neighbourhoods
-    let wl = 4.0 * h_l;
-    let wr = 4.0 * h_r;
+    let wl = 2.0 * kernel.radkern() * h_l;
+    let wr = 2.0 * kernel.radkern() * h_r;
     let u_l = p_l / ((gamma - 1.0) * rho_l);
     let u_r = p_r / ((gamma - 1.0) * rho_r);
     for (pts, h, u) in [(&left, h_l, u_l), (&right, h_r, u_r)] {
@@ -66,13 +72,14 @@ pub fn build(sp: &SceneParams) -> Result<SetupOut> {
         max: V3::new(xr + 0.5 * dxr, 0.5 * ly, 0.5 * lz),
         periodic: [false, true, true],
     };
-    let mut st = State::new(p, domain, Units::unity(), Eos::Adiabatic { gamma }, HFACT);
+    let mut st = State::new(p, domain, Units::unity(), Eos::Adiabatic { gamma }, hfact);
     st.rhozero = rho_l;
     let prm = Params {
         tmax: sp.positive("tmax")?,
         dtmax: sp.positive("dtmax")?,
         ieos: 2,
-        hfact: HFACT,
+        hfact,
+        kernel,
         nfulldump: 1,
         ..Params::default()
     };

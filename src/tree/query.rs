@@ -25,15 +25,16 @@ pub fn box_gap2(dom: &Domain, ca: &[f64; 3], ha: &[f64; 3], cb: &[f64; 3], hb: &
 }
 
 /// Append to `out` the particles of every leaf within `radius` of the box (centre `c`,
-/// half-widths `hw`); with `use_node_h`, a node is also opened when it lies within 2 h_max of
-/// the box (its particles may reach into the box). `stack` is caller-owned scratch.
+/// half-widths `hw`); with `node_h_factor` > 0, a node is also opened when it lies within
+/// `node_h_factor` × h_max of the box (its particles' kernels may reach into the box).
+/// `stack` is caller-owned scratch.
 pub fn candidates(
     tree: &Tree,
     dom: &Domain,
     c: &[f64; 3],
     hw: &[f64; 3],
     radius: f64,
-    use_node_h: bool,
+    node_h_factor: f64,
     stack: &mut Vec<u32>,
     out: &mut Vec<u32>,
 ) {
@@ -45,11 +46,7 @@ pub fn candidates(
     stack.push(0);
     while let Some(k) = stack.pop() {
         let nd: &Node = &tree.nodes[k as usize];
-        let r = if use_node_h {
-            radius.max(2.0 * nd.hmax)
-        } else {
-            radius
-        };
+        let r = radius.max(node_h_factor * nd.hmax);
         if box_gap2(dom, c, hw, &nd.centre(), &nd.half()) >= r * r {
             continue;
         }
