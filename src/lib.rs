@@ -16,6 +16,7 @@ pub mod parallel;
 pub mod params;
 pub mod particles;
 pub mod physics;
+pub mod plot;
 pub mod setup;
 pub mod simulation;
 pub mod state;

@@ -1,0 +1,105 @@
+//! Figures as PNG: log–log and linear line/point plots with axes, labels and a legend, drawn with
+//! plotters' bitmap backend. Text needs a TrueType font: the first of a few common system fonts
+//! (DejaVu Sans, Liberation Sans), or the file named by `SPH_FONT`.
+
+use crate::error::{Error, Result};
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::OnceLock;
+
+/// One plotted series.
+pub struct Series {
+    pub label: String,
+    pub points: Vec<(f64, f64)>,
+    /// RGB colour.
+    pub color: (u8, u8, u8),
+    /// Join the points with a line (else markers only).
+    pub line: bool,
+}
+
+const FONT_PATHS: &[&str] = &[
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
+    "/usr/share/fonts/TTF/DejaVuSans.ttf",
+    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+];
+
+/// Register a font once; false when none is found (the plot is then drawn without text).
+fn font_ok() -> bool {
+    static OK: OnceLock<bool> = OnceLock::new();
+    *OK.get_or_init(|| {
+        let env = std::env::var("SPH_FONT").ok();
+        let paths = env.iter().map(String::as_str).chain(FONT_PATHS.iter().copied());
+        for p in paths {
+            if let Ok(bytes) = std::fs::read(p) {
+                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+                if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
+                    return true;
+                }
+            }
+        }
+        eprintln!("warning: no TrueType font found (set SPH_FONT); plots are drawn without text");
+        false
+    })
+}
+
+/// A log–log plot of the series to `path` (PNG, 900 × 650).
+pub fn loglog(path: &Path, title: &str, xlabel: &str, ylabel: &str, series: &[Series]) -> Result<()> {
+    let pts: Vec<(f64, f64)> = series.iter().flat_map(|s| s.points.iter().copied()).filter(|p| p.0 > 0.0 && p.1 > 0.0).collect();
+    if pts.is_empty() {
+        return Err(Error::Input(format!("{}: nothing to plot", path.display())));
+    }
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for (x, y) in &pts {
+        x0 = x0.min(*x);
+        x1 = x1.max(*x);
+        y0 = y0.min(*y);
+        y1 = y1.max(*y);
+    }
+    let pad = |a: f64, b: f64| (a / 1.5, b * 1.5);
+    let (x0, x1) = pad(x0, x1);
+    let (y0, y1) = pad(y0, y1);
+    let text = font_ok();
+    let err = |e: String| Error::Run(format!("{}: plotting failed: {e}", path.display()));
+    let root = BitMapBackend::new(path, (900, 650)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+    let mut b = ChartBuilder::on(&root);
+    b.margin(20).x_label_area_size(55).y_label_area_size(80);
+    if text {
+        b.caption(title, ("sans-serif", 24));
+    }
+    let mut chart = b
+        .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+        .map_err(|e| err(e.to_string()))?;
+    let mut mesh = chart.configure_mesh();
+    if text {
+        mesh.x_desc(xlabel).y_desc(ylabel).label_style(("sans-serif", 16)).axis_desc_style(("sans-serif", 18));
+    } else {
+        mesh.disable_x_mesh().disable_y_mesh().x_labels(0).y_labels(0);
+    }
+    mesh.draw().map_err(|e| err(e.to_string()))?;
+    for s in series {
+        let c = RGBColor(s.color.0, s.color.1, s.color.2);
+        let data: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| p.0 > 0.0 && p.1 > 0.0).collect();
+        if s.line {
+            chart.draw_series(LineSeries::new(data.clone(), c.stroke_width(2))).map_err(|e| err(e.to_string()))?;
+        }
+        let ann = chart
+            .draw_series(data.iter().map(|&p| Circle::new(p, 5, c.filled())))
+            .map_err(|e| err(e.to_string()))?;
+        if text {
+            ann.label(s.label.clone()).legend(move |(x, y)| Circle::new((x + 10, y), 5, c.filled()));
+        }
+    }
+    if text {
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.9))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 16))
+            .draw()
+            .map_err(|e| err(e.to_string()))?;
+    }
+    root.present().map_err(|e| err(e.to_string()))?;
+    Ok(())
+}
