@@ -24,7 +24,11 @@ fn setup() -> (Particles, Domain) {
         p.push(*x, v, h, IGAS);
         p.u.push(1.0 + 0.1 * (3.0 * x[0]).sin());
     }
-    let dom = Domain { min: -0.5 * l, max: 0.5 * l, periodic: [true; 3] };
+    let dom = Domain {
+        min: -0.5 * l,
+        max: 0.5 * l,
+        periodic: [true; 3],
+    };
     (p, dom)
 }
 
@@ -44,7 +48,16 @@ fn benches(c: &mut Criterion) {
             let mut tot = 0;
             for &l in &tree.leaves {
                 let nd = &tree.nodes[l as usize];
-                candidates(&tree, &dom, &nd.centre(), &nd.half(), 2.4 * nd.hmax, 0.0, &mut st, &mut out);
+                candidates(
+                    &tree,
+                    &dom,
+                    &nd.centre(),
+                    &nd.half(),
+                    2.4 * nd.hmax,
+                    0.0,
+                    &mut st,
+                    &mut out,
+                );
                 tot += out.len();
             }
             tot
@@ -63,9 +76,17 @@ fn benches(c: &mut Criterion) {
         pressure: (0..n).map(|i| 2.0 / 3.0 * d.rho[i] * p.u[i]).collect(),
         cs: (0..n).map(|i| (10.0 / 9.0 * p.u[i]).sqrt()).collect(),
     };
-    let opts = ForceOpts { beta: 2.0, energy: true, alphau: 1.0, cond_vsig_velocity: false, kernel: KernelKind::Cubic };
+    let opts = ForceOpts {
+        beta: 2.0,
+        energy: true,
+        alphau: 1.0,
+        cond_vsig_velocity: false,
+        kernel: KernelKind::Cubic,
+    };
     let mut fo = ForceOut::default();
-    g.bench_function("force", |b| b.iter(|| force(&p, &tree, &dom, &fin, opts, &mut fo)));
+    g.bench_function("force", |b| {
+        b.iter(|| force(&p, &tree, &dom, &fin, opts, &mut fo))
+    });
     g.finish();
 }
 

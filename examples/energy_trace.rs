@@ -24,7 +24,9 @@ fn main() {
         eng.step(&mut st, &prm, &ph, dt).unwrap();
         // estimated energy error of the step: ¼ dt Σ m |Δv·Δa|
         let mut idx = vec![0usize; io0.len()];
-        for (k, &o) in io0.iter().enumerate() { idx[(o - 1) as usize] = k; }
+        for (k, &o) in io0.iter().enumerate() {
+            idx[(o - 1) as usize] = k;
+        }
         let mut est = 0.0;
         for i in 0..st.parts.len() {
             let k = idx[(st.parts.iorig[i] - 1) as usize];
@@ -47,6 +49,13 @@ fn main() {
             sabs += m * pp.vel[i].dot(&d.acc[i]).abs() + m * d.dudt[i].abs();
         }
         print!("dE/dt(semi-discrete)/scale = {:.3e} ", sva / sabs);
-        println!("{k} t={:.4e} dt={dt:.3e} ({why} {i}) dE/E={:.3e} ekin={:.4e} eth={:.4e} amax={:.2}", st.time, t.etot / e0 - 1.0, t.ekin, t.etherm, st.parts.alpha.iter().cloned().fold(0.0, f64::max));
+        println!(
+            "{k} t={:.4e} dt={dt:.3e} ({why} {i}) dE/E={:.3e} ekin={:.4e} eth={:.4e} amax={:.2}",
+            st.time,
+            t.etot / e0 - 1.0,
+            t.ekin,
+            t.etherm,
+            st.parts.alpha.iter().cloned().fold(0.0, f64::max)
+        );
     }
 }

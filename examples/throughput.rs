@@ -10,7 +10,10 @@ fn main() {
     let steps: i64 = a.get(3).and_then(|s| s.parse().ok()).unwrap_or(20);
     let hfact = if kernel == "quintic" { 1.0 } else { 1.2 };
     for nt in [1usize, 2] {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(nt).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(nt)
+            .build()
+            .unwrap();
         let mut walls = [0.0; 2];
         let mut npart = 0;
         for (k, nmax) in [0i64, steps].iter().enumerate() {
@@ -24,9 +27,13 @@ fn main() {
             .unwrap();
             sph::setup::run_setup("sod", &dir.join("tp")).unwrap();
             let inp = dir.join("tp.in");
-            let text = std::fs::read_to_string(&inp).unwrap().replace("nmax =          -1", &format!("nmax = {nmax:>11}"));
+            let text = std::fs::read_to_string(&inp)
+                .unwrap()
+                .replace("nmax =          -1", &format!("nmax = {nmax:>11}"));
             std::fs::write(&inp, text).unwrap();
-            let s = pool.install(|| sph::simulation::run(&inp, &sph::simulation::RunOptions { quiet: true }).unwrap());
+            let s = pool.install(|| {
+                sph::simulation::run(&inp, &sph::simulation::RunOptions { quiet: true }).unwrap()
+            });
             walls[k] = s.wall;
             npart = s.npart;
             let _ = std::fs::remove_dir_all(&dir);

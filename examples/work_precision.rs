@@ -27,9 +27,25 @@ fn run_one(kernel: &str, hfact: f64, nx: usize) -> (f64, [f64; 3], u64, usize) {
     );
     std::fs::write(dir.join("wp.setup"), setup).unwrap();
     sph::setup::run_setup("sod", &dir.join("wp")).unwrap();
-    let s = sph::simulation::run(&dir.join("wp.in"), &sph::simulation::RunOptions { quiet: true }).unwrap();
+    let s = sph::simulation::run(
+        &dir.join("wp.in"),
+        &sph::simulation::RunOptions { quiet: true },
+    )
+    .unwrap();
     let st = sph::io::snapshot::read_state(s.dumps.last().unwrap()).unwrap();
-    let ex = Riemann::new(GasState { rho: 1.0, u: 0.0, p: 1.0 }, GasState { rho: 0.125, u: 0.0, p: 0.1 }, st.eos.gamma());
+    let ex = Riemann::new(
+        GasState {
+            rho: 1.0,
+            u: 0.0,
+            p: 1.0,
+        },
+        GasState {
+            rho: 0.125,
+            u: 0.0,
+            p: 0.1,
+        },
+        st.eos.gamma(),
+    );
     let e = l1_errors(&st, &ex, -0.4, 0.4);
     let _ = std::fs::remove_dir_all(&dir);
     (s.wall, e, s.steps, s.npart)
@@ -52,18 +68,32 @@ fn main() {
         color: (200, 30, 30),
         line: true,
     }];
-    for (kernel, hfact, color) in [("cubic", 1.2, (30, 90, 200)), ("quintic", 1.0, (20, 150, 60))] {
+    for (kernel, hfact, color) in [
+        ("cubic", 1.2, (30, 90, 200)),
+        ("quintic", 1.0, (20, 150, 60)),
+    ] {
         let mut pts = Vec::new();
         for &nx in &nxs {
             let (wall, e, steps, n) = run_one(kernel, hfact, nx);
             println!(
                 "sph {kernel:<7} nx = {nx:>4}  N = {n:>7}  steps {steps:>5}  wall {wall:>8.2} s  L1 rho {:.3e}  vx {:.3e}  P {:.3e}  ({:.3e} particle-updates/s)",
-                e[0], e[1], e[2], n as f64 * steps as f64 / wall
+                e[0],
+                e[1],
+                e[2],
+                n as f64 * steps as f64 / wall
             );
-            csv += &format!("sph,{kernel},{hfact},{nx},{n},{steps},{wall:.3},{:.5e},{:.5e},{:.5e}\n", e[0], e[1], e[2]);
+            csv += &format!(
+                "sph,{kernel},{hfact},{nx},{n},{steps},{wall:.3},{:.5e},{:.5e},{:.5e}\n",
+                e[0], e[1], e[2]
+            );
             pts.push((wall, e[0]));
         }
-        series.push(Series { label: format!("sph ({kernel}, h_fact {hfact})"), points: pts, color, line: true });
+        series.push(Series {
+            label: format!("sph ({kernel}, h_fact {hfact})"),
+            points: pts,
+            color,
+            line: true,
+        });
     }
     std::fs::write(out.join("sod_work_precision.csv"), &csv).unwrap();
     loglog(

@@ -57,11 +57,17 @@ pub enum Command {
 }
 
 pub fn main_with(cli: Cli) -> Result<()> {
-    if let Some(n) = cli.threads.or_else(|| std::env::var("RAYON_NUM_THREADS").ok().and_then(|s| s.parse().ok())) {
+    if let Some(n) = cli.threads.or_else(|| {
+        std::env::var("RAYON_NUM_THREADS")
+            .ok()
+            .and_then(|s| s.parse().ok())
+    }) {
         if n == 0 {
             return Err(Error::Input("--threads must be at least 1".into()));
         }
-        let _ = rayon::ThreadPoolBuilder::new().num_threads(n).build_global();
+        let _ = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global();
     }
     match cli.command {
         Command::Setup { list: true, .. } => {
@@ -70,7 +76,11 @@ pub fn main_with(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Setup { scene: Some(scene), prefix: Some(prefix), .. } => {
+        Command::Setup {
+            scene: Some(scene),
+            prefix: Some(prefix),
+            ..
+        } => {
             let f = crate::setup::run_setup(&scene, &prefix)?;
             for r in &f.report {
                 println!("  {r}");
@@ -80,7 +90,10 @@ pub fn main_with(cli: Cli) -> Result<()> {
             if f.in_written {
                 println!("wrote {}", f.infile.display());
             } else {
-                println!("kept existing {} (delete it to get a fresh one)", f.infile.display());
+                println!(
+                    "kept existing {} (delete it to get a fresh one)",
+                    f.infile.display()
+                );
             }
             println!("next: sph run {}", f.infile.display());
             Ok(())

@@ -10,8 +10,24 @@ use crate::units::{ATOMIC_MASS_UNIT, KBOLTZ};
 /// Column labels for this state (boundary particles and barotropic EOS add columns as in Phantom).
 pub fn labels(st: &State) -> Vec<&'static str> {
     let mut l = vec![
-        "time", "ekin", "etherm", "emag", "epot", "etot", "erad", "totmom", "angtot", "rho max", "rho ave", "dt",
-        "totentrop", "rmsmach", "vrms", "xcom", "ycom", "zcom",
+        "time",
+        "ekin",
+        "etherm",
+        "emag",
+        "epot",
+        "etot",
+        "erad",
+        "totmom",
+        "angtot",
+        "rho max",
+        "rho ave",
+        "dt",
+        "totentrop",
+        "rmsmach",
+        "vrms",
+        "xcom",
+        "ycom",
+        "zcom",
     ];
     if st.parts.count_of_type(IBOUNDARY) > 0 {
         l.extend(["rho gas max", "rho gas ave", "rho bdy max", "rho bdy ave"]);
@@ -49,12 +65,24 @@ pub fn totals(st: &State) -> Totals {
     let n = p.len();
     let live = |i: usize| p.h[i] > 0.0;
     let mass = det_sum(n, |i| if live(i) { p.mass(i) } else { 0.0 });
-    let ekin = det_sum(n, |i| if live(i) { 0.5 * p.mass(i) * p.vel[i].norm_squared() } else { 0.0 });
+    let ekin = det_sum(n, |i| {
+        if live(i) {
+            0.5 * p.mass(i) * p.vel[i].norm_squared()
+        } else {
+            0.0
+        }
+    });
     let etherm = match st.eos {
         Eos::Adiabatic { .. } => det_sum(n, |i| if live(i) { p.mass(i) * p.u[i] } else { 0.0 }),
         _ => 1.5 * st.eos.polyk() * mass,
     };
-    let epot = det_sum(n, |i| if live(i) && !st.derived.poten.is_empty() { st.derived.poten[i] } else { 0.0 });
+    let epot = det_sum(n, |i| {
+        if live(i) && !st.derived.poten.is_empty() {
+            st.derived.poten[i]
+        } else {
+            0.0
+        }
+    });
     let mut mom = det_sum3(n, |i| {
         if live(i) {
             let m = p.mass(i);
@@ -72,15 +100,19 @@ pub fn totals(st: &State) -> Totals {
         }
     });
     for s in &st.sinks {
-        for k in 0..3 {
-            mom[k] += s.mass * s.vel[k];
+        for (k, m) in mom.iter_mut().enumerate() {
+            *m += s.mass * s.vel[k];
         }
         let l = s.pos.cross(&s.vel) * s.mass + s.spin;
         for k in 0..3 {
             angmom[k] += l[k];
         }
     }
-    let ekin = ekin + st.sinks.iter().map(|s| 0.5 * s.mass * s.vel.norm_squared()).sum::<f64>();
+    let ekin = ekin
+        + st.sinks
+            .iter()
+            .map(|s| 0.5 * s.mass * s.vel.norm_squared())
+            .sum::<f64>();
     Totals {
         mass,
         ekin,
@@ -104,7 +136,9 @@ pub fn row(st: &State, dt: f64, mu: f64) -> Vec<f64> {
             st.rho_from_h(i)
         }
     };
-    let gas: Vec<usize> = (0..n).filter(|&i| p.itype[i] == IGAS && p.h[i] > 0.0).collect();
+    let gas: Vec<usize> = (0..n)
+        .filter(|&i| p.itype[i] == IGAS && p.h[i] > 0.0)
+        .collect();
     let bdy: Vec<usize> = (0..n).filter(|&i| p.itype[i] == IBOUNDARY).collect();
     let live: Vec<usize> = (0..n).filter(|&i| p.h[i] > 0.0).collect();
     let maxave = |idx: &[usize]| {
@@ -121,7 +155,9 @@ pub fn row(st: &State, dt: f64, mu: f64) -> Vec<f64> {
         if st.derived.cs.len() == n {
             st.derived.cs[i]
         } else {
-            st.eos.pressure_cs(rho(i), p.u.get(i).copied().unwrap_or(0.0)).1
+            st.eos
+                .pressure_cs(rho(i), p.u.get(i).copied().unwrap_or(0.0))
+                .1
         }
     };
     let totentrop: f64 = live
@@ -138,7 +174,11 @@ pub fn row(st: &State, dt: f64, mu: f64) -> Vec<f64> {
         .iter()
         .map(|&i| {
             let c = cs(i);
-            if c > 0.0 { p.vel[i].norm_squared() / (c * c) } else { 0.0 }
+            if c > 0.0 {
+                p.vel[i].norm_squared() / (c * c)
+            } else {
+                0.0
+            }
         })
         .sum::<f64>()
         / nl;
@@ -147,22 +187,38 @@ pub fn row(st: &State, dt: f64, mu: f64) -> Vec<f64> {
     for &i in &live {
         let m = p.mass(i);
         mt += m;
-        for k in 0..3 {
-            com[k] += m * p.pos[i][k];
+        for (k, c) in com.iter_mut().enumerate() {
+            *c += m * p.pos[i][k];
         }
     }
     for s in &st.sinks {
         mt += s.mass;
-        for k in 0..3 {
-            com[k] += s.mass * s.pos[k];
+        for (k, c) in com.iter_mut().enumerate() {
+            *c += s.mass * s.pos[k];
         }
     }
     if mt > 0.0 {
         com.iter_mut().for_each(|c| *c /= mt);
     }
     let mut r = vec![
-        st.time, t.ekin, t.etherm, 0.0, t.epot, t.etot, 0.0, t.totmom(), t.angtot(), rmax, rave, dt, totentrop,
-        mach2.sqrt(), v2.sqrt(), com[0], com[1], com[2],
+        st.time,
+        t.ekin,
+        t.etherm,
+        0.0,
+        t.epot,
+        t.etot,
+        0.0,
+        t.totmom(),
+        t.angtot(),
+        rmax,
+        rave,
+        dt,
+        totentrop,
+        mach2.sqrt(),
+        v2.sqrt(),
+        com[0],
+        com[1],
+        com[2],
     ];
     if !bdy.is_empty() {
         let (gm, ga) = maxave(&gas);
@@ -173,7 +229,10 @@ pub fn row(st: &State, dt: f64, mu: f64) -> Vec<f64> {
     if let Eos::Barotropic(_) = st.eos {
         // T = μ m_u (P/ρ) / k_B in kelvin
         let tfac = mu * ATOMIC_MASS_UNIT / KBOLTZ * st.units.unit_ergg();
-        let temps: Vec<f64> = live.iter().map(|&i| tfac * st.eos.pressure_cs(rho(i), 0.0).0 / rho(i)).collect();
+        let temps: Vec<f64> = live
+            .iter()
+            .map(|&i| tfac * st.eos.pressure_cs(rho(i), 0.0).0 / rho(i))
+            .collect();
         let tmax = temps.iter().cloned().fold(0.0, f64::max);
         let tmin = temps.iter().cloned().fold(f64::INFINITY, f64::min);
         let tave = temps.iter().sum::<f64>() / temps.len().max(1) as f64;

@@ -48,9 +48,13 @@ impl Barotropic {
 #[derive(Clone, Debug, PartialEq)]
 pub enum Eos {
     /// P = c_s² ρ.
-    Isothermal { cs2: f64 },
+    Isothermal {
+        cs2: f64,
+    },
     /// P = (γ − 1) ρ u.
-    Adiabatic { gamma: f64 },
+    Adiabatic {
+        gamma: f64,
+    },
     Barotropic(Barotropic),
 }
 
@@ -121,7 +125,13 @@ mod tests {
     fn barotropic_exponents_in_each_range() {
         let b = lab();
         // d ln(P) / d ln(ρ) = γ of the range
-        for (rho, g) in [(1e-15, 1.0), (1e-12, 1.4), (1e-6, 1.1), (1e-2, 5.0 / 3.0), (1.0, 1.1)] {
+        for (rho, g) in [
+            (1e-15, 1.0),
+            (1e-12, 1.4),
+            (1e-6, 1.1),
+            (1e-2, 5.0 / 3.0),
+            (1.0, 1.1),
+        ] {
             let (p1, _) = b.ponrho_gamma(rho);
             let (p2, gi) = b.ponrho_gamma(rho * 1.001);
             let slope = ((p2 * rho * 1.001) / (p1 * rho)).ln() / 1.001f64.ln();

@@ -13,14 +13,25 @@ pub fn info(path: &Path) -> Result<String> {
     let g = |t: &str| d.real(t).map_or("-".to_string(), |v| format!("{v:.10e}"));
     let _ = writeln!(s, "file        {}", path.display());
     let _ = writeln!(s, "file id     {}", d.fileid);
-    let _ = writeln!(s, "kind        {}", if d.is_full() { "full dump" } else { "small dump" });
+    let _ = writeln!(
+        s,
+        "kind        {}",
+        if d.is_full() {
+            "full dump"
+        } else {
+            "small dump"
+        }
+    );
     let _ = writeln!(s, "time        {}", g("time"));
     let npt = d.array("npartoftype");
     let _ = writeln!(
         s,
         "particles   {} (by type: {})  sinks {}",
         d.int("nparttot").unwrap_or(0),
-        npt.iter().map(|x| format!("{}", *x as i64)).collect::<Vec<_>>().join(" "),
+        npt.iter()
+            .map(|x| format!("{}", *x as i64))
+            .collect::<Vec<_>>()
+            .join(" "),
         d.int("nptmass").unwrap_or(0)
     );
     let ieos = d.int("ieos").unwrap_or(0);
@@ -30,9 +41,26 @@ pub fn info(path: &Path) -> Result<String> {
         8 => "barotropic",
         _ => "other",
     };
-    let _ = writeln!(s, "eos         ieos = {ieos} ({eos}), gamma = {}, polyk = {}", g("gamma"), d.real("RK2").map_or("-".into(), |v| format!("{:.10e}", v / 1.5)));
-    let _ = writeln!(s, "units [cgs] udist = {}, umass = {}, utime = {}", g("udist"), g("umass"), g("utime"));
-    let _ = writeln!(s, "hfact       {}   massoftype(1) = {:.10e}", g("hfact"), d.array("massoftype").first().copied().unwrap_or(0.0));
+    let _ = writeln!(
+        s,
+        "eos         ieos = {ieos} ({eos}), gamma = {}, polyk = {}",
+        g("gamma"),
+        d.real("RK2")
+            .map_or("-".into(), |v| format!("{:.10e}", v / 1.5))
+    );
+    let _ = writeln!(
+        s,
+        "units [cgs] udist = {}, umass = {}, utime = {}",
+        g("udist"),
+        g("umass"),
+        g("utime")
+    );
+    let _ = writeln!(
+        s,
+        "hfact       {}   massoftype(1) = {:.10e}",
+        g("hfact"),
+        d.array("massoftype").first().copied().unwrap_or(0.0)
+    );
     let _ = writeln!(s, "\nheader:");
     for ty in DTYPES {
         for (t, v) in &d.header[ty as usize] {
@@ -47,7 +75,13 @@ pub fn info(path: &Path) -> Result<String> {
         }
     }
     for (k, b) in d.blocks.iter().enumerate() {
-        let _ = writeln!(s, "\nblock {} ({}): {} entries", k + 1, if k == 0 { "particles" } else { "sinks" }, b.n);
+        let _ = writeln!(
+            s,
+            "\nblock {} ({}): {} entries",
+            k + 1,
+            if k == 0 { "particles" } else { "sinks" },
+            b.n
+        );
         for (t, a) in &b.arrays {
             let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
             for i in 0..a.len() {
@@ -55,7 +89,12 @@ pub fn info(path: &Path) -> Result<String> {
                 lo = lo.min(v);
                 hi = hi.max(v);
             }
-            let _ = writeln!(s, "  {:<16} {:<7} min {lo:>14.6e}  max {hi:>14.6e}", t, a.dtype().name());
+            let _ = writeln!(
+                s,
+                "  {:<16} {:<7} min {lo:>14.6e}  max {hi:>14.6e}",
+                t,
+                a.dtype().name()
+            );
         }
     }
     Ok(s)

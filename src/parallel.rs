@@ -65,5 +65,7 @@ pub fn det_sum3<F: Fn(usize) -> [f64; 3] + Sync>(n: usize, f: F) -> [f64; 3] {
             s
         })
         .collect();
-    parts.iter().fold([0.0; 3], |a, b| [a[0] + b[0], a[1] + b[1], a[2] + b[2]])
+    parts
+        .iter()
+        .fold([0.0; 3], |a, b| [a[0] + b[0], a[1] + b[1], a[2] + b[2]])
 }

@@ -150,10 +150,18 @@ const ACCEPTED_INERT: &[&str] = &[
 impl Params {
     /// Set one key from its text value. `Ok(false)` means the key is unknown.
     fn set(&mut self, key: &str, v: &str) -> std::result::Result<bool, String> {
-        let real = |v: &str| infile::real(v).ok_or_else(|| format!("'{key}' expects a real number, found '{v}'"));
-        let int = |v: &str| infile::int(v).ok_or_else(|| format!("'{key}' expects an integer, found '{v}'"));
-        let logical = |v: &str| infile::logical(v).ok_or_else(|| format!("'{key}' expects T or F, found '{v}'"));
-        let time = |v: &str| infile::time_value(v).ok_or_else(|| format!("'{key}' expects hhh:mm, found '{v}'"));
+        let real = |v: &str| {
+            infile::real(v).ok_or_else(|| format!("'{key}' expects a real number, found '{v}'"))
+        };
+        let int = |v: &str| {
+            infile::int(v).ok_or_else(|| format!("'{key}' expects an integer, found '{v}'"))
+        };
+        let logical = |v: &str| {
+            infile::logical(v).ok_or_else(|| format!("'{key}' expects T or F, found '{v}'"))
+        };
+        let time = |v: &str| {
+            infile::time_value(v).ok_or_else(|| format!("'{key}' expects hhh:mm, found '{v}'"))
+        };
         match key {
             "logfile" => self.logfile = v.to_string(),
             "dumpfile" => self.dumpfile = v.to_string(),
@@ -233,7 +241,11 @@ impl Params {
             match p.set(&e.key, &e.value) {
                 Ok(true) => {}
                 Ok(false) => {
-                    return Err(Error::parse(path, e.line, format!("unknown key '{}'", e.key)));
+                    return Err(Error::parse(
+                        path,
+                        e.line,
+                        format!("unknown key '{}'", e.key),
+                    ));
                 }
                 Err(m) => return Err(Error::parse(path, e.line, m)),
             }
@@ -241,11 +253,18 @@ impl Params {
         }
         for req in ["dumpfile", "tmax", "dtmax"] {
             if !seen.contains(req) {
-                return Err(Error::parse(path, 0, format!("missing required key '{req}'")));
+                return Err(Error::parse(
+                    path,
+                    0,
+                    format!("missing required key '{req}'"),
+                ));
             }
         }
         p.validate().map_err(|m| {
-            let line = entries.iter().find(|e| m.starts_with(&format!("'{}'", e.key))).map_or(0, |e| e.line);
+            let line = entries
+                .iter()
+                .find(|e| m.starts_with(&format!("'{}'", e.key)))
+                .map_or(0, |e| e.line);
             Error::parse(path, line, m)
         })?;
         Ok(p)
@@ -253,7 +272,13 @@ impl Params {
 
     /// Values that cannot give a correct run are refused, naming the key.
     pub fn validate(&self) -> std::result::Result<(), String> {
-        let pos = |k: &str, x: f64| if x > 0.0 { Ok(()) } else { Err(format!("'{k}' must be > 0, found {x}")) };
+        let pos = |k: &str, x: f64| {
+            if x > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("'{k}' must be > 0, found {x}"))
+            }
+        };
         pos("dtmax", self.dtmax)?;
         pos("C_cour", self.c_cour)?;
         pos("C_force", self.c_force)?;
@@ -265,9 +290,13 @@ impl Params {
             return Err(format!("'hfact' must be in 1..5, found {}", self.hfact));
         }
         if self.nfulldump < 1 {
-            return Err(format!("'nfulldump' must be >= 1, found {}", self.nfulldump));
+            return Err(format!(
+                "'nfulldump' must be >= 1, found {}",
+                self.nfulldump
+            ));
         }
-        if !(0.0..=10.0).contains(&self.alphamax) || self.alpha < 0.0 || self.alpha > self.alphamax {
+        if !(0.0..=10.0).contains(&self.alphamax) || self.alpha < 0.0 || self.alpha > self.alphamax
+        {
             return Err(format!(
                 "'alpha' must be in 0..alphamax (alpha = {}, alphamax = {})",
                 self.alpha, self.alphamax
@@ -280,9 +309,15 @@ impl Params {
             ));
         }
         if self.ieos == 8 && self.rhocrit[0] > 0.0 {
-            return Err("'rhocrit0' > 0 (warm-medium transition) is not supported; set rhocrit0 = 0".into());
+            return Err(
+                "'rhocrit0' > 0 (warm-medium transition) is not supported; set rhocrit0 = 0".into(),
+            );
         }
-        for (k, v) in [("icooling", self.icooling), ("iexternalforce", self.iexternalforce), ("irealvisc", self.irealvisc)] {
+        for (k, v) in [
+            ("icooling", self.icooling),
+            ("iexternalforce", self.iexternalforce),
+            ("irealvisc", self.irealvisc),
+        ] {
             if v != 0 {
                 return Err(format!("'{k}' = {v} is not supported by sph (only 0)"));
             }
@@ -291,7 +326,10 @@ impl Params {
             return Err("'ipdv_heating' and 'ishock_heating' must be 1".into());
         }
         if self.rkill > 0.0 {
-            return Err(format!("'rkill' = {} is not supported by sph (only -1)", self.rkill));
+            return Err(format!(
+                "'rkill' = {} is not supported by sph (only -1)",
+                self.rkill
+            ));
         }
         Ok(())
     }
@@ -308,37 +346,77 @@ impl Params {
         s += "\n# options controlling run time and input/output\n";
         s += &real_line("tmax", self.tmax, "end time");
         s += &real_line("dtmax", self.dtmax, "time between dumps");
-        s += &int_line("nmax", self.nmax, "maximum number of timesteps (0=just get derivs and stop)");
-        s += &int_line("nout", self.nout, "write dumpfile every n dtmax (-ve=ignore)");
-        s += &time_line("twallmax", self.twallmax, "maximum wall time (hhh:mm, 000:00=ignore)");
+        s += &int_line(
+            "nmax",
+            self.nmax,
+            "maximum number of timesteps (0=just get derivs and stop)",
+        );
+        s += &int_line(
+            "nout",
+            self.nout,
+            "write dumpfile every n dtmax (-ve=ignore)",
+        );
+        s += &time_line(
+            "twallmax",
+            self.twallmax,
+            "maximum wall time (hhh:mm, 000:00=ignore)",
+        );
         s += &int_line("nfulldump", self.nfulldump, "full dump every n dumps");
         s += &int_line(
             "iverbose",
             self.iverbose,
             "verboseness of log (-1=quiet 0=default 1=allsteps 2=debug 5=max)",
         );
-        s += &time_line("dtwallmax", self.dtwallmax, "maximum wall time between dumps (hhh:mm, 000:00=ignore)");
+        s += &time_line(
+            "dtwallmax",
+            self.dtwallmax,
+            "maximum wall time between dumps (hhh:mm, 000:00=ignore)",
+        );
         s += "\n# options controlling accuracy\n";
         s += &real_line("C_cour", self.c_cour, "Courant factor");
         s += &real_line("C_force", self.c_force, "dt_force factor");
-        s += &real_line("tolv", self.tolv, "tolerance on v iterations in timestepping");
+        s += &real_line(
+            "tolv",
+            self.tolv,
+            "tolerance on v iterations in timestepping",
+        );
         if layout.gravity {
-            s += &real_line("tree_accuracy", self.tree_accuracy, "tree opening criterion (0.0-1.0)");
+            s += &real_line(
+                "tree_accuracy",
+                self.tree_accuracy,
+                "tree opening criterion (0.0-1.0)",
+            );
         }
         if self.kernel != crate::kernel::KernelKind::Cubic {
-            s += &string_line("kernel", self.kernel.name(), "SPH kernel (cubic or quintic; sph only)");
+            s += &string_line(
+                "kernel",
+                self.kernel.name(),
+                "SPH kernel (cubic or quintic; sph only)",
+            );
         }
-        s += &real_line("hfact", self.hfact, "h in units of particle spacing [h = hfact(m/rho)^(1/3)]");
+        s += &real_line(
+            "hfact",
+            self.hfact,
+            "h in units of particle spacing [h = hfact(m/rho)^(1/3)]",
+        );
         s += &real_line("tolh", self.tolh, "tolerance on h-rho iterations");
         s += "\n# shock capturing\n";
         s += &real_line("alpha", self.alpha, "MINIMUM shock viscosity parameter");
-        s += &real_line("alphamax", self.alphamax, "MAXIMUM shock viscosity parameter");
+        s += &real_line(
+            "alphamax",
+            self.alphamax,
+            "MAXIMUM shock viscosity parameter",
+        );
         s += &real_line("beta", self.beta, "non-linear shock viscosity parameter");
         if self.ieos == 2 {
             s += &real_line("alphau", self.alphau, "shock conductivity parameter");
         }
         s += "\n# options controlling equation of state\n";
-        s += &int_line("ieos", self.ieos, "eqn of state (1=isoth;2=adiab;3=locally iso;8=barotropic)");
+        s += &int_line(
+            "ieos",
+            self.ieos,
+            "eqn of state (1=isoth;2=adiab;3=locally iso;8=barotropic)",
+        );
         s += &real_line("mu", self.mu, "mean molecular weight");
         if self.ieos == 8 {
             s += &real_line(
@@ -362,15 +440,31 @@ impl Params {
             }
         }
         if self.ieos == 2 {
-            s += &int_line("ipdv_heating", self.ipdv_heating, "heating from PdV work (0=off, 1=on)");
-            s += &int_line("ishock_heating", self.ishock_heating, "shock heating (0=off, 1=on)");
+            s += &int_line(
+                "ipdv_heating",
+                self.ipdv_heating,
+                "heating from PdV work (0=off, 1=on)",
+            );
+            s += &int_line(
+                "ishock_heating",
+                self.ishock_heating,
+                "shock heating (0=off, 1=on)",
+            );
             s += "\n# options controlling cooling\n";
             s += &int_line("icooling", self.icooling, "cooling function (0=off)");
         }
         if layout.sinks_section {
             s += "\n# options controlling sink particles\n";
-            s += &int_line("isink_potential", self.isink_potential, "sink potential (0=1/r,1=surf)");
-            s += &int_line("icreate_sinks", self.icreate_sinks, "allow automatic sink particle creation");
+            s += &int_line(
+                "isink_potential",
+                self.isink_potential,
+                "sink potential (0=1/r,1=surf)",
+            );
+            s += &int_line(
+                "icreate_sinks",
+                self.icreate_sinks,
+                "allow automatic sink particle creation",
+            );
             if self.icreate_sinks > 0 {
                 s += &real_line(
                     "rho_crit_cgs",
@@ -382,31 +476,71 @@ impl Params {
                     self.r_crit,
                     "critical radius for point mass creation (no new sinks < r_crit from existing sink)",
                 );
-                s += &real_line("h_acc", self.h_acc, "accretion radius for new sink particles");
-                s += &real_line("h_soft_sinkgas", self.h_soft_sinkgas, "softening length for new sink particles");
+                s += &real_line(
+                    "h_acc",
+                    self.h_acc,
+                    "accretion radius for new sink particles",
+                );
+                s += &real_line(
+                    "h_soft_sinkgas",
+                    self.h_soft_sinkgas,
+                    "softening length for new sink particles",
+                );
             }
-            s += &real_line("h_soft_sinksink", self.h_soft_sinksink, "softening length between sink particles");
-            s += &real_line("f_acc", self.f_acc, "particles < f_acc*h_acc accreted without checks");
+            s += &real_line(
+                "h_soft_sinksink",
+                self.h_soft_sinksink,
+                "softening length between sink particles",
+            );
+            s += &real_line(
+                "f_acc",
+                self.f_acc,
+                "particles < f_acc*h_acc accreted without checks",
+            );
             if self.icreate_sinks > 0 {
                 s += &real_line(
                     "r_merge_uncond",
                     self.r_merge_uncond,
                     "sinks will unconditionally merge within this separation",
                 );
-                s += &real_line("r_merge_cond", self.r_merge_cond, "sinks will merge if bound within this radius");
+                s += &real_line(
+                    "r_merge_cond",
+                    self.r_merge_cond,
+                    "sinks will merge if bound within this radius",
+                );
             }
         }
         s += "\n# options relating to external forces\n";
-        s += &int_line("iexternalforce", self.iexternalforce, "1=star,2=coro,3=bina,4=prdr,5=toru,6=toys,7=exte,8=spir,9=Lens,10=dens,11=Eins,");
+        s += &int_line(
+            "iexternalforce",
+            self.iexternalforce,
+            "1=star,2=coro,3=bina,4=prdr,5=toru,6=toys,7=exte,8=spir,9=Lens,10=dens,11=Eins,",
+        );
         s += "\n# options controlling physical viscosity\n";
-        s += &int_line("irealvisc", self.irealvisc, "physical viscosity type (0=none,1=const,2=Shakura/Sunyaev)");
-        s += &real_line("shearparam", self.shearparam, "magnitude of shear viscosity (irealvisc=1) or alpha_SS (irealvisc=2)");
+        s += &int_line(
+            "irealvisc",
+            self.irealvisc,
+            "physical viscosity type (0=none,1=const,2=Shakura/Sunyaev)",
+        );
+        s += &real_line(
+            "shearparam",
+            self.shearparam,
+            "magnitude of shear viscosity (irealvisc=1) or alpha_SS (irealvisc=2)",
+        );
         s += &real_line("bulkvisc", self.bulkvisc, "magnitude of bulk viscosity");
         s += "\n# options for injecting/removing particles\n";
-        s += &real_line("rkill", self.rkill, "deactivate particles outside this radius (<0 is off)");
+        s += &real_line(
+            "rkill",
+            self.rkill,
+            "deactivate particles outside this radius (<0 is off)",
+        );
         s += "\n# optional outputs\n";
         s += &logical_line("curlv", self.curlv, "output curl v in dump files");
-        s += &logical_line("track_lum", self.track_lum, "write du/dt to dump files (for a \"lightcurve\")");
+        s += &logical_line(
+            "track_lum",
+            self.track_lum,
+            "write du/dt to dump files (for a \"lightcurve\")",
+        );
         if self.calc_erot {
             s += &logical_line("calc_erot", self.calc_erot, "include E_rot in the ev_file");
         }
@@ -436,7 +570,12 @@ pub fn timestamp() -> String {
     let hh = (secs / 3600.0).floor();
     let mm = ((secs - hh * 3600.0) / 60.0).floor();
     let ss = secs - hh * 3600.0 - mm * 60.0;
-    format!("{d:02}/{m:02}/{y:04} {:02}:{:02}:{:04.1}", hh as i64, mm as i64, ss.min(59.9))
+    format!(
+        "{d:02}/{m:02}/{y:04} {:02}:{:02}:{:04.1}",
+        hh as i64,
+        mm as i64,
+        ss.min(59.9)
+    )
 }
 
 #[cfg(test)]
@@ -449,19 +588,38 @@ mod tests {
             rhocrit: [0.0, 1e-13, 1e-10, 1e-3, 1e-1],
             ..Params::default()
         };
-        let text = p.to_in_string(InLayout { gravity: true, sinks_section: true }, "01/01/2026 00:00:00.0");
+        let text = p.to_in_string(
+            InLayout {
+                gravity: true,
+                sinks_section: true,
+            },
+            "01/01/2026 00:00:00.0",
+        );
         let q = Params::parse(&text, Path::new("x.in")).unwrap();
         assert_eq!(p.ieos, q.ieos);
         assert_eq!(p.rhocrit, q.rhocrit);
         let bad = text.replace("     nmax =", "     foo =");
-        let e = Params::parse(&bad, Path::new("iso.in")).unwrap_err().to_string();
-        assert!(e.starts_with("iso.in:") && e.contains("unknown key 'foo'"), "{e}");
+        let e = Params::parse(&bad, Path::new("iso.in"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("iso.in:") && e.contains("unknown key 'foo'"),
+            "{e}"
+        );
         let bad: String = text
             .lines()
-            .map(|l| if l.trim_start().starts_with("tmax =") { "tmax = abc".to_string() } else { l.to_string() })
+            .map(|l| {
+                if l.trim_start().starts_with("tmax =") {
+                    "tmax = abc".to_string()
+                } else {
+                    l.to_string()
+                }
+            })
             .collect::<Vec<_>>()
             .join("\n");
-        let e = Params::parse(&bad, Path::new("iso.in")).unwrap_err().to_string();
+        let e = Params::parse(&bad, Path::new("iso.in"))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("'tmax' expects a real number"), "{e}");
     }
 }

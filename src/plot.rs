@@ -29,7 +29,10 @@ fn font_ok() -> bool {
     static OK: OnceLock<bool> = OnceLock::new();
     *OK.get_or_init(|| {
         let env = std::env::var("SPH_FONT").ok();
-        let paths = env.iter().map(String::as_str).chain(FONT_PATHS.iter().copied());
+        let paths = env
+            .iter()
+            .map(String::as_str)
+            .chain(FONT_PATHS.iter().copied());
         for p in paths {
             if let Ok(bytes) = std::fs::read(p) {
                 let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
@@ -44,8 +47,18 @@ fn font_ok() -> bool {
 }
 
 /// A log–log plot of the series to `path` (PNG, 900 × 650).
-pub fn loglog(path: &Path, title: &str, xlabel: &str, ylabel: &str, series: &[Series]) -> Result<()> {
-    let pts: Vec<(f64, f64)> = series.iter().flat_map(|s| s.points.iter().copied()).filter(|p| p.0 > 0.0 && p.1 > 0.0).collect();
+pub fn loglog(
+    path: &Path,
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    series: &[Series],
+) -> Result<()> {
+    let pts: Vec<(f64, f64)> = series
+        .iter()
+        .flat_map(|s| s.points.iter().copied())
+        .filter(|p| p.0 > 0.0 && p.1 > 0.0)
+        .collect();
     if pts.is_empty() {
         return Err(Error::Input(format!("{}: nothing to plot", path.display())));
     }
@@ -73,22 +86,36 @@ pub fn loglog(path: &Path, title: &str, xlabel: &str, ylabel: &str, series: &[Se
         .map_err(|e| err(e.to_string()))?;
     let mut mesh = chart.configure_mesh();
     if text {
-        mesh.x_desc(xlabel).y_desc(ylabel).label_style(("sans-serif", 16)).axis_desc_style(("sans-serif", 18));
+        mesh.x_desc(xlabel)
+            .y_desc(ylabel)
+            .label_style(("sans-serif", 16))
+            .axis_desc_style(("sans-serif", 18));
     } else {
-        mesh.disable_x_mesh().disable_y_mesh().x_labels(0).y_labels(0);
+        mesh.disable_x_mesh()
+            .disable_y_mesh()
+            .x_labels(0)
+            .y_labels(0);
     }
     mesh.draw().map_err(|e| err(e.to_string()))?;
     for s in series {
         let c = RGBColor(s.color.0, s.color.1, s.color.2);
-        let data: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| p.0 > 0.0 && p.1 > 0.0).collect();
+        let data: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .copied()
+            .filter(|p| p.0 > 0.0 && p.1 > 0.0)
+            .collect();
         if s.line {
-            chart.draw_series(LineSeries::new(data.clone(), c.stroke_width(2))).map_err(|e| err(e.to_string()))?;
+            chart
+                .draw_series(LineSeries::new(data.clone(), c.stroke_width(2)))
+                .map_err(|e| err(e.to_string()))?;
         }
         let ann = chart
             .draw_series(data.iter().map(|&p| Circle::new(p, 5, c.filled())))
             .map_err(|e| err(e.to_string()))?;
         if text {
-            ann.label(s.label.clone()).legend(move |(x, y)| Circle::new((x + 10, y), 5, c.filled()));
+            ann.label(s.label.clone())
+                .legend(move |(x, y)| Circle::new((x + 10, y), 5, c.filled()));
         }
     }
     if text {

@@ -59,11 +59,18 @@ pub fn eos_from_params(st: &State, p: &Params, header_gamma: f64) -> Result<Eos>
                     "ieos = 2 (adiabatic) but the dump has no 'u' array".into(),
                 ));
             }
-            Eos::Adiabatic { gamma: header_gamma }
+            Eos::Adiabatic {
+                gamma: header_gamma,
+            }
         }
         8 => {
             let ud = st.units.unit_density();
-            let rc = [p.rhocrit[1] / ud, p.rhocrit[2] / ud, p.rhocrit[3] / ud, p.rhocrit[4] / ud];
+            let rc = [
+                p.rhocrit[1] / ud,
+                p.rhocrit[2] / ud,
+                p.rhocrit[3] / ud,
+                p.rhocrit[4] / ud,
+            ];
             Eos::Barotropic(Barotropic::new(polyk, rc, p.gammas))
         }
         k => return Err(Error::Input(format!("ieos = {k} is not supported"))),
@@ -88,7 +95,11 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
     let wall0 = Instant::now();
     let mut prm = Params::read(in_path)?;
     let dir = in_path.parent().map(Path::to_path_buf).unwrap_or_default();
-    let dir = if dir.as_os_str().is_empty() { PathBuf::from(".") } else { dir };
+    let dir = if dir.as_os_str().is_empty() {
+        PathBuf::from(".")
+    } else {
+        dir
+    };
     let dump_path = dir.join(&prm.dumpfile);
     let (prefix, num, fresh) = parse_dump_name(&prm.dumpfile).ok_or_else(|| {
         Error::Input(format!(
@@ -101,7 +112,7 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
     let header_gamma = st.eos.gamma();
     st.eos = eos_from_params(&st, &prm, header_gamma)?;
     st.hfact = prm.hfact;
-    if !(prm.alphamax > prm.alpha) || st.get_conserv > 0.0 {
+    if prm.alphamax <= prm.alpha || st.get_conserv > 0.0 {
         // constant α, or a fresh start: every particle starts at α_min and the switch raises it
         st.parts.alpha.iter_mut().for_each(|a| *a = prm.alpha);
     }
@@ -140,7 +151,15 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
         final_time: st.time,
     };
     if fresh || prm.nmax == 0 {
-        write_dump(&mut st, &mut prm, &hp, &mut out, true, &mut summary, &mut eng)?;
+        write_dump(
+            &mut st,
+            &mut prm,
+            &hp,
+            &mut out,
+            true,
+            &mut summary,
+            &mut eng,
+        )?;
     }
     if prm.nmax == 0 {
         summary.wall = wall0.elapsed().as_secs_f64();
@@ -183,7 +202,15 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
         if at_dump || finished {
             out.dumps_this_run += 1;
             let full = finished || out.dumps_this_run % prm.nfulldump == 0;
-            write_dump(&mut st, &mut prm, &hp, &mut out, full, &mut summary, &mut eng)?;
+            write_dump(
+                &mut st,
+                &mut prm,
+                &hp,
+                &mut out,
+                full,
+                &mut summary,
+                &mut eng,
+            )?;
             if at_dump {
                 tnext += prm.dtmax * if prm.nout > 0 { prm.nout as f64 } else { 1.0 };
             }
@@ -240,7 +267,12 @@ fn write_dump(
     let name = dump_name(&out.prefix, out.next_dump);
     st.idumpfile = out.next_dump;
     let path = out.dir.join(&name);
-    let d = snapshot::to_dump(st, hp, full, &snapshot::fileid(full, st.gravity, &timestamp()));
+    let d = snapshot::to_dump(
+        st,
+        hp,
+        full,
+        &snapshot::fileid(full, st.gravity, &timestamp()),
+    );
     atomic::write(&path, &d.to_bytes())?;
     summary.dumps.push(path);
     out.next_dump += 1;
@@ -255,7 +287,10 @@ fn write_dump(
             gravity: st.gravity,
             sinks_section: st.gravity || !st.sinks.is_empty(),
         };
-        atomic::write(&out.in_path, prm.to_in_string(layout, &timestamp()).as_bytes())?;
+        atomic::write(
+            &out.in_path,
+            prm.to_in_string(layout, &timestamp()).as_bytes(),
+        )?;
     }
     eng.timers.stop(Pass::Output, t);
     Ok(())
@@ -264,7 +299,14 @@ fn write_dump(
 /// `iso01.log` → `iso02.log`.
 fn bump_logfile(s: &str) -> String {
     let stem = s.strip_suffix(".log").unwrap_or(s);
-    let digits: String = stem.chars().rev().take_while(|c| c.is_ascii_digit()).collect::<Vec<_>>().into_iter().rev().collect();
+    let digits: String = stem
+        .chars()
+        .rev()
+        .take_while(|c| c.is_ascii_digit())
+        .collect::<Vec<_>>()
+        .into_iter()
+        .rev()
+        .collect();
     if digits.is_empty() {
         return format!("{stem}02.log");
     }

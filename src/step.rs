@@ -42,7 +42,13 @@ pub const ENERGY_TOL_PER_STEP: f64 = 1e-5;
 fn sum_ma2(st: &State) -> f64 {
     let p = &st.parts;
     let a = &st.derived.acc;
-    crate::parallel::det_sum(p.len(), |i| if p.is_active(i) { p.mass(i) * a[i].norm_squared() } else { 0.0 })
+    crate::parallel::det_sum(p.len(), |i| {
+        if p.is_active(i) {
+            p.mass(i) * a[i].norm_squared()
+        } else {
+            0.0
+        }
+    })
 }
 
 impl Engine {
@@ -58,14 +64,28 @@ impl Engine {
 
     /// All derivatives at the current positions and velocities: h–ρ, EOS, switch, forces.
     /// `dt_prev` is the step that led here (0 at start-up), for the switch's d(∇·v)/dt.
-    pub fn derivs(&mut self, st: &mut State, prm: &Params, ph: &Physics, dt_prev: f64) -> Result<()> {
+    pub fn derivs(
+        &mut self,
+        st: &mut State,
+        prm: &Params,
+        ph: &Physics,
+        dt_prev: f64,
+    ) -> Result<()> {
         let n = st.parts.len();
         let t = self.timers.start();
         self.tree.refit(&st.parts.pos, &st.parts.h);
         self.timers.stop(Pass::Tree, t);
 
         let t = self.timers.start();
-        density(&st.parts, &self.tree, &st.domain, prm.kernel, st.hfact, prm.tolh, &mut self.dens)?;
+        density(
+            &st.parts,
+            &self.tree,
+            &st.domain,
+            prm.kernel,
+            st.hfact,
+            prm.tolh,
+            &mut self.dens,
+        )?;
         st.parts.h.copy_from_slice(&self.dens.h);
         let d = &mut st.derived;
         std::mem::swap(&mut d.divv_prev, &mut d.divv);
@@ -89,7 +109,16 @@ impl Engine {
         d.pressure.extend(pc.iter().map(|x| x.0));
         d.cs.extend(pc.iter().map(|x| x.1));
         if ph.switch {
-            update_alpha(&mut st.parts, &d.divv, &d.divv_prev, &d.curlv, &d.cs, dt_prev, prm.alpha, prm.alphamax);
+            update_alpha(
+                &mut st.parts,
+                &d.divv,
+                &d.divv_prev,
+                &d.curlv,
+                &d.cs,
+                dt_prev,
+                prm.alpha,
+                prm.alphamax,
+            );
         }
         self.timers.stop(Pass::Density, t);
 
@@ -106,7 +135,14 @@ impl Engine {
             cond_vsig_velocity: ph.gravity,
             kernel: prm.kernel,
         };
-        force(&st.parts, &self.tree, &st.domain, &self.fin, opts, &mut self.fout);
+        force(
+            &st.parts,
+            &self.tree,
+            &st.domain,
+            &self.fin,
+            opts,
+            &mut self.fout,
+        );
         d.acc.clone_from(&self.fout.acc);
         d.dudt.clone_from(&self.fout.dudt);
         d.vsigmax.clone_from(&self.fout.vsigmax);
@@ -125,9 +161,17 @@ impl Engine {
             .map(|i| {
                 let h = p.h[i];
                 let vs = d.vsigmax[i];
-                let dtc = if vs > 0.0 { prm.c_cour * h / vs } else { f64::INFINITY };
+                let dtc = if vs > 0.0 {
+                    prm.c_cour * h / vs
+                } else {
+                    f64::INFINITY
+                };
                 let a = d.acc[i].norm();
-                let dtf = if a > 0.0 { prm.c_force * (h / a).sqrt() } else { f64::INFINITY };
+                let dtf = if a > 0.0 {
+                    prm.c_force * (h / a).sqrt()
+                } else {
+                    f64::INFINITY
+                };
                 // energy: u may not fall by more than a fraction C_cour per step (keeps u > 0
                 // and the steep start of a blast accurate)
                 let dtu = if !d.dudt.is_empty() && d.dudt[i] < 0.0 {
@@ -188,14 +232,17 @@ impl Engine {
             });
         if ph.energy {
             self.uhalf.resize(n, 0.0);
-            p.u.par_iter_mut().zip(self.uhalf.par_iter_mut()).enumerate().for_each(|(i, (u, uh))| {
-                if !active[i] {
-                    *uh = *u;
-                    return;
-                }
-                *uh = *u + d.dudt[i] * hdt;
-                *u = *uh + d.dudt[i] * hdt;
-            });
+            p.u.par_iter_mut()
+                .zip(self.uhalf.par_iter_mut())
+                .enumerate()
+                .for_each(|(i, (u, uh))| {
+                    if !active[i] {
+                        *uh = *u;
+                        return;
+                    }
+                    *uh = *u + d.dudt[i] * hdt;
+                    *u = *uh + d.dudt[i] * hdt;
+                });
         }
         st.time += dt;
         self.timers.stop(Pass::Integrate, t);
@@ -237,7 +284,11 @@ pub fn check_finite(st: &State) -> Result<()> {
         !(p.pos[i].iter().all(|x| x.is_finite())
             && p.vel[i].iter().all(|x| x.is_finite())
             && p.h[i].is_finite()
-            && st.derived.rho.get(i).is_none_or(|r| r.is_finite() && *r > 0.0)
+            && st
+                .derived
+                .rho
+                .get(i)
+                .is_none_or(|r| r.is_finite() && *r > 0.0)
             && p.u.get(i).is_none_or(|u| u.is_finite() && *u >= 0.0))
     });
     if let Some(i) = bad {

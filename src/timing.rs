@@ -39,10 +39,17 @@ impl Timers {
         let mut s = String::from("pass          wall [s]   share\n");
         for (p, name) in PASSES {
             let t = self.get(p);
-            s += &format!("{name:<12} {t:>9.3}  {:>5.1}%\n", 100.0 * t / total.max(1e-300));
+            s += &format!(
+                "{name:<12} {t:>9.3}  {:>5.1}%\n",
+                100.0 * t / total.max(1e-300)
+            );
         }
         let other = (total - self.secs.iter().sum::<f64>()).max(0.0);
-        s += &format!("{:<12} {other:>9.3}  {:>5.1}%\n", "other", 100.0 * other / total.max(1e-300));
+        s += &format!(
+            "{:<12} {other:>9.3}  {:>5.1}%\n",
+            "other",
+            100.0 * other / total.max(1e-300)
+        );
         s += &format!("{:<12} {total:>9.3}  100.0%", "total");
         s
     }

@@ -13,7 +13,8 @@ pub const KBOLTZ: f64 = 1.38066e-16;
 pub const MASS_PROTON: f64 = 1.67262158e-24;
 /// Atomic mass unit as Phantom uses it for c_s² = kT/(μ m_u).
 pub const ATOMIC_MASS_UNIT: f64 = 1.660538782e-24;
-/// π as Phantom writes it in umagfd.
+/// π as Phantom writes it in umagfd (ten digits, not f64::consts::PI: the header must match).
+#[allow(clippy::approx_constant)]
 const PI_PHANTOM: f64 = 3.1415926536;
 
 /// The unit system of a run: cgs values of one code unit of length, mass and time.

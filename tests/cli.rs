@@ -19,7 +19,12 @@ fn fails_with(cmd: &mut Command, needle: &str) {
 
 #[test]
 fn help_and_list() {
-    for args in [vec!["--help"], vec!["setup", "--help"], vec!["run", "--help"], vec!["info", "--help"]] {
+    for args in [
+        vec!["--help"],
+        vec!["setup", "--help"],
+        vec!["run", "--help"],
+        vec!["info", "--help"],
+    ] {
         let out = sph().args(&args).output().unwrap();
         assert!(out.status.success());
         assert!(String::from_utf8_lossy(&out.stdout).contains("Usage"));
@@ -32,45 +37,91 @@ fn help_and_list() {
 #[test]
 fn bad_input_is_refused_cleanly() {
     let dir = common::scratch("cli");
-    fails_with(sph().args(["setup", "nosuch", "x"]).current_dir(&dir), "unknown scene 'nosuch'");
-    assert!(std::fs::read_dir(&dir).unwrap().next().is_none(), "files left behind");
+    fails_with(
+        sph().args(["setup", "nosuch", "x"]).current_dir(&dir),
+        "unknown scene 'nosuch'",
+    );
+    assert!(
+        std::fs::read_dir(&dir).unwrap().next().is_none(),
+        "files left behind"
+    );
     // a .setup with an unknown key and one with a wrong type
     std::fs::write(dir.join("s.setup"), "scene = \"sod\"\nnx = 16\nfoo = 3\n").unwrap();
-    fails_with(sph().args(["setup", "sod", "s"]).current_dir(&dir), "s.setup:3: unknown key 'foo'");
+    fails_with(
+        sph().args(["setup", "sod", "s"]).current_dir(&dir),
+        "s.setup:3: unknown key 'foo'",
+    );
     std::fs::write(dir.join("s.setup"), "scene = \"sod\"\nnx = \"many\"\n").unwrap();
-    fails_with(sph().args(["setup", "sod", "s"]).current_dir(&dir), "s.setup:2: 'nx' expects a integer");
+    fails_with(
+        sph().args(["setup", "sod", "s"]).current_dir(&dir),
+        "s.setup:2: 'nx' expects a integer",
+    );
     std::fs::remove_file(dir.join("s.setup")).unwrap();
     // a good setup, then broken .in files
-    std::fs::write(dir.join("t.setup"), "scene = \"sod\"\nnx = 8\nny = 4\ntmax = 0.01\ndtmax = 0.01\n").unwrap();
-    assert!(sph().args(["setup", "sod", "t"]).current_dir(&dir).status().unwrap().success());
+    std::fs::write(
+        dir.join("t.setup"),
+        "scene = \"sod\"\nnx = 8\nny = 4\ntmax = 0.01\ndtmax = 0.01\n",
+    )
+    .unwrap();
+    assert!(
+        sph()
+            .args(["setup", "sod", "t"])
+            .current_dir(&dir)
+            .status()
+            .unwrap()
+            .success()
+    );
     let good = std::fs::read_to_string(dir.join("t.in")).unwrap();
     let lines: Vec<&str> = good.lines().collect();
     let k = lines.iter().position(|l| l.contains(" nmax =")).unwrap();
     let mut bad = lines.clone();
     bad[k] = "                 foo =          12    ! what";
     std::fs::write(dir.join("bad.in"), bad.join("\n")).unwrap();
-    fails_with(sph().args(["run", "bad.in"]).current_dir(&dir), &format!("bad.in:{}: unknown key 'foo'", k + 1));
+    fails_with(
+        sph().args(["run", "bad.in"]).current_dir(&dir),
+        &format!("bad.in:{}: unknown key 'foo'", k + 1),
+    );
     let mut bad = lines.clone();
     bad[k] = "                nmax =        many    ! what";
     std::fs::write(dir.join("bad.in"), bad.join("\n")).unwrap();
-    fails_with(sph().args(["run", "bad.in"]).current_dir(&dir), "'nmax' expects an integer");
+    fails_with(
+        sph().args(["run", "bad.in"]).current_dir(&dir),
+        "'nmax' expects an integer",
+    );
     // missing and truncated dumps
     let missing = good.replace("t_00000.tmp", "nothere_00000");
     std::fs::write(dir.join("m.in"), missing).unwrap();
-    fails_with(sph().args(["run", "m.in"]).current_dir(&dir), "nothere_00000");
+    fails_with(
+        sph().args(["run", "m.in"]).current_dir(&dir),
+        "nothere_00000",
+    );
     let bytes = std::fs::read(dir.join("t_00000.tmp")).unwrap();
     std::fs::write(dir.join("cut_00000"), &bytes[..bytes.len() / 2]).unwrap();
     std::fs::write(dir.join("c.in"), good.replace("t_00000.tmp", "cut_00000")).unwrap();
     fails_with(sph().args(["run", "c.in"]).current_dir(&dir), "truncated");
     assert!(!dir.join("cut_00001").exists());
     // info on our dump and on a Phantom dump
-    let out = sph().args(["info", "t_00000.tmp"]).current_dir(&dir).output().unwrap();
+    let out = sph()
+        .args(["info", "t_00000.tmp"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
     let s = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success() && s.contains("adiabatic") && s.contains("block 1"), "{s}");
+    assert!(
+        out.status.success() && s.contains("adiabatic") && s.contains("block 1"),
+        "{s}"
+    );
     if let Some(r) = common::reference_dir() {
-        let out = sph().arg("info").arg(r.join("r2sphere_n30k_dump00008_sink")).output().unwrap();
+        let out = sph()
+            .arg("info")
+            .arg(r.join("r2sphere_n30k_dump00008_sink"))
+            .output()
+            .unwrap();
         let s = String::from_utf8_lossy(&out.stdout);
-        assert!(out.status.success() && s.contains("barotropic") && s.contains("sinks 1"), "{s}");
+        assert!(
+            out.status.success() && s.contains("barotropic") && s.contains("sinks 1"),
+            "{s}"
+        );
     }
 }
 
@@ -78,7 +129,9 @@ fn bad_input_is_refused_cleanly() {
 fn nmax_zero_writes_one_full_dump() {
     let dir = common::scratch("nmax0");
     let inp = common::setup_scene(&dir, "sod", "z", &[("nx", "8"), ("ny", "4")]);
-    let text = std::fs::read_to_string(&inp).unwrap().replace("nmax =          -1", "nmax =           0");
+    let text = std::fs::read_to_string(&inp)
+        .unwrap()
+        .replace("nmax =          -1", "nmax =           0");
     std::fs::write(&inp, text).unwrap();
     let s = sph::simulation::run(&inp, &common::quiet()).unwrap();
     assert_eq!(s.steps, 0);

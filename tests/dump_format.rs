@@ -21,7 +21,13 @@ fn tiny_state() -> State {
         umass: 1.9891e33,
         utime: 14881140623620.354,
     };
-    let mut st = State::new(p, Domain::open(), units, Eos::Isothermal { cs2: RK2 / 1.5 }, 1.2);
+    let mut st = State::new(
+        p,
+        Domain::open(),
+        units,
+        Eos::Isothermal { cs2: RK2 / 1.5 },
+        1.2,
+    );
     st.time = 0.5;
     st.rhozero = 1.0;
     st.gravity = true;
@@ -55,16 +61,24 @@ const TINY_ID: &str = "FT:Phantom:2026.0.1:f68ddd7 (hydro+grav): 14/12/2025 12:0
 
 #[test]
 fn tiny_dumps_byte_identical_to_phantoms_writer() {
-    let Some(dir) = common::reference_dir() else { return };
+    let Some(dir) = common::reference_dir() else {
+        return;
+    };
     let st = tiny_state();
     let full = to_dump(&st, &tiny_hp(), true, TINY_ID).to_bytes();
     let golden = std::fs::read(dir.join("tiny/tiny_00000")).unwrap();
     assert_eq!(full.len(), 3848);
-    assert!(full == golden, "full dump differs from Phantom's golden file");
+    assert!(
+        full == golden,
+        "full dump differs from Phantom's golden file"
+    );
     let small = to_dump(&st, &tiny_hp(), false, &TINY_ID.replacen('F', "S", 1)).to_bytes();
     let golden = std::fs::read(dir.join("tiny/tinysmall_00000")).unwrap();
     assert_eq!(small.len(), 3136);
-    assert!(small == golden, "small dump differs from Phantom's golden file");
+    assert!(
+        small == golden,
+        "small dump differs from Phantom's golden file"
+    );
 }
 
 #[test]
@@ -80,7 +94,9 @@ fn dump_round_trip_is_bit_identical() {
 
 #[test]
 fn phantom_dumps_load() {
-    let Some(dir) = common::reference_dir() else { return };
+    let Some(dir) = common::reference_dir() else {
+        return;
+    };
     let t0 = read_state(&dir.join("r2sphere_n30k_dump00000_t0")).unwrap();
     assert_eq!(t0.parts.len(), 32799);
     assert!(t0.gravity && t0.sinks.is_empty());
@@ -98,7 +114,11 @@ fn phantom_dumps_load() {
     assert_eq!(sod.eos.ieos(), 2);
     assert!(sod.parts.count_of_type(3) > 0 && sod.parts.u.len() == sod.parts.len());
     // every header value and array survives our reader and writer unchanged
-    for f in ["r2sphere_n30k_dump00000_t0", "r2sphere_n30k_dump00008_sink", "sod_nx64_dump_t0.2"] {
+    for f in [
+        "r2sphere_n30k_dump00000_t0",
+        "r2sphere_n30k_dump00008_sink",
+        "sod_nx64_dump_t0.2",
+    ] {
         let bytes = std::fs::read(dir.join(f)).unwrap();
         let d = Dump::from_bytes(&bytes).unwrap();
         assert!(d.to_bytes() == bytes, "{f}: re-written bytes differ");
@@ -130,7 +150,8 @@ fn bad_dumps_give_one_line_errors() {
     let mut st2 = tiny_state();
     st2.parts.pos[0][0] = f64::NAN;
     let d = to_dump(&st2, &tiny_hp(), true, TINY_ID);
-    let e = from_dump(&d, Path::new("nan_dump")).unwrap_err().to_string();
+    let e = from_dump(&d, Path::new("nan_dump"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("not finite"), "{e}");
 }
-

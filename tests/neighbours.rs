@@ -28,7 +28,9 @@ fn check(pos: Vec<V3>, dom: Domain, radius: f64) {
     let mut total = 0;
     for i in (0..pos.len()).step_by(7) {
         let c = [pos[i][0], pos[i][1], pos[i][2]];
-        candidates(&tree, &dom, &c, &[0.0; 3], radius, 0.0, &mut stack, &mut out);
+        candidates(
+            &tree, &dom, &c, &[0.0; 3], radius, 0.0, &mut stack, &mut out,
+        );
         let got: std::collections::HashSet<u32> = out.iter().copied().collect();
         for j in 0..pos.len() {
             if dom.sep(&pos[i], &pos[j]).norm() < radius {
@@ -43,22 +45,32 @@ fn check(pos: Vec<V3>, dom: Domain, radius: f64) {
 #[test]
 fn uniform_clustered_and_periodic_sets() {
     let mut r = Rng(88172645463325252);
-    let uni: Vec<V3> = (0..20000).map(|_| V3::new(r.next(), r.next(), r.next())).collect();
+    let uni: Vec<V3> = (0..20000)
+        .map(|_| V3::new(r.next(), r.next(), r.next()))
+        .collect();
     check(uni.clone(), Domain::open(), 0.06);
     // power-law cluster: radius ∝ u^3, so density rises steeply toward the centre
     let clus: Vec<V3> = (0..20000)
         .map(|_| {
             let rad = r.next().powi(3);
-            let (ct, ph) = (2.0 * r.next() - 1.0, 6.283185307 * r.next());
+            let (ct, ph) = (2.0 * r.next() - 1.0, std::f64::consts::TAU * r.next());
             let st = (1.0 - ct * ct).sqrt();
             V3::new(rad * st * ph.cos(), rad * st * ph.sin(), rad * ct)
         })
         .collect();
     check(clus.clone(), Domain::open(), 0.01);
     check(clus, Domain::open(), 0.2);
-    let dom = Domain { min: V3::zeros(), max: V3::new(1.0, 1.0, 1.0), periodic: [true; 3] };
+    let dom = Domain {
+        min: V3::zeros(),
+        max: V3::new(1.0, 1.0, 1.0),
+        periodic: [true; 3],
+    };
     check(uni.clone(), dom.clone(), 0.08);
-    let dom2 = Domain { min: V3::zeros(), max: V3::new(1.0, 1.0, 1.0), periodic: [false, true, true] };
+    let dom2 = Domain {
+        min: V3::zeros(),
+        max: V3::new(1.0, 1.0, 1.0),
+        periodic: [false, true, true],
+    };
     check(uni, dom2, 0.08);
 }
 
@@ -72,22 +84,48 @@ fn h_rho_converges_on_a_lattice() {
     for k in 0..n {
         for j in 0..n {
             for i in 0..n {
-                let x = V3::new((i as f64 + 0.5) * dx, (j as f64 + 0.5) * dx, (k as f64 + 0.5) * dx);
+                let x = V3::new(
+                    (i as f64 + 0.5) * dx,
+                    (j as f64 + 0.5) * dx,
+                    (k as f64 + 0.5) * dx,
+                );
                 // start far from the answer so the iteration has work to do
-                p.push(x, V3::zeros(), 2.0 * dx * (1.0 + 0.3 * ((i + j + k) % 3) as f64), IGAS);
+                p.push(
+                    x,
+                    V3::zeros(),
+                    2.0 * dx * (1.0 + 0.3 * ((i + j + k) % 3) as f64),
+                    IGAS,
+                );
             }
         }
     }
-    let dom = Domain { min: V3::zeros(), max: V3::new(1.0, 1.0, 1.0), periodic: [true; 3] };
+    let dom = Domain {
+        min: V3::zeros(),
+        max: V3::new(1.0, 1.0, 1.0),
+        periodic: [true; 3],
+    };
     let (mut tree, order) = Tree::build(&p.pos);
     p.permute(&order);
     tree.refit(&p.pos, &p.h);
     let mut out = DensityOut::default();
-    density(&p, &tree, &dom, sph::kernel::KernelKind::Cubic, 1.2, 1e-4, &mut out).unwrap();
+    density(
+        &p,
+        &tree,
+        &dom,
+        sph::kernel::KernelKind::Cubic,
+        1.2,
+        1e-4,
+        &mut out,
+    )
+    .unwrap();
     for i in 0..p.len() {
         assert!((out.rho[i] - 1.0).abs() < 1e-3, "rho = {}", out.rho[i]);
         assert!((out.h[i] - 1.2 * dx).abs() / (1.2 * dx) < 1e-3);
         assert!(out.divv[i].abs() < 1e-12);
-        assert!(out.nneigh[i] > 40 && out.nneigh[i] < 80, "{}", out.nneigh[i]);
+        assert!(
+            out.nneigh[i] > 40 && out.nneigh[i] < 80,
+            "{}",
+            out.nneigh[i]
+        );
     }
 }

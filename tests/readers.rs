@@ -30,7 +30,17 @@ fn python() -> Option<PathBuf> {
 /// A short Sod run: a t = 0 dump and one after a few steps (with boundary particles, u, α, ∇·v).
 fn make_dumps(name: &str) -> (PathBuf, Vec<PathBuf>) {
     let dir = common::scratch(name);
-    let inp = common::setup_scene(&dir, "sod", "rd", &[("nx", "16"), ("ny", "8"), ("tmax", "0.02"), ("dtmax", "0.01")]);
+    let inp = common::setup_scene(
+        &dir,
+        "sod",
+        "rd",
+        &[
+            ("nx", "16"),
+            ("ny", "8"),
+            ("tmax", "0.02"),
+            ("dtmax", "0.01"),
+        ],
+    );
     let s = sph::simulation::run(&inp, &common::quiet()).unwrap();
     (dir, s.dumps)
 }
@@ -47,49 +57,106 @@ fn splash_reads_our_dumps() {
     std::fs::create_dir_all(&tmp).unwrap();
     std::os::unix::fs::symlink(dump, tmp.join("d00001")).unwrap();
     let out = Command::new("timeout")
-        .args(["120", "splash", "-f", "phantom", "to", "csv", "--codeunits", "d00001"])
+        .args([
+            "120",
+            "splash",
+            "-f",
+            "phantom",
+            "to",
+            "csv",
+            "--codeunits",
+            "d00001",
+        ])
         .current_dir(&tmp)
         .stdin(std::process::Stdio::null())
         .output()
         .unwrap();
-    let log = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    let log = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(out.status.success(), "splash failed: {log}");
-    assert!(!log.contains("ERROR") && !log.contains("error") && !log.contains("END OF FILE"), "{log}");
+    assert!(
+        !log.contains("ERROR") && !log.contains("error") && !log.contains("END OF FILE"),
+        "{log}"
+    );
     let ngas = st.parts.count_of_type(1);
     let nb = st.parts.count_of_type(3);
     let count = |label: &str| -> usize {
-        let i = log.find(label).unwrap_or_else(|| panic!("no '{label}' in: {log}"));
+        let i = log
+            .find(label)
+            .unwrap_or_else(|| panic!("no '{label}' in: {log}"));
         let rest = log[i + label.len()..].trim_start();
-        rest.split(|c: char| !c.is_ascii_digit()).next().unwrap().parse().unwrap()
+        rest.split(|c: char| !c.is_ascii_digit())
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
     };
     assert_eq!(count("n(gas) ="), ngas);
-    assert_eq!(count("n(ghost) ="), nb, "boundary particles are Splash's 'ghost' type");
+    assert_eq!(
+        count("n(ghost) ="),
+        nb,
+        "boundary particles are Splash's 'ghost' type"
+    );
     let csv = std::fs::read_to_string(tmp.join("d00001.csv")).unwrap();
     let rows: Vec<Vec<f64>> = csv
         .lines()
         .skip(1)
-        .map(|l| l.split(',').map(|x| x.trim().parse().unwrap_or(f64::NAN)).collect())
+        .map(|l| {
+            l.split(',')
+                .map(|x| x.trim().parse().unwrap_or(f64::NAN))
+                .collect()
+        })
         .collect();
     assert_eq!(rows.len(), st.parts.len());
     // splash writes gas first, then the other types; match by position
     let mut by_pos: Vec<(i64, i64, i64, usize)> = (0..st.parts.len())
         .map(|i| {
             let p = st.parts.pos[i];
-            ((p[0] * 1e9) as i64, (p[1] * 1e9) as i64, (p[2] * 1e9) as i64, i)
+            (
+                (p[0] * 1e9) as i64,
+                (p[1] * 1e9) as i64,
+                (p[2] * 1e9) as i64,
+                i,
+            )
         })
         .collect();
     by_pos.sort();
     for r in &rows {
-        let key = ((r[0] * 1e9) as i64, (r[1] * 1e9) as i64, (r[2] * 1e9) as i64);
-        let k = by_pos.binary_search_by(|e| (e.0, e.1, e.2).cmp(&key)).expect("splash row matches a particle");
+        let key = (
+            (r[0] * 1e9) as i64,
+            (r[1] * 1e9) as i64,
+            (r[2] * 1e9) as i64,
+        );
+        let k = by_pos
+            .binary_search_by(|e| (e.0, e.1, e.2).cmp(&key))
+            .expect("splash row matches a particle");
         let i = by_pos[k].3;
         let rho = st.rho_from_h(i);
-        assert!((r[4] - st.parts.h[i] as f32 as f64).abs() <= 1e-6 * r[4].abs(), "h");
-        assert!((r[5] - rho).abs() <= 1e-5 * rho, "density {} vs {rho}", r[5]);
-        assert!((r[6] - st.parts.vel[i][0]).abs() <= 1e-13 + 1e-13 * r[6].abs(), "vx");
-        assert!((r[9] - st.parts.u[i]).abs() <= 1e-13 * st.parts.u[i].abs(), "u");
+        assert!(
+            (r[4] - st.parts.h[i] as f32 as f64).abs() <= 1e-6 * r[4].abs(),
+            "h"
+        );
+        assert!(
+            (r[5] - rho).abs() <= 1e-5 * rho,
+            "density {} vs {rho}",
+            r[5]
+        );
+        assert!(
+            (r[6] - st.parts.vel[i][0]).abs() <= 1e-13 + 1e-13 * r[6].abs(),
+            "vx"
+        );
+        assert!(
+            (r[9] - st.parts.u[i]).abs() <= 1e-13 * st.parts.u[i].abs(),
+            "u"
+        );
     }
-    assert!(log.contains("time =") && log.contains(&format!("hfact = {:5.2}", st.hfact)), "{log}");
+    assert!(
+        log.contains("time =") && log.contains(&format!("hfact = {:5.2}", st.hfact)),
+        "{log}"
+    );
 }
 
 #[test]
@@ -110,9 +177,16 @@ gas.calc_density()
 print(len(gas), repr(float(p["time"])), repr(float(p["udist"])), repr(float(p["hfact"])), p["nparttot"])
 print(repr(float(gas["rho"].sum())), repr(float(gas["u"].sum())), repr(float(gas["vx"].abs().sum())))
 "#;
-    let out = Command::new(py).args(["-c", script, dump.to_str().unwrap()]).output().unwrap();
+    let out = Command::new(py)
+        .args(["-c", script, dump.to_str().unwrap()])
+        .output()
+        .unwrap();
     let so = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "sarracen failed: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "sarracen failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let l: Vec<Vec<&str>> = so.lines().map(|x| x.split_whitespace().collect()).collect();
     assert_eq!(l[0][0].parse::<usize>().unwrap(), st.parts.len());
     assert_eq!(l[0][1].parse::<f64>().unwrap(), st.time);

@@ -8,8 +8,16 @@ use sph::simulation::run;
 
 fn exact() -> Riemann {
     Riemann::new(
-        GasState { rho: 1.0, u: 0.0, p: 1.0 },
-        GasState { rho: 0.125, u: 0.0, p: 0.1 },
+        GasState {
+            rho: 1.0,
+            u: 0.0,
+            p: 1.0,
+        },
+        GasState {
+            rho: 0.125,
+            u: 0.0,
+            p: 0.1,
+        },
         5.0 / 3.0,
     )
 }
@@ -22,7 +30,10 @@ fn sod_nx64_l1_norms() {
     let st = read_state(s.dumps.last().unwrap()).unwrap();
     assert!((st.time - 0.2).abs() < 1e-12);
     let e = l1_errors(&st, &exact(), -0.4, 0.4);
-    eprintln!("Sod nx=64: L1 rho {:.4e} vx {:.4e} P {:.4e} ({} steps, {:.1} s)", e[0], e[1], e[2], s.steps, s.wall);
+    eprintln!(
+        "Sod nx=64: L1 rho {:.4e} vx {:.4e} P {:.4e} ({} steps, {:.1} s)",
+        e[0], e[1], e[2], s.steps, s.wall
+    );
     // Phantom (quintic, h_fact 1.0): 1.10e-2, 2.35e-2, 8.84e-3
     assert!(e[0] <= 1.2e-2, "L1(rho) = {}", e[0]);
     assert!(e[1] <= 2.5e-2, "L1(vx) = {}", e[1]);
@@ -40,13 +51,32 @@ fn results_identical_with_one_and_two_threads() {
     let mut dumps = Vec::new();
     for nt in [1, 2] {
         let dir = common::scratch(&format!("sodthreads{nt}"));
-        let inp = common::setup_scene(&dir, "sod", "t", &[("nx", "16"), ("ny", "8"), ("tmax", "0.05"), ("dtmax", "0.05")]);
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(nt).build().unwrap();
+        let inp = common::setup_scene(
+            &dir,
+            "sod",
+            "t",
+            &[
+                ("nx", "16"),
+                ("ny", "8"),
+                ("tmax", "0.05"),
+                ("dtmax", "0.05"),
+            ],
+        );
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(nt)
+            .build()
+            .unwrap();
         let s = pool.install(|| run(&inp, &common::quiet()).unwrap());
         let mut d = read_dump(s.dumps.last().unwrap()).unwrap();
         d.fileid.clear(); // holds the wall-clock date
         dumps.push((d, std::fs::read_to_string(dir.join("t01.ev")).unwrap()));
     }
-    assert!(dumps[0].0 == dumps[1].0, "dumps differ between 1 and 2 threads");
-    assert_eq!(dumps[0].1, dumps[1].1, ".ev files differ between 1 and 2 threads");
+    assert!(
+        dumps[0].0 == dumps[1].0,
+        "dumps differ between 1 and 2 threads"
+    );
+    assert_eq!(
+        dumps[0].1, dumps[1].1,
+        ".ev files differ between 1 and 2 threads"
+    );
 }

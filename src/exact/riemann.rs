@@ -81,7 +81,8 @@ impl Riemann {
             let s = self.left;
             let c = self.cs(&s);
             if ps > s.p {
-                let sl = s.u - c * ((g + 1.0) / (2.0 * g) * ps / s.p + (g - 1.0) / (2.0 * g)).sqrt();
+                let sl =
+                    s.u - c * ((g + 1.0) / (2.0 * g) * ps / s.p + (g - 1.0) / (2.0 * g)).sqrt();
                 if xi < sl {
                     s
                 } else {
@@ -113,7 +114,8 @@ impl Riemann {
             let s = self.right;
             let c = self.cs(&s);
             if ps > s.p {
-                let sr = s.u + c * ((g + 1.0) / (2.0 * g) * ps / s.p + (g - 1.0) / (2.0 * g)).sqrt();
+                let sr =
+                    s.u + c * ((g + 1.0) / (2.0 * g) * ps / s.p + (g - 1.0) / (2.0 * g)).sqrt();
                 if xi > sr {
                     s
                 } else {
@@ -145,26 +147,6 @@ impl Riemann {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-    /// The star state of Sod's problem with γ = 5/3, as in the Phantom reference README.
-    #[test]
-    fn sod_star_state() {
-        let r = Riemann::new(
-            GasState { rho: 1.0, u: 0.0, p: 1.0 },
-            GasState { rho: 0.125, u: 0.0, p: 0.1 },
-            5.0 / 3.0,
-        );
-        assert!((r.p_star - 0.293945).abs() < 2e-6, "{}", r.p_star);
-        assert!((r.u_star - 0.841195).abs() < 2e-6, "{}", r.u_star);
-        let l = r.sample(r.u_star - 1e-9);
-        let rr = r.sample(r.u_star + 1e-9);
-        assert!((l.rho - 0.479689).abs() < 2e-6);
-        assert!((rr.rho - 0.229806).abs() < 2e-6);
-    }
-}
-
 /// Volume-weighted L1 errors of ρ, v_x and P of the gas particles with x in (xmin, xmax)
 /// against the exact solution at time t with the interface at x = 0:
 /// Σ (m/ρ)|q − q_exact| / Σ (m/ρ) (as the Phantom reference README measures them).
@@ -188,4 +170,32 @@ pub fn l1_errors(st: &crate::state::State, exact: &Riemann, xmin: f64, xmax: f64
         e[2] += w * (pr - ex.p).abs();
     }
     e.map(|x| x / vol)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    /// The star state of Sod's problem with γ = 5/3, as in the Phantom reference README.
+    #[test]
+    fn sod_star_state() {
+        let r = Riemann::new(
+            GasState {
+                rho: 1.0,
+                u: 0.0,
+                p: 1.0,
+            },
+            GasState {
+                rho: 0.125,
+                u: 0.0,
+                p: 0.1,
+            },
+            5.0 / 3.0,
+        );
+        assert!((r.p_star - 0.293945).abs() < 2e-6, "{}", r.p_star);
+        assert!((r.u_star - 0.841195).abs() < 2e-6, "{}", r.u_star);
+        let l = r.sample(r.u_star - 1e-9);
+        let rr = r.sample(r.u_star + 1e-9);
+        assert!((l.rho - 0.479689).abs() < 2e-6);
+        assert!((rr.rho - 0.229806).abs() < 2e-6);
+    }
 }

@@ -56,8 +56,25 @@ struct Cache {
 }
 
 impl Cache {
-    fn fill(&mut self, p: &Particles, dom: &Domain, tree: &Tree, c: &[f64; 3], hw: &[f64; 3], radius: f64) {
-        candidates(tree, dom, c, hw, radius, 0.0, &mut self.stack, &mut self.idx);
+    fn fill(
+        &mut self,
+        p: &Particles,
+        dom: &Domain,
+        tree: &Tree,
+        c: &[f64; 3],
+        hw: &[f64; 3],
+        radius: f64,
+    ) {
+        candidates(
+            tree,
+            dom,
+            c,
+            hw,
+            radius,
+            0.0,
+            &mut self.stack,
+            &mut self.idx,
+        );
         self.x.clear();
         self.v.clear();
         self.m.clear();
@@ -182,8 +199,9 @@ fn density_k<K: Kernel>(
                     let xi = [d[0], d[1], d[2]];
                     let vi = [p.vel[i][0], p.vel[i][1], p.vel[i][2]];
                     let m = p.mass(i);
-                    let Some((h, s)) = solve_h::<K>(p, dom, tree, i, &xi, &vi, m, hfact, tolh, radius, cache, own)
-                    else {
+                    let Some((h, s)) = solve_h::<K>(
+                        p, dom, tree, i, &xi, &vi, m, hfact, tolh, radius, cache, own,
+                    ) else {
                         return Some(i);
                     };
                     let rho = m * (hfact / h).powi(3);
@@ -195,7 +213,10 @@ fn density_k<K: Kernel>(
                         orho.set(i, rho);
                         oom.set(i, omega);
                         odiv.set(i, f * s.divsum);
-                        ocurl.set(i, V3::new(f * s.curlsum[0], f * s.curlsum[1], f * s.curlsum[2]));
+                        ocurl.set(
+                            i,
+                            V3::new(f * s.curlsum[0], f * s.curlsum[1], f * s.curlsum[2]),
+                        );
                         onn.set(i, s.n);
                     }
                 }

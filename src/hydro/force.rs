@@ -52,14 +52,28 @@ struct Cache {
     x: Vec<[f64; 3]>,
 }
 
-pub fn force(p: &Particles, tree: &Tree, dom: &Domain, fin: &ForceIn, opts: ForceOpts, out: &mut ForceOut) {
+pub fn force(
+    p: &Particles,
+    tree: &Tree,
+    dom: &Domain,
+    fin: &ForceIn,
+    opts: ForceOpts,
+    out: &mut ForceOut,
+) {
     match opts.kernel {
         KernelKind::Cubic => force_k::<Cubic>(p, tree, dom, fin, opts, out),
         KernelKind::Quintic => force_k::<Quintic>(p, tree, dom, fin, opts, out),
     }
 }
 
-fn force_k<K: Kernel>(p: &Particles, tree: &Tree, dom: &Domain, fin: &ForceIn, opts: ForceOpts, out: &mut ForceOut) {
+fn force_k<K: Kernel>(
+    p: &Particles,
+    tree: &Tree,
+    dom: &Domain,
+    fin: &ForceIn,
+    opts: ForceOpts,
+    out: &mut ForceOut,
+) {
     let n = p.len();
     out.acc.resize(n, V3::zeros());
     out.vsigmax.resize(n, 0.0);
@@ -72,126 +86,137 @@ fn force_k<K: Kernel>(p: &Particles, tree: &Tree, dom: &Domain, fin: &ForceIn, o
     let odu = DisjointSlice::new(&mut out.dudt);
     let ovs = DisjointSlice::new(&mut out.vsigmax);
     let beta = opts.beta;
-    tree.leaves.par_iter().for_each_init(Cache::default, |cache, &leaf| {
-        let nd = &tree.nodes[leaf as usize];
-        let c = nd.centre();
-        let hw = nd.half();
-        candidates(tree, dom, &c, &hw, K::RADKERN * nd.hmax, K::RADKERN, &mut cache.stack, &mut cache.idx);
-        let cv = V3::new(c[0], c[1], c[2]);
-        cache.x.clear();
-        for &b in &cache.idx {
-            let d = dom.sep(&p.pos[b as usize], &cv);
-            cache.x.push([d[0], d[1], d[2]]);
-        }
-        for i in nd.start as usize..(nd.start + nd.count) as usize {
-            let hi = p.h[i];
-            if hi <= 0.0 || !p.is_active(i) {
-                // fixed boundary and accreted particles feel nothing
-                unsafe {
-                    oacc.set(i, V3::zeros());
+    tree.leaves
+        .par_iter()
+        .for_each_init(Cache::default, |cache, &leaf| {
+            let nd = &tree.nodes[leaf as usize];
+            let c = nd.centre();
+            let hw = nd.half();
+            candidates(
+                tree,
+                dom,
+                &c,
+                &hw,
+                K::RADKERN * nd.hmax,
+                K::RADKERN,
+                &mut cache.stack,
+                &mut cache.idx,
+            );
+            let cv = V3::new(c[0], c[1], c[2]);
+            cache.x.clear();
+            for &b in &cache.idx {
+                let d = dom.sep(&p.pos[b as usize], &cv);
+                cache.x.push([d[0], d[1], d[2]]);
+            }
+            for i in nd.start as usize..(nd.start + nd.count) as usize {
+                let hi = p.h[i];
+                if hi <= 0.0 || !p.is_active(i) {
+                    // fixed boundary and accreted particles feel nothing
+                    unsafe {
+                        oacc.set(i, V3::zeros());
+                        if opts.energy {
+                            odu.set(i, 0.0);
+                        }
+                        ovs.set(i, 0.0);
+                    }
+                    continue;
+                }
+                let d = dom.sep(&p.pos[i], &cv);
+                let xi = [d[0], d[1], d[2]];
+                let vi = p.vel[i];
+                let rhoi = fin.rho[i];
+                let omi = fin.omega[i];
+                let pri = fin.pressure[i];
+                let csi = fin.cs[i];
+                let alphai = p.alpha[i];
+                let pro2i = pri / (omi * rhoi * rhoi);
+                let ui = if opts.energy { p.u[i] } else { 0.0 };
+                let hi1 = 1.0 / hi;
+                let hi4 = K::CNORM * hi1 * hi1 * hi1 * hi1;
+                let hi2x4 = K::RADKERN2 * hi * hi;
+                let mut a = [0.0f64; 3];
+                let mut du_pdv = 0.0;
+                let mut du_visc = 0.0;
+                let mut du_cond = 0.0;
+                let mut vsigmax = csi;
+                for (k, &b) in cache.idx.iter().enumerate() {
+                    let b = b as usize;
+                    let hj = p.h[b];
+                    if b == i || hj <= 0.0 {
+                        continue;
+                    }
+                    let dx = xi[0] - cache.x[k][0];
+                    let dy = xi[1] - cache.x[k][1];
+                    let dz = xi[2] - cache.x[k][2];
+                    let r2 = dx * dx + dy * dy + dz * dz;
+                    let hj2x4 = K::RADKERN2 * hj * hj;
+                    if r2 >= hi2x4 && r2 >= hj2x4 || r2 == 0.0 {
+                        continue;
+                    }
+                    let r = r2.sqrt();
+                    let rinv = 1.0 / r;
+                    let (rx, ry, rz) = (dx * rinv, dy * rinv, dz * rinv);
+                    let fa = if r2 < hi2x4 {
+                        hi4 * K::df(r * hi1)
+                    } else {
+                        0.0
+                    };
+                    let fb = if r2 < hj2x4 {
+                        let hj1 = 1.0 / hj;
+                        K::CNORM * hj1 * hj1 * hj1 * hj1 * K::df(r * hj1)
+                    } else {
+                        0.0
+                    };
+                    let vj = &p.vel[b];
+                    let dvx = vi[0] - vj[0];
+                    let dvy = vi[1] - vj[1];
+                    let dvz = vi[2] - vj[2];
+                    let projv = dvx * rx + dvy * ry + dvz * rz;
+                    let mb = p.mass(b);
+                    let rhoj = fin.rho[b];
+                    let omj = fin.omega[b];
+                    let prj = fin.pressure[b];
+                    let csj = fin.cs[b];
+                    let (mut qa, mut qb) = (0.0, 0.0);
+                    if projv < 0.0 {
+                        let vsiga = alphai * csi - beta * projv;
+                        let vsigb = p.alpha[b] * csj - beta * projv;
+                        qa = -0.5 * rhoi * vsiga * projv;
+                        qb = -0.5 * rhoj * vsigb * projv;
+                        du_visc -= mb * 0.5 * vsiga * projv * projv * fa;
+                    }
+                    let termi = (pri + qa) / (omi * rhoi * rhoi) * fa;
+                    let termj = (prj + qb) / (omj * rhoj * rhoj) * fb;
+                    let f = mb * (termi + termj);
+                    a[0] -= f * rx;
+                    a[1] -= f * ry;
+                    a[2] -= f * rz;
+                    let vsig_dt = csi.max(csj) + beta * (-projv).max(0.0);
+                    vsigmax = vsigmax.max(vsig_dt);
                     if opts.energy {
-                        odu.set(i, 0.0);
-                    }
-                    ovs.set(i, 0.0);
-                }
-                continue;
-            }
-            let d = dom.sep(&p.pos[i], &cv);
-            let xi = [d[0], d[1], d[2]];
-            let vi = p.vel[i];
-            let rhoi = fin.rho[i];
-            let omi = fin.omega[i];
-            let pri = fin.pressure[i];
-            let csi = fin.cs[i];
-            let alphai = p.alpha[i];
-            let pro2i = pri / (omi * rhoi * rhoi);
-            let ui = if opts.energy { p.u[i] } else { 0.0 };
-            let hi1 = 1.0 / hi;
-            let hi4 = K::CNORM * hi1 * hi1 * hi1 * hi1;
-            let hi2x4 = K::RADKERN2 * hi * hi;
-            let mut a = [0.0f64; 3];
-            let mut du_pdv = 0.0;
-            let mut du_visc = 0.0;
-            let mut du_cond = 0.0;
-            let mut vsigmax = csi;
-            for (k, &b) in cache.idx.iter().enumerate() {
-                let b = b as usize;
-                let hj = p.h[b];
-                if b == i || hj <= 0.0 {
-                    continue;
-                }
-                let dx = xi[0] - cache.x[k][0];
-                let dy = xi[1] - cache.x[k][1];
-                let dz = xi[2] - cache.x[k][2];
-                let r2 = dx * dx + dy * dy + dz * dz;
-                let hj2x4 = K::RADKERN2 * hj * hj;
-                if r2 >= hi2x4 && r2 >= hj2x4 || r2 == 0.0 {
-                    continue;
-                }
-                let r = r2.sqrt();
-                let rinv = 1.0 / r;
-                let (rx, ry, rz) = (dx * rinv, dy * rinv, dz * rinv);
-                let fa = if r2 < hi2x4 {
-                    hi4 * K::df(r * hi1)
-                } else {
-                    0.0
-                };
-                let fb = if r2 < hj2x4 {
-                    let hj1 = 1.0 / hj;
-                    K::CNORM * hj1 * hj1 * hj1 * hj1 * K::df(r * hj1)
-                } else {
-                    0.0
-                };
-                let vj = &p.vel[b];
-                let dvx = vi[0] - vj[0];
-                let dvy = vi[1] - vj[1];
-                let dvz = vi[2] - vj[2];
-                let projv = dvx * rx + dvy * ry + dvz * rz;
-                let mb = p.mass(b);
-                let rhoj = fin.rho[b];
-                let omj = fin.omega[b];
-                let prj = fin.pressure[b];
-                let csj = fin.cs[b];
-                let (mut qa, mut qb) = (0.0, 0.0);
-                if projv < 0.0 {
-                    let vsiga = alphai * csi - beta * projv;
-                    let vsigb = p.alpha[b] * csj - beta * projv;
-                    qa = -0.5 * rhoi * vsiga * projv;
-                    qb = -0.5 * rhoj * vsigb * projv;
-                    du_visc -= mb * 0.5 * vsiga * projv * projv * fa;
-                }
-                let termi = (pri + qa) / (omi * rhoi * rhoi) * fa;
-                let termj = (prj + qb) / (omj * rhoj * rhoj) * fb;
-                let f = mb * (termi + termj);
-                a[0] -= f * rx;
-                a[1] -= f * ry;
-                a[2] -= f * rz;
-                let vsig_dt = csi.max(csj) + beta * (-projv).max(0.0);
-                vsigmax = vsigmax.max(vsig_dt);
-                if opts.energy {
-                    du_pdv += mb * projv * fa;
-                    if opts.alphau > 0.0 {
-                        let vsigu = if opts.cond_vsig_velocity {
-                            projv.abs()
-                        } else {
-                            ((pri - prj).abs() * 2.0 / (rhoi + rhoj)).sqrt()
-                        };
-                        du_cond += mb
-                            * vsigu
-                            * (ui - p.u[b])
-                            * 0.5
-                            * (fa / (omi * rhoi) + fb / (omj * rhoj));
+                        du_pdv += mb * projv * fa;
+                        if opts.alphau > 0.0 {
+                            let vsigu = if opts.cond_vsig_velocity {
+                                projv.abs()
+                            } else {
+                                ((pri - prj).abs() * 2.0 / (rhoi + rhoj)).sqrt()
+                            };
+                            du_cond += mb
+                                * vsigu
+                                * (ui - p.u[b])
+                                * 0.5
+                                * (fa / (omi * rhoi) + fb / (omj * rhoj));
+                        }
                     }
                 }
-            }
-            unsafe {
-                oacc.set(i, V3::new(a[0], a[1], a[2]));
-                if opts.energy {
-                    let du = pro2i * du_pdv + du_visc / (omi * rhoi) + opts.alphau * du_cond;
-                    odu.set(i, du);
+                unsafe {
+                    oacc.set(i, V3::new(a[0], a[1], a[2]));
+                    if opts.energy {
+                        let du = pro2i * du_pdv + du_visc / (omi * rhoi) + opts.alphau * du_cond;
+                        odu.set(i, du);
+                    }
+                    ovs.set(i, vsigmax);
                 }
-                ovs.set(i, vsigmax);
             }
-        }
-    });
+        });
 }

@@ -47,7 +47,9 @@ impl DType {
         }
     }
     pub fn name(self) -> &'static str {
-        ["int", "int*1", "int*2", "int*4", "int*8", "real", "real*4", "real*8"][self as usize]
+        [
+            "int", "int*1", "int*2", "int*4", "int*8", "real", "real*4", "real*8",
+        ][self as usize]
     }
 }
 
@@ -307,7 +309,9 @@ impl Dump {
         let fileid = String::from_utf8_lossy(r.record().map_err(|e| format!("file id: {e}"))?)
             .trim_end()
             .to_string();
-        if !fileid.starts_with('F') && !fileid.starts_with('S') || fileid.as_bytes().get(1) != Some(&b'T') {
+        if !fileid.starts_with('F') && !fileid.starts_with('S')
+            || fileid.as_bytes().get(1) != Some(&b'T')
+        {
             return Err(format!(
                 "file id '{}' does not start with FT or ST (untagged dumps are not supported)",
                 fileid.chars().take(40).collect::<String>()
@@ -355,7 +359,10 @@ impl Dump {
             for (t, num) in nums.iter_mut().enumerate() {
                 let c = LE::read_i32(&rec[8 + 4 * t..]);
                 if !(0..=1000).contains(&c) {
-                    return Err(format!("array block {}: implausible array count {c}", k + 1));
+                    return Err(format!(
+                        "array block {}: implausible array count {c}",
+                        k + 1
+                    ));
                 }
                 *num = c as usize;
             }

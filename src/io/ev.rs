@@ -74,10 +74,8 @@ pub fn read(path: &Path) -> Result<EvTable> {
                 })
                 .collect();
         } else if !l.trim().is_empty() {
-            let vals: std::result::Result<Vec<f64>, _> = l
-                .split_whitespace()
-                .map(|x| x.parse::<f64>())
-                .collect();
+            let vals: std::result::Result<Vec<f64>, _> =
+                l.split_whitespace().map(|x| x.parse::<f64>()).collect();
             rows.push(vals.map_err(|_| Error::parse(path, i + 1, "non-numeric value in .ev row"))?);
         }
     }

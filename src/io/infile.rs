@@ -145,7 +145,11 @@ mod tests {
             "           dtwallmax =      024:00    ! x\n"
         );
         assert_eq!(
-            string_line("logfile", "cluster01.log", "file to which output is directed"),
+            string_line(
+                "logfile",
+                "cluster01.log",
+                "file to which output is directed"
+            ),
             "             logfile =  cluster01.log   ! file to which output is directed\n"
         );
         assert_eq!(

@@ -86,7 +86,13 @@ pub fn to_dump(st: &State, hp: &HeaderParams, full: bool, fileid: &str) -> Dump 
     d.push_int(DType::I4, "iexternalforce", 0);
     d.push_int(DType::I4, "ieos", st.eos.ieos() as i64);
     if st.domain.any_periodic() {
-        let bits = st.domain.periodic.iter().enumerate().map(|(k, &b)| (b as i64) << k).sum();
+        let bits = st
+            .domain
+            .periodic
+            .iter()
+            .enumerate()
+            .map(|(k, &b)| (b as i64) << k)
+            .sum();
         d.push_int(DType::I4, "iperiodic", bits);
     }
     d.push_int(DType::I8, "nparttot", n as i64);
@@ -126,7 +132,10 @@ pub fn to_dump(st: &State, hp: &HeaderParams, full: bool, fileid: &str) -> Dump 
         }
     }
     r(&mut d, "get_conserv", st.get_conserv);
-    for (tag, v) in ["mtot_in", "etot_in", "angtot_in", "totmom_in"].iter().zip(st.conserv_in) {
+    for (tag, v) in ["mtot_in", "etot_in", "angtot_in", "totmom_in"]
+        .iter()
+        .zip(st.conserv_in)
+    {
         r(&mut d, tag, v);
     }
     let u = st.units;
@@ -136,9 +145,15 @@ pub fn to_dump(st: &State, hp: &HeaderParams, full: bool, fileid: &str) -> Dump 
     d.push_real(DType::R8, "umagfd", u.umagfd());
 
     // block 1: particles
-    let mut gas = Block { n, arrays: Vec::new() };
+    let mut gas = Block {
+        n,
+        arrays: Vec::new(),
+    };
     if npartoftype[1..].iter().any(|&c| c > 0) {
-        gas.arrays.push(("itype".into(), Data::I1(p.itype.iter().map(|&t| t as i8).collect())));
+        gas.arrays.push((
+            "itype".into(),
+            Data::I1(p.itype.iter().map(|&t| t as i8).collect()),
+        ));
     }
     let comp = |v: &[V3], k: usize| Data::Real(v.iter().map(|x| x[k]).collect());
     if full {
@@ -158,14 +173,25 @@ pub fn to_dump(st: &State, hp: &HeaderParams, full: bool, fileid: &str) -> Dump 
             let pr = if st.derived.pressure.len() == n {
                 st.derived.pressure.clone()
             } else {
-                (0..n).map(|i| st.eos.pressure_cs(st.rho_from_h(i), 0.0).0).collect()
+                (0..n)
+                    .map(|i| st.eos.pressure_cs(st.rho_from_h(i), 0.0).0)
+                    .collect()
             };
             gas.arrays.push(("pressure".into(), Data::Real(pr)));
         }
     }
-    gas.arrays.push(("h".into(), Data::R4(p.h.iter().map(|&x| x as f32).collect())));
+    gas.arrays.push((
+        "h".into(),
+        Data::R4(p.h.iter().map(|&x| x as f32).collect()),
+    ));
     if full {
-        let f4 = |v: &[f64]| Data::R4(if v.len() == n { v.iter().map(|&x| x as f32).collect() } else { vec![0.0; n] });
+        let f4 = |v: &[f64]| {
+            Data::R4(if v.len() == n {
+                v.iter().map(|&x| x as f32).collect()
+            } else {
+                vec![0.0; n]
+            })
+        };
         gas.arrays.push(("alpha".into(), f4(&p.alpha)));
         gas.arrays.push(("divv".into(), f4(&st.derived.divv)));
         if hp.curlv {
@@ -185,10 +211,18 @@ pub fn to_dump(st: &State, hp: &HeaderParams, full: bool, fileid: &str) -> Dump 
     d.blocks.push(gas);
 
     // block 2: sinks, all default real (Splash maps them by position)
-    let mut sb = Block { n: nsink, arrays: Vec::new() };
+    let mut sb = Block {
+        n: nsink,
+        arrays: Vec::new(),
+    };
     if nsink > 0 {
         let col = |f: &dyn Fn(&Sink) -> f64| Data::Real(st.sinks.iter().map(f).collect());
-        let extra = |s: &Sink, tag: &str| s.extra.iter().find(|(t, _)| t == tag).map_or(0.0, |(_, v)| *v);
+        let extra = |s: &Sink, tag: &str| {
+            s.extra
+                .iter()
+                .find(|(t, _)| t == tag)
+                .map_or(0.0, |(_, v)| *v)
+        };
         for tag in SINK_TAGS {
             let data = match *tag {
                 "x" => col(&|s| s.pos[0]),
@@ -221,9 +255,36 @@ pub fn to_dump(st: &State, hp: &HeaderParams, full: bool, fileid: &str) -> Dump 
 
 /// The 30 sink properties of Phantom HEAD, in order (velocities follow in full dumps).
 pub const SINK_TAGS: &[&str] = &[
-    "x", "y", "z", "m", "h", "hsoft", "maccreted", "spinx", "spiny", "spinz", "tlast", "lum", "Teff", "Reff",
-    "mdotloss", "mdotav", "mprev", "massenc", "J2", "Rstrom", "rate_ion", "tbirth", "vwind", "Twind", "ieject",
-    "sftype", "nseed", "Rbondi", "Pr_Bondi", "alpha",
+    "x",
+    "y",
+    "z",
+    "m",
+    "h",
+    "hsoft",
+    "maccreted",
+    "spinx",
+    "spiny",
+    "spinz",
+    "tlast",
+    "lum",
+    "Teff",
+    "Reff",
+    "mdotloss",
+    "mdotav",
+    "mprev",
+    "massenc",
+    "J2",
+    "Rstrom",
+    "rate_ion",
+    "tbirth",
+    "vwind",
+    "Twind",
+    "ieject",
+    "sftype",
+    "nseed",
+    "Rbondi",
+    "Pr_Bondi",
+    "alpha",
 ];
 
 /// Read a dump file into a state (EOS from the header; the run may replace it from its `.in`).
@@ -240,12 +301,17 @@ pub fn read_dump(path: &Path) -> Result<Dump> {
 
 pub fn from_dump(d: &Dump, path: &Path) -> Result<State> {
     let err = |m: String| Error::dump(path, m);
-    let gas = d.blocks.first().ok_or_else(|| err("no particle block".into()))?;
+    let gas = d
+        .blocks
+        .first()
+        .ok_or_else(|| err("no particle block".into()))?;
     let n = gas.n;
-    if let Some(nt) = d.int("nparttot") {
-        if nt as usize != n {
-            return Err(err(format!("header says nparttot = {nt} but the particle block holds {n}")));
-        }
+    if let Some(nt) = d.int("nparttot")
+        && nt as usize != n
+    {
+        return Err(err(format!(
+            "header says nparttot = {nt} but the particle block holds {n}"
+        )));
     }
     if n == 0 {
         return Err(err("the dump holds no particles".into()));
@@ -281,13 +347,20 @@ pub fn from_dump(d: &Dump, path: &Path) -> Result<State> {
             return Err(err(format!("particle {}: velocity is not finite", i + 1)));
         }
         if !h[i].is_finite() || h[i] == 0.0 {
-            return Err(err(format!("particle {}: smoothing length h = {} (must be finite and non-zero)", i + 1, h[i])));
+            return Err(err(format!(
+                "particle {}: smoothing length h = {} (must be finite and non-zero)",
+                i + 1,
+                h[i]
+            )));
         }
         let t = itype[i];
         if !(1..=8).contains(&t) {
-            return Err(err(format!("particle {}: type {t} is not supported", i + 1)));
+            return Err(err(format!(
+                "particle {}: type {t} is not supported",
+                i + 1
+            )));
         }
-        if !(p.massoftype[(t - 1) as usize] > 0.0) {
+        if p.massoftype[(t - 1) as usize].is_nan() || p.massoftype[(t - 1) as usize] <= 0.0 {
             return Err(err(format!(
                 "particle {}: massoftype({t}) = {} (must be > 0)",
                 i + 1,
@@ -308,12 +381,20 @@ pub fn from_dump(d: &Dump, path: &Path) -> Result<State> {
     if let Some(a) = gas.get("u") {
         p.u = a.to_f64();
         if let Some(i) = p.u.iter().position(|u| !u.is_finite() || *u < 0.0) {
-            return Err(err(format!("particle {}: u = {} (must be finite and >= 0)", i + 1, p.u[i])));
+            return Err(err(format!(
+                "particle {}: u = {} (must be finite and >= 0)",
+                i + 1,
+                p.u[i]
+            )));
         }
     }
     let eos = match ieos {
         2 => Eos::Adiabatic { gamma },
-        8 => Eos::Barotropic(Barotropic::new(polyk, [1e-13, 1e-10, 1e-3, 1e-1], [1.4, 1.1, 5.0 / 3.0, 1.1])),
+        8 => Eos::Barotropic(Barotropic::new(
+            polyk,
+            [1e-13, 1e-10, 1e-3, 1e-1],
+            [1.4, 1.1, 5.0 / 3.0, 1.1],
+        )),
         _ => Eos::Isothermal { cs2: polyk },
     };
     let units = Units {
@@ -322,7 +403,10 @@ pub fn from_dump(d: &Dump, path: &Path) -> Result<State> {
         utime: d.real("utime").unwrap_or(1.0),
     };
     let mut domain = Domain::open();
-    let bounds: Option<Vec<f64>> = ["xmin", "xmax", "ymin", "ymax", "zmin", "zmax"].iter().map(|t| d.real(t)).collect();
+    let bounds: Option<Vec<f64>> = ["xmin", "xmax", "ymin", "ymax", "zmin", "zmax"]
+        .iter()
+        .map(|t| d.real(t))
+        .collect();
     if let Some(b) = bounds {
         domain.min = V3::new(b[0], b[2], b[4]);
         domain.max = V3::new(b[1], b[3], b[5]);
@@ -335,7 +419,10 @@ pub fn from_dump(d: &Dump, path: &Path) -> Result<State> {
     st.rhozero = d.real("rhozero").unwrap_or(0.0);
     st.gravity = d.fileid.contains("+grav");
     st.get_conserv = d.real("get_conserv").unwrap_or(1.0);
-    for (k, tag) in ["mtot_in", "etot_in", "angtot_in", "totmom_in"].iter().enumerate() {
+    for (k, tag) in ["mtot_in", "etot_in", "angtot_in", "totmom_in"]
+        .iter()
+        .enumerate()
+    {
         st.conserv_in[k] = d.real(tag).unwrap_or(0.0);
     }
     st.idumpfile = d.int("idumpfile").unwrap_or(0);
@@ -365,13 +452,33 @@ pub fn from_dump(d: &Dump, path: &Path) -> Result<State> {
                 ..Default::default()
             };
             // velocities: the last three arrays named vx, vy, vz
-            let vel = |tag: &str| sb.arrays.iter().rev().find(|(t, _)| t == tag).map_or(0.0, |(_, a)| a.get(k));
+            let vel = |tag: &str| {
+                sb.arrays
+                    .iter()
+                    .rev()
+                    .find(|(t, _)| t == tag)
+                    .map_or(0.0, |(_, a)| a.get(k))
+            };
             s.vel = V3::new(vel("vx"), vel("vy"), vel("vz"));
             for (tag, a) in &sb.arrays {
                 let known = matches!(
                     tag.as_str(),
-                    "x" | "y" | "z" | "m" | "h" | "hsoft" | "maccreted" | "spinx" | "spiny" | "spinz" | "tlast"
-                        | "mdotav" | "mprev" | "tbirth" | "vx" | "vy" | "vz"
+                    "x" | "y"
+                        | "z"
+                        | "m"
+                        | "h"
+                        | "hsoft"
+                        | "maccreted"
+                        | "spinx"
+                        | "spiny"
+                        | "spinz"
+                        | "tlast"
+                        | "mdotav"
+                        | "mprev"
+                        | "tbirth"
+                        | "vx"
+                        | "vy"
+                        | "vz"
                 );
                 if !known {
                     s.extra.push((tag.clone(), a.get(k)));

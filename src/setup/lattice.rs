@@ -46,7 +46,13 @@ pub fn even_count(l: f64, d: f64) -> usize {
 pub fn close_packed_density_bias<K: crate::kernel::Kernel>(hfact: f64) -> f64 {
     let dx = 1.0;
     let n_true = 2f64.sqrt() / (dx * dx * dx);
-    let pts = close_packed(V3::new(-8.0, -8.0 * dy_of(dx), -8.0 * dz_of(dx)), 16, 16, 16, dx);
+    let pts = close_packed(
+        V3::new(-8.0, -8.0 * dy_of(dx), -8.0 * dz_of(dx)),
+        16,
+        16,
+        16,
+        dx,
+    );
     // the lattice site nearest the middle serves as the probe
     let centre = pts
         .iter()

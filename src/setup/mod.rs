@@ -83,7 +83,10 @@ pub fn run_setup(scene_name: &str, prefix: &Path) -> Result<SetupFiles> {
         SceneParams::parse(scene.template, scene.template, &setup_path)?
     };
     let mut out = (scene.build)(&sp)?;
-    let base = prefix.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+    let base = prefix
+        .file_name()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_default();
     let dump_name = format!("{base}_00000.tmp");
     out.params.dumpfile = dump_name.clone();
     out.params.logfile = format!("{base}01.log");
@@ -91,7 +94,12 @@ pub fn run_setup(scene_name: &str, prefix: &Path) -> Result<SetupFiles> {
     let dir = prefix.parent().map(Path::to_path_buf).unwrap_or_default();
     let dump_path = dir.join(&dump_name);
     let hp = HeaderParams::from_params(&out.params);
-    let d = snapshot::to_dump(&out.state, &hp, true, &snapshot::fileid(true, out.state.gravity, &timestamp()));
+    let d = snapshot::to_dump(
+        &out.state,
+        &hp,
+        true,
+        &snapshot::fileid(true, out.state.gravity, &timestamp()),
+    );
     atomic::write(&dump_path, &d.to_bytes())?;
     atomic::write(&setup_path, sp.render(&out.report).as_bytes())?;
     let in_path = with_ext(prefix, "in");
@@ -101,7 +109,10 @@ pub fn run_setup(scene_name: &str, prefix: &Path) -> Result<SetupFiles> {
             gravity: out.state.gravity,
             sinks_section: out.state.gravity,
         };
-        atomic::write(&in_path, out.params.to_in_string(layout, &timestamp()).as_bytes())?;
+        atomic::write(
+            &in_path,
+            out.params.to_in_string(layout, &timestamp()).as_bytes(),
+        )?;
     }
     Ok(SetupFiles {
         setup: setup_path,
@@ -129,7 +140,10 @@ fn check_initial(st: &State) -> Result<()> {
             && p.h[i] > 0.0
             && p.u.get(i).is_none_or(|u| u.is_finite() && *u >= 0.0);
         if !ok {
-            return Err(Error::Input(format!("the scene produced an invalid particle {} (NaN or h <= 0)", i + 1)));
+            return Err(Error::Input(format!(
+                "the scene produced an invalid particle {} (NaN or h <= 0)",
+                i + 1
+            )));
         }
     }
     if p.is_empty() {

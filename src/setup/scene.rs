@@ -17,7 +17,8 @@ fn line_of(text: &str, key: &str) -> usize {
     text.lines()
         .position(|l| {
             let t = l.trim_start();
-            t.strip_prefix(key).is_some_and(|r| r.trim_start().starts_with('='))
+            t.strip_prefix(key)
+                .is_some_and(|r| r.trim_start().starts_with('='))
         })
         .map_or(0, |i| i + 1)
 }
@@ -26,13 +27,21 @@ impl SceneParams {
     /// Parse `text` (a template or a user's `.setup`) checked against `template`'s keys.
     pub fn parse(text: &str, template: &'static str, path: &Path) -> Result<Self> {
         let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
-            let line = e.span().map_or(0, |s| text[..s.start.min(text.len())].lines().count().max(1));
+            let line = e.span().map_or(0, |s| {
+                text[..s.start.min(text.len())].lines().count().max(1)
+            });
             Error::parse(path, line, e.message().to_string())
         })?;
         let defaults: toml::Table = template.parse().expect("scene templates are valid TOML");
         for (k, v) in &table {
             match defaults.get(k) {
-                None => return Err(Error::parse(path, line_of(text, k), format!("unknown key '{k}'"))),
+                None => {
+                    return Err(Error::parse(
+                        path,
+                        line_of(text, k),
+                        format!("unknown key '{k}'"),
+                    ));
+                }
                 Some(d) => {
                     let ok = d.type_str() == v.type_str() || (d.is_float() && v.is_integer());
                     if !ok {
@@ -67,10 +76,17 @@ impl SceneParams {
         }
     }
     pub fn i64(&self, key: &str) -> i64 {
-        self.table.get(key).and_then(|v| v.as_integer()).expect("integer key in template")
+        self.table
+            .get(key)
+            .and_then(|v| v.as_integer())
+            .expect("integer key in template")
     }
     pub fn str(&self, key: &str) -> String {
-        self.table.get(key).and_then(|v| v.as_str()).expect("string key in template").to_string()
+        self.table
+            .get(key)
+            .and_then(|v| v.as_str())
+            .expect("string key in template")
+            .to_string()
     }
     /// A real that must be > 0.
     pub fn positive(&self, key: &str) -> Result<f64> {
@@ -103,7 +119,10 @@ impl SceneParams {
         if allowed.contains(&s.as_str()) {
             Ok(s)
         } else {
-            Err(self.err(key, format!("'{key}' must be one of {allowed:?}, found '{s}'")))
+            Err(self.err(
+                key,
+                format!("'{key}' must be one of {allowed:?}, found '{s}'"),
+            ))
         }
     }
 

@@ -1,9 +1,9 @@
 //! The Sedov–Taylor blast wave: a uniform periodic box on a close-packed lattice with energy E
 //! put into u with a kernel profile of width 2h about the centre (as Phantom's sedov setup).
 
+use super::SetupOut;
 use super::lattice::{close_packed, dy_of, dz_of, even_count};
 use super::scene::SceneParams;
-use super::SetupOut;
 use crate::boundary::Domain;
 use crate::eos::Eos;
 use crate::error::Result;
@@ -28,7 +28,9 @@ pub fn build(sp: &SceneParams) -> Result<SetupOut> {
     let min = -0.5 * l;
     let pts = close_packed(min, nx, ny, nz, dx);
     let n = pts.len();
-    let m = rho0 * l[0] * l[1] * l[2] / n as f64 / super::lattice::close_packed_density_bias::<crate::kernel::Cubic>(HFACT);
+    let m = rho0 * l[0] * l[1] * l[2]
+        / n as f64
+        / super::lattice::close_packed_density_bias::<crate::kernel::Cubic>(HFACT);
     let h = HFACT * (m / rho0).cbrt();
     let mut p = Particles::default();
     p.massoftype[(IGAS - 1) as usize] = m;
@@ -57,12 +59,19 @@ pub fn build(sp: &SceneParams) -> Result<SetupOut> {
     let nhot = w.iter().filter(|&&x| x > 0.0).count();
     let tmax = prm.tmax;
     let report = vec![
-        format!("particles: {n} ({nx} x {ny} x {nz}), box {:.4} x {:.4} x {:.4}, mass {m:.6e}", l[0], l[1], l[2]),
+        format!(
+            "particles: {n} ({nx} x {ny} x {nz}), box {:.4} x {:.4} x {:.4}, mass {m:.6e}",
+            l[0], l[1], l[2]
+        ),
         format!("blast energy {e} in {nhot} particles"),
         format!(
             "Sedov-Taylor radius at tmax = {tmax}: {:.4}",
             crate::exact::sedov::radius(e, rho0, tmax, gamma)
         ),
     ];
-    Ok(SetupOut { state: st, params: prm, report })
+    Ok(SetupOut {
+        state: st,
+        params: prm,
+        report,
+    })
 }

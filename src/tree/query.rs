@@ -28,6 +28,7 @@ pub fn box_gap2(dom: &Domain, ca: &[f64; 3], ha: &[f64; 3], cb: &[f64; 3], hb: &
 /// half-widths `hw`); with `node_h_factor` > 0, a node is also opened when it lies within
 /// `node_h_factor` × h_max of the box (its particles' kernels may reach into the box).
 /// `stack` is caller-owned scratch.
+#[allow(clippy::too_many_arguments)]
 pub fn candidates(
     tree: &Tree,
     dom: &Domain,

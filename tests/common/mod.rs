@@ -8,7 +8,9 @@ use std::path::{Path, PathBuf};
 pub fn reference_dir() -> Option<PathBuf> {
     let dir = std::env::var("SPH_REFERENCE_DIR")
         .map(PathBuf::from)
-        .unwrap_or_else(|_| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/reference/phantom"));
+        .unwrap_or_else(|_| {
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/reference/phantom")
+        });
     if dir.is_dir() {
         return Some(dir);
     }
