@@ -1,0 +1,88 @@
+//! `sph run` continues from the full dump named in the rewritten `.in`, and runs from Phantom's
+//! own dumps with Phantom's own `.in`.
+
+mod common;
+use sph::io::snapshot::read_state;
+use sph::simulation::run;
+
+fn set_tmax(inp: &std::path::Path, tmax: &str) {
+    let text: String = std::fs::read_to_string(inp)
+        .unwrap()
+        .lines()
+        .map(|l| {
+            if l.trim_start().starts_with("tmax =") {
+                format!("                tmax =  {tmax:>10}    ! end time")
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    std::fs::write(inp, text).unwrap();
+}
+
+#[test]
+fn restart_continues_from_last_full_dump() {
+    let over = [("nx", "16"), ("ny", "8"), ("tmax", "0.02"), ("dtmax", "0.01")];
+    // interrupted: run to 0.02, then on to 0.04 from the rewritten .in
+    let dir = common::scratch("restart-a");
+    let inp = common::setup_scene(&dir, "sod", "r", &over);
+    let first = run(&inp, &common::quiet()).unwrap();
+    assert_eq!(first.dumps.len(), 3); // r_00000 at t = 0, r_00001, r_00002
+    let prm = sph::params::Params::read(&inp).unwrap();
+    assert_eq!(prm.dumpfile, "r_00002");
+    assert_eq!(prm.logfile, "r02.log");
+    set_tmax(&inp, "0.040");
+    let second = run(&inp, &common::quiet()).unwrap();
+    let names: Vec<String> = second.dumps.iter().map(|p| p.file_name().unwrap().to_string_lossy().to_string()).collect();
+    assert_eq!(names, ["r_00003", "r_00004"]);
+    assert!(dir.join("r02.ev").exists());
+    let a = read_state(second.dumps.last().unwrap()).unwrap();
+    // uninterrupted run to 0.04
+    let dir = common::scratch("restart-b");
+    let inp = common::setup_scene(&dir, "sod", "r", &[("nx", "16"), ("ny", "8"), ("tmax", "0.04"), ("dtmax", "0.01")]);
+    let whole = run(&inp, &common::quiet()).unwrap();
+    let b = read_state(whole.dumps.last().unwrap()).unwrap();
+    assert_eq!(a.time, b.time);
+    // the dump stores h and α in single precision and the switch restarts its d(∇·v)/dt history,
+    // so the continuation differs from the uninterrupted run at a small fraction of the spacing
+    // (bit-identical continuation is issue 7's)
+    let mut ia: Vec<usize> = (0..a.parts.len()).collect();
+    ia.sort_by_key(|&i| a.parts.iorig[i]);
+    let mut ib: Vec<usize> = (0..b.parts.len()).collect();
+    ib.sort_by_key(|&i| b.parts.iorig[i]);
+    let mut dmax: f64 = 0.0;
+    for (&i, &j) in ia.iter().zip(&ib) {
+        dmax = dmax.max((a.parts.pos[i] - b.parts.pos[j]).norm());
+    }
+    let dx = 0.5 / 16.0;
+    assert!(dmax < 1e-3 * dx, "restart diverged by {dmax} (spacing {dx})");
+}
+
+#[test]
+fn runs_from_phantoms_sod_dump_and_in() {
+    let Some(r) = common::reference_dir() else { return };
+    let dir = common::scratch("phantom-sod");
+    std::fs::copy(r.join("sod_nx64_dump_t0.2"), dir.join("shock_00004")).unwrap();
+    let inp = dir.join("shock.in");
+    std::fs::copy(r.join("sod_nx64.in"), &inp).unwrap();
+    // a few steps past Phantom's t = 0.2, with its quintic kernel
+    set_tmax(&inp, "0.205");
+    let mut text = std::fs::read_to_string(&inp).unwrap();
+    text = text.replace("               hfact =", "              kernel = quintic\n               hfact =");
+    std::fs::write(&inp, text).unwrap();
+    let s = run(&inp, &common::quiet()).unwrap();
+    assert!(s.steps > 0);
+    let st = read_state(s.dumps.last().unwrap()).unwrap();
+    assert!((st.time - 0.205).abs() < 1e-12);
+    assert_eq!(st.parts.len(), 41472);
+    assert_eq!(st.parts.count_of_type(3), 4320);
+    // the flow is still Sod's: the shock has moved on at about 1.75 × t
+    let ex = sph::exact::riemann::Riemann::new(
+        sph::exact::riemann::GasState { rho: 1.0, u: 0.0, p: 1.0 },
+        sph::exact::riemann::GasState { rho: 0.125, u: 0.0, p: 0.1 },
+        5.0 / 3.0,
+    );
+    let e = sph::exact::riemann::l1_errors(&st, &ex, -0.4, 0.4);
+    assert!(e[0] < 1.5e-2, "L1(rho) = {}", e[0]);
+}
