@@ -6,7 +6,7 @@
 //!
 //! Writes examples/output/sod_work_precision.csv and .png.
 
-use sph::exact::riemann::{GasState, Riemann, l1_errors};
+use sph::exact::riemann::{Riemann, l1_errors};
 use sph::plot::{Series, loglog};
 use std::path::Path;
 
@@ -33,19 +33,7 @@ fn run_one(kernel: &str, hfact: f64, nx: usize) -> (f64, [f64; 3], u64, usize) {
     )
     .unwrap();
     let st = sph::io::snapshot::read_state(s.dumps.last().unwrap()).unwrap();
-    let ex = Riemann::new(
-        GasState {
-            rho: 1.0,
-            u: 0.0,
-            p: 1.0,
-        },
-        GasState {
-            rho: 0.125,
-            u: 0.0,
-            p: 0.1,
-        },
-        st.eos.gamma(),
-    );
+    let ex = Riemann::sod(st.eos.gamma());
     let e = l1_errors(&st, &ex, -0.4, 0.4);
     let _ = std::fs::remove_dir_all(&dir);
     (s.wall, e, s.steps, s.npart)

@@ -23,7 +23,12 @@ fn set_tmax(inp: &std::path::Path, tmax: &str) {
 
 #[test]
 fn restart_continues_from_last_full_dump() {
-    let over = [("nx", "16"), ("ny", "8"), ("tmax", "0.02"), ("dtmax", "0.01")];
+    let over = [
+        ("nx", "16"),
+        ("ny", "8"),
+        ("tmax", "0.02"),
+        ("dtmax", "0.01"),
+    ];
     // interrupted: run to 0.02, then on to 0.04 from the rewritten .in
     let dir = common::scratch("restart-a");
     let inp = common::setup_scene(&dir, "sod", "r", &over);
@@ -34,13 +39,27 @@ fn restart_continues_from_last_full_dump() {
     assert_eq!(prm.logfile, "r02.log");
     set_tmax(&inp, "0.040");
     let second = run(&inp, &common::quiet()).unwrap();
-    let names: Vec<String> = second.dumps.iter().map(|p| p.file_name().unwrap().to_string_lossy().to_string()).collect();
+    let names: Vec<String> = second
+        .dumps
+        .iter()
+        .map(|p| p.file_name().unwrap().to_string_lossy().to_string())
+        .collect();
     assert_eq!(names, ["r_00003", "r_00004"]);
     assert!(dir.join("r02.ev").exists());
     let a = read_state(second.dumps.last().unwrap()).unwrap();
     // uninterrupted run to 0.04
     let dir = common::scratch("restart-b");
-    let inp = common::setup_scene(&dir, "sod", "r", &[("nx", "16"), ("ny", "8"), ("tmax", "0.04"), ("dtmax", "0.01")]);
+    let inp = common::setup_scene(
+        &dir,
+        "sod",
+        "r",
+        &[
+            ("nx", "16"),
+            ("ny", "8"),
+            ("tmax", "0.04"),
+            ("dtmax", "0.01"),
+        ],
+    );
     let whole = run(&inp, &common::quiet()).unwrap();
     let b = read_state(whole.dumps.last().unwrap()).unwrap();
     assert_eq!(a.time, b.time);
@@ -56,12 +75,17 @@ fn restart_continues_from_last_full_dump() {
         dmax = dmax.max((a.parts.pos[i] - b.parts.pos[j]).norm());
     }
     let dx = 0.5 / 16.0;
-    assert!(dmax < 1e-3 * dx, "restart diverged by {dmax} (spacing {dx})");
+    assert!(
+        dmax < 1e-3 * dx,
+        "restart diverged by {dmax} (spacing {dx})"
+    );
 }
 
 #[test]
 fn runs_from_phantoms_sod_dump_and_in() {
-    let Some(r) = common::reference_dir() else { return };
+    let Some(r) = common::reference_dir() else {
+        return;
+    };
     let dir = common::scratch("phantom-sod");
     std::fs::copy(r.join("sod_nx64_dump_t0.2"), dir.join("shock_00004")).unwrap();
     let inp = dir.join("shock.in");
@@ -69,7 +93,10 @@ fn runs_from_phantoms_sod_dump_and_in() {
     // a few steps past Phantom's t = 0.2, with its quintic kernel
     set_tmax(&inp, "0.205");
     let mut text = std::fs::read_to_string(&inp).unwrap();
-    text = text.replace("               hfact =", "              kernel = quintic\n               hfact =");
+    text = text.replace(
+        "               hfact =",
+        "              kernel = quintic\n               hfact =",
+    );
     std::fs::write(&inp, text).unwrap();
     let s = run(&inp, &common::quiet()).unwrap();
     assert!(s.steps > 0);
@@ -78,11 +105,7 @@ fn runs_from_phantoms_sod_dump_and_in() {
     assert_eq!(st.parts.len(), 41472);
     assert_eq!(st.parts.count_of_type(3), 4320);
     // the flow is still Sod's: the shock has moved on at about 1.75 × t
-    let ex = sph::exact::riemann::Riemann::new(
-        sph::exact::riemann::GasState { rho: 1.0, u: 0.0, p: 1.0 },
-        sph::exact::riemann::GasState { rho: 0.125, u: 0.0, p: 0.1 },
-        5.0 / 3.0,
-    );
+    let ex = sph::exact::riemann::Riemann::sod(5.0 / 3.0);
     let e = sph::exact::riemann::l1_errors(&st, &ex, -0.4, 0.4);
     assert!(e[0] < 1.5e-2, "L1(rho) = {}", e[0]);
 }

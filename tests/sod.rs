@@ -2,24 +2,12 @@
 //! volume-weighted, as the Phantom reference measures them); results independent of threads.
 
 mod common;
-use sph::exact::riemann::{GasState, Riemann, l1_errors};
+use sph::exact::riemann::{Riemann, l1_errors};
 use sph::io::snapshot::{read_dump, read_state};
 use sph::simulation::run;
 
 fn exact() -> Riemann {
-    Riemann::new(
-        GasState {
-            rho: 1.0,
-            u: 0.0,
-            p: 1.0,
-        },
-        GasState {
-            rho: 0.125,
-            u: 0.0,
-            p: 0.1,
-        },
-        5.0 / 3.0,
-    )
+    Riemann::sod(5.0 / 3.0)
 }
 
 #[test]

@@ -32,6 +32,23 @@ impl Riemann {
         r
     }
 
+    /// Sod's (1978) problem: (ρ, v, P) = (1, 0, 1) left and (0.125, 0, 0.1) right.
+    pub fn sod(gamma: f64) -> Self {
+        Riemann::new(
+            GasState {
+                rho: 1.0,
+                u: 0.0,
+                p: 1.0,
+            },
+            GasState {
+                rho: 0.125,
+                u: 0.0,
+                p: 0.1,
+            },
+            gamma,
+        )
+    }
+
     fn cs(&self, s: &GasState) -> f64 {
         (self.gamma * s.p / s.rho).sqrt()
     }
@@ -178,19 +195,7 @@ mod tests {
     /// The star state of Sod's problem with γ = 5/3, as in the Phantom reference README.
     #[test]
     fn sod_star_state() {
-        let r = Riemann::new(
-            GasState {
-                rho: 1.0,
-                u: 0.0,
-                p: 1.0,
-            },
-            GasState {
-                rho: 0.125,
-                u: 0.0,
-                p: 0.1,
-            },
-            5.0 / 3.0,
-        );
+        let r = Riemann::sod(5.0 / 3.0);
         assert!((r.p_star - 0.293945).abs() < 2e-6, "{}", r.p_star);
         assert!((r.u_star - 0.841195).abs() < 2e-6, "{}", r.u_star);
         let l = r.sample(r.u_star - 1e-9);
