@@ -90,5 +90,10 @@ fn benches(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(hydro, benches);
+// plots off: criterion's own charts need a system font lookup that our plotters features replace
+criterion_group! {
+    name = hydro;
+    config = Criterion::default().without_plots();
+    targets = benches
+}
 criterion_main!(hydro);
