@@ -201,3 +201,46 @@ print(repr(float(gas["rho"].sum())), repr(float(gas["u"].sum())), repr(float(gas
     assert!(rel(l[1][1], u) < 1e-12, "u sum");
     assert!(rel(l[1][2], vx) < 1e-12, "vx sum");
 }
+
+#[test]
+fn sarracen_reads_our_ev_file() {
+    let Some(py) = python() else {
+        need("python with sarracen");
+        return;
+    };
+    let (dir, _dumps) = make_dumps("sarracen-ev");
+    let ev = dir.join("rd01.ev");
+    let ours = sph::io::ev::read(&ev).unwrap();
+    let script = r#"
+import sys, warnings; warnings.simplefilter("ignore"); import sarracen
+df = sarracen.read_phantom_ev(sys.argv[1])
+print(len(df), len(df.columns))
+print("|".join(df.columns))
+print(repr(float(df["etot"].iloc[-1])), repr(float(df["time"].iloc[-1])))
+"#;
+    let out = Command::new(py)
+        .args(["-c", script, ev.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "sarracen failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let so = String::from_utf8_lossy(&out.stdout);
+    let l: Vec<&str> = so.lines().collect();
+    let counts: Vec<usize> = l[0]
+        .split_whitespace()
+        .map(|x| x.parse().unwrap())
+        .collect();
+    assert_eq!(counts, [ours.rows.len(), ours.labels.len()]);
+    assert_eq!(l[1].split('|').collect::<Vec<_>>(), ours.labels);
+    let last: Vec<f64> = l[2]
+        .split_whitespace()
+        .map(|x| x.parse().unwrap())
+        .collect();
+    let k = ours.labels.iter().position(|x| x == "etot").unwrap();
+    let row = ours.rows.last().unwrap();
+    assert_eq!(last[0], row[k]);
+    assert_eq!(last[1], row[0]);
+}

@@ -109,3 +109,36 @@ fn runs_from_phantoms_sod_dump_and_in() {
     let e = sph::exact::riemann::l1_errors(&st, &ex, -0.4, 0.4);
     assert!(e[0] < 1.5e-2, "L1(rho) = {}", e[0]);
 }
+
+#[test]
+fn ev_columns_match_phantoms_for_the_same_physics() {
+    let Some(r) = common::reference_dir() else {
+        return;
+    };
+    let theirs = sph::io::ev::read(&r.join("sod_nx64.ev")).unwrap();
+    let dir = common::scratch("evcols");
+    let inp = common::setup_scene(
+        &dir,
+        "sod",
+        "e",
+        &[
+            ("nx", "8"),
+            ("ny", "4"),
+            ("tmax", "0.01"),
+            ("dtmax", "0.01"),
+        ],
+    );
+    run(&inp, &common::quiet()).unwrap();
+    let ours = sph::io::ev::read(&dir.join("e01.ev")).unwrap();
+    assert_eq!(ours.labels, theirs.labels);
+    // the header line is byte-identical too
+    let first = |p: &std::path::Path| {
+        std::fs::read_to_string(p)
+            .unwrap()
+            .lines()
+            .next()
+            .unwrap()
+            .to_string()
+    };
+    assert_eq!(first(&dir.join("e01.ev")), first(&r.join("sod_nx64.ev")));
+}
