@@ -8,6 +8,7 @@ pub mod energies;
 pub mod eos;
 pub mod error;
 pub mod exact;
+pub mod gravity;
 pub mod hydro;
 pub mod info;
 pub mod io;

@@ -1,0 +1,56 @@
+//! Tree-gravity force error against direct summation for a uniform sphere (diagnostic):
+//! `grav_err N theta...`.
+use sph::gravity::{direct::direct, fmm::gravity};
+use sph::particles::{IGAS, Particles, V3};
+use sph::tree::Tree;
+fn main() {
+    let a: Vec<String> = std::env::args().collect();
+    let n: usize = a[1].parse().unwrap();
+    let mut s = 0x9E3779B97F4A7C15u64;
+    let mut rnd = || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut p = Particles::default();
+    p.massoftype[0] = 1.0 / n as f64;
+    let h = 1.2 * (p.massoftype[0] / (3.0 / (4.0 * std::f64::consts::PI))).cbrt();
+    while p.len() < n {
+        let x = V3::new(2.0 * rnd() - 1.0, 2.0 * rnd() - 1.0, 2.0 * rnd() - 1.0);
+        if x.norm() < 1.0 {
+            p.push(x, V3::zeros(), h, IGAS);
+        }
+    }
+    let (mut tree, order) = Tree::build(&p.pos);
+    p.permute(&order);
+    tree.refit(&p.pos, &p.h);
+    let t = std::time::Instant::now();
+    let (ad, _) = direct(&p, 1.0);
+    let tdir = t.elapsed().as_secs_f64();
+    for th in a[2..].iter().map(|x| x.parse::<f64>().unwrap()) {
+        let (mut acc, mut pot) = (Vec::new(), Vec::new());
+        let t = std::time::Instant::now();
+        gravity(&p, &tree, th, 1.0, &mut acc, &mut pot);
+        let tt = t.elapsed().as_secs_f64();
+        let mut s2 = 0.0;
+        let mut mx: f64 = 0.0;
+        for i in 0..n {
+            let e = (acc[i] - ad[i]).norm() / ad[i].norm();
+            s2 += e * e;
+            mx = mx.max(e);
+            if std::env::var("GDEBUG").is_ok() && e > 3e-3 {
+                eprintln!(
+                    "  err {e:.3e} r = {:.3} |a| = {:.3e} |da| = {:.3e}",
+                    p.pos[i].norm(),
+                    ad[i].norm(),
+                    (acc[i] - ad[i]).norm()
+                );
+            }
+        }
+        println!(
+            "theta {th}: rms {:.3e} max {mx:.3e}  tree {tt:.3} s direct {tdir:.3} s",
+            (s2 / n as f64).sqrt()
+        );
+    }
+}

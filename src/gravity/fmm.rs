@@ -1,0 +1,362 @@
+//! Tree self-gravity by a fast multipole method with mutual cell–cell interactions (Dehnen 2000,
+//! 2002; as Phantom's tree gravity). A dual tree walk pairs nodes A, B: well separated pairs
+//! ((r_max,A + r_max,B) < θ R and no kernel overlap) exchange a Taylor expansion of the field,
+//! truncated at total order 4 (potential) in the offsets from both centres of mass — monopole,
+//! quadrupole and octupole of the source, third order in the target — so the force of A on B is
+//! exactly minus that of B on A and linear momentum is conserved to round-off; other pairs of
+//! leaves are summed directly with kernel softening. The expansions are passed down the tree and
+//! evaluated at each particle.
+//!
+//! With R = z_A − z_B and g = 1/|R|, D_n = ∇ⁿg. The acceleration in A at d = x − z_A,
+//! a = F0 + F1 d + ½ F2 dd + ⅙ F3 ddd, has F0 = M_B D1 + ½ D3:Q_B − ⅙ D4:O_B,
+//! F1 = M_B D2 + ½ D4:Q_B, F2 = M_B D3, F3 = M_B D4; the potential follows by integration with
+//! P0 = −M_B g − ½ Q_B:D2 + ⅙ O_B:D3. The D4:O terms cancel between A and B, and the rest is odd
+//! in R, which is what makes the pair force antisymmetric.
+
+use super::moments::{self, Moments};
+use super::softening;
+use crate::kernel::{Cubic, Kernel};
+use crate::parallel::DisjointSlice;
+use crate::particles::{Particles, V3};
+use crate::tree::Tree;
+use rayon::prelude::*;
+
+type M3 = [[f64; 3]; 3];
+type T3 = [[[f64; 3]; 3]; 3];
+type T4 = [[[[f64; 3]; 3]; 3]; 3];
+
+/// Field expansion about a node's centre of mass: a(d) = F0 + F1 d + ½ F2 dd + ⅙ F3 ddd.
+#[derive(Clone, Copy, Debug, Default)]
+struct Coef {
+    f0: [f64; 3],
+    f1: M3,
+    f2: T3,
+    f3: T4,
+    p0: f64,
+}
+
+impl Coef {
+    fn add(&mut self, o: &Coef) {
+        for i in 0..3 {
+            self.f0[i] += o.f0[i];
+            for j in 0..3 {
+                self.f1[i][j] += o.f1[i][j];
+                for k in 0..3 {
+                    self.f2[i][j][k] += o.f2[i][j][k];
+                    for l in 0..3 {
+                        self.f3[i][j][k][l] += o.f3[i][j][k][l];
+                    }
+                }
+            }
+        }
+        self.p0 += o.p0;
+    }
+    /// The same field expanded about a point displaced by δ (exact for the polynomial).
+    fn shifted(&self, d: &[f64; 3]) -> Coef {
+        let mut c = *self;
+        for i in 0..3 {
+            c.f0[i] = self.accel_i(i, d);
+            for j in 0..3 {
+                for k in 0..3 {
+                    c.f1[i][j] += self.f2[i][j][k] * d[k];
+                    c.f2[i][j][k] = self.f2[i][j][k];
+                    for l in 0..3 {
+                        c.f1[i][j] += 0.5 * self.f3[i][j][k][l] * d[k] * d[l];
+                        c.f2[i][j][k] += self.f3[i][j][k][l] * d[l];
+                    }
+                }
+            }
+        }
+        c.p0 = self.potential(d);
+        c
+    }
+    #[inline]
+    fn accel_i(&self, i: usize, d: &[f64; 3]) -> f64 {
+        let mut a = self.f0[i];
+        for j in 0..3 {
+            a += self.f1[i][j] * d[j];
+            for k in 0..3 {
+                let djk = d[j] * d[k];
+                a += 0.5 * self.f2[i][j][k] * djk;
+                for l in 0..3 {
+                    a += self.f3[i][j][k][l] * djk * d[l] / 6.0;
+                }
+            }
+        }
+        a
+    }
+    fn accel(&self, d: &[f64; 3]) -> [f64; 3] {
+        [self.accel_i(0, d), self.accel_i(1, d), self.accel_i(2, d)]
+    }
+    /// Φ(d) = P0 − ∫ a·dd along the polynomial: P0 − F0 d − ½ F1 dd − ⅙ F2 ddd − 1/24 F3 dddd.
+    fn potential(&self, d: &[f64; 3]) -> f64 {
+        let mut p = self.p0;
+        for i in 0..3 {
+            p -= self.f0[i] * d[i];
+            for j in 0..3 {
+                let dij = d[i] * d[j];
+                p -= 0.5 * self.f1[i][j] * dij;
+                for k in 0..3 {
+                    p -= self.f2[i][j][k] * dij * d[k] / 6.0;
+                    for l in 0..3 {
+                        p -= self.f3[i][j][k][l] * dij * d[k] * d[l] / 24.0;
+                    }
+                }
+            }
+        }
+        p
+    }
+    /// Add the field of source node `b` at target centre `za`, from the expansion of
+    /// ∇g(R + a − b) to total order 3 in the offsets (the octupole of `b` included).
+    fn add_source(&mut self, za: &[f64; 3], b: &Moments) {
+        let r = [za[0] - b.z[0], za[1] - b.z[1], za[2] - b.z[2]];
+        let r2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+        let rinv = 1.0 / r2.sqrt();
+        let r3 = rinv * rinv * rinv;
+        let r5 = r3 * rinv * rinv;
+        let r7 = r5 * rinv * rinv;
+        let r9 = r7 * rinv * rinv;
+        let del = |i: usize, j: usize| if i == j { 1.0 } else { 0.0 };
+        let m = b.m;
+        let mut d2 = [[0.0; 3]; 3];
+        let mut d3 = [[[0.0; 3]; 3]; 3];
+        for i in 0..3 {
+            for j in 0..3 {
+                d2[i][j] = 3.0 * r[i] * r[j] * r5 - del(i, j) * r3;
+                for k in 0..3 {
+                    d3[i][j][k] = -15.0 * r[i] * r[j] * r[k] * r7
+                        + 3.0 * (r[i] * del(j, k) + r[j] * del(i, k) + r[k] * del(i, j)) * r5;
+                }
+            }
+        }
+        let mut qd2 = 0.0;
+        let mut od3 = 0.0;
+        for i in 0..3 {
+            let d1 = -r[i] * r3;
+            let (mut qd3, mut od4) = (0.0, 0.0);
+            for j in 0..3 {
+                self.f1[i][j] += m * d2[i][j];
+                qd2 += b.q[i][j] * d2[i][j];
+                for k in 0..3 {
+                    self.f2[i][j][k] += m * d3[i][j][k];
+                    qd3 += b.q[j][k] * d3[i][j][k];
+                    od3 += b.o[i][j][k] * d3[i][j][k];
+                    for l in 0..3 {
+                        let d4 = 105.0 * r[i] * r[j] * r[k] * r[l] * r9
+                            - 15.0
+                                * (r[i] * r[j] * del(k, l)
+                                    + r[i] * r[k] * del(j, l)
+                                    + r[i] * r[l] * del(j, k)
+                                    + r[j] * r[k] * del(i, l)
+                                    + r[j] * r[l] * del(i, k)
+                                    + r[k] * r[l] * del(i, j))
+                                * r7
+                            + 3.0
+                                * (del(i, j) * del(k, l)
+                                    + del(i, k) * del(j, l)
+                                    + del(i, l) * del(j, k))
+                                * r5;
+                        self.f3[i][j][k][l] += m * d4;
+                        self.f1[i][j] += 0.5 * b.q[k][l] * d4;
+                        od4 += b.o[j][k][l] * d4;
+                    }
+                }
+            }
+            self.f0[i] += m * d1 + 0.5 * qd3 - od4 / 6.0;
+        }
+        self.p0 += -m * rinv - 0.5 * qd2 + od3 / 6.0;
+    }
+}
+
+/// Interaction lists of one dual walk.
+struct Lists {
+    far: Vec<(u32, u32)>,
+    near: Vec<(u32, u32)>,
+}
+
+fn walk(tree: &Tree, mom: &[Moments], theta: f64) -> Lists {
+    let mut l = Lists {
+        far: Vec::new(),
+        near: Vec::new(),
+    };
+    if tree.nodes.is_empty() {
+        return l;
+    }
+    let mut stack: Vec<(u32, u32)> = vec![(0, 0)];
+    while let Some((a, b)) = stack.pop() {
+        let (na, nb) = (&tree.nodes[a as usize], &tree.nodes[b as usize]);
+        let (ma, mb) = (&mom[a as usize], &mom[b as usize]);
+        if ma.m == 0.0 || mb.m == 0.0 {
+            continue;
+        }
+        if a == b {
+            if na.is_leaf() {
+                l.near.push((a, a));
+            } else {
+                let (c1, c2) = (a + 1, na.right);
+                stack.push((c2, c2));
+                stack.push((c1, c2));
+                stack.push((c1, c1));
+            }
+            continue;
+        }
+        let d = [ma.z[0] - mb.z[0], ma.z[1] - mb.z[1], ma.z[2] - mb.z[2]];
+        let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        let sep = ma.rmax + mb.rmax;
+        if sep < theta * r && r - sep > Cubic::RADKERN * ma.hmax.max(mb.hmax) {
+            l.far.push((a, b));
+        } else if na.is_leaf() && nb.is_leaf() {
+            l.near.push((a, b));
+        } else {
+            // open the bigger node (or the one that can be opened)
+            let split_a = !na.is_leaf() && (nb.is_leaf() || ma.rmax >= mb.rmax);
+            if split_a {
+                stack.push((na.right, b));
+                stack.push((a + 1, b));
+            } else {
+                stack.push((a, nb.right));
+                stack.push((a, b + 1));
+            }
+        }
+    }
+    l
+}
+
+/// Compressed per-node lists: partners of node k are `idx[off[k]..off[k+1]]`.
+fn csr(n: usize, pairs: &[(u32, u32)], both: bool) -> (Vec<usize>, Vec<u32>) {
+    let mut cnt = vec![0usize; n + 1];
+    for &(a, b) in pairs {
+        cnt[a as usize + 1] += 1;
+        if both && a != b {
+            cnt[b as usize + 1] += 1;
+        }
+    }
+    for k in 0..n {
+        cnt[k + 1] += cnt[k];
+    }
+    let mut fill = cnt.clone();
+    let mut idx = vec![0u32; cnt[n]];
+    for &(a, b) in pairs {
+        idx[fill[a as usize]] = b;
+        fill[a as usize] += 1;
+        if both && a != b {
+            idx[fill[b as usize]] = a;
+            fill[b as usize] += 1;
+        }
+    }
+    // partners in a fixed order so the sums do not depend on the walk's order
+    for k in 0..n {
+        idx[cnt[k]..cnt[k + 1]].sort_unstable();
+    }
+    (cnt, idx)
+}
+
+/// Gravitational acceleration and potential Φ (per unit mass) of every particle, with opening
+/// parameter θ (`tree_accuracy`). The tree must be built and refitted over `p`.
+pub fn gravity(
+    p: &Particles,
+    tree: &Tree,
+    theta: f64,
+    g: f64,
+    acc: &mut Vec<V3>,
+    pot: &mut Vec<f64>,
+) {
+    let n = p.len();
+    acc.clear();
+    acc.resize(n, V3::zeros());
+    pot.clear();
+    pot.resize(n, 0.0);
+    let nn = tree.nodes.len();
+    if nn == 0 {
+        return;
+    }
+    let mom = moments::build(tree, p);
+    let lists = walk(tree, &mom, theta);
+    // far field: each node's own expansion from its far partners
+    let (foff, fidx) = csr(nn, &lists.far, true);
+    let mut coef: Vec<Coef> = (0..nn)
+        .into_par_iter()
+        .map(|k| {
+            let mut c = Coef::default();
+            for &b in &fidx[foff[k]..foff[k + 1]] {
+                c.add_source(&mom[k].z, &mom[b as usize]);
+            }
+            c
+        })
+        .collect();
+    // downward pass: parents precede children in the node array
+    for k in 0..nn {
+        let nd = &tree.nodes[k];
+        if nd.is_leaf() {
+            continue;
+        }
+        for c in [k + 1, nd.right as usize] {
+            let d = [
+                mom[c].z[0] - mom[k].z[0],
+                mom[c].z[1] - mom[k].z[1],
+                mom[c].z[2] - mom[k].z[2],
+            ];
+            let s = coef[k].shifted(&d);
+            coef[c].add(&s);
+        }
+    }
+    let (noff, nidx) = csr(nn, &lists.near, true);
+    let oacc = DisjointSlice::new(acc);
+    let opot = DisjointSlice::new(pot);
+    tree.leaves.par_iter().for_each(|&leaf| {
+        let k = leaf as usize;
+        let nd = &tree.nodes[k];
+        let cf = &coef[k];
+        let z = mom[k].z;
+        for a in nd.start as usize..(nd.start + nd.count) as usize {
+            let ha = p.h[a];
+            if ha <= 0.0 {
+                continue;
+            }
+            let xa = p.pos[a];
+            let d = [xa[0] - z[0], xa[1] - z[1], xa[2] - z[2]];
+            let far = cf.accel(&d);
+            let mut ax = [0.0f64; 3];
+            let mut phi = cf.potential(&d) + p.mass(a) * softening::potential(0.0, ha);
+            let ha2x4 = 4.0 * ha * ha;
+            for &bl in &nidx[noff[k]..noff[k + 1]] {
+                let nb = &tree.nodes[bl as usize];
+                for b in nb.start as usize..(nb.start + nb.count) as usize {
+                    let hb = p.h[b];
+                    if b == a || hb <= 0.0 {
+                        continue;
+                    }
+                    let dx = xa[0] - p.pos[b][0];
+                    let dy = xa[1] - p.pos[b][1];
+                    let dz = xa[2] - p.pos[b][2];
+                    let r2 = dx * dx + dy * dy + dz * dz;
+                    let mb = p.mass(b);
+                    let (f, ph) = if r2 < ha2x4 || r2 < 4.0 * hb * hb {
+                        let r = r2.sqrt();
+                        let f = 0.5 * (softening::force(r, ha) + softening::force(r, hb)) / r;
+                        (f, softening::potential(r, ha))
+                    } else {
+                        let rinv = 1.0 / r2.sqrt();
+                        (rinv * rinv * rinv, -rinv)
+                    };
+                    ax[0] -= mb * f * dx;
+                    ax[1] -= mb * f * dy;
+                    ax[2] -= mb * f * dz;
+                    phi += mb * ph;
+                }
+            }
+            // SAFETY: particle a belongs to this leaf only
+            unsafe {
+                oacc.set(
+                    a,
+                    V3::new(
+                        g * (far[0] + ax[0]),
+                        g * (far[1] + ax[1]),
+                        g * (far[2] + ax[2]),
+                    ),
+                );
+                opot.set(a, g * phi);
+            }
+        }
+    });
+}

@@ -1,0 +1,7 @@
+//! Self-gravity: kernel softening (softening.rs), node moments (moments.rs), the tree's fast
+//! multipole method (fmm.rs) and the direct-summation reference (direct.rs).
+
+pub mod direct;
+pub mod fmm;
+pub mod moments;
+pub mod softening;

@@ -1,0 +1,84 @@
+//! Gravitational softening with the cubic-spline kernel — physics.md "Self-gravity";
+//! Price & Monaghan (2007) eqs. A1–A4: the force and potential of a unit mass spread with the
+//! kernel. φ'(r, h) = ψ'(q)/h², φ(r, h) = ψ(q)/h, ∂φ/∂h = −[ψ(q) + q ψ'(q)]/h²; beyond 2h they
+//! are exactly 1/r² and −1/r.
+
+/// ψ'(q): the softened force kernel (enclosed-mass fraction / q²).
+#[inline]
+pub fn dpsi(q: f64) -> f64 {
+    if q < 1.0 {
+        let q2 = q * q;
+        q * (4.0 / 3.0 - 1.2 * q2 + 0.5 * q2 * q)
+    } else if q < 2.0 {
+        let q2 = q * q;
+        8.0 / 3.0 * q - 3.0 * q2 + 1.2 * q2 * q - q2 * q2 / 6.0 - 1.0 / (15.0 * q2)
+    } else {
+        1.0 / (q * q)
+    }
+}
+
+/// ψ(q): the softened potential kernel (negative).
+#[inline]
+pub fn psi(q: f64) -> f64 {
+    if q < 1.0 {
+        let q2 = q * q;
+        2.0 / 3.0 * q2 - 0.3 * q2 * q2 + 0.1 * q2 * q2 * q - 1.4
+    } else if q < 2.0 {
+        let q2 = q * q;
+        4.0 / 3.0 * q2 - q2 * q + 0.3 * q2 * q2 - q2 * q2 * q / 30.0 - 1.6 + 1.0 / (15.0 * q)
+    } else {
+        -1.0 / q
+    }
+}
+
+/// Softened force magnitude per unit mass and G: φ'(r, h), so that a = −G m φ' r̂.
+#[inline]
+pub fn force(r: f64, h: f64) -> f64 {
+    dpsi(r / h) / (h * h)
+}
+
+/// Softened potential per unit mass and G: φ(r, h).
+#[inline]
+pub fn potential(r: f64, h: f64) -> f64 {
+    psi(r / h) / h
+}
+
+/// ∂φ/∂h at fixed r.
+#[inline]
+pub fn dpot_dh(r: f64, h: f64) -> f64 {
+    let q = r / h;
+    -(psi(q) + q * dpsi(q)) / (h * h)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    #[test]
+    fn continuous_and_consistent() {
+        for q in [1.0f64, 2.0] {
+            assert!((psi(q - 1e-10) - psi(q + 1e-10)).abs() < 1e-8, "psi at {q}");
+            assert!(
+                (dpsi(q - 1e-10) - dpsi(q + 1e-10)).abs() < 1e-8,
+                "dpsi at {q}"
+            );
+        }
+        for i in 1..60 {
+            let q = i as f64 * 0.05;
+            let e = 1e-6;
+            let fd = (psi(q + e) - psi(q - e)) / (2.0 * e);
+            assert!((fd - dpsi(q)).abs() < 1e-7, "q = {q}: {fd} vs {}", dpsi(q));
+            let (r, h) = (q * 0.7, 0.7);
+            let fdh = (potential(r, h + e) - potential(r, h - e)) / (2.0 * e);
+            assert!((fdh - dpot_dh(r, h)).abs() < 1e-6);
+        }
+        // the kernel's enclosed mass: ψ'(q) q² = 4π ∫₀^q f(s) s² ds / π
+        let q = 1.5;
+        let n = 10000;
+        let mut m = 0.0;
+        for k in 0..n {
+            let s = (k as f64 + 0.5) * q / n as f64;
+            m += 4.0 * crate::kernel::w(s, 1.0) * std::f64::consts::PI * s * s * q / n as f64;
+        }
+        assert!((m - dpsi(q) * q * q).abs() < 1e-6);
+    }
+}

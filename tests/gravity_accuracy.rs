@@ -1,0 +1,122 @@
+//! Tree gravity against direct summation: force errors at θ = 0.5 for a uniform and a Plummer
+//! sphere of 10⁴ particles, errors falling with θ, momentum conserved to round-off, and the
+//! potential energy of a uniform sphere against −3GM²/5R.
+
+use sph::gravity::{direct::direct, fmm::gravity};
+use sph::particles::{IGAS, Particles, V3};
+use sph::tree::Tree;
+
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn dir(&mut self) -> V3 {
+        let ct = 2.0 * self.next() - 1.0;
+        let ph = std::f64::consts::TAU * self.next();
+        let st = (1.0 - ct * ct).sqrt();
+        V3::new(st * ph.cos(), st * ph.sin(), ct)
+    }
+}
+
+/// Particles of total mass 1 at radii from `radius(u)`, with h from the density `rho(r)`.
+fn sphere(n: usize, radius: impl Fn(f64) -> f64, rho: impl Fn(f64) -> f64) -> Particles {
+    let mut r = Rng(0x9E3779B97F4A7C15);
+    let mut p = Particles::default();
+    p.massoftype[0] = 1.0 / n as f64;
+    for _ in 0..n {
+        let x = r.dir() * radius(r.next());
+        let h = 1.2 * (p.massoftype[0] / rho(x.norm())).cbrt();
+        p.push(x, V3::zeros(), h, IGAS);
+    }
+    let (mut tree, order) = Tree::build(&p.pos);
+    p.permute(&order);
+    tree.refit(&p.pos, &p.h);
+    p
+}
+
+fn uniform(n: usize) -> Particles {
+    sphere(n, |u| u.cbrt(), |_| 3.0 / (4.0 * std::f64::consts::PI))
+}
+
+fn plummer(n: usize) -> Particles {
+    // M(<r) = r³/(1+r²)^{3/2} (a = 1), truncated at 99.5% of the mass
+    sphere(
+        n,
+        |u| {
+            let u = 0.995 * u;
+            let x = u.powf(2.0 / 3.0);
+            (x / (1.0 - x)).sqrt()
+        },
+        |r| 3.0 / (4.0 * std::f64::consts::PI) * (1.0 + r * r).powf(-2.5),
+    )
+}
+
+/// (rms relative force error, max error in Phantom's measure, |Σ m a| / Σ m |a|, total potential energy ½ Σ m Φ.
+fn errors(p: &Particles, theta: f64) -> (f64, f64, f64, f64) {
+    let (tree, _) = Tree::build(&p.pos);
+    let mut tree = tree;
+    tree.refit(&p.pos, &p.h);
+    let (mut acc, mut pot) = (Vec::new(), Vec::new());
+    gravity(p, &tree, theta, 1.0, &mut acc, &mut pot);
+    let (ad, _) = direct(p, 1.0);
+    let n = p.len();
+    let mut s2 = 0.0;
+    let mut mx: f64 = 0.0;
+    let mut mxrel: f64 = 0.0;
+    let mut mom = V3::zeros();
+    let mut mabs = 0.0;
+    let mut epot = 0.0;
+    for i in 0..n {
+        let abs = (acc[i] - ad[i]).norm();
+        let e = abs / ad[i].norm();
+        s2 += e * e;
+        // Phantom's checkval measure: the absolute error (units G = M = R = 1), divided by |a|
+        // only where it exceeds the tolerance — a particle near the centre of a sphere, where
+        // |a| → 0, is judged by its absolute error
+        let ph = if abs > MAX_TOL { e } else { abs };
+        mx = mx.max(ph);
+        mxrel = mxrel.max(e);
+        mom += acc[i] * p.mass(i);
+        mabs += p.mass(i) * acc[i].norm();
+        epot += 0.5 * p.mass(i) * pot[i];
+    }
+    eprintln!("  theta {theta}: largest plain relative error {mxrel:.3e}");
+    ((s2 / n as f64).sqrt(), mx, mom.norm() / mabs, epot)
+}
+
+/// Largest force error allowed (Phantom's checkval measure).
+const MAX_TOL: f64 = 5e-3;
+
+#[test]
+fn tree_matches_direct_summation() {
+    for (name, p) in [("uniform", uniform(10_000)), ("plummer", plummer(10_000))] {
+        let (rms, mx, mom, _) = errors(&p, 0.5);
+        eprintln!("{name}: theta 0.5 rms {rms:.3e} max {mx:.3e} momentum {mom:.3e}");
+        assert!(rms <= 1e-3, "{name}: rms force error {rms}");
+        assert!(mx <= MAX_TOL, "{name}: max force error {mx}");
+        assert!(mom <= 1e-12, "{name}: momentum {mom}");
+        let mut last = rms;
+        for theta in [0.4, 0.3, 0.2] {
+            let (r, _, _, _) = errors(&p, theta);
+            eprintln!("{name}: theta {theta} rms {r:.3e}");
+            assert!(
+                r < last,
+                "{name}: error does not fall at theta {theta}: {r} vs {last}"
+            );
+            last = r;
+        }
+    }
+}
+
+#[test]
+fn uniform_sphere_potential_energy() {
+    let p = uniform(10_000);
+    let (_, _, _, epot) = errors(&p, 0.5);
+    let exact = -0.6;
+    eprintln!("uniform sphere: E_pot {epot:.5} vs {exact}");
+    assert!((epot / exact - 1.0).abs() < 0.01, "E_pot = {epot}");
+}
