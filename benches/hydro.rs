@@ -64,17 +64,18 @@ fn benches(c: &mut Criterion) {
         })
     });
     let mut d = DensityOut::default();
-    density(&p, &tree, &dom, KernelKind::Cubic, 1.2, 1e-4, &mut d).unwrap();
+    density(&p, &tree, &dom, KernelKind::Cubic, 1.2, 1e-4, false, &mut d).unwrap();
     p.h.copy_from_slice(&d.h);
     tree.refit(&p.pos, &p.h);
     g.bench_function("density", |b| {
-        b.iter(|| density(&p, &tree, &dom, KernelKind::Cubic, 1.2, 1e-4, &mut d).unwrap())
+        b.iter(|| density(&p, &tree, &dom, KernelKind::Cubic, 1.2, 1e-4, false, &mut d).unwrap())
     });
     let fin = ForceIn {
         rho: d.rho.clone(),
         omega: d.omega.clone(),
         pressure: (0..n).map(|i| 2.0 / 3.0 * d.rho[i] * p.u[i]).collect(),
         cs: (0..n).map(|i| (10.0 / 9.0 * p.u[i]).sqrt()).collect(),
+        zeta: Vec::new(),
     };
     let opts = ForceOpts {
         beta: 2.0,
@@ -82,6 +83,7 @@ fn benches(c: &mut Criterion) {
         alphau: 1.0,
         cond_vsig_velocity: false,
         kernel: KernelKind::Cubic,
+        gravity_g: None,
     };
     let mut fo = ForceOut::default();
     g.bench_function("force", |b| {

@@ -11,7 +11,7 @@ fn main() {
     let g = st.eos.gamma();
     st.eos = sph::simulation::eos_from_params(&st, &prm, g).unwrap();
     st.parts.alpha.iter_mut().for_each(|x| *x = prm.alpha);
-    let ph = Physics::decide(&st, &prm);
+    let ph = Physics::decide(&st, &prm).unwrap();
     let mut eng = Engine::default();
     eng.rebuild(&mut st);
     eng.derivs(&mut st, &prm, &ph, 0.0).unwrap();

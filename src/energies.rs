@@ -74,7 +74,8 @@ pub fn totals(st: &State) -> Totals {
     });
     let etherm = match st.eos {
         Eos::Adiabatic { .. } => det_sum(n, |i| if live(i) { p.mass(i) * p.u[i] } else { 0.0 }),
-        _ => 1.5 * st.eos.polyk() * mass,
+        // Phantom writes the constant 1.5 polyk for isothermal-type builds (not Σ m u)
+        _ => 1.5 * st.eos.polyk(),
     };
     let epot = det_sum(n, |i| {
         if live(i) && !st.derived.poten.is_empty() {

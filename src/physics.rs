@@ -19,14 +19,29 @@ pub struct Physics {
 }
 
 impl Physics {
-    pub fn decide(st: &State, p: &Params) -> Physics {
+    /// The passes a run needs; combinations sph cannot do correctly are refused.
+    pub fn decide(st: &State, p: &Params) -> Result<Physics, String> {
+        if st.gravity && st.domain.any_periodic() {
+            return Err("self-gravity in a periodic box is not supported".into());
+        }
+        if st.gravity && p.kernel != crate::kernel::KernelKind::Cubic {
+            return Err(
+                "self-gravity is softened with the cubic kernel only; use kernel = cubic".into(),
+            );
+        }
+        if !st.sinks.is_empty() {
+            return Err(format!(
+                "the dump holds {} sink particle(s), which this version of sph cannot evolve yet",
+                st.sinks.len()
+            ));
+        }
         let energy = st.eos.has_u();
-        Physics {
+        Ok(Physics {
             energy,
             conductivity: energy && p.alphau > 0.0,
             switch: p.alphamax > p.alpha,
             gravity: st.gravity,
             sinks: !st.sinks.is_empty() || p.icreate_sinks > 0,
-        }
+        })
     }
 }

@@ -116,13 +116,8 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
         // constant α, or a fresh start: every particle starts at α_min and the switch raises it
         st.parts.alpha.iter_mut().for_each(|a| *a = prm.alpha);
     }
-    let ph = Physics::decide(&st, &prm);
-    if ph.gravity {
-        return Err(Error::Input(format!(
-            "{}: the dump asks for self-gravity, which this version of sph does not have yet",
-            dump_path.display()
-        )));
-    }
+    let ph = Physics::decide(&st, &prm)
+        .map_err(|m| Error::Input(format!("{}: {m}", dump_path.display())))?;
     let ev_path = dir.join(prm.logfile.replace(".log", ".ev"));
     let mut out = Outputs {
         dir: dir.clone(),

@@ -5,6 +5,7 @@
 //! a^{n+1} = a(r^{n+1}, v*); v^{n+1} = v^{n+½} + ½dt a^{n+1} (u likewise with du/dt).
 
 use crate::error::{Error, Result};
+use crate::gravity::fmm::gravity;
 use crate::hydro::density::{DensityOut, density};
 use crate::hydro::force::{ForceIn, ForceOpts, ForceOut, force};
 use crate::hydro::switch::update_alpha;
@@ -24,6 +25,8 @@ pub struct Engine {
     fin: ForceIn,
     fout: ForceOut,
     vhalf: Vec<V3>,
+    gacc: Vec<V3>,
+    gpot: Vec<f64>,
     uhalf: Vec<f64>,
     pub timers: Timers,
     /// Leading-order energy error of the last step relative to the energy scale, and the dt it
@@ -84,6 +87,7 @@ impl Engine {
             prm.kernel,
             st.hfact,
             prm.tolh,
+            ph.gravity,
             &mut self.dens,
         )?;
         st.parts.h.copy_from_slice(&self.dens.h);
@@ -128,12 +132,15 @@ impl Engine {
         self.fin.omega.clone_from(&d.omega);
         self.fin.pressure.clone_from(&d.pressure);
         self.fin.cs.clone_from(&d.cs);
+        self.fin.zeta.clone_from(&self.dens.zeta);
+        let g = st.units.g_code();
         let opts = ForceOpts {
             beta: prm.beta,
             energy: ph.energy,
             alphau: if ph.conductivity { prm.alphau } else { 0.0 },
             cond_vsig_velocity: ph.gravity,
             kernel: prm.kernel,
+            gravity_g: ph.gravity.then_some(g),
         };
         force(
             &st.parts,
@@ -147,6 +154,28 @@ impl Engine {
         d.dudt.clone_from(&self.fout.dudt);
         d.vsigmax.clone_from(&self.fout.vsigmax);
         self.timers.stop(Pass::Force, t);
+        if ph.gravity {
+            let t = self.timers.start();
+            gravity(
+                &st.parts,
+                &self.tree,
+                prm.tree_accuracy,
+                g,
+                &mut self.gacc,
+                &mut self.gpot,
+            );
+            let p = &st.parts;
+            d.acc.par_iter_mut().enumerate().for_each(|(i, a)| {
+                if p.is_active(i) {
+                    *a += self.gacc[i];
+                }
+            });
+            // poten = ½ m Φ, so that Σ poten is the gravitational energy (as Phantom's dumps)
+            d.poten.clear();
+            d.poten
+                .extend((0..p.len()).map(|i| 0.5 * p.mass(i) * self.gpot[i]));
+            self.timers.stop(Pass::Gravity, t);
+        }
         Ok(())
     }
 

@@ -7,21 +7,23 @@ pub enum Pass {
     Tree,
     Density,
     Force,
+    Gravity,
     Integrate,
     Output,
 }
 
-pub const PASSES: [(Pass, &str); 5] = [
+pub const PASSES: [(Pass, &str); 6] = [
     (Pass::Tree, "tree"),
     (Pass::Density, "density"),
     (Pass::Force, "force"),
+    (Pass::Gravity, "gravity"),
     (Pass::Integrate, "integrate"),
     (Pass::Output, "output"),
 ];
 
 #[derive(Clone, Debug, Default)]
 pub struct Timers {
-    secs: [f64; 5],
+    secs: [f64; 6],
 }
 
 impl Timers {

@@ -115,6 +115,7 @@ fn h_rho_converges_on_a_lattice() {
         sph::kernel::KernelKind::Cubic,
         1.2,
         1e-4,
+        false,
         &mut out,
     )
     .unwrap();

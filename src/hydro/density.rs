@@ -11,6 +11,7 @@
 
 use crate::boundary::Domain;
 use crate::error::{Error, Result};
+use crate::gravity::softening;
 use crate::kernel::{Cubic, Kernel, KernelKind, Quintic};
 use crate::parallel::DisjointSlice;
 use crate::particles::{Particles, V3};
@@ -29,8 +30,11 @@ pub struct DensityOut {
     pub omega: Vec<f64>,
     pub divv: Vec<f64>,
     pub curlv: Vec<V3>,
-    /// Neighbours within 2h (self included).
+    /// Neighbours within the kernel support (self included).
     pub nneigh: Vec<u32>,
+    /// Gravity's grad-h term ζ = (∂h/∂ρ) Σ_b m_b ∂φ_ab/∂h (Price & Monaghan 2007 eq. 26);
+    /// empty without self-gravity.
+    pub zeta: Vec<f64>,
 }
 
 impl DensityOut {
@@ -41,6 +45,13 @@ impl DensityOut {
         self.divv.resize(n, 0.0);
         self.curlv.resize(n, V3::zeros());
         self.nneigh.resize(n, 0);
+    }
+    fn resize_zeta(&mut self, n: usize, on: bool) {
+        if on {
+            self.zeta.resize(n, 0.0);
+        } else {
+            self.zeta.clear();
+        }
     }
 }
 
@@ -102,11 +113,13 @@ struct Sums {
     divsum: f64,
     /// Σ m_b (v_ab × r̂) F_ab
     curlsum: [f64; 3],
+    /// Σ m_b ∂φ_ab/∂h (self-gravity only)
+    dphidh: f64,
     n: u32,
 }
 
 #[inline]
-fn sums<K: Kernel>(xi: &[f64; 3], vi: &[f64; 3], h: f64, c: &Cache) -> Sums {
+fn sums<K: Kernel>(xi: &[f64; 3], vi: &[f64; 3], h: f64, c: &Cache, grav: bool) -> Sums {
     let hi1 = 1.0 / h;
     let hi21 = hi1 * hi1;
     let h4 = K::RADKERN2 * h * h;
@@ -126,6 +139,10 @@ fn sums<K: Kernel>(xi: &[f64; 3], vi: &[f64; 3], h: f64, c: &Cache) -> Sums {
         s.rho += m * f;
         s.drhodh -= m * (3.0 * f + q * df);
         s.n += 1;
+        if grav {
+            // ∂φ/∂h = −[ψ(q) + q ψ'(q)]/h²; the 1/h² is applied below
+            s.dphidh -= m * (softening::psi(q) + q * softening::dpsi(q));
+        }
         if r2 > 0.0 {
             // (v_ab · r̂) F with r̂ = dx/r and F = df/h⁴: fold 1/r = 1/(q h)
             let fr = m * df / q; // × 1/h⁵ later
@@ -144,6 +161,7 @@ fn sums<K: Kernel>(xi: &[f64; 3], vi: &[f64; 3], h: f64, c: &Cache) -> Sums {
     let g = K::CNORM / (h3 * h * h);
     s.divsum *= g;
     s.curlsum = [s.curlsum[0] * g, s.curlsum[1] * g, s.curlsum[2] * g];
+    s.dphidh /= h * h;
     s
 }
 
@@ -155,11 +173,12 @@ pub fn density(
     kernel: KernelKind,
     hfact: f64,
     tolh: f64,
+    gravity: bool,
     out: &mut DensityOut,
 ) -> Result<()> {
     match kernel {
-        KernelKind::Cubic => density_k::<Cubic>(p, tree, dom, hfact, tolh, out),
-        KernelKind::Quintic => density_k::<Quintic>(p, tree, dom, hfact, tolh, out),
+        KernelKind::Cubic => density_k::<Cubic>(p, tree, dom, hfact, tolh, gravity, out),
+        KernelKind::Quintic => density_k::<Quintic>(p, tree, dom, hfact, tolh, gravity, out),
     }
 }
 
@@ -169,16 +188,19 @@ fn density_k<K: Kernel>(
     dom: &Domain,
     hfact: f64,
     tolh: f64,
+    grav: bool,
     out: &mut DensityOut,
 ) -> Result<()> {
     let n = p.len();
     out.resize(n);
+    out.resize_zeta(n, grav);
     let oh = DisjointSlice::new(&mut out.h);
     let orho = DisjointSlice::new(&mut out.rho);
     let oom = DisjointSlice::new(&mut out.omega);
     let odiv = DisjointSlice::new(&mut out.divv);
     let ocurl = DisjointSlice::new(&mut out.curlv);
     let onn = DisjointSlice::new(&mut out.nneigh);
+    let ozeta = DisjointSlice::new(&mut out.zeta);
     let failed: Option<usize> = tree
         .leaves
         .par_iter()
@@ -200,7 +222,7 @@ fn density_k<K: Kernel>(
                     let vi = [p.vel[i][0], p.vel[i][1], p.vel[i][2]];
                     let m = p.mass(i);
                     let Some((h, s)) = solve_h::<K>(
-                        p, dom, tree, i, &xi, &vi, m, hfact, tolh, radius, cache, own,
+                        p, dom, tree, i, &xi, &vi, m, hfact, tolh, radius, grav, cache, own,
                     ) else {
                         return Some(i);
                     };
@@ -218,6 +240,10 @@ fn density_k<K: Kernel>(
                             V3::new(f * s.curlsum[0], f * s.curlsum[1], f * s.curlsum[2]),
                         );
                         onn.set(i, s.n);
+                        if grav {
+                            // ∂h/∂ρ = −h/(3ρ)
+                            ozeta.set(i, -h / (3.0 * rho) * s.dphidh);
+                        }
                     }
                 }
                 None
@@ -247,6 +273,7 @@ fn solve_h<K: Kernel>(
     hfact: f64,
     tolh: f64,
     radius: f64,
+    grav: bool,
     cache: &Cache,
     own: &mut Cache,
 ) -> Option<(f64, Sums)> {
@@ -256,7 +283,7 @@ fn solve_h<K: Kernel>(
     let centre = p.pos[i];
     let eval = |h: f64, own: &mut Cache, own_radius: &mut f64| -> Sums {
         if K::RADKERN * h <= radius {
-            sums::<K>(xi, vi, h, cache)
+            sums::<K>(xi, vi, h, cache, grav)
         } else {
             if K::RADKERN * h > *own_radius {
                 *own_radius = K::RADKERN * h * ENLARGE;
@@ -264,7 +291,7 @@ fn solve_h<K: Kernel>(
                 own.fill(p, dom, tree, &c, &[0.0; 3], *own_radius);
             }
             // own cache positions are relative to the particle itself
-            sums::<K>(&[0.0; 3], vi, h, own)
+            sums::<K>(&[0.0; 3], vi, h, own, grav)
         }
     };
     let mut h = p.h[i];

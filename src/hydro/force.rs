@@ -22,6 +22,8 @@ pub struct ForceIn {
     pub omega: Vec<f64>,
     pub pressure: Vec<f64>,
     pub cs: Vec<f64>,
+    /// Gravity's grad-h term ζ per particle (empty without self-gravity).
+    pub zeta: Vec<f64>,
 }
 
 /// Options of the force pass.
@@ -35,6 +37,8 @@ pub struct ForceOpts {
     /// Use |v_ab·r̂| as the conductivity signal speed (with self-gravity, as Phantom today).
     pub cond_vsig_velocity: bool,
     pub kernel: KernelKind,
+    /// G in code units when self-gravity is on (adds the ζ/Ω softening-gradient terms).
+    pub gravity_g: Option<f64>,
 }
 
 #[derive(Default, Clone)]
@@ -187,7 +191,11 @@ fn force_k<K: Kernel>(
                     }
                     let termi = (pri + qa) / (omi * rhoi * rhoi) * fa;
                     let termj = (prj + qb) / (omj * rhoj * rhoj) * fb;
-                    let f = mb * (termi + termj);
+                    let mut f = mb * (termi + termj);
+                    if let Some(g) = opts.gravity_g {
+                        // energy-conserving softening gradient terms (Price & Monaghan 2007 eq. 35)
+                        f += 0.5 * g * mb * (fin.zeta[i] / omi * fa + fin.zeta[b] / omj * fb);
+                    }
                     a[0] -= f * rx;
                     a[1] -= f * ry;
                     a[2] -= f * rz;

@@ -1,0 +1,76 @@
+//! One derivative pass (nmax = 0) from Phantom's own t = 0 r2sphere dump with its own `.in`:
+//! our density and potential against the values Phantom stored in the dump it wrote at t = 0.
+//!
+//! The per-particle potential Phantom stored differs from direct summation over the same
+//! particles by 5% (median), while its total E_grav agrees with direct summation to 2e-4; so the
+//! per-particle potential is checked against direct summation (ours agrees to ~3e-6) and the
+//! total against Phantom's.
+
+mod common;
+use sph::io::snapshot::read_state;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+#[test]
+fn density_and_potential_match_phantom() {
+    let Some(r) = common::reference_dir() else {
+        return;
+    };
+    let dir = common::scratch("phantom-t0");
+    // start our h–ρ solve 30% away from Phantom's h, so that matching its density is earned
+    let mut start = read_state(&r.join("r2sphere_n30k_dump00000_t0")).unwrap();
+    start.parts.h.iter_mut().for_each(|h| *h *= 1.3);
+    let hp = sph::io::snapshot::HeaderParams::from_params(&sph::params::Params::default());
+    let d = sph::io::snapshot::to_dump(
+        &start,
+        &hp,
+        true,
+        "FT:Phantom:test (hydro+grav): 01/01/2026 00:00:00.0",
+    );
+    std::fs::write(dir.join("r2sphere_00000"), d.to_bytes()).unwrap();
+    let text = std::fs::read_to_string(r.join("r2sphere_n30k_generated.in"))
+        .unwrap()
+        .replace("r2sphere_00000.tmp", "r2sphere_00000")
+        .replace("nmax =          -1", "nmax =           0");
+    let inp = dir.join("r2sphere.in");
+    std::fs::write(&inp, text).unwrap();
+    let theirs = read_state(&r.join("r2sphere_n30k_dump00000_t0")).unwrap();
+    let s = sph::simulation::run(&inp, &common::quiet()).unwrap();
+    assert_eq!(s.steps, 0);
+    let ours = read_state(s.dumps.last().unwrap()).unwrap();
+    assert_eq!(ours.parts.len(), theirs.parts.len());
+    // match particles by their original index
+    let mut by_id = vec![0usize; theirs.parts.len()];
+    for (i, &id) in theirs.parts.iorig.iter().enumerate() {
+        by_id[(id - 1) as usize] = i;
+    }
+    let (mut drho, mut dpot) = (Vec::new(), Vec::new());
+    for i in 0..ours.parts.len() {
+        let j = by_id[(ours.parts.iorig[i] - 1) as usize];
+        let (r1, r2) = (ours.rho_from_h(i), theirs.rho_from_h(j));
+        drho.push((r1 / r2 - 1.0).abs());
+        let (p1, p2) = (ours.derived.poten[i], theirs.derived.poten[j]);
+        dpot.push((p1 / p2 - 1.0).abs());
+    }
+    let (mr, mp) = (median(drho), median(dpot));
+    let e1: f64 = ours.derived.poten.iter().sum();
+    let e2: f64 = theirs.derived.poten.iter().sum();
+    let (_, phi) = sph::gravity::direct::direct(&ours.parts, 1.0);
+    let dd: Vec<f64> = (0..ours.parts.len())
+        .map(|i| (ours.derived.poten[i] / (0.5 * ours.parts.mass(i) * phi[i]) - 1.0).abs())
+        .collect();
+    let md = median(dd);
+    eprintln!(
+        "vs Phantom: median |drho/rho| {mr:.2e}, median |dpot/pot| {mp:.2e} (Phantom's stored values), \
+         vs direct summation {md:.2e}; E_grav {e1:.6e} vs Phantom {e2:.6e}"
+    );
+    assert!(mr <= 1e-3, "density: median relative difference {mr}");
+    assert!(
+        md <= 2e-3,
+        "potential vs direct summation: median relative difference {md}"
+    );
+    assert!((e1 / e2 - 1.0).abs() <= 1e-3, "E_grav {e1} vs Phantom {e2}");
+}
