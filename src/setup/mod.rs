@@ -1,10 +1,12 @@
 //! `sph setup`: the scene registry, and writing `<prefix>.setup`, `<prefix>.in` and
 //! `<prefix>_00000.tmp` (as phantomsetup does).
 
+pub mod evrard;
 pub mod lattice;
 pub mod scene;
 pub mod sedov;
 pub mod shock_tube;
+pub mod sphere;
 
 use crate::error::{Error, Result};
 use crate::io::atomic;
@@ -41,6 +43,12 @@ pub const SCENES: &[Scene] = &[
         summary: "Sedov-Taylor blast wave in a periodic box, E = 1 in the kernel of the centre",
         template: include_str!("../../setups/sedov.toml"),
         build: sedov::build,
+    },
+    Scene {
+        name: "evrard",
+        summary: "Evrard collapse: adiabatic self-gravitating sphere, rho ~ 1/r, M = R = G = 1, u = 0.05",
+        template: include_str!("../../setups/evrard.toml"),
+        build: evrard::build,
     },
 ];
 
