@@ -1,6 +1,6 @@
 //! Tree-gravity force error against direct summation for a uniform sphere (diagnostic):
 //! `grav_err N theta...`.
-use sph::gravity::{direct::direct, fmm::gravity};
+use sph::gravity::{direct::direct, fmm::softened};
 use sph::particles::{IGAS, Particles, V3};
 use sph::tree::Tree;
 fn main() {
@@ -31,7 +31,7 @@ fn main() {
     for th in a[2..].iter().map(|x| x.parse::<f64>().unwrap()) {
         let (mut acc, mut pot) = (Vec::new(), Vec::new());
         let t = std::time::Instant::now();
-        gravity(&p, &tree, th, 1.0, &mut acc, &mut pot);
+        softened(&p, &tree, th, 1.0, &mut acc, &mut pot);
         let tt = t.elapsed().as_secs_f64();
         let mut s2 = 0.0;
         let mut mx: f64 = 0.0;

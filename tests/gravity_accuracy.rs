@@ -2,7 +2,7 @@
 //! sphere of 10⁴ particles, errors falling with θ, momentum conserved to round-off, and the
 //! potential energy of a uniform sphere against −3GM²/5R.
 
-use sph::gravity::{direct::direct, fmm::gravity};
+use sph::gravity::{direct::direct, fmm::softened};
 use sph::particles::{IGAS, Particles, V3};
 use sph::tree::Tree;
 
@@ -61,7 +61,7 @@ fn errors(p: &Particles, theta: f64) -> (f64, f64, f64, f64) {
     let mut tree = tree;
     tree.refit(&p.pos, &p.h);
     let (mut acc, mut pot) = (Vec::new(), Vec::new());
-    gravity(p, &tree, theta, 1.0, &mut acc, &mut pot);
+    softened(p, &tree, theta, 1.0, &mut acc, &mut pot);
     let (ad, _) = direct(p, 1.0);
     let n = p.len();
     let mut s2 = 0.0;

@@ -4,8 +4,10 @@
 //! truncated at total order 4 (potential) in the offsets from both centres of mass — monopole,
 //! quadrupole and octupole of the source, third order in the target — so the force of A on B is
 //! exactly minus that of B on A and linear momentum is conserved to round-off; other pairs of
-//! leaves are summed directly with kernel softening. The expansions are passed down the tree and
-//! evaluated at each particle.
+//! leaves are summed directly. The expansions are passed down the tree and evaluated at each
+//! particle. Everything here is plain 1/r²; the kernel softening of pairs closer than
+//! 2 max(h_a, h_b) is a separate, antisymmetric pair correction (as Phantom adds its softening in
+//! the SPH neighbour loop), so the walk needs no knowledge of h.
 //!
 //! With R = z_A − z_B and g = 1/|R|, D_n = ∇ⁿg. The acceleration in A at d = x − z_A,
 //! a = F0 + F1 d + ½ F2 dd + ⅙ F3 ddd, has F0 = M_B D1 + ½ D3:Q_B − ⅙ D4:O_B,
@@ -15,7 +17,6 @@
 
 use super::moments::{self, Moments};
 use super::softening;
-use crate::kernel::{Cubic, Kernel};
 use crate::parallel::DisjointSlice;
 use crate::particles::{Particles, V3};
 use crate::tree::Tree;
@@ -203,7 +204,7 @@ fn walk(tree: &Tree, mom: &[Moments], theta: f64) -> Lists {
         let d = [ma.z[0] - mb.z[0], ma.z[1] - mb.z[1], ma.z[2] - mb.z[2]];
         let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
         let sep = ma.rmax + mb.rmax;
-        if sep < theta * r && r - sep > Cubic::RADKERN * ma.hmax.max(mb.hmax) {
+        if sep < theta * r {
             l.far.push((a, b));
         } else if na.is_leaf() && nb.is_leaf() {
             l.near.push((a, b));
@@ -251,8 +252,11 @@ fn csr(n: usize, pairs: &[(u32, u32)], both: bool) -> (Vec<usize>, Vec<u32>) {
     (cnt, idx)
 }
 
-/// Gravitational acceleration and potential Φ (per unit mass) of every particle, with opening
-/// parameter θ (`tree_accuracy`). The tree must be built and refitted over `p`.
+/// Unsoftened (1/r²) gravitational acceleration and potential Φ (per unit mass) of every
+/// particle, plus the self term m_a φ(0, h_a) of the potential, with opening parameter θ
+/// (`tree_accuracy`). Kernel softening enters as a correction over neighbour pairs
+/// (`softening::pair_correction`), added by the hydro force loop in a run and by
+/// [`softened`] standalone. The tree must be built and refitted over `p`.
 pub fn gravity(
     p: &Particles,
     tree: &Tree,
@@ -318,7 +322,6 @@ pub fn gravity(
             let far = cf.accel(&d);
             let mut ax = [0.0f64; 3];
             let mut phi = cf.potential(&d) + p.mass(a) * softening::potential(0.0, ha);
-            let ha2x4 = 4.0 * ha * ha;
             for &bl in &nidx[noff[k]..noff[k + 1]] {
                 let nb = &tree.nodes[bl as usize];
                 for b in nb.start as usize..(nb.start + nb.count) as usize {
@@ -330,15 +333,12 @@ pub fn gravity(
                     let dy = xa[1] - p.pos[b][1];
                     let dz = xa[2] - p.pos[b][2];
                     let r2 = dx * dx + dy * dy + dz * dz;
+                    if r2 == 0.0 {
+                        continue; // coincident particles: only the softened pair term acts
+                    }
                     let mb = p.mass(b);
-                    let (f, ph) = if r2 < ha2x4 || r2 < 4.0 * hb * hb {
-                        let r = r2.sqrt();
-                        let f = 0.5 * (softening::force(r, ha) + softening::force(r, hb)) / r;
-                        (f, softening::potential(r, ha))
-                    } else {
-                        let rinv = 1.0 / r2.sqrt();
-                        (rinv * rinv * rinv, -rinv)
-                    };
+                    let rinv = 1.0 / r2.sqrt();
+                    let (f, ph) = (rinv * rinv * rinv, -rinv);
                     ax[0] -= mb * f * dx;
                     ax[1] -= mb * f * dy;
                     ax[2] -= mb * f * dz;
@@ -359,4 +359,52 @@ pub fn gravity(
             }
         }
     });
+}
+
+/// Softened gravity standalone (tests, benches, tools): the FMM plus the softening correction
+/// over neighbour pairs found with the tree.
+pub fn softened(
+    p: &Particles,
+    tree: &Tree,
+    theta: f64,
+    g: f64,
+    acc: &mut Vec<V3>,
+    pot: &mut Vec<f64>,
+) {
+    gravity(p, tree, theta, g, acc, pot);
+    let dom = crate::boundary::Domain::open();
+    let corr: Vec<(V3, f64)> = (0..p.len())
+        .into_par_iter()
+        .map_init(
+            || (Vec::new(), Vec::new()),
+            |(stack, cand), a| {
+                if p.h[a] <= 0.0 {
+                    return (V3::zeros(), 0.0);
+                }
+                let c = [p.pos[a][0], p.pos[a][1], p.pos[a][2]];
+                crate::tree::candidates(tree, &dom, &c, &[0.0; 3], 2.0 * p.h[a], 2.0, stack, cand);
+                let mut da = V3::zeros();
+                let mut dp = 0.0;
+                for &b in cand.iter() {
+                    let b = b as usize;
+                    if b == a || p.h[b] <= 0.0 {
+                        continue;
+                    }
+                    let d = p.pos[a] - p.pos[b];
+                    let r = d.norm();
+                    if r == 0.0 || (r >= 2.0 * p.h[a] && r >= 2.0 * p.h[b]) {
+                        continue;
+                    }
+                    let (df, dph) = softening::pair_correction(r, p.h[a], p.h[b]);
+                    da -= d * (p.mass(b) * df / r);
+                    dp += p.mass(b) * dph;
+                }
+                (da * g, dp * g)
+            },
+        )
+        .collect();
+    for (i, (da, dp)) in corr.into_iter().enumerate() {
+        acc[i] += da;
+        pot[i] += dp;
+    }
 }

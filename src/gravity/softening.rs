@@ -50,6 +50,18 @@ pub fn dpot_dh(r: f64, h: f64) -> f64 {
     -(psi(q) + q * dpsi(q)) / (h * h)
 }
 
+/// The softened pair force and potential minus the plain ones, for a pair closer than
+/// 2 max(h_a, h_b): (½[φ'(r,h_a) + φ'(r,h_b)] − 1/r², φ(r,h_a) + 1/r). Both vanish beyond the
+/// supports; the force part is symmetric in a, b, so the pair forces stay antisymmetric.
+#[inline]
+pub fn pair_correction(r: f64, ha: f64, hb: f64) -> (f64, f64) {
+    let rinv = 1.0 / r;
+    (
+        0.5 * (force(r, ha) + force(r, hb)) - rinv * rinv,
+        potential(r, ha) + rinv,
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

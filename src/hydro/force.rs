@@ -9,6 +9,7 @@
 //! are conserved to round-off.
 
 use crate::boundary::Domain;
+use crate::gravity::softening;
 use crate::kernel::{Cubic, Kernel, KernelKind, Quintic};
 use crate::parallel::DisjointSlice;
 use crate::particles::{Particles, V3};
@@ -47,6 +48,8 @@ pub struct ForceOut {
     pub dudt: Vec<f64>,
     /// Largest signal speed over each particle's neighbours (for the Courant condition).
     pub vsigmax: Vec<f64>,
+    /// Softening correction to the gravitational potential (self-gravity only).
+    pub dpot: Vec<f64>,
 }
 
 #[derive(Default)]
@@ -88,7 +91,13 @@ fn force_k<K: Kernel>(
     }
     let oacc = DisjointSlice::new(&mut out.acc);
     let odu = DisjointSlice::new(&mut out.dudt);
+    if opts.gravity_g.is_some() {
+        out.dpot.resize(n, 0.0);
+    } else {
+        out.dpot.clear();
+    }
     let ovs = DisjointSlice::new(&mut out.vsigmax);
+    let odpot = DisjointSlice::new(&mut out.dpot);
     let beta = opts.beta;
     tree.leaves
         .par_iter()
@@ -143,6 +152,7 @@ fn force_k<K: Kernel>(
                 let mut du_visc = 0.0;
                 let mut du_cond = 0.0;
                 let mut vsigmax = csi;
+                let mut dpot = 0.0;
                 for (k, &b) in cache.idx.iter().enumerate() {
                     let b = b as usize;
                     let hj = p.h[b];
@@ -193,8 +203,13 @@ fn force_k<K: Kernel>(
                     let termj = (prj + qb) / (omj * rhoj * rhoj) * fb;
                     let mut f = mb * (termi + termj);
                     if let Some(g) = opts.gravity_g {
+                        // kernel softening of the pair (the tree gives plain 1/r²) and the
                         // energy-conserving softening gradient terms (Price & Monaghan 2007 eq. 35)
-                        f += 0.5 * g * mb * (fin.zeta[i] / omi * fa + fin.zeta[b] / omj * fb);
+                        let (dfs, dph) = softening::pair_correction(r, hi, hj);
+                        f += g
+                            * mb
+                            * (dfs + 0.5 * (fin.zeta[i] / omi * fa + fin.zeta[b] / omj * fb));
+                        dpot += g * mb * dph;
                     }
                     a[0] -= f * rx;
                     a[1] -= f * ry;
@@ -224,6 +239,9 @@ fn force_k<K: Kernel>(
                         odu.set(i, du);
                     }
                     ovs.set(i, vsigmax);
+                    if opts.gravity_g.is_some() {
+                        odpot.set(i, dpot);
+                    }
                 }
             }
         });

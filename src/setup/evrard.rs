@@ -48,8 +48,16 @@ pub fn build(sp: &SceneParams) -> Result<SetupOut> {
     let tff = (std::f64::consts::PI * std::f64::consts::PI * radius.powi(3) / (8.0 * mass)).sqrt();
     let report = vec![
         format!("particles: {np}, mass {m:.6e} each"),
-        format!("E_grav (analytic, rho ~ 1/r) = {:.4}, E_therm = {:.4}", -2.0 / 3.0 * mass * mass / radius, u0 * mass),
+        format!(
+            "E_grav (analytic, rho ~ 1/r) = {:.4}, E_therm = {:.4}",
+            -2.0 / 3.0 * mass * mass / radius,
+            u0 * mass
+        ),
         format!("free-fall time of the mean density: {tff:.4}"),
     ];
-    Ok(SetupOut { state: st, params: prm, report })
+    Ok(SetupOut {
+        state: st,
+        params: prm,
+        report,
+    })
 }

@@ -12,8 +12,15 @@ pub fn lattice_ball(n: usize) -> Vec<V3> {
     let nx = (2.0 / dx).ceil() as usize + 2;
     let ny = (2.0 / dy_of(dx)).ceil() as usize + 2;
     let nz = (2.0 / dz_of(dx)).ceil() as usize + 2;
-    let min = V3::new(-(nx as f64) * dx / 2.0, -(ny as f64) * dy_of(dx) / 2.0, -(nz as f64) * dz_of(dx) / 2.0);
-    close_packed(min, nx, ny, nz, dx).into_iter().filter(|x| x.norm() < 1.0).collect()
+    let min = V3::new(
+        -(nx as f64) * dx / 2.0,
+        -(ny as f64) * dy_of(dx) / 2.0,
+        -(nz as f64) * dz_of(dx) / 2.0,
+    );
+    close_packed(min, nx, ny, nz, dx)
+        .into_iter()
+        .filter(|x| x.norm() < 1.0)
+        .collect()
 }
 
 /// Stretch-map points of a uniform unit ball so that the mass fraction inside radius r is
