@@ -117,54 +117,67 @@ impl Coef {
         let r5 = r3 * rinv * rinv;
         let r7 = r5 * rinv * rinv;
         let r9 = r7 * rinv * rinv;
-        let del = |i: usize, j: usize| if i == j { 1.0 } else { 0.0 };
         let m = b.m;
-        let mut d2 = [[0.0; 3]; 3];
-        let mut d3 = [[[0.0; 3]; 3]; 3];
+        let q = &b.q;
+        let o = &b.o;
+        // contractions of the moments with R (the D_n are sums of R and δ products, so every
+        // moment contraction reduces to these few scalars and vectors)
+        let trq = q[0][0] + q[1][1] + q[2][2];
+        let mut qr = [0.0; 3];
+        let mut t = [0.0; 3]; // t_i = O_ikk
+        let mut orr = [0.0; 3]; // (O:RR)_i
         for i in 0..3 {
             for j in 0..3 {
-                d2[i][j] = 3.0 * r[i] * r[j] * r5 - del(i, j) * r3;
+                qr[i] += q[i][j] * r[j];
+                t[i] += o[i][j][j];
                 for k in 0..3 {
-                    d3[i][j][k] = -15.0 * r[i] * r[j] * r[k] * r7
-                        + 3.0 * (r[i] * del(j, k) + r[j] * del(i, k) + r[k] * del(i, j)) * r5;
+                    orr[i] += o[i][j][k] * r[j] * r[k];
                 }
             }
         }
-        let mut qd2 = 0.0;
-        let mut od3 = 0.0;
+        let rqr = r[0] * qr[0] + r[1] * qr[1] + r[2] * qr[2];
+        let orrr = r[0] * orr[0] + r[1] * orr[1] + r[2] * orr[2];
+        let rt = r[0] * t[0] + r[1] * t[1] + r[2] * t[2];
+        let del = |i: usize, j: usize| if i == j { 1.0 } else { 0.0 };
         for i in 0..3 {
-            let d1 = -r[i] * r3;
-            let (mut qd3, mut od4) = (0.0, 0.0);
+            // F0 = M D1 + ½ Q:D3 − ⅙ O:D4
+            let qd3 = -15.0 * r7 * r[i] * rqr + 3.0 * r5 * (r[i] * trq + 2.0 * qr[i]);
+            let od4 = 105.0 * r9 * r[i] * orrr - 45.0 * r7 * (r[i] * rt + orr[i]) + 9.0 * r5 * t[i];
+            self.f0[i] += -m * r[i] * r3 + 0.5 * qd3 - od4 / 6.0;
             for j in 0..3 {
-                self.f1[i][j] += m * d2[i][j];
-                qd2 += b.q[i][j] * d2[i][j];
+                let rij = r[i] * r[j];
+                let dij = del(i, j);
+                // F1 = M D2 + ½ Q:D4
+                let d2 = 3.0 * rij * r5 - dij * r3;
+                let qd4 = 105.0 * r9 * rij * rqr
+                    - 15.0 * r7 * (rij * trq + 2.0 * r[i] * qr[j] + 2.0 * r[j] * qr[i] + dij * rqr)
+                    + 3.0 * r5 * (dij * trq + 2.0 * q[i][j]);
+                self.f1[i][j] += m * d2 + 0.5 * qd4;
                 for k in 0..3 {
-                    self.f2[i][j][k] += m * d3[i][j][k];
-                    qd3 += b.q[j][k] * d3[i][j][k];
-                    od3 += b.o[i][j][k] * d3[i][j][k];
+                    let rijk = rij * r[k];
+                    let (dik, djk) = (del(i, k), del(j, k));
+                    let d3 = -15.0 * rijk * r7 + 3.0 * (r[i] * djk + r[j] * dik + r[k] * dij) * r5;
+                    self.f2[i][j][k] += m * d3;
                     for l in 0..3 {
-                        let d4 = 105.0 * r[i] * r[j] * r[k] * r[l] * r9
+                        let (dil, djl, dkl) = (del(i, l), del(j, l), del(k, l));
+                        let d4 = 105.0 * rijk * r[l] * r9
                             - 15.0
-                                * (r[i] * r[j] * del(k, l)
-                                    + r[i] * r[k] * del(j, l)
-                                    + r[i] * r[l] * del(j, k)
-                                    + r[j] * r[k] * del(i, l)
-                                    + r[j] * r[l] * del(i, k)
-                                    + r[k] * r[l] * del(i, j))
+                                * (rij * dkl
+                                    + r[i] * r[k] * djl
+                                    + r[i] * r[l] * djk
+                                    + r[j] * r[k] * dil
+                                    + r[j] * r[l] * dik
+                                    + r[k] * r[l] * dij)
                                 * r7
-                            + 3.0
-                                * (del(i, j) * del(k, l)
-                                    + del(i, k) * del(j, l)
-                                    + del(i, l) * del(j, k))
-                                * r5;
+                            + 3.0 * (dij * dkl + dik * djl + dil * djk) * r5;
                         self.f3[i][j][k][l] += m * d4;
-                        self.f1[i][j] += 0.5 * b.q[k][l] * d4;
-                        od4 += b.o[j][k][l] * d4;
                     }
                 }
             }
-            self.f0[i] += m * d1 + 0.5 * qd3 - od4 / 6.0;
         }
+        // P0 = −M g − ½ Q:D2 + ⅙ O:D3
+        let qd2 = 3.0 * r5 * rqr - r3 * trq;
+        let od3 = -15.0 * r7 * orrr + 9.0 * r5 * rt;
         self.p0 += -m * rinv - 0.5 * qd2 + od3 / 6.0;
     }
 }
