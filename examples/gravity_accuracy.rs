@@ -12,7 +12,10 @@ use std::path::Path;
 use std::time::Instant;
 
 fn main() {
-    let n: usize = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(100_000);
+    let n: usize = std::env::args()
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(100_000);
     let mut s = 0x9E3779B97F4A7C15u64;
     let mut rnd = || {
         s ^= s << 13;
@@ -69,7 +72,12 @@ fn main() {
         &format!("Tree gravity: RMS force error against wall time, N = {n} (θ = 0.3 … 1.0)"),
         "wall-clock time per evaluation [s] (2 cores)",
         "RMS relative force error",
-        &[Series { label: "sph FMM (octupole, mutual)".into(), points: pts, color: (30, 90, 200), line: true }],
+        &[Series {
+            label: "sph FMM (octupole, mutual)".into(),
+            points: pts,
+            color: (30, 90, 200),
+            line: true,
+        }],
     )
     .unwrap();
     println!("wrote {}/gravity_accuracy.csv and .png", out.display());

@@ -59,6 +59,9 @@ pub struct Params {
     pub gw: bool,
     /// SPH kernel (sph's own key; written only when not the default cubic).
     pub kernel: crate::kernel::KernelKind,
+    /// Self-gravity on or off regardless of the dump (sph's own key `selfgravity`; absent =
+    /// as the dump says: on for Phantom dumps whose file id has `+grav`).
+    pub selfgravity: Option<bool>,
 }
 
 impl Default for Params {
@@ -112,6 +115,7 @@ impl Default for Params {
             calc_erot: false,
             gw: false,
             kernel: crate::kernel::KernelKind::Cubic,
+            selfgravity: None,
         }
     }
 }
@@ -217,6 +221,7 @@ impl Params {
             "track_lum" => self.track_lum = logical(v)?,
             "calc_erot" => self.calc_erot = logical(v)?,
             "gw" => self.gw = logical(v)?,
+            "selfgravity" => self.selfgravity = Some(logical(v)?),
             "kernel" => {
                 self.kernel = crate::kernel::KernelKind::parse(v)
                     .ok_or_else(|| format!("'kernel' expects cubic or quintic, found '{v}'"))?
@@ -385,6 +390,13 @@ impl Params {
                 "tree_accuracy",
                 self.tree_accuracy,
                 "tree opening criterion (0.0-1.0)",
+            );
+        }
+        if let Some(g) = self.selfgravity {
+            s += &logical_line(
+                "selfgravity",
+                g,
+                "self-gravity on/off, overriding the dump (sph only)",
             );
         }
         if self.kernel != crate::kernel::KernelKind::Cubic {

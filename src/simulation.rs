@@ -112,6 +112,9 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
     let header_gamma = st.eos.gamma();
     st.eos = eos_from_params(&st, &prm, header_gamma)?;
     st.hfact = prm.hfact;
+    if let Some(g) = prm.selfgravity {
+        st.gravity = g;
+    }
     if prm.alphamax <= prm.alpha || st.get_conserv > 0.0 {
         // constant α, or a fresh start: every particle starts at α_min and the switch raises it
         st.parts.alpha.iter_mut().for_each(|a| *a = prm.alpha);

@@ -111,3 +111,27 @@ fn run_and_check(inp: &std::path::Path, dir: &std::path::Path) {
         "maximum compression at t = {tmin}"
     );
 }
+
+#[test]
+fn selfgravity_key_overrides_the_dump() {
+    let dir = common::scratch("gravkey");
+    let inp = common::setup_scene(
+        &dir,
+        "evrard",
+        "g",
+        &[("n_particles", "500"), ("tmax", "0.01"), ("dtmax", "0.01")],
+    );
+    let text = std::fs::read_to_string(&inp).unwrap();
+    std::fs::write(
+        &inp,
+        text.replace(
+            "              C_cour =",
+            "         selfgravity =           F    ! off\n              C_cour =",
+        ),
+    )
+    .unwrap();
+    let s = sph::simulation::run(&inp, &common::quiet()).unwrap();
+    let st = sph::io::snapshot::read_dump(s.dumps.last().unwrap()).unwrap();
+    assert!(!st.fileid.contains("+grav"), "{}", st.fileid);
+    assert!(st.blocks[0].get("poten").is_none());
+}
