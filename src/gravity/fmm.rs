@@ -16,169 +16,97 @@
 //! in R, which is what makes the pair force antisymmetric.
 
 use super::moments::{self, Moments};
+use super::poly::{Local, NMONO, tables};
 use super::softening;
 use crate::parallel::DisjointSlice;
 use crate::particles::{Particles, V3};
 use crate::tree::Tree;
 use rayon::prelude::*;
 
-type M3 = [[f64; 3]; 3];
-type T3 = [[[f64; 3]; 3]; 3];
-type T4 = [[[[f64; 3]; 3]; 3]; 3];
-
-/// Field expansion about a node's centre of mass: a(d) = F0 + F1 d + ½ F2 dd + ⅙ F3 ddd.
-#[derive(Clone, Copy, Debug, Default)]
-struct Coef {
-    f0: [f64; 3],
-    f1: M3,
-    f2: T3,
-    f3: T4,
-    p0: f64,
-}
-
-impl Coef {
-    fn add(&mut self, o: &Coef) {
-        for i in 0..3 {
-            self.f0[i] += o.f0[i];
-            for j in 0..3 {
-                self.f1[i][j] += o.f1[i][j];
-                for k in 0..3 {
-                    self.f2[i][j][k] += o.f2[i][j][k];
-                    for l in 0..3 {
-                        self.f3[i][j][k][l] += o.f3[i][j][k][l];
-                    }
-                }
-            }
-        }
-        self.p0 += o.p0;
-    }
-    /// The same field expanded about a point displaced by δ (exact for the polynomial).
-    fn shifted(&self, d: &[f64; 3]) -> Coef {
-        let mut c = *self;
-        for i in 0..3 {
-            c.f0[i] = self.accel_i(i, d);
-            for j in 0..3 {
-                for k in 0..3 {
-                    c.f1[i][j] += self.f2[i][j][k] * d[k];
-                    c.f2[i][j][k] = self.f2[i][j][k];
-                    for l in 0..3 {
-                        c.f1[i][j] += 0.5 * self.f3[i][j][k][l] * d[k] * d[l];
-                        c.f2[i][j][k] += self.f3[i][j][k][l] * d[l];
-                    }
-                }
-            }
-        }
-        c.p0 = self.potential(d);
-        c
-    }
-    #[inline]
-    fn accel_i(&self, i: usize, d: &[f64; 3]) -> f64 {
-        let mut a = self.f0[i];
+/// Add the field of source node `b` at target centre `za` to the local expansion `l`: the
+/// expansion of the potential of B to total order 4 in the offsets from both centres (source
+/// monopole, quadrupole and octupole), written as the polynomial coefficients of poly.rs.
+fn add_source(l: &mut Local, za: &[f64; 3], b: &Moments) {
+    let r = [za[0] - b.z[0], za[1] - b.z[1], za[2] - b.z[2]];
+    let r2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+    let rinv = 1.0 / r2.sqrt();
+    let r3 = rinv * rinv * rinv;
+    let r5 = r3 * rinv * rinv;
+    let r7 = r5 * rinv * rinv;
+    let r9 = r7 * rinv * rinv;
+    let m = b.m;
+    let q = &b.q;
+    let o = &b.o;
+    // contractions of the moments with R: the D_n are sums of products of R and δ, so every
+    // moment contraction reduces to these few scalars and vectors
+    let trq = q[0][0] + q[1][1] + q[2][2];
+    let mut qr = [0.0; 3];
+    let mut t = [0.0; 3]; // t_i = O_ikk
+    let mut orr = [0.0; 3]; // (O:RR)_i
+    for i in 0..3 {
         for j in 0..3 {
-            a += self.f1[i][j] * d[j];
+            qr[i] += q[i][j] * r[j];
+            t[i] += o[i][j][j];
             for k in 0..3 {
-                let djk = d[j] * d[k];
-                a += 0.5 * self.f2[i][j][k] * djk;
-                for l in 0..3 {
-                    a += self.f3[i][j][k][l] * djk * d[l] / 6.0;
-                }
+                orr[i] += o[i][j][k] * r[j] * r[k];
             }
         }
-        a
     }
-    fn accel(&self, d: &[f64; 3]) -> [f64; 3] {
-        [self.accel_i(0, d), self.accel_i(1, d), self.accel_i(2, d)]
-    }
-    /// Φ(d) = P0 − ∫ a·dd along the polynomial: P0 − F0 d − ½ F1 dd − ⅙ F2 ddd − 1/24 F3 dddd.
-    fn potential(&self, d: &[f64; 3]) -> f64 {
-        let mut p = self.p0;
-        for i in 0..3 {
-            p -= self.f0[i] * d[i];
-            for j in 0..3 {
-                let dij = d[i] * d[j];
-                p -= 0.5 * self.f1[i][j] * dij;
-                for k in 0..3 {
-                    p -= self.f2[i][j][k] * dij * d[k] / 6.0;
-                    for l in 0..3 {
-                        p -= self.f3[i][j][k][l] * dij * d[k] * d[l] / 24.0;
-                    }
-                }
+    let rqr = r[0] * qr[0] + r[1] * qr[1] + r[2] * qr[2];
+    let orrr = r[0] * orr[0] + r[1] * orr[1] + r[2] * orr[2];
+    let rt = r[0] * t[0] + r[1] * t[1] + r[2] * t[2];
+    let del = |i: usize, j: usize| if i == j { 1.0 } else { 0.0 };
+    let tb = tables();
+    // Φ_0 = −M g − ½ Q:D2 + ⅙ O:D3
+    let qd2 = 3.0 * r5 * rqr - r3 * trq;
+    let od3 = -15.0 * r7 * orrr + 9.0 * r5 * rt;
+    l.c[0] += -m * rinv - 0.5 * qd2 + od3 / 6.0;
+    for k in 1..NMONO {
+        let ax = &tb.axes[k];
+        let deg = tb.exps[k].iter().map(|&e| e as usize).sum::<usize>();
+        let tensor = match deg {
+            1 => {
+                // F0 = M D1 + ½ Q:D3 − ⅙ O:D4
+                let i = ax[0];
+                let qd3 = -15.0 * r7 * r[i] * rqr + 3.0 * r5 * (r[i] * trq + 2.0 * qr[i]);
+                let od4 =
+                    105.0 * r9 * r[i] * orrr - 45.0 * r7 * (r[i] * rt + orr[i]) + 9.0 * r5 * t[i];
+                -m * r[i] * r3 + 0.5 * qd3 - od4 / 6.0
             }
-        }
-        p
-    }
-    /// Add the field of source node `b` at target centre `za`, from the expansion of
-    /// ∇g(R + a − b) to total order 3 in the offsets (the octupole of `b` included).
-    fn add_source(&mut self, za: &[f64; 3], b: &Moments) {
-        let r = [za[0] - b.z[0], za[1] - b.z[1], za[2] - b.z[2]];
-        let r2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
-        let rinv = 1.0 / r2.sqrt();
-        let r3 = rinv * rinv * rinv;
-        let r5 = r3 * rinv * rinv;
-        let r7 = r5 * rinv * rinv;
-        let r9 = r7 * rinv * rinv;
-        let m = b.m;
-        let q = &b.q;
-        let o = &b.o;
-        // contractions of the moments with R (the D_n are sums of R and δ products, so every
-        // moment contraction reduces to these few scalars and vectors)
-        let trq = q[0][0] + q[1][1] + q[2][2];
-        let mut qr = [0.0; 3];
-        let mut t = [0.0; 3]; // t_i = O_ikk
-        let mut orr = [0.0; 3]; // (O:RR)_i
-        for i in 0..3 {
-            for j in 0..3 {
-                qr[i] += q[i][j] * r[j];
-                t[i] += o[i][j][j];
-                for k in 0..3 {
-                    orr[i] += o[i][j][k] * r[j] * r[k];
-                }
-            }
-        }
-        let rqr = r[0] * qr[0] + r[1] * qr[1] + r[2] * qr[2];
-        let orrr = r[0] * orr[0] + r[1] * orr[1] + r[2] * orr[2];
-        let rt = r[0] * t[0] + r[1] * t[1] + r[2] * t[2];
-        let del = |i: usize, j: usize| if i == j { 1.0 } else { 0.0 };
-        for i in 0..3 {
-            // F0 = M D1 + ½ Q:D3 − ⅙ O:D4
-            let qd3 = -15.0 * r7 * r[i] * rqr + 3.0 * r5 * (r[i] * trq + 2.0 * qr[i]);
-            let od4 = 105.0 * r9 * r[i] * orrr - 45.0 * r7 * (r[i] * rt + orr[i]) + 9.0 * r5 * t[i];
-            self.f0[i] += -m * r[i] * r3 + 0.5 * qd3 - od4 / 6.0;
-            for j in 0..3 {
-                let rij = r[i] * r[j];
-                let dij = del(i, j);
+            2 => {
                 // F1 = M D2 + ½ Q:D4
-                let d2 = 3.0 * rij * r5 - dij * r3;
+                let (i, j) = (ax[0], ax[1]);
+                let (rij, dij) = (r[i] * r[j], del(i, j));
                 let qd4 = 105.0 * r9 * rij * rqr
                     - 15.0 * r7 * (rij * trq + 2.0 * r[i] * qr[j] + 2.0 * r[j] * qr[i] + dij * rqr)
                     + 3.0 * r5 * (dij * trq + 2.0 * q[i][j]);
-                self.f1[i][j] += m * d2 + 0.5 * qd4;
-                for k in 0..3 {
-                    let rijk = rij * r[k];
-                    let (dik, djk) = (del(i, k), del(j, k));
-                    let d3 = -15.0 * rijk * r7 + 3.0 * (r[i] * djk + r[j] * dik + r[k] * dij) * r5;
-                    self.f2[i][j][k] += m * d3;
-                    for l in 0..3 {
-                        let (dil, djl, dkl) = (del(i, l), del(j, l), del(k, l));
-                        let d4 = 105.0 * rijk * r[l] * r9
-                            - 15.0
-                                * (rij * dkl
-                                    + r[i] * r[k] * djl
-                                    + r[i] * r[l] * djk
-                                    + r[j] * r[k] * dil
-                                    + r[j] * r[l] * dik
-                                    + r[k] * r[l] * dij)
-                                * r7
-                            + 3.0 * (dij * dkl + dik * djl + dil * djk) * r5;
-                        self.f3[i][j][k][l] += m * d4;
-                    }
-                }
+                m * (3.0 * rij * r5 - dij * r3) + 0.5 * qd4
             }
-        }
-        // P0 = −M g − ½ Q:D2 + ⅙ O:D3
-        let qd2 = 3.0 * r5 * rqr - r3 * trq;
-        let od3 = -15.0 * r7 * orrr + 9.0 * r5 * rt;
-        self.p0 += -m * rinv - 0.5 * qd2 + od3 / 6.0;
+            3 => {
+                let (i, j, kk) = (ax[0], ax[1], ax[2]);
+                m * (-15.0 * r[i] * r[j] * r[kk] * r7
+                    + 3.0 * (r[i] * del(j, kk) + r[j] * del(i, kk) + r[kk] * del(i, j)) * r5)
+            }
+            _ => {
+                let (i, j, kk, ll) = (ax[0], ax[1], ax[2], ax[3]);
+                m * (105.0 * r[i] * r[j] * r[kk] * r[ll] * r9
+                    - 15.0
+                        * (r[i] * r[j] * del(kk, ll)
+                            + r[i] * r[kk] * del(j, ll)
+                            + r[i] * r[ll] * del(j, kk)
+                            + r[j] * r[kk] * del(i, ll)
+                            + r[j] * r[ll] * del(i, kk)
+                            + r[kk] * r[ll] * del(i, j))
+                        * r7
+                    + 3.0
+                        * (del(i, j) * del(kk, ll)
+                            + del(i, kk) * del(j, ll)
+                            + del(i, ll) * del(j, kk))
+                        * r5)
+            }
+        };
+        // the acceleration tensors F_n enter the potential polynomial as −F_α / α!
+        l.c[k] -= tensor * tb.inv_fact[k];
     }
 }
 
@@ -291,12 +219,12 @@ pub fn gravity(
     let lists = walk(tree, &mom, theta);
     // far field: each node's own expansion from its far partners
     let (foff, fidx) = csr(nn, &lists.far, true);
-    let mut coef: Vec<Coef> = (0..nn)
+    let mut coef: Vec<Local> = (0..nn)
         .into_par_iter()
         .map(|k| {
-            let mut c = Coef::default();
+            let mut c = Local::default();
             for &b in &fidx[foff[k]..foff[k + 1]] {
-                c.add_source(&mom[k].z, &mom[b as usize]);
+                add_source(&mut c, &mom[k].z, &mom[b as usize]);
             }
             c
         })
@@ -332,9 +260,9 @@ pub fn gravity(
             }
             let xa = p.pos[a];
             let d = [xa[0] - z[0], xa[1] - z[1], xa[2] - z[2]];
-            let far = cf.accel(&d);
+            let (far, far_phi) = cf.eval(&d);
             let mut ax = [0.0f64; 3];
-            let mut phi = cf.potential(&d) + p.mass(a) * softening::potential(0.0, ha);
+            let mut phi = far_phi + p.mass(a) * softening::potential(0.0, ha);
             for &bl in &nidx[noff[k]..noff[k + 1]] {
                 let nb = &tree.nodes[bl as usize];
                 for b in nb.start as usize..(nb.start + nb.count) as usize {

@@ -4,4 +4,5 @@
 pub mod direct;
 pub mod fmm;
 pub mod moments;
+pub mod poly;
 pub mod softening;

@@ -166,6 +166,7 @@ fn sums<K: Kernel>(xi: &[f64; 3], vi: &[f64; 3], h: f64, c: &Cache, grav: bool) 
 }
 
 /// Solve h–ρ for every live particle; `p.h` is the starting guess. Results go to `out`.
+#[allow(clippy::too_many_arguments)]
 pub fn density(
     p: &Particles,
     tree: &Tree,
