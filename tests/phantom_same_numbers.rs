@@ -74,3 +74,42 @@ fn density_and_potential_match_phantom() {
     );
     assert!((e1 / e2 - 1.0).abs() <= 1e-3, "E_grav {e1} vs Phantom {e2}");
 }
+
+/// The first steps of Phantom's own global-timestep r2sphere run (same dump, same .in): the
+/// times of the `.ev` lines (set by the timestep criteria) and the maximum density agree.
+#[test]
+fn first_steps_follow_phantoms_global_timestep_run() {
+    let Some(r) = common::reference_dir() else {
+        return;
+    };
+    let dir = common::scratch("phantom-gts");
+    std::fs::copy(
+        r.join("r2sphere_n30k_dump00000_t0"),
+        dir.join("r2sphere_00000"),
+    )
+    .unwrap();
+    let text = std::fs::read_to_string(r.join("r2sphere_n30k_generated.in"))
+        .unwrap()
+        .replace("r2sphere_00000.tmp", "r2sphere_00000")
+        .replace("nmax =          -1", "nmax =           8");
+    let inp = dir.join("r2sphere.in");
+    std::fs::write(&inp, text).unwrap();
+    sph::simulation::run(&inp, &common::quiet()).unwrap();
+    let ours = sph::io::ev::read(&dir.join("r2sphere01.ev")).unwrap();
+    let theirs = sph::io::ev::read(&r.join("r2sphere_gts_n30k.ev")).unwrap();
+    let col =
+        |t: &sph::io::ev::EvTable, name: &str| t.labels.iter().position(|l| l == name).unwrap();
+    for k in 1..=4 {
+        let (a, b) = (&ours.rows[k], &theirs.rows[k]);
+        let dt = a[col(&ours, "time")] / b[col(&theirs, "time")] - 1.0;
+        let dr = a[col(&ours, "rho max")] / b[col(&theirs, "rho max")] - 1.0;
+        eprintln!(
+            "ev line {k}: time {:+.2e}, rho max {:+.2e} relative to Phantom",
+            dt, dr
+        );
+        assert!(
+            dt.abs() < 1e-2 && dr.abs() < 1e-2,
+            "line {k}: time {dt}, rho max {dr}"
+        );
+    }
+}
