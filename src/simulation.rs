@@ -121,6 +121,13 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
     }
     let ph = Physics::decide(&st, &prm)
         .map_err(|m| Error::Input(format!("{}: {m}", dump_path.display())))?;
+    if prm.icreate_sinks > 0 {
+        eprintln!(
+            "warning: {}: icreate_sinks = {} but sink creation is not in this version of sph; no sinks will form",
+            in_path.display(),
+            prm.icreate_sinks
+        );
+    }
     let ev_path = dir.join(prm.logfile.replace(".log", ".ev"));
     let mut out = Outputs {
         dir: dir.clone(),
