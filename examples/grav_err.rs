@@ -1,30 +1,11 @@
 //! Tree-gravity force error against direct summation for a uniform sphere (diagnostic):
 //! `grav_err N theta...`.
 use sph::gravity::{direct::direct, fmm::softened};
-use sph::particles::{IGAS, Particles, V3};
-use sph::tree::Tree;
+use sph::setup::sphere::random_uniform_sphere;
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     let n: usize = a[1].parse().unwrap();
-    let mut s = 0x9E3779B97F4A7C15u64;
-    let mut rnd = || {
-        s ^= s << 13;
-        s ^= s >> 7;
-        s ^= s << 17;
-        (s >> 11) as f64 / (1u64 << 53) as f64
-    };
-    let mut p = Particles::default();
-    p.massoftype[0] = 1.0 / n as f64;
-    let h = 1.2 * (p.massoftype[0] / (3.0 / (4.0 * std::f64::consts::PI))).cbrt();
-    while p.len() < n {
-        let x = V3::new(2.0 * rnd() - 1.0, 2.0 * rnd() - 1.0, 2.0 * rnd() - 1.0);
-        if x.norm() < 1.0 {
-            p.push(x, V3::zeros(), h, IGAS);
-        }
-    }
-    let (mut tree, order) = Tree::build(&p.pos);
-    p.permute(&order);
-    tree.refit(&p.pos, &p.h);
+    let (p, tree) = random_uniform_sphere(n, 0x9E3779B97F4A7C15);
     let t = std::time::Instant::now();
     let (ad, _) = direct(&p, 1.0);
     let tdir = t.elapsed().as_secs_f64();

@@ -5,9 +5,8 @@
 //!     cargo run --release --example gravity_accuracy [-- N]
 
 use sph::gravity::{direct::direct, fmm::softened};
-use sph::particles::{IGAS, Particles, V3};
 use sph::plot::{Series, loglog};
-use sph::tree::Tree;
+use sph::setup::sphere::random_uniform_sphere;
 use std::path::Path;
 use std::time::Instant;
 
@@ -16,31 +15,13 @@ fn main() {
         .nth(1)
         .and_then(|s| s.parse().ok())
         .unwrap_or(100_000);
-    let mut s = 0x9E3779B97F4A7C15u64;
-    let mut rnd = || {
-        s ^= s << 13;
-        s ^= s >> 7;
-        s ^= s << 17;
-        (s >> 11) as f64 / (1u64 << 53) as f64
-    };
-    let mut p = Particles::default();
-    p.massoftype[0] = 1.0 / n as f64;
-    let h = 1.2 * (p.massoftype[0] / (3.0 / (4.0 * std::f64::consts::PI))).cbrt();
-    while p.len() < n {
-        let x = V3::new(2.0 * rnd() - 1.0, 2.0 * rnd() - 1.0, 2.0 * rnd() - 1.0);
-        if x.norm() < 1.0 {
-            p.push(x, V3::zeros(), h, IGAS);
-        }
-    }
     let t = Instant::now();
-    let (mut tree, order) = Tree::build(&p.pos);
-    p.permute(&order);
-    tree.refit(&p.pos, &p.h);
+    let (p, tree) = random_uniform_sphere(n, 0x9E3779B97F4A7C15);
     let tbuild = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let (ad, _) = direct(&p, 1.0);
     let tdirect = t.elapsed().as_secs_f64();
-    println!("N = {n}: tree build {tbuild:.3} s, direct summation {tdirect:.2} s");
+    println!("N = {n}: set-up and tree build {tbuild:.3} s, direct summation {tdirect:.2} s");
     let out = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/output");
     std::fs::create_dir_all(&out).unwrap();
     let mut csv = String::from("N,theta,wall_s,rms_rel_err,max_rel_err,speedup_vs_direct\n");

@@ -4,31 +4,16 @@
 
 use sph::gravity::{direct::direct, fmm::softened};
 use sph::particles::{IGAS, Particles, V3};
+use sph::setup::sphere::XorShift;
 use sph::tree::Tree;
-
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn dir(&mut self) -> V3 {
-        let ct = 2.0 * self.next() - 1.0;
-        let ph = std::f64::consts::TAU * self.next();
-        let st = (1.0 - ct * ct).sqrt();
-        V3::new(st * ph.cos(), st * ph.sin(), ct)
-    }
-}
 
 /// Particles of total mass 1 at radii from `radius(u)`, with h from the density `rho(r)`.
 fn sphere(n: usize, radius: impl Fn(f64) -> f64, rho: impl Fn(f64) -> f64) -> Particles {
-    let mut r = Rng(0x9E3779B97F4A7C15);
+    let mut r = XorShift(0x9E3779B97F4A7C15);
     let mut p = Particles::default();
     p.massoftype[0] = 1.0 / n as f64;
     for _ in 0..n {
-        let x = r.dir() * radius(r.next());
+        let x = r.direction() * radius(r.next_f64());
         let h = 1.2 * (p.massoftype[0] / rho(x.norm())).cbrt();
         p.push(x, V3::zeros(), h, IGAS);
     }

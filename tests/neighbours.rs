@@ -5,18 +5,8 @@ mod common;
 use sph::boundary::Domain;
 use sph::hydro::density::{DensityOut, density};
 use sph::particles::{IGAS, Particles, V3};
+use sph::setup::sphere::XorShift;
 use sph::tree::{Tree, candidates};
-
-/// Deterministic pseudo-random numbers (xorshift).
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
 
 fn check(pos: Vec<V3>, dom: Domain, radius: f64) {
     let (tree, order) = Tree::build(&pos);
@@ -44,16 +34,19 @@ fn check(pos: Vec<V3>, dom: Domain, radius: f64) {
 
 #[test]
 fn uniform_clustered_and_periodic_sets() {
-    let mut r = Rng(88172645463325252);
+    let mut r = XorShift(88172645463325252);
     let uni: Vec<V3> = (0..20000)
-        .map(|_| V3::new(r.next(), r.next(), r.next()))
+        .map(|_| V3::new(r.next_f64(), r.next_f64(), r.next_f64()))
         .collect();
     check(uni.clone(), Domain::open(), 0.06);
     // power-law cluster: radius ∝ u^3, so density rises steeply toward the centre
     let clus: Vec<V3> = (0..20000)
         .map(|_| {
-            let rad = r.next().powi(3);
-            let (ct, ph) = (2.0 * r.next() - 1.0, std::f64::consts::TAU * r.next());
+            let rad = r.next_f64().powi(3);
+            let (ct, ph) = (
+                2.0 * r.next_f64() - 1.0,
+                std::f64::consts::TAU * r.next_f64(),
+            );
             let st = (1.0 - ct * ct).sqrt();
             V3::new(rad * st * ph.cos(), rad * st * ph.sin(), rad * ct)
         })

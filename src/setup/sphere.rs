@@ -45,3 +45,52 @@ pub fn stretch_map(points: &mut [V3], radius: f64, mfrac: impl Fn(f64) -> f64) {
         *p *= 0.5 * (lo + hi) * radius / s;
     }
 }
+
+/// A small deterministic pseudo-random generator (xorshift64), for reproducible test and
+/// benchmark particle sets.
+pub struct XorShift(pub u64);
+
+impl XorShift {
+    /// Uniform in [0, 1).
+    pub fn next_f64(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+    /// A uniformly distributed unit vector.
+    pub fn direction(&mut self) -> V3 {
+        let ct = 2.0 * self.next_f64() - 1.0;
+        let ph = std::f64::consts::TAU * self.next_f64();
+        let st = (1.0 - ct * ct).sqrt();
+        V3::new(st * ph.cos(), st * ph.sin(), ct)
+    }
+}
+
+/// `n` gas particles of total mass 1 placed at random (rejection sampling) in the unit sphere,
+/// h from the mean density, reordered along a kd-tree that is returned refitted — the test
+/// and benchmark set for gravity (random, so not for SPH runs).
+pub fn random_uniform_sphere(
+    n: usize,
+    seed: u64,
+) -> (crate::particles::Particles, crate::tree::Tree) {
+    use crate::particles::{IGAS, Particles};
+    let mut rng = XorShift(seed);
+    let mut p = Particles::default();
+    p.massoftype[0] = 1.0 / n as f64;
+    let h = 1.2 * (p.massoftype[0] / (3.0 / (4.0 * std::f64::consts::PI))).cbrt();
+    while p.len() < n {
+        let x = V3::new(
+            2.0 * rng.next_f64() - 1.0,
+            2.0 * rng.next_f64() - 1.0,
+            2.0 * rng.next_f64() - 1.0,
+        );
+        if x.norm() < 1.0 {
+            p.push(x, V3::zeros(), h, IGAS);
+        }
+    }
+    let (mut tree, order) = crate::tree::Tree::build(&p.pos);
+    p.permute(&order);
+    tree.refit(&p.pos, &p.h);
+    (p, tree)
+}
