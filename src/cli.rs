@@ -94,6 +94,16 @@ pub fn main_with(cli: Cli) -> Result<()> {
                     "kept existing {} (delete it to get a fresh one)",
                     f.infile.display()
                 );
+                let tmp = f.dump.file_name().map(|s| s.to_string_lossy().to_string());
+                if let (Ok(prm), Some(tmp)) = (crate::params::Params::read(&f.infile), tmp)
+                    && prm.dumpfile != tmp
+                {
+                    println!(
+                        "note: {} starts from {}, not the new {tmp}; delete it or set dumpfile = {tmp}",
+                        f.infile.display(),
+                        prm.dumpfile
+                    );
+                }
             }
             println!("next: sph run {}", f.infile.display());
             Ok(())
