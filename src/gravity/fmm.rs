@@ -61,52 +61,46 @@ fn add_source(l: &mut Local, za: &[f64; 3], b: &Moments) {
     let qd2 = 3.0 * r5 * rqr - r3 * trq;
     let od3 = -15.0 * r7 * orrr + 9.0 * r5 * rt;
     l.c[0] += -m * rinv - 0.5 * qd2 + od3 / 6.0;
-    for k in 1..NMONO {
-        let ax = &tb.axes[k];
-        let deg = tb.exps[k].iter().map(|&e| e as usize).sum::<usize>();
-        let tensor = match deg {
-            1 => {
-                // F0 = M D1 + ½ Q:D3 − ⅙ O:D4
-                let i = ax[0];
-                let qd3 = -15.0 * r7 * r[i] * rqr + 3.0 * r5 * (r[i] * trq + 2.0 * qr[i]);
-                let od4 =
-                    105.0 * r9 * r[i] * orrr - 45.0 * r7 * (r[i] * rt + orr[i]) + 9.0 * r5 * t[i];
-                -m * r[i] * r3 + 0.5 * qd3 - od4 / 6.0
-            }
-            2 => {
-                // F1 = M D2 + ½ Q:D4
-                let (i, j) = (ax[0], ax[1]);
-                let (rij, dij) = (r[i] * r[j], del(i, j));
-                let qd4 = 105.0 * r9 * rij * rqr
-                    - 15.0 * r7 * (rij * trq + 2.0 * r[i] * qr[j] + 2.0 * r[j] * qr[i] + dij * rqr)
-                    + 3.0 * r5 * (dij * trq + 2.0 * q[i][j]);
-                m * (3.0 * rij * r5 - dij * r3) + 0.5 * qd4
-            }
-            3 => {
-                let (i, j, kk) = (ax[0], ax[1], ax[2]);
-                m * (-15.0 * r[i] * r[j] * r[kk] * r7
-                    + 3.0 * (r[i] * del(j, kk) + r[j] * del(i, kk) + r[kk] * del(i, j)) * r5)
-            }
-            _ => {
-                let (i, j, kk, ll) = (ax[0], ax[1], ax[2], ax[3]);
-                m * (105.0 * r[i] * r[j] * r[kk] * r[ll] * r9
-                    - 15.0
-                        * (r[i] * r[j] * del(kk, ll)
-                            + r[i] * r[kk] * del(j, ll)
-                            + r[i] * r[ll] * del(j, kk)
-                            + r[j] * r[kk] * del(i, ll)
-                            + r[j] * r[ll] * del(i, kk)
-                            + r[kk] * r[ll] * del(i, j))
-                        * r7
-                    + 3.0
-                        * (del(i, j) * del(kk, ll)
-                            + del(i, kk) * del(j, ll)
-                            + del(i, ll) * del(j, kk))
-                        * r5)
-            }
-        };
-        // the acceleration tensors F_n enter the potential polynomial as −F_α / α!
-        l.c[k] -= tensor * tb.inv_fact[k];
+    // the acceleration tensors F_n enter the potential polynomial as −F_α / α!; monomials are
+    // ordered by degree: 1..4 linear, 4..10 quadratic, 10..20 cubic, 20..35 quartic
+    for k in 1..4 {
+        // F0 = M D1 + ½ Q:D3 − ⅙ O:D4
+        let i = tb.axes[k][0];
+        let qd3 = -15.0 * r7 * r[i] * rqr + 3.0 * r5 * (r[i] * trq + 2.0 * qr[i]);
+        let od4 = 105.0 * r9 * r[i] * orrr - 45.0 * r7 * (r[i] * rt + orr[i]) + 9.0 * r5 * t[i];
+        l.c[k] -= -m * r[i] * r3 + 0.5 * qd3 - od4 / 6.0;
+    }
+    for k in 4..10 {
+        // F1 = M D2 + ½ Q:D4
+        let (i, j) = (tb.axes[k][0], tb.axes[k][1]);
+        let (rij, dij) = (r[i] * r[j], del(i, j));
+        let qd4 = 105.0 * r9 * rij * rqr
+            - 15.0 * r7 * (rij * trq + 2.0 * r[i] * qr[j] + 2.0 * r[j] * qr[i] + dij * rqr)
+            + 3.0 * r5 * (dij * trq + 2.0 * q[i][j]);
+        l.c[k] -= (m * (3.0 * rij * r5 - dij * r3) + 0.5 * qd4) * tb.inv_fact[k];
+    }
+    let (m5, m7, m9) = (m * r5, m * r7, m * r9);
+    for k in 10..20 {
+        let [i, j, kk, _] = tb.axes[k];
+        let d3 = -15.0 * r[i] * r[j] * r[kk] * m7
+            + 3.0 * (r[i] * del(j, kk) + r[j] * del(i, kk) + r[kk] * del(i, j)) * m5;
+        l.c[k] -= d3 * tb.inv_fact[k];
+    }
+    for k in 20..NMONO {
+        let [i, j, kk, ll] = tb.axes[k];
+        let d4 = 105.0 * r[i] * r[j] * r[kk] * r[ll] * m9
+            - 15.0
+                * (r[i] * r[j] * del(kk, ll)
+                    + r[i] * r[kk] * del(j, ll)
+                    + r[i] * r[ll] * del(j, kk)
+                    + r[j] * r[kk] * del(i, ll)
+                    + r[j] * r[ll] * del(i, kk)
+                    + r[kk] * r[ll] * del(i, j))
+                * m7
+            + 3.0
+                * (del(i, j) * del(kk, ll) + del(i, kk) * del(j, ll) + del(i, ll) * del(j, kk))
+                * m5;
+        l.c[k] -= d4 * tb.inv_fact[k];
     }
 }
 
@@ -248,58 +242,91 @@ pub fn gravity(
     let (noff, nidx) = csr(nn, &lists.near, true);
     let oacc = DisjointSlice::new(acc);
     let opot = DisjointSlice::new(pot);
-    tree.leaves.par_iter().for_each(|&leaf| {
-        let k = leaf as usize;
-        let nd = &tree.nodes[k];
-        let cf = &coef[k];
-        let z = mom[k].z;
-        for a in nd.start as usize..(nd.start + nd.count) as usize {
-            let ha = p.h[a];
-            if ha <= 0.0 {
-                continue;
-            }
-            let xa = p.pos[a];
-            let d = [xa[0] - z[0], xa[1] - z[1], xa[2] - z[2]];
-            let (far, far_phi) = cf.eval(&d);
-            let mut ax = [0.0f64; 3];
-            let mut phi = far_phi + p.mass(a) * softening::potential(0.0, ha);
+    tree.leaves
+        .par_iter()
+        .for_each_init(NearBuf::default, |buf, &leaf| {
+            let k = leaf as usize;
+            let nd = &tree.nodes[k];
+            let cf = &coef[k];
+            let z = mom[k].z;
+            // the near-field partners of this leaf as flat arrays (accreted particles get m = 0),
+            // so the pair loop below has no branches and vectorises
+            buf.clear();
             for &bl in &nidx[noff[k]..noff[k + 1]] {
                 let nb = &tree.nodes[bl as usize];
                 for b in nb.start as usize..(nb.start + nb.count) as usize {
-                    let hb = p.h[b];
-                    if b == a || hb <= 0.0 {
-                        continue;
-                    }
-                    let dx = xa[0] - p.pos[b][0];
-                    let dy = xa[1] - p.pos[b][1];
-                    let dz = xa[2] - p.pos[b][2];
-                    let r2 = dx * dx + dy * dy + dz * dz;
-                    if r2 == 0.0 {
-                        continue; // coincident particles: only the softened pair term acts
-                    }
-                    let mb = p.mass(b);
-                    let rinv = 1.0 / r2.sqrt();
-                    let (f, ph) = (rinv * rinv * rinv, -rinv);
-                    ax[0] -= mb * f * dx;
-                    ax[1] -= mb * f * dy;
-                    ax[2] -= mb * f * dz;
-                    phi += mb * ph;
+                    buf.push(p.pos[b], if p.h[b] > 0.0 { p.mass(b) } else { 0.0 });
                 }
             }
-            // SAFETY: particle a belongs to this leaf only
-            unsafe {
-                oacc.set(
-                    a,
-                    V3::new(
-                        g * (far[0] + ax[0]),
-                        g * (far[1] + ax[1]),
-                        g * (far[2] + ax[2]),
-                    ),
-                );
-                opot.set(a, g * phi);
+            for a in nd.start as usize..(nd.start + nd.count) as usize {
+                let ha = p.h[a];
+                if ha <= 0.0 {
+                    continue;
+                }
+                let xa = p.pos[a];
+                let d = [xa[0] - z[0], xa[1] - z[1], xa[2] - z[2]];
+                let (far, far_phi) = cf.eval(&d);
+                let (near, near_phi) = buf.sum(&xa);
+                let phi = far_phi + near_phi + p.mass(a) * softening::potential(0.0, ha);
+                // SAFETY: particle a belongs to this leaf only
+                unsafe {
+                    oacc.set(
+                        a,
+                        V3::new(
+                            g * (far[0] + near[0]),
+                            g * (far[1] + near[1]),
+                            g * (far[2] + near[2]),
+                        ),
+                    );
+                    opot.set(a, g * phi);
+                }
             }
+        });
+}
+
+/// Near-field partners of one leaf, structure-of-arrays.
+#[derive(Default)]
+struct NearBuf {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    z: Vec<f64>,
+    m: Vec<f64>,
+}
+
+impl NearBuf {
+    fn clear(&mut self) {
+        self.x.clear();
+        self.y.clear();
+        self.z.clear();
+        self.m.clear();
+    }
+    fn push(&mut self, x: V3, m: f64) {
+        self.x.push(x[0]);
+        self.y.push(x[1]);
+        self.z.push(x[2]);
+        self.m.push(m);
+    }
+    /// Plain 1/r² acceleration and −1/r potential at `xa` from every partner; the particle
+    /// itself (and any coincident one, r = 0) contributes nothing — its softened pair term
+    /// comes from the correction.
+    #[inline]
+    fn sum(&self, xa: &V3) -> ([f64; 3], f64) {
+        let (mut ax, mut ay, mut az, mut phi) = (0.0, 0.0, 0.0, 0.0);
+        for b in 0..self.m.len() {
+            let dx = xa[0] - self.x[b];
+            let dy = xa[1] - self.y[b];
+            let dz = xa[2] - self.z[b];
+            let r2 = dx * dx + dy * dy + dz * dz;
+            let rinv = if r2 > 0.0 { 1.0 / r2.sqrt() } else { 0.0 };
+            let mr = self.m[b] * rinv;
+            let f = mr * rinv * rinv;
+            ax -= f * dx;
+            ay -= f * dy;
+            az -= f * dz;
+            phi -= mr;
         }
-    });
+        ([ax, ay, az], phi)
+    }
 }
 
 /// Softened gravity standalone (tests, benches, tools): the FMM plus the softening correction
