@@ -135,3 +135,29 @@ fn selfgravity_key_overrides_the_dump() {
     assert!(!st.fileid.contains("+grav"), "{}", st.fileid);
     assert!(st.blocks[0].get("poten").is_none());
 }
+
+#[test]
+fn gravity_runs_identical_with_one_and_two_threads() {
+    let mut dumps = Vec::new();
+    for nt in [1, 2] {
+        let dir = common::scratch(&format!("gravthreads{nt}"));
+        let inp = common::setup_scene(
+            &dir,
+            "evrard",
+            "g",
+            &[("n_particles", "2000"), ("tmax", "0.05"), ("dtmax", "0.05")],
+        );
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(nt)
+            .build()
+            .unwrap();
+        let s = pool.install(|| sph::simulation::run(&inp, &common::quiet()).unwrap());
+        let mut d = sph::io::snapshot::read_dump(s.dumps.last().unwrap()).unwrap();
+        d.fileid.clear();
+        dumps.push(d);
+    }
+    assert!(
+        dumps[0] == dumps[1],
+        "gravity dumps differ between 1 and 2 threads"
+    );
+}
