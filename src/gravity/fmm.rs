@@ -180,10 +180,7 @@ fn csr(n: usize, pairs: &[(u32, u32)], both: bool) -> (Vec<usize>, Vec<u32>) {
             fill[b as usize] += 1;
         }
     }
-    // partners in a fixed order so the sums do not depend on the walk's order
-    for k in 0..n {
-        idx[cnt[k]..cnt[k + 1]].sort_unstable();
-    }
+    // the walk is serial, so this order (and every sum over it) is the same for any thread count
     (cnt, idx)
 }
 
