@@ -7,7 +7,6 @@ use super::sphere::{lattice_ball, stretch_map};
 use crate::boundary::Domain;
 use crate::eos::Eos;
 use crate::error::Result;
-use crate::params::Params;
 use crate::particles::{IGAS, Particles, V3};
 use crate::state::State;
 use crate::units::Units;
@@ -37,14 +36,7 @@ pub fn build(sp: &SceneParams) -> Result<SetupOut> {
     let mut st = State::new(p, Domain::open(), units, Eos::Adiabatic { gamma }, HFACT);
     st.gravity = true;
     st.rhozero = 3.0 * mass / (4.0 * std::f64::consts::PI * radius.powi(3));
-    let prm = Params {
-        tmax: sp.positive("tmax")?,
-        dtmax: sp.positive("dtmax")?,
-        ieos: 2,
-        hfact: HFACT,
-        nfulldump: 1,
-        ..Params::default()
-    };
+    let prm = sp.run_params(2, HFACT)?;
     let tff = (std::f64::consts::PI * std::f64::consts::PI * radius.powi(3) / (8.0 * mass)).sqrt();
     let report = vec![
         format!("particles: {np}, mass {m:.6e} each"),

@@ -126,6 +126,19 @@ impl SceneParams {
         }
     }
 
+    /// Runtime parameters for a scene's `.in`: Phantom's defaults with the scene's `tmax` and
+    /// `dtmax` keys, the given EOS and h_fact, and a full dump at every output.
+    pub fn run_params(&self, ieos: i64, hfact: f64) -> Result<crate::params::Params> {
+        Ok(crate::params::Params {
+            tmax: self.positive("tmax")?,
+            dtmax: self.positive("dtmax")?,
+            ieos,
+            hfact,
+            nfulldump: 1,
+            ..crate::params::Params::default()
+        })
+    }
+
     /// The template with the current values substituted, then `notes` as comment lines.
     pub fn render(&self, notes: &[String]) -> String {
         let mut out = String::new();

@@ -8,7 +8,6 @@ use crate::boundary::Domain;
 use crate::eos::Eos;
 use crate::error::Result;
 use crate::kernel;
-use crate::params::Params;
 use crate::particles::{IGAS, Particles, V3};
 use crate::state::State;
 use crate::units::Units;
@@ -48,14 +47,7 @@ pub fn build(sp: &SceneParams) -> Result<SetupOut> {
     };
     let mut st = State::new(p, domain, Units::unity(), Eos::Adiabatic { gamma }, HFACT);
     st.rhozero = rho0;
-    let prm = Params {
-        tmax: sp.positive("tmax")?,
-        dtmax: sp.positive("dtmax")?,
-        ieos: 2,
-        hfact: HFACT,
-        nfulldump: 1,
-        ..Params::default()
-    };
+    let prm = sp.run_params(2, HFACT)?;
     let nhot = w.iter().filter(|&&x| x > 0.0).count();
     let tmax = prm.tmax;
     let report = vec![

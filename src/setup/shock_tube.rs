@@ -89,13 +89,8 @@ pub fn build(sp: &SceneParams) -> Result<SetupOut> {
     let mut st = State::new(p, domain, Units::unity(), Eos::Adiabatic { gamma }, hfact);
     st.rhozero = rho_l;
     let prm = Params {
-        tmax: sp.positive("tmax")?,
-        dtmax: sp.positive("dtmax")?,
-        ieos: 2,
-        hfact,
         kernel,
-        nfulldump: 1,
-        ..Params::default()
+        ..sp.run_params(2, hfact)?
     };
     let n = st.parts.len();
     let nb = st.parts.count_of_type(IBOUNDARY);
