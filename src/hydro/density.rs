@@ -15,7 +15,7 @@ use crate::gravity::softening;
 use crate::kernel::{Cubic, Kernel, KernelKind, Quintic};
 use crate::parallel::DisjointSlice;
 use crate::particles::{Particles, V3};
-use crate::tree::{Tree, candidates};
+use crate::tree::{Tree, candidates, point_box_gap2};
 use rayon::prelude::*;
 
 /// Search radius of a leaf's candidate list, in units of 2 h_max of the leaf.
@@ -96,7 +96,12 @@ impl Cache {
                 continue; // accreted particles take no part
             }
             let d = dom.sep(&p.pos[b], &cv);
-            self.x.push([d[0], d[1], d[2]]);
+            let d = [d[0], d[1], d[2]];
+            // the walk returns whole leaves: keep only particles that can be inside a kernel
+            if point_box_gap2(&d, hw) >= radius * radius {
+                continue;
+            }
+            self.x.push(d);
             let vb = &p.vel[b];
             self.v.push([vb[0], vb[1], vb[2]]);
             self.m.push(p.mass(b));

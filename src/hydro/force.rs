@@ -13,7 +13,7 @@ use crate::gravity::softening;
 use crate::kernel::{Cubic, Kernel, KernelKind, Quintic};
 use crate::parallel::DisjointSlice;
 use crate::particles::{Particles, V3};
-use crate::tree::{Tree, candidates};
+use crate::tree::{Tree, candidates, point_box_gap2};
 use rayon::prelude::*;
 
 /// Per-particle quantities the force pass reads (computed once after the density pass).
@@ -117,10 +117,21 @@ fn force_k<K: Kernel>(
             );
             let cv = V3::new(c[0], c[1], c[2]);
             cache.x.clear();
-            for &b in &cache.idx {
-                let d = dom.sep(&p.pos[b as usize], &cv);
-                cache.x.push([d[0], d[1], d[2]]);
+            // the walk returns whole leaves: keep only particles whose kernel, or the leaf's
+            // largest kernel, can reach into the leaf box
+            let mut kept = 0;
+            for k in 0..cache.idx.len() {
+                let b = cache.idx[k] as usize;
+                let d = dom.sep(&p.pos[b], &cv);
+                let d = [d[0], d[1], d[2]];
+                let reach = K::RADKERN * nd.hmax.max(p.h[b]);
+                if p.h[b] > 0.0 && point_box_gap2(&d, &hw) < reach * reach {
+                    cache.idx[kept] = b as u32;
+                    cache.x.push(d);
+                    kept += 1;
+                }
             }
+            cache.idx.truncate(kept);
             for i in nd.start as usize..(nd.start + nd.count) as usize {
                 let hi = p.h[i];
                 if hi <= 0.0 || !p.is_active(i) {

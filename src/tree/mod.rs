@@ -5,4 +5,4 @@ mod build;
 mod query;
 
 pub use build::{LEAF_SIZE, Node, Tree};
-pub use query::{box_gap2, candidates};
+pub use query::{box_gap2, candidates, point_box_gap2};

@@ -60,3 +60,16 @@ pub fn candidates(
         }
     }
 }
+
+/// Squared distance from a point (given relative to a box centre) to the box of half-widths `hw`.
+#[inline]
+pub fn point_box_gap2(d: &[f64; 3], hw: &[f64; 3]) -> f64 {
+    let mut g2 = 0.0;
+    for k in 0..3 {
+        let g = d[k].abs() - hw[k];
+        if g > 0.0 {
+            g2 += g * g;
+        }
+    }
+    g2
+}
