@@ -70,12 +70,14 @@ fn benches(c: &mut Criterion) {
     g.bench_function("density", |b| {
         b.iter(|| density(&p, &tree, &dom, KernelKind::Cubic, 1.2, 1e-4, false, &mut d).unwrap())
     });
+    let pressure: Vec<f64> = (0..n).map(|i| 2.0 / 3.0 * d.rho[i] * p.u[i]).collect();
+    let cs: Vec<f64> = (0..n).map(|i| (10.0 / 9.0 * p.u[i]).sqrt()).collect();
     let fin = ForceIn {
-        rho: d.rho.clone(),
-        omega: d.omega.clone(),
-        pressure: (0..n).map(|i| 2.0 / 3.0 * d.rho[i] * p.u[i]).collect(),
-        cs: (0..n).map(|i| (10.0 / 9.0 * p.u[i]).sqrt()).collect(),
-        zeta: Vec::new(),
+        rho: &d.rho,
+        omega: &d.omega,
+        pressure: &pressure,
+        cs: &cs,
+        zeta: &[],
     };
     let opts = ForceOpts {
         beta: 2.0,

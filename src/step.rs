@@ -22,7 +22,6 @@ use rayon::prelude::*;
 pub struct Engine {
     pub tree: Tree,
     dens: DensityOut,
-    fin: ForceIn,
     fout: ForceOut,
     vhalf: Vec<V3>,
     gacc: Vec<V3>,
@@ -128,11 +127,13 @@ impl Engine {
 
         let t = self.timers.start();
         self.tree.refit(&st.parts.pos, &st.parts.h);
-        self.fin.rho.clone_from(&d.rho);
-        self.fin.omega.clone_from(&d.omega);
-        self.fin.pressure.clone_from(&d.pressure);
-        self.fin.cs.clone_from(&d.cs);
-        self.fin.zeta.clone_from(&self.dens.zeta);
+        let fin = ForceIn {
+            rho: &d.rho,
+            omega: &d.omega,
+            pressure: &d.pressure,
+            cs: &d.cs,
+            zeta: &self.dens.zeta,
+        };
         let g = st.units.g_code();
         let opts = ForceOpts {
             beta: prm.beta,
@@ -146,13 +147,14 @@ impl Engine {
             &st.parts,
             &self.tree,
             &st.domain,
-            &self.fin,
+            &fin,
             opts,
             &mut self.fout,
         );
-        d.acc.clone_from(&self.fout.acc);
-        d.dudt.clone_from(&self.fout.dudt);
-        d.vsigmax.clone_from(&self.fout.vsigmax);
+        // the force pass rewrites every entry, so its buffers can trade places with the state's
+        std::mem::swap(&mut d.acc, &mut self.fout.acc);
+        std::mem::swap(&mut d.dudt, &mut self.fout.dudt);
+        std::mem::swap(&mut d.vsigmax, &mut self.fout.vsigmax);
         self.timers.stop(Pass::Force, t);
         if ph.gravity {
             let t = self.timers.start();

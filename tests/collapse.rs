@@ -138,26 +138,9 @@ fn selfgravity_key_overrides_the_dump() {
 
 #[test]
 fn gravity_runs_identical_with_one_and_two_threads() {
-    let mut dumps = Vec::new();
-    for nt in [1, 2] {
-        let dir = common::scratch(&format!("gravthreads{nt}"));
-        let inp = common::setup_scene(
-            &dir,
-            "evrard",
-            "g",
-            &[("n_particles", "2000"), ("tmax", "0.05"), ("dtmax", "0.05")],
-        );
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(nt)
-            .build()
-            .unwrap();
-        let s = pool.install(|| sph::simulation::run(&inp, &common::quiet()).unwrap());
-        let mut d = sph::io::snapshot::read_dump(s.dumps.last().unwrap()).unwrap();
-        d.fileid.clear();
-        dumps.push(d);
-    }
-    assert!(
-        dumps[0] == dumps[1],
-        "gravity dumps differ between 1 and 2 threads"
-    );
+    let over = [("n_particles", "2000"), ("tmax", "0.05"), ("dtmax", "0.05")];
+    let (d1, ev1) = common::run_on_threads(1, "evrard", "g", &over);
+    let (d2, ev2) = common::run_on_threads(2, "evrard", "g", &over);
+    assert!(d1 == d2, "gravity dumps differ between 1 and 2 threads");
+    assert_eq!(ev1, ev2, "gravity .ev files differ between 1 and 2 threads");
 }

@@ -3,7 +3,7 @@
 
 mod common;
 use sph::exact::riemann::{Riemann, l1_errors};
-use sph::io::snapshot::{read_dump, read_state};
+use sph::io::snapshot::read_state;
 use sph::simulation::run;
 
 fn exact() -> Riemann {
@@ -36,35 +36,14 @@ fn sod_nx64_l1_norms() {
 
 #[test]
 fn results_identical_with_one_and_two_threads() {
-    let mut dumps = Vec::new();
-    for nt in [1, 2] {
-        let dir = common::scratch(&format!("sodthreads{nt}"));
-        let inp = common::setup_scene(
-            &dir,
-            "sod",
-            "t",
-            &[
-                ("nx", "16"),
-                ("ny", "8"),
-                ("tmax", "0.05"),
-                ("dtmax", "0.05"),
-            ],
-        );
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(nt)
-            .build()
-            .unwrap();
-        let s = pool.install(|| run(&inp, &common::quiet()).unwrap());
-        let mut d = read_dump(s.dumps.last().unwrap()).unwrap();
-        d.fileid.clear(); // holds the wall-clock date
-        dumps.push((d, std::fs::read_to_string(dir.join("t01.ev")).unwrap()));
-    }
-    assert!(
-        dumps[0].0 == dumps[1].0,
-        "dumps differ between 1 and 2 threads"
-    );
-    assert_eq!(
-        dumps[0].1, dumps[1].1,
-        ".ev files differ between 1 and 2 threads"
-    );
+    let over = [
+        ("nx", "16"),
+        ("ny", "8"),
+        ("tmax", "0.05"),
+        ("dtmax", "0.05"),
+    ];
+    let (d1, ev1) = common::run_on_threads(1, "sod", "t", &over);
+    let (d2, ev2) = common::run_on_threads(2, "sod", "t", &over);
+    assert!(d1 == d2, "dumps differ between 1 and 2 threads");
+    assert_eq!(ev1, ev2, ".ev files differ between 1 and 2 threads");
 }

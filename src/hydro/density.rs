@@ -221,6 +221,9 @@ fn density_k<K: Kernel>(
                 let cv = V3::new(c[0], c[1], c[2]);
                 for i in nd.start as usize..(nd.start + nd.count) as usize {
                     if p.h[i] <= 0.0 {
+                        // accreted: keep its (negative) h, which the caller copies back
+                        // SAFETY: particle i belongs to this leaf only
+                        unsafe { oh.set(i, p.h[i]) };
                         continue;
                     }
                     let d = dom.sep(&p.pos[i], &cv);

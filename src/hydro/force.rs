@@ -16,15 +16,15 @@ use crate::particles::{Particles, V3};
 use crate::tree::{Tree, candidates, point_box_gap2};
 use rayon::prelude::*;
 
-/// Per-particle quantities the force pass reads (computed once after the density pass).
-#[derive(Default, Clone)]
-pub struct ForceIn {
-    pub rho: Vec<f64>,
-    pub omega: Vec<f64>,
-    pub pressure: Vec<f64>,
-    pub cs: Vec<f64>,
+/// Per-particle quantities the force pass reads (from the density pass and the EOS), borrowed.
+#[derive(Clone, Copy)]
+pub struct ForceIn<'a> {
+    pub rho: &'a [f64],
+    pub omega: &'a [f64],
+    pub pressure: &'a [f64],
+    pub cs: &'a [f64],
     /// Gravity's grad-h term ζ per particle (empty without self-gravity).
-    pub zeta: Vec<f64>,
+    pub zeta: &'a [f64],
 }
 
 /// Options of the force pass.
@@ -63,7 +63,7 @@ pub fn force(
     p: &Particles,
     tree: &Tree,
     dom: &Domain,
-    fin: &ForceIn,
+    fin: &ForceIn<'_>,
     opts: ForceOpts,
     out: &mut ForceOut,
 ) {
@@ -77,7 +77,7 @@ fn force_k<K: Kernel>(
     p: &Particles,
     tree: &Tree,
     dom: &Domain,
-    fin: &ForceIn,
+    fin: &ForceIn<'_>,
     opts: ForceOpts,
     out: &mut ForceOut,
 ) {

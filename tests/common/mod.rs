@@ -52,3 +52,24 @@ pub fn setup_scene(dir: &Path, scene: &str, prefix: &str, overrides: &[(&str, &s
 pub fn quiet() -> sph::simulation::RunOptions {
     sph::simulation::RunOptions { quiet: true }
 }
+
+/// Set up a scene and run it on a pool of `threads` threads; returns the last dump (file id
+/// cleared: it holds the wall-clock date) and the `.ev` text, for thread-independence checks.
+pub fn run_on_threads(
+    threads: usize,
+    scene: &str,
+    prefix: &str,
+    overrides: &[(&str, &str)],
+) -> (sph::io::dump::Dump, String) {
+    let dir = scratch(&format!("{scene}-threads{threads}"));
+    let inp = setup_scene(&dir, scene, prefix, overrides);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    let s = pool.install(|| sph::simulation::run(&inp, &quiet()).unwrap());
+    let mut d = sph::io::snapshot::read_dump(s.dumps.last().unwrap()).unwrap();
+    d.fileid.clear();
+    let ev = std::fs::read_to_string(dir.join(format!("{prefix}01.ev"))).unwrap();
+    (d, ev)
+}
