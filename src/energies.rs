@@ -8,7 +8,7 @@ use crate::state::State;
 use crate::units::{ATOMIC_MASS_UNIT, KBOLTZ};
 
 /// Column labels for this state (boundary particles and barotropic EOS add columns as in Phantom).
-pub fn labels(st: &State) -> Vec<&'static str> {
+pub fn labels(st: &State, calc_erot: bool) -> Vec<&'static str> {
     let mut l = vec![
         "time",
         "ekin",
@@ -36,7 +36,56 @@ pub fn labels(st: &State) -> Vec<&'static str> {
     if matches!(st.eos, Eos::Barotropic(_)) {
         l.extend(["temp max", "temp ave", "temp min"]);
     }
+    if calc_erot {
+        l.extend(["erot_x", "erot_y", "erot_z", "erot"]);
+    }
     l
+}
+
+/// Phantom's rotational energy columns: per axis ½ Σ m (r × v)_k² / r_⊥k², with r about the
+/// centre of mass (v not relative to it, as Phantom), and their quadrature sum.
+fn erot(st: &State, com: &[f64; 3]) -> [f64; 4] {
+    let p = &st.parts;
+    let one = |x: &crate::particles::V3, v: &crate::particles::V3, m: f64| {
+        let d = [x[0] - com[0], x[1] - com[1], x[2] - com[2]];
+        let l = [
+            d[1] * v[2] - d[2] * v[1],
+            d[2] * v[0] - d[0] * v[2],
+            d[0] * v[1] - d[1] * v[0],
+        ];
+        let r2 = [
+            d[1] * d[1] + d[2] * d[2],
+            d[0] * d[0] + d[2] * d[2],
+            d[0] * d[0] + d[1] * d[1],
+        ];
+        let mut e = [0.0; 3];
+        for k in 0..3 {
+            if r2[k] > 0.0 {
+                e[k] = m * l[k] * l[k] / r2[k];
+            }
+        }
+        e
+    };
+    let mut e = det_sum3(p.len(), |i| {
+        if p.h[i] > 0.0 {
+            one(&p.pos[i], &p.vel[i], p.mass(i))
+        } else {
+            [0.0; 3]
+        }
+    });
+    for s in &st.sinks {
+        let es = one(&s.pos, &s.vel, s.mass);
+        for k in 0..3 {
+            e[k] += es[k];
+        }
+    }
+    let e = [0.5 * e[0], 0.5 * e[1], 0.5 * e[2]];
+    [
+        e[0],
+        e[1],
+        e[2],
+        (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt(),
+    ]
 }
 
 /// Totals used for conservation checks and the `.ev` file.
@@ -109,6 +158,8 @@ pub fn totals(st: &State) -> Totals {
             angmom[k] += l[k];
         }
     }
+    let mass = mass + st.sinks.iter().map(|s| s.mass.max(0.0)).sum::<f64>();
+    let epot = epot + st.derived.epot_ss;
     let ekin = ekin
         + st.sinks
             .iter()
@@ -126,7 +177,7 @@ pub fn totals(st: &State) -> Totals {
 }
 
 /// One `.ev` row matching [`labels`].
-pub fn row(st: &State, dt: f64, mu: f64) -> Vec<f64> {
+pub fn row(st: &State, dt: f64, mu: f64, calc_erot: bool) -> Vec<f64> {
     let p = &st.parts;
     let n = p.len();
     let t = totals(st);
@@ -238,6 +289,9 @@ pub fn row(st: &State, dt: f64, mu: f64) -> Vec<f64> {
         let tmin = temps.iter().cloned().fold(f64::INFINITY, f64::min);
         let tave = temps.iter().sum::<f64>() / temps.len().max(1) as f64;
         r.extend([tmax, tave, if tmin.is_finite() { tmin } else { 0.0 }]);
+    }
+    if calc_erot {
+        r.extend(erot(st, &com));
     }
     r
 }

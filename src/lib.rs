@@ -20,6 +20,7 @@ pub mod physics;
 pub mod plot;
 pub mod setup;
 pub mod simulation;
+pub mod sinks;
 pub mod state;
 pub mod step;
 pub mod timing;

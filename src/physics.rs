@@ -16,6 +16,8 @@ pub struct Physics {
     pub gravity: bool,
     /// Sink passes (sinks exist or may form).
     pub sinks: bool,
+    /// Sink settings (used only when `sinks`).
+    pub sink: crate::sinks::SinkParams,
 }
 
 impl Physics {
@@ -29,10 +31,23 @@ impl Physics {
                 "self-gravity is softened with the cubic kernel only; use kernel = cubic".into(),
             );
         }
-        if !st.sinks.is_empty() {
+        if p.icreate_sinks > 0 && !st.gravity {
+            return Err("sink creation (icreate_sinks > 0) needs self-gravity".into());
+        }
+        if p.icreate_sinks > 0 && (p.h_acc <= 0.0 || p.f_acc <= 0.0 || p.f_acc > 1.0) {
             return Err(format!(
-                "the dump holds {} sink particle(s), which this version of sph cannot evolve yet",
-                st.sinks.len()
+                "sink creation needs h_acc > 0 and 0 < f_acc <= 1 (h_acc = {}, f_acc = {})",
+                p.h_acc, p.f_acc
+            ));
+        }
+        if let Some(s) = st
+            .sinks
+            .iter()
+            .find(|s| !(s.h_acc >= 0.0 && s.mass.is_finite()))
+        {
+            return Err(format!(
+                "a sink has an invalid accretion radius or mass (h = {}, m = {})",
+                s.h_acc, s.mass
             ));
         }
         let energy = st.eos.has_u();
@@ -42,6 +57,7 @@ impl Physics {
             switch: p.alphamax > p.alpha,
             gravity: st.gravity,
             sinks: !st.sinks.is_empty() || p.icreate_sinks > 0,
+            sink: crate::sinks::SinkParams::from_params(p, &st.units),
         })
     }
 }

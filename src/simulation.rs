@@ -121,14 +121,13 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
     }
     let ph = Physics::decide(&st, &prm)
         .map_err(|m| Error::Input(format!("{}: {m}", dump_path.display())))?;
-    if prm.icreate_sinks > 0 {
-        eprintln!(
-            "warning: {}: icreate_sinks = {} but sink creation is not in this version of sph; no sinks will form",
-            in_path.display(),
-            prm.icreate_sinks
-        );
-    }
     let ev_path = dir.join(prm.logfile.replace(".log", ".ev"));
+    let mut sink_out = crate::sinks::output::SinkOutput::new(
+        &dir,
+        &prm.logfile,
+        &prefix_of(&prm.dumpfile),
+        prm.icreate_sinks > 0,
+    );
     let mut out = Outputs {
         dir: dir.clone(),
         prefix,
@@ -145,9 +144,9 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
         let t = energies::totals(&st);
         st.conserv_in = [t.mass, t.etot, t.angtot(), t.totmom()];
     }
-    let labels = energies::labels(&st);
+    let labels = energies::labels(&st, prm.calc_erot);
     let mut ev = EvWriter::create(&ev_path, &labels)?;
-    ev.write(&energies::row(&st, 0.0, prm.mu))?;
+    ev.write(&energies::row(&st, 0.0, prm.mu, prm.calc_erot))?;
     let mut summary = RunSummary {
         steps: 0,
         wall: 0.0,
@@ -193,13 +192,24 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
             )));
         }
         eng.step(&mut st, &prm, &ph, dt)?;
+        if ph.sinks && !st.sinks.is_empty() {
+            // every step is a full step's worth of particle updates (global timestep)
+            let t = eng.timers.start();
+            sink_out.write(
+                st.time,
+                &st.sinks,
+                &st.derived.sink_acc,
+                &st.derived.sink_fss,
+            )?;
+            eng.timers.stop(Pass::Output, t);
+        }
         nsteps += 1;
         steps_since_ev += 1;
         dt_last = dt;
         let at_dump = st.time >= tnext - eps;
         if steps_since_ev >= 2 || at_dump {
             let t = eng.timers.start();
-            ev.write(&energies::row(&st, dt, prm.mu))?;
+            ev.write(&energies::row(&st, dt, prm.mu, prm.calc_erot))?;
             eng.timers.stop(Pass::Output, t);
             steps_since_ev = 0;
         }
@@ -247,6 +257,16 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
     summary.wall = wall0.elapsed().as_secs_f64();
     summary.final_time = st.time;
     if !opts.quiet {
+        if ph.sinks {
+            let msink: f64 = st.sinks.iter().map(|s| s.mass.max(0.0)).sum();
+            println!(
+                "sinks: {} ({} formed this run), total mass {:.6e}, {} particles accreted this run",
+                st.sinks.len(),
+                eng.created,
+                msink,
+                eng.accreted
+            );
+        }
         println!(
             "finished: {} steps, {} particles, {:.2} s wall, {:.3e} particle-updates/s",
             nsteps,
@@ -299,6 +319,13 @@ fn write_dump(
     }
     eng.timers.stop(Pass::Output, t);
     Ok(())
+}
+
+/// The dump prefix of a dump file name (`iso_00003` → `iso`).
+fn prefix_of(dumpfile: &str) -> String {
+    parse_dump_name(dumpfile)
+        .map(|x| x.0)
+        .unwrap_or_else(|| dumpfile.to_string())
 }
 
 /// `iso01.log` → `iso02.log`.

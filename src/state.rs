@@ -42,6 +42,13 @@ pub struct Derived {
     pub dudt: Vec<f64>,
     pub vsigmax: Vec<f64>,
     pub poten: Vec<f64>,
+    /// Gravitational potential per unit mass (self-gravity plus sinks; runs with sinks only).
+    pub phi: Vec<f64>,
+    /// Per sink: total acceleration and its sink–sink part (for the sink files).
+    pub sink_acc: Vec<V3>,
+    pub sink_fss: Vec<V3>,
+    /// Sink–sink potential energy.
+    pub epot_ss: f64,
 }
 
 impl Derived {
@@ -62,6 +69,7 @@ impl Derived {
         perm(&mut self.dudt, order);
         perm(&mut self.vsigmax, order);
         perm(&mut self.poten, order);
+        perm(&mut self.phi, order);
     }
 }
 

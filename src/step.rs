@@ -12,6 +12,9 @@ use crate::hydro::switch::update_alpha;
 use crate::params::Params;
 use crate::particles::V3;
 use crate::physics::Physics;
+use crate::sinks::accrete::{MergeVel, accrete};
+use crate::sinks::create::{CreateIn, create};
+use crate::sinks::gravity::{SinkField, sink_gravity, sink_timestep};
 use crate::state::State;
 use crate::timing::{Pass, Timers};
 use crate::tree::Tree;
@@ -27,6 +30,12 @@ pub struct Engine {
     gacc: Vec<V3>,
     gpot: Vec<f64>,
     uhalf: Vec<f64>,
+    sphi: Vec<f64>,
+    sinkfield: SinkField,
+    sink_vhalf: Vec<V3>,
+    /// Particles accreted and sinks created so far in this run.
+    pub accreted: usize,
+    pub created: usize,
     pub timers: Timers,
     /// Leading-order energy error of the last step relative to the energy scale, and the dt it
     /// was made with (for the energy-error timestep control).
@@ -178,7 +187,48 @@ impl Engine {
                 .extend((0..p.len()).map(|i| 0.5 * p.mass(i) * self.gpot[i]));
             self.timers.stop(Pass::Gravity, t);
         }
+        if ph.sinks {
+            let t = self.timers.start();
+            self.sink_forces(st, prm, g);
+            self.timers.stop(Pass::Sinks, t);
+        }
         Ok(())
+    }
+
+    /// Sink–gas and sink–sink gravity: added to the gas accelerations, potential and `poten`;
+    /// the sinks' own accelerations go to `derived.sink_acc`.
+    fn sink_forces(&mut self, st: &mut State, prm: &Params, g: f64) {
+        let n = st.parts.len();
+        let d = &mut st.derived;
+        self.sphi.clear();
+        self.sphi.resize(n, 0.0);
+        sink_gravity(
+            &st.parts,
+            &st.sinks,
+            g,
+            prm.h_soft_sinksink,
+            &mut d.acc,
+            &mut self.sphi,
+            &mut self.sinkfield,
+        );
+        d.phi.clear();
+        if self.gpot.len() == n && st.gravity {
+            d.phi
+                .extend(self.gpot.iter().zip(&self.sphi).map(|(a, b)| a + b));
+        } else {
+            d.phi.extend_from_slice(&self.sphi);
+        }
+        if d.poten.len() != n {
+            d.poten.clear();
+            d.poten.resize(n, 0.0);
+        }
+        let p = &st.parts;
+        for i in 0..n {
+            d.poten[i] += p.mass(i) * self.sphi[i];
+        }
+        d.sink_acc.clone_from(&self.sinkfield.acc);
+        d.sink_fss.clone_from(&self.sinkfield.fss);
+        d.epot_ss = self.sinkfield.epot_ss;
     }
 
     /// The next timestep: min over moving particles of the Courant and force criteria
@@ -231,6 +281,17 @@ impl Engine {
                 best
             })
             .unwrap_or((f64::INFINITY, 0, "none"))
+            .min_by_sink(if st.sinks.is_empty() {
+                f64::INFINITY
+            } else {
+                sink_timestep(
+                    &st.sinks,
+                    &self.sinkfield,
+                    st.units.g_code(),
+                    prm.h_soft_sinksink,
+                    prm.c_force,
+                )
+            })
     }
 
     /// Advance the state by dt (derivatives must be current on entry and are current on exit).
@@ -275,8 +336,41 @@ impl Engine {
                     *u = *uh + d.dudt[i] * hdt;
                 });
         }
+        // sinks: the same kick, drift and prediction
+        self.sink_vhalf.clear();
+        for (k, s) in st.sinks.iter_mut().enumerate() {
+            let a = st
+                .derived
+                .sink_acc
+                .get(k)
+                .copied()
+                .unwrap_or_else(V3::zeros);
+            let vh = s.vel + a * hdt;
+            s.pos += vh * dt;
+            s.vel = vh + a * hdt;
+            self.sink_vhalf.push(vh);
+        }
         st.time += dt;
         self.timers.stop(Pass::Integrate, t);
+        if !st.sinks.is_empty() {
+            // accrete at the drifted positions, before the forces there are computed, so the
+            // forces and the merge see the same particles (momentum then stays conserved)
+            let t = self.timers.start();
+            self.tree.refit(&st.parts.pos, &st.parts.h);
+            self.accreted += accrete(
+                &mut st.parts,
+                &mut st.sinks,
+                MergeVel {
+                    gas_vh: &self.vhalf,
+                    sink_vh: &mut self.sink_vhalf,
+                },
+                &self.tree,
+                &st.domain,
+                st.units.g_code(),
+                &ph.sink,
+            );
+            self.timers.stop(Pass::Sinks, t);
+        }
         self.derivs(st, prm, ph, dt)?;
         // correct with the new accelerations
         let t = self.timers.start();
@@ -294,6 +388,18 @@ impl Engine {
                 }
             });
         }
+        for (k, s) in st.sinks.iter_mut().enumerate() {
+            s.vel = self.sink_vhalf[k] + d.sink_acc[k] * hdt;
+        }
+        if ph.sinks && ph.sink.create && st.gravity {
+            let t = self.timers.start();
+            let made = self.try_create(st, ph);
+            self.timers.stop(Pass::Sinks, t);
+            if made {
+                // the new sink and its vanished particles: derivatives afresh
+                self.derivs(st, prm, ph, dt)?;
+            }
+        }
         if ph.energy {
             let e = crate::energies::totals(st);
             let scale = (e.ekin + e.etherm + e.epot.abs()).max(1e-300);
@@ -302,6 +408,50 @@ impl Engine {
         }
         self.timers.stop(Pass::Integrate, t);
         check_finite(st)
+    }
+}
+
+impl Engine {
+    /// One attempt at sink creation with the current derivatives; true if a sink formed.
+    fn try_create(&mut self, st: &mut State, ph: &Physics) -> bool {
+        let n = st.parts.len();
+        let d = &st.derived;
+        let utherm: Vec<f64> = if ph.energy {
+            st.parts.u.clone()
+        } else {
+            (0..n).map(|i| 1.5 * d.pressure[i] / d.rho[i]).collect()
+        };
+        let cin = CreateIn {
+            rho: &d.rho,
+            divv: &d.divv,
+            phi: &d.phi,
+            utherm: &utherm,
+        };
+        let made = create(
+            &mut st.parts,
+            &cin,
+            &mut st.sinks,
+            &self.tree,
+            &st.domain,
+            st.units.g_code(),
+            &ph.sink,
+            st.time,
+        );
+        if made.is_some() {
+            self.created += 1;
+        }
+        made.is_some()
+    }
+}
+
+trait MinBySink {
+    fn min_by_sink(self, dts: f64) -> Self;
+}
+
+impl MinBySink for (f64, usize, &'static str) {
+    /// The sink criterion, when it is the smaller (index 0: it is not a gas particle's).
+    fn min_by_sink(self, dts: f64) -> Self {
+        if dts < self.0 { (dts, 0, "sink") } else { self }
     }
 }
 

@@ -8,22 +8,24 @@ pub enum Pass {
     Density,
     Force,
     Gravity,
+    Sinks,
     Integrate,
     Output,
 }
 
-pub const PASSES: [(Pass, &str); 6] = [
+pub const PASSES: [(Pass, &str); 7] = [
     (Pass::Tree, "tree"),
     (Pass::Density, "density"),
     (Pass::Force, "force"),
     (Pass::Gravity, "gravity"),
+    (Pass::Sinks, "sinks"),
     (Pass::Integrate, "integrate"),
     (Pass::Output, "output"),
 ];
 
 #[derive(Clone, Debug, Default)]
 pub struct Timers {
-    secs: [f64; 6],
+    secs: [f64; 7],
 }
 
 impl Timers {

@@ -1,8 +1,10 @@
 //! `sph setup`: the scene registry, and writing `<prefix>.setup`, `<prefix>.in` and
 //! `<prefix>_00000.tmp` (as phantomsetup does).
 
+pub mod cloud;
 pub mod evrard;
 pub mod lattice;
+pub mod r2sphere;
 pub mod scene;
 pub mod sedov;
 pub mod shock_tube;
@@ -49,6 +51,18 @@ pub const SCENES: &[Scene] = &[
         summary: "Evrard collapse: adiabatic self-gravitating sphere, rho ~ 1/r, M = R = G = 1, u = 0.05",
         template: include_str!("../../setups/evrard.toml"),
         build: evrard::build,
+    },
+    Scene {
+        name: "r2sphere",
+        summary: "the lab's collapsing 2 Msun, 0.05 pc, 10 K cloud with rho ~ r^-2 (sinks form; optional rotation)",
+        template: include_str!("../../setups/r2sphere.toml"),
+        build: r2sphere::build,
+    },
+    Scene {
+        name: "shu",
+        summary: "Shu's singular isothermal sphere with a central seed sink: accretes at 0.975 cs^3/G",
+        template: include_str!("../../setups/shu.toml"),
+        build: r2sphere::build,
     },
 ];
 

@@ -2,7 +2,7 @@
 //! and h_max after particles move, and neighbour-candidate queries that know about periodic axes.
 
 mod build;
-mod query;
+pub mod query;
 
 pub use build::{LEAF_SIZE, Node, Tree};
 pub use query::{box_gap2, candidates, point_box_gap2};

@@ -1,0 +1,122 @@
+//! What a user must check before a star-formation run, computed by `sph setup` for the cloud
+//! scenes: mass, radius, mean density, free-fall time, sound speed, Jeans mass, the energy
+//! ratios α = E_therm/|E_grav| and β = E_rot/|E_grav|, and a suggested tmax.
+
+use crate::particles::{Particles, V3};
+use crate::units::{ATOMIC_MASS_UNIT, GG, KBOLTZ, PC, SOLARM, Units, YEAR};
+
+/// Gravitational energy (code units, G = 1) of a sphere of mass M and radius R whose enclosed
+/// mass fraction is `mfrac(r/R)`: E = −G M²/R ∫₀¹ f(x)/x df.
+pub fn egrav_profile(mass: f64, radius: f64, g: f64, mfrac: impl Fn(f64) -> f64) -> f64 {
+    let n = 20000;
+    let mut e = 0.0;
+    let mut f0 = 0.0;
+    for k in 1..=n {
+        let x = k as f64 / n as f64;
+        let xm = (k as f64 - 0.5) / n as f64;
+        let f1 = mfrac(x);
+        e += mfrac(xm) / xm * (f1 - f0);
+        f0 = f1;
+    }
+    -g * mass * mass / radius * e
+}
+
+/// Free-fall time √(3π / (32 G ρ)), in the units of G and ρ.
+pub fn free_fall_time(g: f64, rho: f64) -> f64 {
+    (3.0 * std::f64::consts::PI / (32.0 * g * rho)).sqrt()
+}
+
+/// Jeans mass M_J = 5.46 (k T/(G μ m_u))^{3/2} ρ^{-1/2} in grams for ρ in g cm⁻³.
+pub fn jeans_mass_cgs(t_kelvin: f64, mu: f64, rho_cgs: f64) -> f64 {
+    5.46 * (KBOLTZ * t_kelvin / (GG * mu * ATOMIC_MASS_UNIT)).powf(1.5) / rho_cgs.sqrt()
+}
+
+/// Rotational energy Σ ½ m |v_φ|² about the total angular-momentum axis through the centre
+/// of mass (equal to ½ m|v|² of solid-body rotation).
+pub fn erot(p: &Particles) -> f64 {
+    let (mut m, mut xc, mut vc) = (0.0, V3::zeros(), V3::zeros());
+    for i in 0..p.len() {
+        m += p.mass(i);
+        xc += p.pos[i] * p.mass(i);
+        vc += p.vel[i] * p.mass(i);
+    }
+    xc /= m;
+    vc /= m;
+    let mut l = V3::zeros();
+    for i in 0..p.len() {
+        l += (p.pos[i] - xc).cross(&(p.vel[i] - vc)) * p.mass(i);
+    }
+    if l.norm() == 0.0 {
+        return 0.0;
+    }
+    let axis = l / l.norm();
+    let mut e = 0.0;
+    for i in 0..p.len() {
+        let dx = p.pos[i] - xc;
+        let rperp = dx - axis * dx.dot(&axis);
+        let r2 = rperp.norm_squared();
+        if r2 > 0.0 {
+            let vphi = axis.cross(&rperp).dot(&(p.vel[i] - vc)) / r2.sqrt();
+            e += 0.5 * p.mass(i) * vphi * vphi;
+        }
+    }
+    e
+}
+
+/// The report lines. `egrav` and `ekin_turb` in code units; `cs2` code units.
+#[allow(clippy::too_many_arguments)]
+pub fn report(
+    p: &Particles,
+    units: &Units,
+    radius: f64,
+    t_kelvin: f64,
+    mu: f64,
+    cs2: f64,
+    egrav: f64,
+    ekin: f64,
+) -> (Vec<String>, f64) {
+    let mass: f64 = (0..p.len()).map(|i| p.mass(i)).sum();
+    let vol = 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
+    let rho = mass / vol;
+    let rho_cgs = rho * units.unit_density();
+    let g = units.g_code();
+    let tff = free_fall_time(g, rho);
+    let yr = units.utime / YEAR;
+    let etherm = 1.5 * mass * cs2;
+    let er = erot(p);
+    let alpha = etherm / egrav.abs();
+    let beta = er / egrav.abs();
+    let mj = jeans_mass_cgs(t_kelvin, mu, rho_cgs) / SOLARM;
+    let cs = cs2.sqrt() * units.unit_velocity();
+    let lines = vec![
+        format!(
+            "particles: {}, particle mass {:.4e} Msun",
+            p.len(),
+            p.massoftype[0] * units.umass / SOLARM
+        ),
+        format!(
+            "total mass {:.4} Msun, radius {:.4} pc = {:.1} au",
+            mass * units.umass / SOLARM,
+            radius * units.udist / PC,
+            radius
+        ),
+        format!("mean density {rho_cgs:.4e} g/cm^3 ({rho:.4e} code units)"),
+        format!(
+            "free-fall time of the mean density {:.4e} yr ({tff:.4e} code units)",
+            tff * yr
+        ),
+        format!(
+            "isothermal sound speed {:.4e} cm/s (T = {t_kelvin} K, mu = {mu})",
+            cs
+        ),
+        format!(
+            "Jeans mass at the mean density {mj:.4} Msun ({:.2} Jeans masses in the cloud)",
+            mass * units.umass / SOLARM / mj
+        ),
+        format!(
+            "alpha = E_therm/|E_grav| = {alpha:.4}, beta = E_rot/|E_grav| = {beta:.4e}, E_kin/|E_grav| = {:.4e}",
+            ekin / egrav.abs()
+        ),
+    ];
+    (lines, tff)
+}
