@@ -244,3 +244,124 @@ print(repr(float(df["etot"].iloc[-1])), repr(float(df["time"].iloc[-1])))
     assert_eq!(last[0], row[k]);
     assert_eq!(last[1], row[0]);
 }
+
+/// A dump holding a sink: the `shu` scene's initial state (a seed sink at the centre).
+fn sink_dump(name: &str) -> (PathBuf, PathBuf) {
+    let dir = common::scratch(name);
+    common::setup_scene(&dir, "shu", "sh", &[("n_particles", "2000")]);
+    let tmp = dir.join("rd");
+    std::fs::create_dir_all(&tmp).unwrap();
+    std::os::unix::fs::symlink(dir.join("sh_00000.tmp"), tmp.join("d00000")).unwrap();
+    (dir, tmp)
+}
+
+#[test]
+fn splash_reads_and_renders_a_dump_with_a_sink() {
+    if Command::new("splash").arg("--version").output().is_err() && !need("splash") {
+        return;
+    }
+    let (_dir, tmp) = sink_dump("splash-sink");
+    let run = |args: &[&str]| {
+        let out = Command::new("timeout")
+            .arg("120")
+            .arg("splash")
+            .args(args)
+            .current_dir(&tmp)
+            .stdin(std::process::Stdio::null())
+            .output()
+            .unwrap();
+        let log = format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(out.status.success(), "splash failed: {log}");
+        assert!(
+            !log.contains("ERROR") && !log.contains("END OF FILE"),
+            "{log}"
+        );
+        log
+    };
+    let log = run(&["-f", "phantom", "to", "csv", "--codeunits", "d00000"]);
+    assert!(
+        log.contains("n(sink) =    1") || log.contains("n(sink) = 1"),
+        "splash does not see the sink: {log}"
+    );
+    let csv = std::fs::read_to_string(tmp.join("d00000.csv")).unwrap();
+    let last = csv.lines().last().unwrap();
+    let cols: Vec<f64> = last
+        .split(',')
+        .map(|x| x.trim().parse().unwrap_or(f64::NAN))
+        .collect();
+    // the sink row: at the origin, itype 3 (splash's sink type) last
+    assert_eq!(
+        *cols.last().unwrap(),
+        3.0,
+        "last row is not the sink: {last}"
+    );
+    assert!(cols[0].abs() < 1e-12 && cols[1].abs() < 1e-12);
+    // a column-density render with the sink drawn: log colour bar with fixed limits (the
+    // automatic log limits of Splash 3.6.0 are broken; see the Splash doc)
+    std::fs::write(
+        tmp.join("r.defaults"),
+        "&dataopts /\n&plotopts /\n&pageopts\n iadapt=F,\n/\n&renderopts /\n&vectoropts /\n\
+         &xsecrotopts /\n&powerspecopts /\n&exactopts /\n&exactparams /\n&multi\n itrans(6)=1,\n/\n",
+    )
+    .unwrap();
+    std::fs::write(
+        tmp.join("r.limits"),
+        "-2000 2000\n-2000 2000\n-2000 2000\n0 1\n0 1\n1e-8 1e-4\n",
+    )
+    .unwrap();
+    run(&[
+        "-f",
+        "phantom",
+        "-p",
+        "r",
+        "--codeunits",
+        "-x",
+        "1",
+        "-y",
+        "2",
+        "-r",
+        "6",
+        "-dev",
+        "frame.png/png",
+        "d00000",
+    ]);
+    let png = std::fs::metadata(tmp.join("frame.png")).unwrap();
+    assert!(png.len() > 10_000, "render is only {} bytes", png.len());
+}
+
+#[test]
+fn sarracen_reads_our_sink_table() {
+    let Some(py) = python() else {
+        need("python with sarracen");
+        return;
+    };
+    let (dir, _tmp) = sink_dump("sarracen-sink");
+    let dump = dir.join("sh_00000.tmp");
+    let st = read_state(&dump).unwrap();
+    let script = r#"
+import sys, warnings; warnings.simplefilter("ignore"); import sarracen
+res = sarracen.read_phantom(sys.argv[1])
+gas, sinks = res[0], res[1]
+print(len(gas), len(sinks), repr(float(sinks["m"].iloc[0])), repr(float(sinks["h"].iloc[0])), repr(float(sinks["x"].iloc[0])))
+"#;
+    let out = Command::new(py)
+        .args(["-c", script, dump.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "sarracen failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let so = String::from_utf8_lossy(&out.stdout);
+    let v: Vec<&str> = so.split_whitespace().collect();
+    assert_eq!(v[0].parse::<usize>().unwrap(), st.parts.len());
+    assert_eq!(v[1], "1");
+    assert_eq!(v[2].parse::<f64>().unwrap(), st.sinks[0].mass);
+    assert_eq!(v[3].parse::<f64>().unwrap(), st.sinks[0].h_acc);
+    assert_eq!(v[4].parse::<f64>().unwrap(), st.sinks[0].pos[0]);
+}

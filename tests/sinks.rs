@@ -1,0 +1,125 @@
+//! Sink particles on the main job: a small r2sphere collapse forms a sink that grows, with mass
+//! conserved exactly and the same result on 1 and 2 threads; Phantom's own dump holding a sink
+//! and accreted particles runs on.
+
+mod common;
+use sph::io::snapshot::read_state;
+use sph::state::State;
+
+fn total_mass(st: &State) -> f64 {
+    let p = &st.parts;
+    let gas: f64 = (0..p.len())
+        .filter(|&i| p.h[i] > 0.0)
+        .map(|i| p.mass(i))
+        .sum();
+    gas + st.sinks.iter().map(|s| s.mass).sum::<f64>()
+}
+
+/// N ≈ 2 500 isothermal r2sphere to 6.5 kyr. At N ≈ 33k Phantom's sink forms at 1.49 kyr (and
+/// ours at N = 6 000 at 2.3 kyr); coarser resolution resolves the collapse later, so at this N
+/// we expect formation between 1.5 and 5 kyr.
+#[test]
+fn small_r2sphere_forms_a_growing_sink_on_any_thread_count() {
+    let over = [
+        ("n_particles", "2500"),
+        ("tmax_tff", "0.05"),
+        ("dtmax_tff", "0.025"),
+    ];
+    let (d2, ev2) = common::run_on_threads(2, "r2sphere", "cl", &over);
+    let (d1, ev1) = common::run_on_threads(1, "r2sphere", "cl", &over);
+    assert_eq!(ev1, ev2, ".ev differs between 1 and 2 threads");
+    assert!(d1 == d2, "final dump differs between 1 and 2 threads");
+
+    let dir =
+        std::env::temp_dir().join(format!("sph-test-r2sphere-threads2-{}", std::process::id()));
+    let sinkfile = std::fs::read_to_string(dir.join("cl01.sink")).unwrap();
+    let dir1 =
+        std::env::temp_dir().join(format!("sph-test-r2sphere-threads1-{}", std::process::id()));
+    assert_eq!(
+        sinkfile,
+        std::fs::read_to_string(dir1.join("cl01.sink")).unwrap(),
+        ".sink differs between 1 and 2 threads"
+    );
+    let rows = sph::sinks::output::read(&dir.join("cl01.sink")).unwrap();
+    assert!(!rows.is_empty(), "no sink formed");
+    let yr =
+        sph::units::Units::with_g_one(sph::units::AU, sph::units::SOLARM).utime / sph::units::YEAR;
+    let t_form = rows[0].1[0] * yr;
+    eprintln!(
+        "sink formed at {:.3} kyr with {:.4e} Msun; {:.4e} Msun at {:.3} kyr ({} lines)",
+        t_form / 1e3,
+        rows[0].1[4],
+        rows.last().unwrap().1[4],
+        rows.last().unwrap().1[0] * yr / 1e3,
+        rows.len()
+    );
+    assert!(
+        (1.5e3..5e3).contains(&t_form),
+        "sink formed at {t_form:.0} yr"
+    );
+    for w in rows.windows(2) {
+        assert!(
+            w[1].1[4] >= w[0].1[4],
+            "sink mass fell: {:?} -> {:?}",
+            w[0].1,
+            w[1].1
+        );
+    }
+    assert!(
+        rows.last().unwrap().1[4] > 2.0 * rows[0].1[4],
+        "the sink hardly grew"
+    );
+
+    let dumps: Vec<_> = (0..=2).map(|k| dir.join(format!("cl_{k:05}"))).collect();
+    let m0 = total_mass(&read_state(&dumps[0]).unwrap());
+    let last = read_state(&dumps[2]).unwrap();
+    let m1 = total_mass(&last);
+    assert_eq!(last.sinks.len(), 1);
+    assert!(((m1 - m0) / m0).abs() <= 1e-14, "total mass {m0} -> {m1}");
+    // the sink's mass is the particles it took
+    let accreted = last.parts.h.iter().filter(|&&h| h < 0.0).count() as f64;
+    let ms = last.sinks[0].mass;
+    assert!((ms - accreted * last.parts.massoftype[0]).abs() <= 1e-12 * ms);
+}
+
+/// Phantom's dump 8 of its r2sphere run (one sink of 0.1157 Msun, 1 897 accreted particles)
+/// with its own `.in` runs on: the sink keeps accreting and mass is conserved.
+#[test]
+fn phantom_dump_with_a_sink_runs_on() {
+    let Some(r) = common::reference_dir() else {
+        return;
+    };
+    let dir = common::scratch("phantom-sink");
+    std::fs::copy(
+        r.join("r2sphere_n30k_dump00008_sink"),
+        dir.join("r2sphere_00008"),
+    )
+    .unwrap();
+    let text = std::fs::read_to_string(r.join("r2sphere_n30k_after_run.in"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let k = l.split('=').next().unwrap_or("").trim();
+            match k {
+                "dumpfile" => "dumpfile = r2sphere_00008".to_string(),
+                "nmax" => "nmax = 10".to_string(),
+                _ => l.to_string(),
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let inp = dir.join("r2sphere.in");
+    std::fs::write(&inp, text).unwrap();
+    let start = read_state(&dir.join("r2sphere_00008")).unwrap();
+    assert_eq!(start.sinks.len(), 1);
+    let s = sph::simulation::run(&inp, &common::quiet()).unwrap();
+    assert_eq!(s.steps, 10);
+    let end = read_state(s.dumps.last().unwrap()).unwrap();
+    let (m0, m1) = (total_mass(&start), total_mass(&end));
+    assert!(((m1 - m0) / m0).abs() <= 1e-13, "total mass {m0} -> {m1}");
+    assert!(end.sinks[0].mass >= start.sinks[0].mass);
+    eprintln!(
+        "Phantom's sink: {:.6e} -> {:.6e} Msun in 10 steps (t {:.1} -> {:.1})",
+        start.sinks[0].mass, end.sinks[0].mass, start.time, end.time
+    );
+}
