@@ -31,8 +31,9 @@ pub fn jeans_mass_cgs(t_kelvin: f64, mu: f64, rho_cgs: f64) -> f64 {
     5.46 * (KBOLTZ * t_kelvin / (GG * mu * ATOMIC_MASS_UNIT)).powf(1.5) / rho_cgs.sqrt()
 }
 
-/// Rotational energy Σ ½ m |v_φ|² about the total angular-momentum axis through the centre
-/// of mass (equal to ½ m|v|² of solid-body rotation).
+/// Rotational energy L²/(2I) of the net rotation: L the angular momentum about the centre of
+/// mass, I the moment of inertia about its axis (for solid-body rotation this is Σ ½ m v²; for
+/// turbulence it counts only the net spin, not the random motions).
 pub fn erot(p: &Particles) -> f64 {
     let (mut m, mut xc, mut vc) = (0.0, V3::zeros(), V3::zeros());
     for i in 0..p.len() {
@@ -50,17 +51,13 @@ pub fn erot(p: &Particles) -> f64 {
         return 0.0;
     }
     let axis = l / l.norm();
-    let mut e = 0.0;
+    let mut inertia = 0.0;
     for i in 0..p.len() {
         let dx = p.pos[i] - xc;
         let rperp = dx - axis * dx.dot(&axis);
-        let r2 = rperp.norm_squared();
-        if r2 > 0.0 {
-            let vphi = axis.cross(&rperp).dot(&(p.vel[i] - vc)) / r2.sqrt();
-            e += 0.5 * p.mass(i) * vphi * vphi;
-        }
+        inertia += p.mass(i) * rperp.norm_squared();
     }
-    e
+    l.norm_squared() / (2.0 * inertia)
 }
 
 /// The report lines. `egrav` and `ekin_turb` in code units; `cs2` code units.
@@ -106,7 +103,7 @@ pub fn report(
             tff * yr
         ),
         format!(
-            "isothermal sound speed {:.4e} cm/s (T = {t_kelvin} K, mu = {mu})",
+            "isothermal sound speed {:.4e} cm/s (T = {t_kelvin:.3} K, mu = {mu})",
             cs
         ),
         format!(
@@ -119,4 +116,71 @@ pub fn report(
         ),
     ];
     (lines, tff)
+}
+
+/// Runtime parameters of a star-formation scene: G = 1 units, cubic kernel, h_fact 1.2, global
+/// timestep, sinks on (keys as the `.in` of Phantom's reference r2sphere run).
+pub fn run_params(
+    sp: &super::scene::SceneParams,
+    tff: f64,
+    ieos: i64,
+    mu: f64,
+) -> crate::error::Result<crate::params::Params> {
+    let mut prm = crate::params::Params {
+        tmax: sp.positive("tmax_tff")? * tff,
+        dtmax: sp.positive("dtmax_tff")? * tff,
+        hfact: 1.2,
+        nfulldump: 1,
+        ieos,
+        mu,
+        drhocrit: 0.0,
+        rhocrit: [0.0, 1e-13, 1e-10, 1e-3, 1e-1],
+        gammas: [1.4, 1.1, 5.0 / 3.0, 1.1],
+        icreate_sinks: 1,
+        rho_crit_cgs: sp.positive("rho_crit")?,
+        r_crit: sp.positive("r_crit_au")?,
+        h_acc: sp.positive("h_acc_au")?,
+        f_acc: sp.real_in("f_acc", 1e-3, 1.0)?,
+        ..crate::params::Params::default()
+    };
+    prm.calc_erot = true;
+    Ok(prm)
+}
+
+/// The EOS of a cloud scene: isothermal at c_s², or Phantom's barotropic EOS (ieos 8, γ = 1.4
+/// above 1e-13 g cm⁻³, 1.1 above 1e-10, 5/3 above 1e-3) built on it. Returns (EOS, ieos).
+pub fn eos_of(name: &str, cs2: f64, units: &Units) -> (crate::eos::Eos, i64) {
+    use crate::eos::{Barotropic, Eos};
+    if name == "barotropic" {
+        let ud = units.unit_density();
+        (
+            Eos::Barotropic(Barotropic::new(
+                cs2,
+                [1e-13 / ud, 1e-10 / ud, 1e-3 / ud, 1e-1 / ud],
+                [1.4, 1.1, 5.0 / 3.0, 1.1],
+            )),
+            8,
+        )
+    } else {
+        (Eos::Isothermal { cs2 }, 1)
+    }
+}
+
+/// Suggested-tmax line for the report.
+pub fn tmax_line(prm: &crate::params::Params, units: &Units, tff: f64) -> String {
+    let yr = units.utime / YEAR;
+    format!(
+        "suggested tmax: {:.6e} code units = {:.4} kyr ({:.3} t_ff); dumps every {:.4} kyr",
+        prm.tmax,
+        prm.tmax * yr / 1e3,
+        prm.tmax / tff,
+        prm.dtmax * yr / 1e3
+    )
+}
+
+/// A standard normal deviate (Box–Muller) from the scene's generator.
+pub fn gaussian(rng: &mut super::sphere::XorShift) -> f64 {
+    let u1 = rng.next_f64().max(1e-300);
+    let u2 = rng.next_f64();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }

@@ -1,7 +1,9 @@
 //! `sph setup`: the scene registry, and writing `<prefix>.setup`, `<prefix>.in` and
 //! `<prefix>_00000.tmp` (as phantomsetup does).
 
+pub mod boss_bodenheimer;
 pub mod cloud;
+pub mod cluster;
 pub mod evrard;
 pub mod lattice;
 pub mod r2sphere;
@@ -9,6 +11,7 @@ pub mod scene;
 pub mod sedov;
 pub mod shock_tube;
 pub mod sphere;
+pub mod turbulence;
 
 use crate::error::{Error, Result};
 use crate::io::atomic;
@@ -63,6 +66,18 @@ pub const SCENES: &[Scene] = &[
         summary: "Shu's singular isothermal sphere with a central seed sink: accretes at 0.975 cs^3/G",
         template: include_str!("../../setups/shu.toml"),
         build: r2sphere::build,
+    },
+    Scene {
+        name: "cluster",
+        summary: "uniform isothermal cloud with a turbulent P(k) ~ k^-4 velocity field at a given virial ratio",
+        template: include_str!("../../setups/cluster.toml"),
+        build: cluster::build,
+    },
+    Scene {
+        name: "boss-bodenheimer",
+        summary: "Boss & Bodenheimer's rotating cloud with a 10% m = 2 perturbation: fragments into sinks",
+        template: include_str!("../../setups/boss-bodenheimer.toml"),
+        build: boss_bodenheimer::build,
     },
 ];
 

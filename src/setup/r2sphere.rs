@@ -5,17 +5,15 @@
 //! Msun, G = 1 (as Phantom's star-formation setups).
 
 use super::SetupOut;
-use super::cloud::{egrav_profile, report};
+use super::cloud::{egrav_profile, eos_of, report, run_params, tmax_line};
 use super::scene::SceneParams;
 use super::sphere::{lattice_ball, stretch_map};
 use crate::boundary::Domain;
-use crate::eos::{Barotropic, Eos};
 use crate::error::{Error, Result};
-use crate::params::Params;
 use crate::particles::{IGAS, Particles, Sink, V3};
 use crate::simulation::cs2_code;
 use crate::state::State;
-use crate::units::{AU, GG, PC, SOLARM, Units, YEAR};
+use crate::units::{AU, PC, SOLARM, Units, YEAR};
 
 pub const HFACT: f64 = 1.2;
 
@@ -68,9 +66,6 @@ pub fn build(sp: &SceneParams) -> Result<SetupOut> {
     let omega = sp.f64("angvel") * units.utime;
     let eos_name = sp.choice("eos", &["isothermal", "barotropic"])?;
     let h_acc = sp.positive("h_acc_au")?;
-    let r_crit = sp.positive("r_crit_au")?;
-    let f_acc = sp.real_in("f_acc", 1e-3, 1.0)?;
-    let rho_crit = sp.positive("rho_crit")?;
     let m_seed = sp.real_in("M_seed", 0.0, 1e3)?;
     if m_seed >= mass {
         return Err(Error::Input(format!(
@@ -104,17 +99,7 @@ pub fn build(sp: &SceneParams) -> Result<SetupOut> {
         let v = V3::new(-omega * x[1], omega * x[0], 0.0);
         parts.push(x, v, HFACT * (m / rho).cbrt(), IGAS);
     }
-    let eos = match eos_name.as_str() {
-        "isothermal" => Eos::Isothermal { cs2 },
-        _ => {
-            let ud = units.unit_density();
-            Eos::Barotropic(Barotropic::new(
-                cs2,
-                [1e-13 / ud, 1e-10 / ud, 1e-3 / ud, 1e-1 / ud],
-                [1.4, 1.1, 5.0 / 3.0, 1.1],
-            ))
-        }
-    };
+    let (eos, ieos) = eos_of(&eos_name, cs2, &units);
     let mut st = State::new(parts, Domain::open(), units, eos, HFACT);
     st.gravity = true;
     let vol = 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
@@ -134,8 +119,7 @@ pub fn build(sp: &SceneParams) -> Result<SetupOut> {
         .map(|i| 0.5 * m * st.parts.vel[i].norm_squared())
         .sum();
     let (mut lines, tff) = report(&st.parts, &st.units, radius, t_k, mu, cs2, egrav, ekin);
-    let tmax = sp.positive("tmax_tff")? * tff;
-    let dtmax = sp.positive("dtmax_tff")? * tff;
+    let prm = run_params(sp, tff, ieos, mu)?;
     let yr = units.utime / YEAR;
     let msis = 2.0 * cs2 * radius / g;
     lines.push(format!(
@@ -146,32 +130,7 @@ pub fn build(sp: &SceneParams) -> Result<SetupOut> {
     if m_seed > 0.0 {
         lines.push(format!("seed sink of {m_seed} Msun at the centre"));
     }
-    lines.push(format!(
-        "suggested tmax: {tmax:.6e} code units = {:.4} kyr ({} t_ff); dumps every {:.4} kyr",
-        tmax * yr / 1e3,
-        sp.f64("tmax_tff"),
-        dtmax * yr / 1e3
-    ));
-    let _ = GG;
-
-    let mut prm = Params {
-        tmax,
-        dtmax,
-        hfact: HFACT,
-        nfulldump: 1,
-        ieos: if eos_name == "isothermal" { 1 } else { 8 },
-        mu,
-        drhocrit: 0.0,
-        rhocrit: [0.0, 1e-13, 1e-10, 1e-3, 1e-1],
-        gammas: [1.4, 1.1, 5.0 / 3.0, 1.1],
-        icreate_sinks: 1,
-        rho_crit_cgs: rho_crit,
-        r_crit,
-        h_acc,
-        f_acc,
-        ..Params::default()
-    };
-    prm.calc_erot = true;
+    lines.push(tmax_line(&prm, &units, tff));
     Ok(SetupOut {
         state: st,
         params: prm,

@@ -1,0 +1,174 @@
+//! The star-formation scenes: what `sph setup` builds and reports, against Phantom's setup of the
+//! same cloud and the analytic energy ratios.
+
+mod common;
+use sph::io::snapshot::read_state;
+use sph::setup::cloud::erot;
+use sph::state::State;
+
+fn setup(scene: &str, over: &[(&str, &str)]) -> (State, Vec<String>, std::path::PathBuf) {
+    let dir = common::scratch(&format!("scene-{scene}-{}", over.len()));
+    let sc = sph::setup::find(scene).unwrap();
+    let mut text = String::new();
+    for line in sc.template.lines() {
+        let key = line.split('=').next().unwrap_or("").trim();
+        match over.iter().find(|(k, _)| *k == key) {
+            Some((k, v)) if !line.trim_start().starts_with('#') => text += &format!("{k} = {v}\n"),
+            _ => text += &format!("{line}\n"),
+        }
+    }
+    std::fs::write(dir.join("s.setup"), text).unwrap();
+    let f = sph::setup::run_setup(scene, &dir.join("s")).unwrap();
+    (read_state(&f.dump).unwrap(), f.report, dir)
+}
+
+fn gravitational_energy(st: &State) -> f64 {
+    let (_, phi) = sph::gravity::direct::direct(&st.parts, st.units.g_code());
+    (0..st.parts.len())
+        .map(|i| 0.5 * st.parts.mass(i) * phi[i])
+        .sum()
+}
+
+/// Phantom's phantomsetup printed for the same cloud: mean ρ 2.585e-19 g/cm³, t_ff 1.309e5 yr,
+/// c_s 1.869e4 cm/s; 2×10⁵ particles are set up in seconds (Phantom: 273 s).
+#[test]
+fn r2sphere_matches_phantoms_setup_and_reports_the_checks() {
+    let t0 = std::time::Instant::now();
+    let (st, rep, dir) = setup("r2sphere", &[("n_particles", "200000")]);
+    let secs = t0.elapsed().as_secs_f64();
+    assert!(secs < 30.0, "setup of 2e5 particles took {secs:.1} s");
+    let all = rep.join("\n");
+    for want in [
+        "total mass 2.0000 Msun",
+        "mean density 2.5852e-19 g/cm^3",
+        "free-fall time of the mean density 1.3094e5 yr",
+        "isothermal sound speed 1.8687e4 cm/s",
+        "Jeans mass",
+        "alpha = E_therm/|E_grav|",
+        "beta = E_rot/|E_grav|",
+        "suggested tmax",
+    ] {
+        assert!(all.contains(want), "report lacks '{want}':\n{all}");
+    }
+    let setup_text = std::fs::read_to_string(dir.join("s.setup")).unwrap();
+    assert!(setup_text.contains("#   free-fall time of the mean density"));
+    // the .in of a star-formation run, as Phantom's
+    let prm = sph::params::Params::read(&dir.join("s.in")).unwrap();
+    assert_eq!(prm.icreate_sinks, 1);
+    assert_eq!((prm.h_acc, prm.r_crit, prm.f_acc), (5.0, 10.0, 0.8));
+    assert!(
+        (prm.dtmax / 8226.99778 - 1.0).abs() < 1e-6,
+        "dtmax {}",
+        prm.dtmax
+    );
+    // centre of mass at the origin, particles inside R
+    let n = st.parts.len();
+    let com = st
+        .parts
+        .pos
+        .iter()
+        .fold(sph::particles::V3::zeros(), |a, x| a + x)
+        / n as f64;
+    assert!(com.norm() < 1e-9 * 10314.2, "com {com}");
+    let r_max = st.parts.pos.iter().map(|x| x.norm()).fold(0.0, f64::max);
+    assert!(r_max <= 10314.2 * (1.0 + 1e-3), "r_max {r_max}");
+    // ρ ∝ r⁻²: half the mass inside R/2
+    let inside = st
+        .parts
+        .pos
+        .iter()
+        .filter(|x| x.norm() < 0.5 * 10314.2)
+        .count();
+    assert!(
+        ((inside as f64 / n as f64) - 0.5).abs() < 0.01,
+        "{inside} of {n}"
+    );
+}
+
+/// Solid-body rotation of the ρ ∝ r⁻² cloud: β = (1/9) M R² ω² / (G M²/R) (I = 2MR²/9,
+/// E_grav = −GM²/R); α = (3/2) M c_s² / (G M²/R).
+#[test]
+fn r2sphere_energy_ratios_are_the_analytic_ones() {
+    let (st, rep, _) = setup(
+        "r2sphere",
+        &[("n_particles", "5000"), ("angvel", "1.35e-13")],
+    );
+    let g = st.units.g_code();
+    let (m, r) = (2.0, 10314.2);
+    let omega = 1.35e-13 * st.units.utime;
+    let beta = (m * r * r * omega * omega / 9.0) / (g * m * m / r);
+    let alpha = 1.5 * m * st.eos.polyk() / (g * m * m / r);
+    let eg = gravitational_energy(&st);
+    let b = erot(&st.parts) / eg.abs();
+    let a = 1.5 * m * st.eos.polyk() / eg.abs();
+    eprintln!("alpha {a:.4} (analytic {alpha:.4}), beta {b:.4e} (analytic {beta:.4e}); {rep:?}");
+    assert!((b / beta - 1.0).abs() < 0.03, "beta {b} vs {beta}");
+    assert!((a / alpha - 1.0).abs() < 0.03, "alpha {a} vs {alpha}");
+}
+
+/// Boss & Bodenheimer's cloud: α = 0.26, β = 0.16, and the m = 2 perturbation is there.
+#[test]
+fn boss_bodenheimer_has_its_energy_ratios_and_perturbation() {
+    let (st, _, _) = setup("boss-bodenheimer", &[("n_particles", "5000")]);
+    let eg = gravitational_energy(&st);
+    let m: f64 = (0..st.parts.len()).map(|i| st.parts.mass(i)).sum();
+    let a = 1.5 * m * st.eos.polyk() / eg.abs();
+    let b = erot(&st.parts) / eg.abs();
+    assert!((a - 0.26).abs() < 0.015, "alpha {a}");
+    assert!((b - 0.16).abs() < 0.01, "beta {b}");
+    // mass in |cos 2φ| > 0.5 wedges: (1 + A·(3√3/2π)) / 2 more on the bar's axis than across it
+    let (mut on, mut off) = (0usize, 0usize);
+    for x in &st.parts.pos {
+        let c = (2.0 * x[1].atan2(x[0])).cos();
+        if c > 0.5 {
+            on += 1;
+        } else if c < -0.5 {
+            off += 1;
+        }
+    }
+    let ratio = on as f64 / off as f64;
+    let k = 3.0 * 3f64.sqrt() / (2.0 * std::f64::consts::PI);
+    let expect = (1.0 + 0.1 * k) / (1.0 - 0.1 * k);
+    assert!(
+        (ratio / expect - 1.0).abs() < 0.02,
+        "ratio {ratio} vs {expect}"
+    );
+}
+
+/// The turbulent cloud: E_kin/|E_grav| as asked (E_grav = −3GM²/5R), no bulk motion, the same
+/// seed gives the same field and another seed another.
+#[test]
+fn cluster_turbulence_is_scaled_and_reproducible() {
+    let (st, _, _) = setup(
+        "cluster",
+        &[("n_particles", "3000"), ("virial_ratio", "0.5")],
+    );
+    let p = &st.parts;
+    let m: f64 = (0..p.len()).map(|i| p.mass(i)).sum();
+    let ek: f64 = (0..p.len())
+        .map(|i| 0.5 * p.mass(i) * p.vel[i].norm_squared())
+        .sum();
+    let r = 0.1875 * sph::units::PC / sph::units::AU;
+    let eg = 0.6 * st.units.g_code() * m * m / r;
+    assert!((ek / eg - 0.5).abs() < 1e-10, "virial ratio {}", ek / eg);
+    let mom = (0..p.len()).fold(sph::particles::V3::zeros(), |a, i| a + p.vel[i] * p.mass(i));
+    assert!(mom.norm() < 1e-10 * (2.0 * ek * m).sqrt());
+    let (again, _, _) = setup(
+        "cluster",
+        &[
+            ("n_particles", "3000"),
+            ("virial_ratio", "0.5"),
+            ("seed", "42"),
+        ],
+    );
+    assert_eq!(again.parts.vel, st.parts.vel);
+    let (other, _, _) = setup(
+        "cluster",
+        &[
+            ("n_particles", "3000"),
+            ("virial_ratio", "0.5"),
+            ("seed", "7"),
+        ],
+    );
+    assert_ne!(other.parts.vel, st.parts.vel);
+}
