@@ -2,6 +2,7 @@
 //! Phantom's files. See README.md for the user's view and `../shared/docs/design.md` for the
 //! design.
 
+pub mod analysis;
 pub mod boundary;
 pub mod cli;
 pub mod energies;

@@ -54,10 +54,46 @@ pub fn loglog(
     ylabel: &str,
     series: &[Series],
 ) -> Result<()> {
+    let pos = |p: &(f64, f64)| p.0 > 0.0 && p.1 > 0.0;
+    let (x0, x1, y0, y1) = bounds(path, series, pos)?;
+    draw(
+        path,
+        (title, xlabel, ylabel),
+        series,
+        pos,
+        ((x0 / 1.5)..(x1 * 1.5)).log_scale(),
+        ((y0 / 1.5)..(y1 * 1.5)).log_scale(),
+    )
+}
+
+/// A plot with linear axes of the series to `path` (PNG, 900 × 650).
+pub fn linear(
+    path: &Path,
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    series: &[Series],
+) -> Result<()> {
+    let fin = |p: &(f64, f64)| p.0.is_finite() && p.1.is_finite();
+    let (x0, x1, y0, y1) = bounds(path, series, fin)?;
+    let pad = |a: f64, b: f64| {
+        let d = (b - a).abs().max(1e-12 * a.abs().max(1.0));
+        (a - 0.05 * d, b + 0.05 * d)
+    };
+    let (x0, x1) = pad(x0, x1);
+    let (y0, y1) = pad(y0.min(0.0), y1);
+    draw(path, (title, xlabel, ylabel), series, fin, x0..x1, y0..y1)
+}
+
+fn bounds(
+    path: &Path,
+    series: &[Series],
+    keep: impl Fn(&(f64, f64)) -> bool,
+) -> Result<(f64, f64, f64, f64)> {
     let pts: Vec<(f64, f64)> = series
         .iter()
         .flat_map(|s| s.points.iter().copied())
-        .filter(|p| p.0 > 0.0 && p.1 > 0.0)
+        .filter(|p| keep(p))
         .collect();
     if pts.is_empty() {
         return Err(Error::Input(format!("{}: nothing to plot", path.display())));
@@ -69,9 +105,23 @@ pub fn loglog(
         y0 = y0.min(*y);
         y1 = y1.max(*y);
     }
-    let pad = |a: f64, b: f64| (a / 1.5, b * 1.5);
-    let (x0, x1) = pad(x0, x1);
-    let (y0, y1) = pad(y0, y1);
+    Ok((x0, x1, y0, y1))
+}
+
+fn draw<X, Y>(
+    path: &Path,
+    (title, xlabel, ylabel): (&str, &str, &str),
+    series: &[Series],
+    keep: impl Fn(&(f64, f64)) -> bool,
+    xr: X,
+    yr: Y,
+) -> Result<()>
+where
+    X: plotters::coord::ranged1d::AsRangedCoord<Value = f64>,
+    Y: plotters::coord::ranged1d::AsRangedCoord<Value = f64>,
+    X::CoordDescType: plotters::coord::ranged1d::ValueFormatter<f64>,
+    Y::CoordDescType: plotters::coord::ranged1d::ValueFormatter<f64>,
+{
     let text = font_ok();
     let err = |e: String| Error::Run(format!("{}: plotting failed: {e}", path.display()));
     let root = BitMapBackend::new(path, (900, 650)).into_drawing_area();
@@ -82,7 +132,7 @@ pub fn loglog(
         b.caption(title, ("sans-serif", 24));
     }
     let mut chart = b
-        .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+        .build_cartesian_2d(xr, yr)
         .map_err(|e| err(e.to_string()))?;
     let mut mesh = chart.configure_mesh();
     if text {
@@ -99,19 +149,14 @@ pub fn loglog(
     mesh.draw().map_err(|e| err(e.to_string()))?;
     for s in series {
         let c = RGBColor(s.color.0, s.color.1, s.color.2);
-        let data: Vec<(f64, f64)> = s
-            .points
-            .iter()
-            .copied()
-            .filter(|p| p.0 > 0.0 && p.1 > 0.0)
-            .collect();
+        let data: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| keep(p)).collect();
         if s.line {
             chart
                 .draw_series(LineSeries::new(data.clone(), c.stroke_width(2)))
                 .map_err(|e| err(e.to_string()))?;
         }
         let ann = chart
-            .draw_series(data.iter().map(|&p| Circle::new(p, 5, c.filled())))
+            .draw_series(data.iter().map(|&p| Circle::new(p, 4, c.filled())))
             .map_err(|e| err(e.to_string()))?;
         if text {
             ann.label(s.label.clone())

@@ -123,3 +123,39 @@ fn phantom_dump_with_a_sink_runs_on() {
         start.sinks[0].mass, end.sinks[0].mass, start.time, end.time
     );
 }
+
+/// The rotating lab cloud (ω = 1.35e-13 s⁻¹, barotropic, N ≈ 2 500): total angular momentum
+/// (orbital + sink spin, the `.ev` angtot) is conserved through sink formation and accretion.
+#[test]
+fn rotating_collapse_conserves_angular_momentum_through_sink_formation() {
+    let dir = common::scratch("rot");
+    let inp = common::setup_scene(
+        &dir,
+        "r2sphere",
+        "rot",
+        &[
+            ("n_particles", "2500"),
+            ("angvel", "1.35e-13"),
+            ("eos", "\"barotropic\""),
+            ("tmax_tff", "0.06"),
+            ("dtmax_tff", "0.03"),
+        ],
+    );
+    sph::simulation::run(&inp, &common::quiet()).unwrap();
+    let ev = sph::io::ev::read(&dir.join("rot01.ev")).unwrap();
+    let col = ev.labels.iter().position(|l| l == "angtot").unwrap();
+    let l0 = ev.rows[0][col];
+    let worst = ev
+        .rows
+        .iter()
+        .map(|r| (r[col] / l0 - 1.0).abs())
+        .fold(0.0, f64::max);
+    let rows = sph::sinks::output::read(&dir.join("rot01.sink")).unwrap();
+    eprintln!(
+        "angular momentum: worst relative change {worst:.2e} over {} .ev lines; sink formed at t = {:.1}",
+        ev.rows.len(),
+        rows.first().map(|r| r.1[0]).unwrap_or(f64::NAN)
+    );
+    assert!(!rows.is_empty(), "no sink formed");
+    assert!(worst <= 1e-3, "angular momentum changed by {worst}");
+}

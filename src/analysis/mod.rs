@@ -1,0 +1,3 @@
+//! Analysis of runs (ours and Phantom's): accretion rates from sink files.
+
+pub mod accretion;
