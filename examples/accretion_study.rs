@@ -20,17 +20,29 @@ use std::path::Path;
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
-    if v.is_empty() { f64::NAN } else { v[v.len() / 2] }
+    if v.is_empty() {
+        f64::NAN
+    } else {
+        v[v.len() / 2]
+    }
 }
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let mode = args.first().map(String::as_str).unwrap_or("shu").to_string();
+    let mode = args
+        .first()
+        .map(String::as_str)
+        .unwrap_or("shu")
+        .to_string();
     let ns: Vec<usize> = args[1.min(args.len())..]
         .iter()
         .filter_map(|s| s.parse().ok())
         .collect();
-    let ns = if ns.is_empty() { vec![8000, 16000, 30000] } else { ns };
+    let ns = if ns.is_empty() {
+        vec![8000, 16000, 30000]
+    } else {
+        ns
+    };
     let (scene, over): (&str, Vec<(&str, &str)>) = match mode.as_str() {
         "shu" => ("shu", vec![]),
         "lab" => ("r2sphere", vec![("eos", "\"barotropic\"")]),
@@ -49,7 +61,13 @@ fn main() {
         "N,npart,steps,wall_s,t_form_kyr,m_sink_end_msun,rate_msun_per_yr,rate_over_shu,reference,rel_error\n",
     );
     let mut series = Vec::new();
-    let colors = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189)];
+    let colors = [
+        (31, 119, 180),
+        (255, 127, 14),
+        (44, 160, 44),
+        (214, 39, 40),
+        (148, 103, 189),
+    ];
     for (k, &n) in ns.iter().enumerate() {
         let dir = out.join(format!("{mode}_N{n}"));
         let _ = std::fs::remove_dir_all(&dir);
@@ -117,7 +135,10 @@ fn main() {
             t_form / kyr,
             rate / shu,
             if mode == "lab" {
-                format!(", final mass {:+.3} vs Phantom's 0.11561", m_end / 0.11561 - 1.0)
+                format!(
+                    ", final mass {:+.3} vs Phantom's 0.11561",
+                    m_end / 0.11561 - 1.0
+                )
             } else {
                 String::new()
             }

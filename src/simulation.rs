@@ -258,7 +258,7 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
     summary.final_time = st.time;
     if !opts.quiet {
         if ph.sinks {
-            let msink: f64 = st.sinks.iter().map(|s| s.mass.max(0.0)).sum();
+            let msink: f64 = st.sinks.iter().map(|s| s.mass.max(0.0)).sum::<f64>() + 0.0;
             println!(
                 "sinks: {} ({} formed this run), total mass {:.6e}, {} particles accreted this run",
                 st.sinks.len(),

@@ -306,23 +306,48 @@ impl NearBuf {
     /// Plain 1/r² acceleration and −1/r potential at `xa` from every partner; the particle
     /// itself (and any coincident one, r = 0) contributes nothing — its softened pair term
     /// comes from the correction.
+    ///
+    /// The sum runs in `LANES` independent partial sums (partner b goes to lane b mod LANES),
+    /// added in a fixed order at the end: the compiler may not reorder one floating-point sum,
+    /// but it vectorises independent lanes, and the result stays the same for any thread count.
     #[inline]
     fn sum(&self, xa: &V3) -> ([f64; 3], f64) {
-        let (mut ax, mut ay, mut az, mut phi) = (0.0, 0.0, 0.0, 0.0);
-        for b in 0..self.m.len() {
-            let dx = xa[0] - self.x[b];
-            let dy = xa[1] - self.y[b];
-            let dz = xa[2] - self.z[b];
+        const LANES: usize = 8;
+        let n = self.m.len();
+        let full = n - n % LANES;
+        let (mut ax, mut ay, mut az, mut ph) =
+            ([0.0; LANES], [0.0; LANES], [0.0; LANES], [0.0; LANES]);
+        let mut one = |l: usize, bx: f64, by: f64, bz: f64, m: f64| {
+            let dx = xa[0] - bx;
+            let dy = xa[1] - by;
+            let dz = xa[2] - bz;
             let r2 = dx * dx + dy * dy + dz * dz;
             let rinv = if r2 > 0.0 { 1.0 / r2.sqrt() } else { 0.0 };
-            let mr = self.m[b] * rinv;
+            let mr = m * rinv;
             let f = mr * rinv * rinv;
-            ax -= f * dx;
-            ay -= f * dy;
-            az -= f * dz;
-            phi -= mr;
+            ax[l] -= f * dx;
+            ay[l] -= f * dy;
+            az[l] -= f * dz;
+            ph[l] -= mr;
+        };
+        for ((x, y), (z, m)) in self.x[..full]
+            .chunks_exact(LANES)
+            .zip(self.y[..full].chunks_exact(LANES))
+            .zip(
+                self.z[..full]
+                    .chunks_exact(LANES)
+                    .zip(self.m[..full].chunks_exact(LANES)),
+            )
+        {
+            for l in 0..LANES {
+                one(l, x[l], y[l], z[l], m[l]);
+            }
         }
-        ([ax, ay, az], phi)
+        for b in full..n {
+            one(b - full, self.x[b], self.y[b], self.z[b], self.m[b]);
+        }
+        let total = |v: [f64; LANES]| v.iter().sum::<f64>();
+        ([total(ax), total(ay), total(az)], total(ph))
     }
 }
 
