@@ -181,6 +181,12 @@ impl Engine {
                     *a += self.gacc[i];
                 }
             });
+            // the kernel-softening part of the potential, from the neighbour loop
+            if self.fout.dpot.len() == p.len() {
+                for (phi, dp) in self.gpot.iter_mut().zip(&self.fout.dpot) {
+                    *phi += dp;
+                }
+            }
             // poten = ½ m Φ, so that Σ poten is the gravitational energy (as Phantom's dumps)
             d.poten.clear();
             d.poten
