@@ -9,7 +9,6 @@ use super::cloud::{report, run_params, tmax_line};
 use super::scene::SceneParams;
 use super::sphere::lattice_ball;
 use crate::boundary::Domain;
-use crate::eos::Eos;
 use crate::error::Result;
 use crate::particles::{IGAS, Particles, V3};
 use crate::state::State;
@@ -54,7 +53,9 @@ pub fn build(sp: &SceneParams) -> Result<SetupOut> {
         let v = V3::new(-omega * x[1], omega * x[0], 0.0);
         parts.push(x, v, 1.2 * (m / rho_i).cbrt(), IGAS);
     }
-    let mut st = State::new(parts, Domain::open(), units, Eos::Isothermal { cs2 }, 1.2);
+    let eos_name = sp.choice("eos", &["isothermal", "barotropic"])?;
+    let (eos, ieos) = super::cloud::eos_of(&eos_name, cs2, &units);
+    let mut st = State::new(parts, Domain::open(), units, eos, 1.2);
     st.gravity = true;
     st.rhozero = rho;
     let g = units.g_code();
@@ -70,7 +71,7 @@ pub fn build(sp: &SceneParams) -> Result<SetupOut> {
     lines.push(format!(
         "m = 2 perturbation amplitude {amp}; Boss & Bodenheimer's alpha = 0.26, beta = 0.16"
     ));
-    let prm = run_params(sp, tff, 1, mu)?;
+    let prm = run_params(sp, tff, ieos, mu)?;
     lines.push(tmax_line(&prm, &units, tff));
     Ok(SetupOut {
         state: st,
