@@ -54,6 +54,35 @@ pub enum Command {
         /// A Phantom dump (ours or Phantom's own).
         dump: PathBuf,
     },
+    /// Analyses of a dump (ours or Phantom's).
+    #[command(subcommand)]
+    Analyse(Analyse),
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Analyse {
+    /// Discs around sinks: gas rotation v_phi against Keplerian v_K = sqrt(G M(<r)/r).
+    ///
+    /// For each sink: the plane normal to the angular momentum of the gas within --rmax of it
+    /// (relative to the sink), the mass-weighted v_phi of the gas within |z| < --thick R in
+    /// --nbins radial bins, v_K from the sink plus the gas inside r, the rotationally supported
+    /// region (v_phi >= 0.8 v_K), its radius, mass and mean |v_phi/v_K - 1|. Writes
+    /// <out>_disc<k>.csv and .png.
+    Disc {
+        dump: PathBuf,
+        /// Outer radius of the analysis [au].
+        #[arg(long, default_value_t = 200.0)]
+        rmax: f64,
+        /// Radial bins.
+        #[arg(long, default_value_t = 20)]
+        nbins: usize,
+        /// Half-thickness of the disc slab as a fraction of R.
+        #[arg(long, default_value_t = 0.3)]
+        thick: f64,
+        /// Output prefix (default: the dump's name).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
 }
 
 pub fn main_with(cli: Cli) -> Result<()> {
@@ -117,6 +146,26 @@ pub fn main_with(cli: Cli) -> Result<()> {
         }
         Command::Info { dump } => {
             print!("{}", crate::info::info(&dump)?);
+            Ok(())
+        }
+        Command::Analyse(Analyse::Disc {
+            dump,
+            rmax,
+            nbins,
+            thick,
+            out,
+        }) => {
+            let pos = |x: f64| x.is_finite() && x > 0.0;
+            if !pos(rmax) || nbins == 0 || !pos(thick) {
+                return Err(Error::Input(
+                    "sph analyse disc: --rmax and --thick must be > 0 and --nbins >= 1".into(),
+                ));
+            }
+            let out = out.unwrap_or_else(|| dump.clone());
+            print!(
+                "{}",
+                crate::analysis::disc::report_dump(&dump, rmax, nbins, thick, &out)?
+            );
             Ok(())
         }
     }

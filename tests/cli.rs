@@ -139,3 +139,37 @@ fn nmax_zero_writes_one_full_dump() {
     let st = sph::io::snapshot::read_state(&s.dumps[0]).unwrap();
     assert!(st.derived.divv.len() == st.parts.len());
 }
+
+/// `sph analyse disc` on the `shu` scene's initial dump (a seed sink in a cloud at rest): a
+/// table, a CSV and a PNG, and no disc; on a dump without sinks, one clear line.
+#[test]
+fn analyse_disc_reports_and_refuses_dumps_without_sinks() {
+    let dir = common::scratch("cli-disc");
+    common::setup_scene(&dir, "shu", "sh", &[("n_particles", "2000")]);
+    let dump = dir.join("sh_00000.tmp");
+    let out = sph()
+        .args(["analyse", "disc"])
+        .arg(&dump)
+        .args(["--out"])
+        .arg(dir.join("d"))
+        .output()
+        .unwrap();
+    let so = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(so.contains("sink 1: mass 2.0000e-3 Msun"), "{so}");
+    assert!(so.contains("no rotationally supported disc"), "{so}");
+    let csv = std::fs::read_to_string(dir.join("d_disc1.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 21);
+    assert!(std::fs::metadata(dir.join("d_disc1.png")).unwrap().len() > 10_000);
+    common::setup_scene(&dir, "sedov", "sd", &[("nx", "8")]);
+    fails_with(
+        sph()
+            .args(["analyse", "disc"])
+            .arg(dir.join("sd_00000.tmp")),
+        "holds no sink particles",
+    );
+}

@@ -1,3 +1,4 @@
 //! Analysis of runs (ours and Phantom's): accretion rates from sink files.
 
 pub mod accretion;
+pub mod disc;
