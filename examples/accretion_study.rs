@@ -8,7 +8,10 @@
 //!
 //! Writes examples/output/<mode>_rates.csv (every window), <mode>_summary.csv (per N: steps,
 //! wall time, formation time, final mass, rate and its error) and <mode>_rates.png (Ṁ over
-//! c_s³/G against time, one series per N). By hand, not in CI (minutes to an hour):
+//! c_s³/G against time, one series per N). Rows for other N already in the CSVs are kept, so
+//! resolutions can be added one run at a time. A run directory <mode>_N<N>/ that already holds
+//! c01.sink and run.txt ("steps wall_s npart") is analysed again, not rerun.
+//! By hand, not in CI (minutes to an hour):
 //!
 //!     cargo run --release --example accretion_study -- shu 8000 16000 30000
 //!     cargo run --release --example accretion_study -- lab 8000 16000 30000
@@ -25,6 +28,31 @@ fn median(mut v: Vec<f64>) -> f64 {
     } else {
         v[v.len() / 2]
     }
+}
+
+/// Set up and run one resolution in `dir`; returns (steps, wall seconds, particles).
+fn run_one(dir: &Path, scene: &str, over: &[(&str, &str)], n: usize) -> (u64, f64, usize) {
+    let _ = std::fs::remove_dir_all(dir);
+    std::fs::create_dir_all(dir).unwrap();
+    let sc = sph::setup::find(scene).unwrap();
+    let nstr = n.to_string();
+    let mut o = over.to_vec();
+    o.push(("n_particles", &nstr));
+    let mut text = String::new();
+    for line in sc.template.lines() {
+        let key = line.split('=').next().unwrap_or("").trim();
+        match o.iter().find(|(kk, _)| *kk == key) {
+            Some((kk, v)) if !line.trim_start().starts_with('#') => text += &format!("{kk} = {v}\n"),
+            _ => text += &format!("{line}\n"),
+        }
+    }
+    std::fs::write(dir.join("c.setup"), text).unwrap();
+    let f = sph::setup::run_setup(scene, &dir.join("c")).unwrap();
+    let npart = sph::io::snapshot::read_state(&f.dump).unwrap().parts.len();
+    let opts = sph::simulation::RunOptions { quiet: true };
+    let s = sph::simulation::run(&f.infile, &opts).unwrap();
+    std::fs::write(dir.join("run.txt"), format!("{} {} {npart}\n", s.steps, s.wall)).unwrap();
+    (s.steps, s.wall, npart)
 }
 
 fn main() {
@@ -56,11 +84,27 @@ fn main() {
     let shu = shu_rate(cs2.sqrt(), 1.0) / yr; // Msun/yr
     let out = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/output");
     std::fs::create_dir_all(&out).unwrap();
-    let mut rates_csv = String::from("N,t0_kyr,t1_kyr,mdot_msun_per_yr,mdot_over_shu\n");
-    let mut summary = String::from(
-        "N,npart,steps,wall_s,t_form_kyr,m_sink_end_msun,rate_msun_per_yr,rate_over_shu,reference,rel_error\n",
+    // keep the rows of other resolutions
+    let keep = |file: &str, header: &str| -> String {
+        let mut s = format!("{header}\n");
+        if let Ok(old) = std::fs::read_to_string(out.join(file)) {
+            for l in old.lines().skip(1) {
+                let n: usize = l.split(',').next().and_then(|x| x.parse().ok()).unwrap_or(0);
+                if !ns.contains(&n) {
+                    s += &format!("{l}\n");
+                }
+            }
+        }
+        s
+    };
+    let mut rates_csv = keep(
+        &format!("{mode}_rates.csv"),
+        "N,t0_kyr,t1_kyr,mdot_msun_per_yr,mdot_over_shu",
     );
-    let mut series = Vec::new();
+    let mut summary = keep(
+        &format!("{mode}_summary.csv"),
+        "N,npart,steps,wall_s,t_form_kyr,m_sink_end_msun,rate_msun_per_yr,rate_over_shu,reference,rel_error",
+    );
     let colors = [
         (31, 119, 180),
         (255, 127, 14),
@@ -68,29 +112,15 @@ fn main() {
         (214, 39, 40),
         (148, 103, 189),
     ];
-    for (k, &n) in ns.iter().enumerate() {
+    for &n in &ns {
         let dir = out.join(format!("{mode}_N{n}"));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        let sc = sph::setup::find(scene).unwrap();
-        let nstr = n.to_string();
-        let mut o = over.clone();
-        o.push(("n_particles", &nstr));
-        let mut text = String::new();
-        for line in sc.template.lines() {
-            let key = line.split('=').next().unwrap_or("").trim();
-            match o.iter().find(|(kk, _)| *kk == key) {
-                Some((kk, v)) if !line.trim_start().starts_with('#') => {
-                    text += &format!("{kk} = {v}\n")
-                }
-                _ => text += &format!("{line}\n"),
-            }
-        }
-        std::fs::write(dir.join("c.setup"), text).unwrap();
-        let f = sph::setup::run_setup(scene, &dir.join("c")).unwrap();
-        let npart = sph::io::snapshot::read_state(&f.dump).unwrap().parts.len();
-        let opts = sph::simulation::RunOptions { quiet: true };
-        let s = sph::simulation::run(&f.infile, &opts).unwrap();
+        let done = std::fs::read_to_string(dir.join("run.txt")).ok();
+        let (steps, wall, npart) = if let Some(d) = done.filter(|_| dir.join("c01.sink").exists()) {
+            let v: Vec<f64> = d.split_whitespace().filter_map(|x| x.parse().ok()).collect();
+            (v[0] as u64, v[1], v[2] as usize)
+        } else {
+            run_one(&dir, scene, &over, n)
+        };
         let rows = sph::sinks::output::read(&dir.join("c01.sink")).unwrap_or_default();
         let (t, m) = mass_history(&rows, 0);
         let t_form = t.first().copied().unwrap_or(f64::NAN);
@@ -100,7 +130,6 @@ fn main() {
             _ => (t_form, kyr, t_form + kyr, t_form + 9.0 * kyr),
         };
         let r = windowed_rates(&t, &m, start, w);
-        let mut pts = Vec::new();
         let mut sel = Vec::new();
         for &(t0, t1, rate) in &r {
             let mdot = rate / yr;
@@ -110,7 +139,6 @@ fn main() {
                 t1 / kyr,
                 mdot / shu
             );
-            pts.push((0.5 * (t0 + t1) / kyr, mdot / shu));
             if t0 >= lo - 1e-9 && t1 <= hi + 1e-9 {
                 sel.push(mdot);
             }
@@ -122,16 +150,16 @@ fn main() {
         };
         summary += &format!(
             "{n},{npart},{},{:.1},{:.4},{m_end:.6e},{rate:.6e},{:.4},{reference:.4e},{err:+.4}\n",
-            s.steps,
-            s.wall,
+            steps,
+            wall,
             t_form / kyr,
             rate / shu
         );
         println!(
             "{mode} N = {npart}: {} steps, {:.1} s; sink formed at {:.3} kyr, {m_end:.5} Msun at the end; \
              median rate {rate:.4e} Msun/yr = {:.3} x Shu ({err:+.3} vs reference){}",
-            s.steps,
-            s.wall,
+            steps,
+            wall,
             t_form / kyr,
             rate / shu,
             if mode == "lab" {
@@ -143,15 +171,31 @@ fn main() {
                 String::new()
             }
         );
-        series.push(Series {
-            label: format!("N = {npart}"),
-            points: pts,
-            color: colors[k % colors.len()],
-            line: true,
-        });
         std::fs::write(out.join(format!("{mode}_rates.csv")), &rates_csv).unwrap();
         std::fs::write(out.join(format!("{mode}_summary.csv")), &summary).unwrap();
     }
+    // one series per resolution, from the merged table
+    let mut by_n: Vec<(usize, Vec<(f64, f64)>)> = Vec::new();
+    for l in rates_csv.lines().skip(1) {
+        let v: Vec<f64> = l.split(',').filter_map(|x| x.parse().ok()).collect();
+        let n = v[0] as usize;
+        let p = (0.5 * (v[1] + v[2]), v[4]);
+        match by_n.iter_mut().find(|(m, _)| *m == n) {
+            Some((_, pts)) => pts.push(p),
+            None => by_n.push((n, vec![p])),
+        }
+    }
+    by_n.sort_by_key(|x| x.0);
+    let series: Vec<Series> = by_n
+        .into_iter()
+        .enumerate()
+        .map(|(k, (n, points))| Series {
+            label: format!("N = {n} (requested)"),
+            points,
+            color: colors[k % colors.len()],
+            line: true,
+        })
+        .collect();
     let title = match mode.as_str() {
         "shu" => "SIS + seed sink: accretion rate / (0.975 cs^3/G)",
         _ => "r2sphere (2 Msun, barotropic): accretion rate / (0.975 cs^3/G)",
