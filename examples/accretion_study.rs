@@ -42,7 +42,9 @@ fn run_one(dir: &Path, scene: &str, over: &[(&str, &str)], n: usize) -> (u64, f6
     for line in sc.template.lines() {
         let key = line.split('=').next().unwrap_or("").trim();
         match o.iter().find(|(kk, _)| *kk == key) {
-            Some((kk, v)) if !line.trim_start().starts_with('#') => text += &format!("{kk} = {v}\n"),
+            Some((kk, v)) if !line.trim_start().starts_with('#') => {
+                text += &format!("{kk} = {v}\n")
+            }
             _ => text += &format!("{line}\n"),
         }
     }
@@ -51,7 +53,11 @@ fn run_one(dir: &Path, scene: &str, over: &[(&str, &str)], n: usize) -> (u64, f6
     let npart = sph::io::snapshot::read_state(&f.dump).unwrap().parts.len();
     let opts = sph::simulation::RunOptions { quiet: true };
     let s = sph::simulation::run(&f.infile, &opts).unwrap();
-    std::fs::write(dir.join("run.txt"), format!("{} {} {npart}\n", s.steps, s.wall)).unwrap();
+    std::fs::write(
+        dir.join("run.txt"),
+        format!("{} {} {npart}\n", s.steps, s.wall),
+    )
+    .unwrap();
     (s.steps, s.wall, npart)
 }
 
@@ -89,7 +95,11 @@ fn main() {
         let mut s = format!("{header}\n");
         if let Ok(old) = std::fs::read_to_string(out.join(file)) {
             for l in old.lines().skip(1) {
-                let n: usize = l.split(',').next().and_then(|x| x.parse().ok()).unwrap_or(0);
+                let n: usize = l
+                    .split(',')
+                    .next()
+                    .and_then(|x| x.parse().ok())
+                    .unwrap_or(0);
                 if !ns.contains(&n) {
                     s += &format!("{l}\n");
                 }
@@ -116,7 +126,10 @@ fn main() {
         let dir = out.join(format!("{mode}_N{n}"));
         let done = std::fs::read_to_string(dir.join("run.txt")).ok();
         let (steps, wall, npart) = if let Some(d) = done.filter(|_| dir.join("c01.sink").exists()) {
-            let v: Vec<f64> = d.split_whitespace().filter_map(|x| x.parse().ok()).collect();
+            let v: Vec<f64> = d
+                .split_whitespace()
+                .filter_map(|x| x.parse().ok())
+                .collect();
             (v[0] as u64, v[1], v[2] as usize)
         } else {
             run_one(&dir, scene, &over, n)

@@ -207,9 +207,11 @@ pub fn gravity(
         return;
     }
     let mom = moments::build(tree, p);
-    let lists = walk(tree, &mom, theta);
-    // far field: each node's own expansion from its far partners
-    let (foff, fidx) = csr(nn, &lists.far, true);
+    let Lists { far, near } = walk(tree, &mom, theta);
+    // far field: each node's own expansion from its far partners (each list is freed as soon
+    // as it has been turned into per-node form, so the peak memory holds one of them)
+    let (foff, fidx) = csr(nn, &far, true);
+    drop(far);
     let mut coef: Vec<Local> = (0..nn)
         .into_par_iter()
         .map(|k| {
@@ -236,7 +238,9 @@ pub fn gravity(
             coef[c].add(&s);
         }
     }
-    let (noff, nidx) = csr(nn, &lists.near, true);
+    drop((foff, fidx));
+    let (noff, nidx) = csr(nn, &near, true);
+    drop(near);
     let oacc = DisjointSlice::new(acc);
     let opot = DisjointSlice::new(pot);
     tree.leaves
