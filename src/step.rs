@@ -422,6 +422,11 @@ impl Engine {
     fn try_create(&mut self, st: &mut State, ph: &Physics) -> bool {
         let n = st.parts.len();
         let d = &st.derived;
+        // nothing to test (the usual case): no work, no allocation
+        let rc = ph.sink.rho_crit;
+        if !(0..n).into_par_iter().any(|i| d.rho[i] > rc && st.parts.is_active(i)) {
+            return false;
+        }
         let utherm: Vec<f64> = if ph.energy {
             st.parts.u.clone()
         } else {
