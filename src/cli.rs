@@ -101,7 +101,7 @@ pub fn main_with(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Setup { list: true, .. } => {
             for s in crate::setup::SCENES {
-                println!("{:<10} {}", s.name, s.summary);
+                println!("{:<17} {}", s.name, s.summary);
             }
             Ok(())
         }

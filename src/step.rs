@@ -424,7 +424,10 @@ impl Engine {
         let d = &st.derived;
         // nothing to test (the usual case): no work, no allocation
         let rc = ph.sink.rho_crit;
-        if !(0..n).into_par_iter().any(|i| d.rho[i] > rc && st.parts.is_active(i)) {
+        if !(0..n)
+            .into_par_iter()
+            .any(|i| d.rho[i] > rc && st.parts.is_active(i))
+        {
             return false;
         }
         let utherm: Vec<f64> = if ph.energy {
