@@ -38,16 +38,7 @@ fn run_one(dir: &Path, scene: &str, over: &[(&str, &str)], n: usize) -> (u64, f6
     let nstr = n.to_string();
     let mut o = over.to_vec();
     o.push(("n_particles", &nstr));
-    let mut text = String::new();
-    for line in sc.template.lines() {
-        let key = line.split('=').next().unwrap_or("").trim();
-        match o.iter().find(|(kk, _)| *kk == key) {
-            Some((kk, v)) if !line.trim_start().starts_with('#') => {
-                text += &format!("{kk} = {v}\n")
-            }
-            _ => text += &format!("{line}\n"),
-        }
-    }
+    let text = sph::setup::scene::with_overrides(sc.template, &o);
     std::fs::write(dir.join("c.setup"), text).unwrap();
     let f = sph::setup::run_setup(scene, &dir.join("c")).unwrap();
     let npart = sph::io::snapshot::read_state(&f.dump).unwrap().parts.len();

@@ -328,17 +328,16 @@ fn prefix_of(dumpfile: &str) -> String {
         .unwrap_or_else(|| dumpfile.to_string())
 }
 
+/// `iso01.log` → (`iso01`, `01`): the log file's stem and its trailing run number.
+pub fn log_number(logfile: &str) -> (&str, &str) {
+    let stem = logfile.strip_suffix(".log").unwrap_or(logfile);
+    let base = stem.trim_end_matches(|c: char| c.is_ascii_digit());
+    (stem, &stem[base.len()..])
+}
+
 /// `iso01.log` → `iso02.log`.
 fn bump_logfile(s: &str) -> String {
-    let stem = s.strip_suffix(".log").unwrap_or(s);
-    let digits: String = stem
-        .chars()
-        .rev()
-        .take_while(|c| c.is_ascii_digit())
-        .collect::<Vec<_>>()
-        .into_iter()
-        .rev()
-        .collect();
+    let (stem, digits) = log_number(s);
     if digits.is_empty() {
         return format!("{stem}02.log");
     }

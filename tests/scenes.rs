@@ -9,14 +9,7 @@ use sph::state::State;
 fn setup(scene: &str, over: &[(&str, &str)]) -> (State, Vec<String>, std::path::PathBuf) {
     let dir = common::scratch(&format!("scene-{scene}-{}", over.len()));
     let sc = sph::setup::find(scene).unwrap();
-    let mut text = String::new();
-    for line in sc.template.lines() {
-        let key = line.split('=').next().unwrap_or("").trim();
-        match over.iter().find(|(k, _)| *k == key) {
-            Some((k, v)) if !line.trim_start().starts_with('#') => text += &format!("{k} = {v}\n"),
-            _ => text += &format!("{line}\n"),
-        }
-    }
+    let text = sph::setup::scene::with_overrides(sc.template, over);
     std::fs::write(dir.join("s.setup"), text).unwrap();
     let f = sph::setup::run_setup(scene, &dir.join("s")).unwrap();
     (read_state(&f.dump).unwrap(), f.report, dir)

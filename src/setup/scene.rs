@@ -168,3 +168,20 @@ impl SceneParams {
         out
     }
 }
+
+/// A scene's template with some keys given other values (`key = value` lines replaced; values
+/// as TOML literals, strings quoted): how tests and studies write a `.setup`.
+pub fn with_overrides(template: &str, overrides: &[(&str, &str)]) -> String {
+    let mut text = String::new();
+    for line in template.lines() {
+        let key = line.split('=').next().unwrap_or("").trim();
+        match overrides.iter().find(|(k, _)| *k == key) {
+            Some((k, v)) if !line.trim_start().starts_with('#') => text += &format!("{k} = {v}\n"),
+            _ => {
+                text += line;
+                text += "\n";
+            }
+        }
+    }
+    text
+}

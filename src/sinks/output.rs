@@ -62,15 +62,7 @@ pub struct SinkOutput {
 impl SinkOutput {
     /// `logfile` is the `.in`'s (e.g. `iso01.log`); `prefix` the dump prefix.
     pub fn new(dir: &Path, logfile: &str, prefix: &str, create_sinks: bool) -> SinkOutput {
-        let stem = logfile.strip_suffix(".log").unwrap_or(logfile);
-        let lognum: String = stem
-            .chars()
-            .rev()
-            .take_while(|c| c.is_ascii_digit())
-            .collect::<Vec<_>>()
-            .into_iter()
-            .rev()
-            .collect();
+        let (stem, lognum) = crate::simulation::log_number(logfile);
         SinkOutput {
             single: create_sinks,
             single_path: dir.join(format!("{stem}.sink")),
@@ -79,7 +71,7 @@ impl SinkOutput {
             lognum: if lognum.is_empty() {
                 "01".into()
             } else {
-                lognum
+                lognum.to_string()
             },
             single_file: None,
             per_sink: Vec::new(),

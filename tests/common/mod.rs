@@ -32,17 +32,7 @@ pub fn scratch(name: &str) -> PathBuf {
 /// Write a scene's .setup with some keys changed, run `sph setup`, return the .in path.
 pub fn setup_scene(dir: &Path, scene: &str, prefix: &str, overrides: &[(&str, &str)]) -> PathBuf {
     let sc = sph::setup::find(scene).unwrap();
-    let mut text = String::new();
-    for line in sc.template.lines() {
-        let key = line.split('=').next().unwrap_or("").trim();
-        match overrides.iter().find(|(k, _)| *k == key) {
-            Some((k, v)) if !line.trim_start().starts_with('#') => text += &format!("{k} = {v}\n"),
-            _ => {
-                text += line;
-                text += "\n";
-            }
-        }
-    }
+    let text = sph::setup::scene::with_overrides(sc.template, overrides);
     let pre = dir.join(prefix);
     std::fs::write(dir.join(format!("{prefix}.setup")), text).unwrap();
     sph::setup::run_setup(scene, &pre).unwrap();
