@@ -83,6 +83,18 @@ pub enum Analyse {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Energy ratios per dump: alpha = E_therm/|E_grav|, beta = E_rot/|E_grav|, E_kin.
+    ///
+    /// E_rot = L^2/(2I) of the net rotation about the total angular-momentum axis through the
+    /// centre of mass; E_grav = sum of poten when the dump has it, else the softened tree
+    /// gravity of the particles; E_therm = sum m u, or (3/2) m P/rho for isothermal and
+    /// barotropic gas. Also E_kin/|E_grav| (the virial ratio of the cluster scene).
+    Energies {
+        dumps: Vec<PathBuf>,
+        /// Also write the table as CSV here.
+        #[arg(long)]
+        csv: Option<PathBuf>,
+    },
 }
 
 pub fn main_with(cli: Cli) -> Result<()> {
@@ -165,6 +177,18 @@ pub fn main_with(cli: Cli) -> Result<()> {
             print!(
                 "{}",
                 crate::analysis::disc::report_dump(&dump, rmax, nbins, thick, &out)?
+            );
+            Ok(())
+        }
+        Command::Analyse(Analyse::Energies { dumps, csv }) => {
+            if dumps.is_empty() {
+                return Err(Error::Input(
+                    "usage: sph analyse energies DUMP... [--csv FILE]".into(),
+                ));
+            }
+            print!(
+                "{}",
+                crate::analysis::energies::report(&dumps, csv.as_deref())?
             );
             Ok(())
         }

@@ -165,3 +165,44 @@ fn cluster_turbulence_is_scaled_and_reproducible() {
     );
     assert_ne!(other.parts.vel, st.parts.vel);
 }
+
+/// `sph analyse energies` on a uniform sphere in solid-body rotation (the Boss–Bodenheimer cloud
+/// without its perturbation): α = (3/2) M c_s² / (3GM²/5R), β = (MR²ω²/5) / (3GM²/5R); E_grav
+/// from the tree (the setup's dump holds no potential).
+#[test]
+fn analyse_energies_of_a_rotating_uniform_sphere() {
+    let (st, _, _) = setup(
+        "boss-bodenheimer",
+        &[
+            ("n_particles", "8000"),
+            ("amplitude", "0.0"),
+            ("eos", "\"isothermal\""),
+        ],
+    );
+    let e = sph::analysis::energies::energies(&st);
+    let g = st.units.g_code();
+    let (m, r) = (1.0, 5e16 / sph::units::AU);
+    let omega = 7.2e-13 * st.units.utime;
+    let eg = 0.6 * g * m * m / r;
+    let alpha = 1.5 * m * st.eos.polyk() / eg;
+    let beta = m * r * r * omega * omega / 5.0 / eg;
+    eprintln!(
+        "alpha {:.4} (analytic {alpha:.4}), beta {:.4} (analytic {beta:.4}), E_grav {:.4e} vs {:.4e}",
+        e.alpha(),
+        e.beta(),
+        e.egrav,
+        -eg
+    );
+    assert!(
+        (e.alpha() / alpha - 1.0).abs() < 0.02,
+        "alpha {}",
+        e.alpha()
+    );
+    assert!((e.beta() / beta - 1.0).abs() < 0.02, "beta {}", e.beta());
+    assert!(
+        (e.virial() / e.beta() - 1.0).abs() < 1e-3,
+        "pure rotation: E_kin = E_rot ({} vs {})",
+        e.virial(),
+        e.beta()
+    );
+}

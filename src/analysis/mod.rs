@@ -2,3 +2,4 @@
 
 pub mod accretion;
 pub mod disc;
+pub mod energies;

@@ -388,19 +388,22 @@ pub fn from_dump(d: &Dump, path: &Path) -> Result<State> {
             )));
         }
     }
-    let eos = match ieos {
-        2 => Eos::Adiabatic { gamma },
-        8 => Eos::Barotropic(Barotropic::new(
-            polyk,
-            [1e-13, 1e-10, 1e-3, 1e-1],
-            [1.4, 1.1, 5.0 / 3.0, 1.1],
-        )),
-        _ => Eos::Isothermal { cs2: polyk },
-    };
     let units = Units {
         udist: d.real("udist").unwrap_or(1.0),
         umass: d.real("umass").unwrap_or(1.0),
         utime: d.real("utime").unwrap_or(1.0),
+    };
+    // a dump does not carry the barotropic thresholds: Phantom's defaults (g/cm³, as in the
+    // .in), in code units; `sph run` replaces them with the .in's
+    let ud = units.unit_density();
+    let eos = match ieos {
+        2 => Eos::Adiabatic { gamma },
+        8 => Eos::Barotropic(Barotropic::new(
+            polyk,
+            [1e-13 / ud, 1e-10 / ud, 1e-3 / ud, 1e-1 / ud],
+            [1.4, 1.1, 5.0 / 3.0, 1.1],
+        )),
+        _ => Eos::Isothermal { cs2: polyk },
     };
     let mut domain = Domain::open();
     let bounds: Option<Vec<f64>> = ["xmin", "xmax", "ymin", "ymax", "zmin", "zmax"]
