@@ -430,16 +430,14 @@ impl Engine {
         {
             return false;
         }
-        let utherm: Vec<f64> = if ph.energy {
-            st.parts.u.clone()
-        } else {
-            (0..n).map(|i| 1.5 * d.pressure[i] / d.rho[i]).collect()
-        };
+        // u is read while create() marks particles accreted: lend it out meanwhile (no copy)
+        let u = std::mem::take(&mut st.parts.u);
         let cin = CreateIn {
             rho: &d.rho,
             divv: &d.divv,
             phi: &d.phi,
-            utherm: &utherm,
+            pressure: &d.pressure,
+            u: ph.energy.then_some(&u[..]),
         };
         let made = create(
             &mut st.parts,
@@ -451,6 +449,7 @@ impl Engine {
             &ph.sink,
             st.time,
         );
+        st.parts.u = u;
         if made.is_some() {
             self.created += 1;
         }

@@ -27,6 +27,44 @@ fn python() -> Option<PathBuf> {
     ok.then_some(p)
 }
 
+/// Run splash in `dir` (stdin closed, 120 s limit); it must succeed without a read error.
+/// Returns its stdout and stderr.
+fn splash(dir: &Path, args: &[&str]) -> String {
+    let out = Command::new("timeout")
+        .arg("120")
+        .arg("splash")
+        .args(args)
+        .current_dir(dir)
+        .stdin(std::process::Stdio::null())
+        .output()
+        .unwrap();
+    let log = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(out.status.success(), "splash failed: {log}");
+    assert!(
+        !log.contains("ERROR") && !log.contains("END OF FILE"),
+        "{log}"
+    );
+    log
+}
+
+/// Run a Python script with sarracen on one file argument; it must succeed. Returns stdout.
+fn sarracen(py: &Path, script: &str, arg: &Path) -> String {
+    let out = Command::new(py)
+        .args(["-c", script, arg.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "sarracen failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
 /// A short Sod run: a t = 0 dump and one after a few steps (with boundary particles, u, α, ∇·v).
 fn make_dumps(name: &str) -> (PathBuf, Vec<PathBuf>) {
     let dir = common::scratch(name);
@@ -56,31 +94,11 @@ fn splash_reads_our_dumps() {
     let tmp = dir.join("splash");
     std::fs::create_dir_all(&tmp).unwrap();
     std::os::unix::fs::symlink(dump, tmp.join("d00001")).unwrap();
-    let out = Command::new("timeout")
-        .args([
-            "120",
-            "splash",
-            "-f",
-            "phantom",
-            "to",
-            "csv",
-            "--codeunits",
-            "d00001",
-        ])
-        .current_dir(&tmp)
-        .stdin(std::process::Stdio::null())
-        .output()
-        .unwrap();
-    let log = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
+    let log = splash(
+        &tmp,
+        &["-f", "phantom", "to", "csv", "--codeunits", "d00001"],
     );
-    assert!(out.status.success(), "splash failed: {log}");
-    assert!(
-        !log.contains("ERROR") && !log.contains("error") && !log.contains("END OF FILE"),
-        "{log}"
-    );
+    assert!(!log.contains("error"), "{log}");
     let ngas = st.parts.count_of_type(1);
     let nb = st.parts.count_of_type(3);
     let count = |label: &str| -> usize {
@@ -177,16 +195,7 @@ gas.calc_density()
 print(len(gas), repr(float(p["time"])), repr(float(p["udist"])), repr(float(p["hfact"])), p["nparttot"])
 print(repr(float(gas["rho"].sum())), repr(float(gas["u"].sum())), repr(float(gas["vx"].abs().sum())))
 "#;
-    let out = Command::new(py)
-        .args(["-c", script, dump.to_str().unwrap()])
-        .output()
-        .unwrap();
-    let so = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "sarracen failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let so = sarracen(&py, script, dump);
     let l: Vec<Vec<&str>> = so.lines().map(|x| x.split_whitespace().collect()).collect();
     assert_eq!(l[0][0].parse::<usize>().unwrap(), st.parts.len());
     assert_eq!(l[0][1].parse::<f64>().unwrap(), st.time);
@@ -218,16 +227,7 @@ print(len(df), len(df.columns))
 print("|".join(df.columns))
 print(repr(float(df["etot"].iloc[-1])), repr(float(df["time"].iloc[-1])))
 "#;
-    let out = Command::new(py)
-        .args(["-c", script, ev.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "sarracen failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let so = String::from_utf8_lossy(&out.stdout);
+    let so = sarracen(&py, script, &ev);
     let l: Vec<&str> = so.lines().collect();
     let counts: Vec<usize> = l[0]
         .split_whitespace()
@@ -261,27 +261,7 @@ fn splash_reads_and_renders_a_dump_with_a_sink() {
         return;
     }
     let (_dir, tmp) = sink_dump("splash-sink");
-    let run = |args: &[&str]| {
-        let out = Command::new("timeout")
-            .arg("120")
-            .arg("splash")
-            .args(args)
-            .current_dir(&tmp)
-            .stdin(std::process::Stdio::null())
-            .output()
-            .unwrap();
-        let log = format!(
-            "{}{}",
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        );
-        assert!(out.status.success(), "splash failed: {log}");
-        assert!(
-            !log.contains("ERROR") && !log.contains("END OF FILE"),
-            "{log}"
-        );
-        log
-    };
+    let run = |args: &[&str]| splash(&tmp, args);
     let log = run(&["-f", "phantom", "to", "csv", "--codeunits", "d00000"]);
     assert!(
         log.contains("n(sink) =    1") || log.contains("n(sink) = 1"),
@@ -348,16 +328,7 @@ res = sarracen.read_phantom(sys.argv[1])
 gas, sinks = res[0], res[1]
 print(len(gas), len(sinks), repr(float(sinks["m"].iloc[0])), repr(float(sinks["h"].iloc[0])), repr(float(sinks["x"].iloc[0])))
 "#;
-    let out = Command::new(py)
-        .args(["-c", script, dump.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "sarracen failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let so = String::from_utf8_lossy(&out.stdout);
+    let so = sarracen(&py, script, &dump);
     let v: Vec<&str> = so.split_whitespace().collect();
     assert_eq!(v[0].parse::<usize>().unwrap(), st.parts.len());
     assert_eq!(v[1], "1");

@@ -170,24 +170,21 @@ pub fn report_dump(
             } else {
                 0.0
             };
+            let row = [
+                bin.r_in / au,
+                bin.r_out / au,
+                bin.mass * msun,
+                bin.vphi * kms,
+                bin.vkep * kms,
+                ratio,
+            ];
             text += &format!(
                 "  {:8.1}  {:9.1}  {:11.4e}  {:11.4}  {:9.4}  {:9.3}\n",
-                bin.r_in / au,
-                bin.r_out / au,
-                bin.mass * msun,
-                bin.vphi * kms,
-                bin.vkep * kms,
-                ratio
+                row[0], row[1], row[2], row[3], row[4], row[5]
             );
-            csv += &format!(
-                "{},{},{:.6e},{:.6e},{:.6e},{:.5}\n",
-                bin.r_in / au,
-                bin.r_out / au,
-                bin.mass * msun,
-                bin.vphi * kms,
-                bin.vkep * kms,
-                ratio
-            );
+            let cells: Vec<String> = row.iter().map(|x| format!("{x:e}")).collect();
+            csv += &cells.join(",");
+            csv.push('\n');
             let rc = 0.5 * (bin.r_in + bin.r_out) / au;
             if bin.mass > 0.0 {
                 a.push((rc, bin.vphi * kms));

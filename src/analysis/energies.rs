@@ -105,8 +105,7 @@ pub fn report(
         let st = crate::io::snapshot::read_state(d)?;
         let e = energies(&st);
         let name = d.display().to_string();
-        text += &format!(
-            "{name:<24} {:13.6e} {:13.6e} {:13.6e} {:13.6e} {:13.6e} {:9.4} {:9.4e} {:9.4}\n",
+        let v = [
             e.time,
             e.ekin,
             e.etherm,
@@ -114,19 +113,23 @@ pub fn report(
             e.erot,
             e.alpha(),
             e.beta(),
-            e.virial()
-        );
-        csv += &format!(
-            "{name},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e}\n",
-            e.time,
-            e.ekin,
-            e.etherm,
-            e.egrav,
-            e.erot,
-            e.alpha(),
-            e.beta(),
-            e.virial()
-        );
+            e.virial(),
+        ];
+        text += &format!("{name:<24}");
+        for (k, x) in v.iter().enumerate() {
+            // energies and β (often small) in e-format, α and E_kin/|E_grav| fixed
+            text += &match k {
+                0..=4 => format!(" {x:13.6e}"),
+                6 => format!(" {x:9.3e}"),
+                _ => format!(" {x:9.4}"),
+            };
+        }
+        text.push('\n');
+        csv += &name;
+        for x in v {
+            csv += &format!(",{x:e}");
+        }
+        csv.push('\n');
     }
     text += "(code units; E_rot = L^2/2I of the net rotation about the angular-momentum axis)\n";
     if let Some(o) = out {

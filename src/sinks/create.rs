@@ -18,8 +18,21 @@ pub struct CreateIn<'a> {
     pub divv: &'a [f64],
     /// Gravitational potential per unit mass (self-gravity plus sinks).
     pub phi: &'a [f64],
-    /// Thermal energy per unit mass (u, or 3/2 P/ρ for isothermal-type EOS).
-    pub utherm: &'a [f64],
+    pub pressure: &'a [f64],
+    /// Specific internal energy when the run evolves it (adiabatic), else thermal energy per
+    /// unit mass is 3/2 P/ρ.
+    pub u: Option<&'a [f64]>,
+}
+
+impl CreateIn<'_> {
+    /// Thermal energy per unit mass of particle j.
+    #[inline]
+    pub fn utherm(&self, j: usize) -> f64 {
+        match self.u {
+            Some(u) => u[j],
+            None => 1.5 * self.pressure[j] / self.rho[j],
+        }
+    }
 }
 
 /// The check a candidate failed, for the debug log.
@@ -63,7 +76,7 @@ pub struct ClumpEnergies {
 
 /// Kinetic (about the centre of mass), rotational (tangential part of it), thermal and
 /// softened gravitational energy of the particles `idx`.
-pub fn clump_energies(p: &Particles, idx: &[u32], utherm: &[f64], g: f64) -> ClumpEnergies {
+pub fn clump_energies(p: &Particles, idx: &[u32], d: &CreateIn<'_>, g: f64) -> ClumpEnergies {
     let mut m = 0.0;
     let mut xc = V3::zeros();
     let mut vc = V3::zeros();
@@ -87,7 +100,7 @@ pub fn clump_energies(p: &Particles, idx: &[u32], utherm: &[f64], g: f64) -> Clu
         if r2 > 0.0 {
             e.erot += 0.5 * mj * dx.cross(&dv).norm_squared() / r2;
         }
-        e.etherm += mj * utherm[j];
+        e.etherm += mj * d.utherm(j);
         for &k in &idx[a + 1..] {
             let k = k as usize;
             let r = (p.pos[k] - p.pos[j]).norm();
@@ -146,7 +159,7 @@ pub fn test_candidate(
         }
         clump.push(j);
     }
-    let e = clump_energies(p, &clump, d.utherm, g);
+    let e = clump_energies(p, &clump, d, g);
     let eg = e.egrav.abs();
     let alpha = e.etherm / eg;
     let beta = e.erot / eg;

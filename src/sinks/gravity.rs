@@ -4,7 +4,6 @@
 //! momentum is conserved to round-off.
 
 use crate::gravity::softening;
-use crate::parallel::det_sum3;
 use crate::particles::{Particles, Sink, V3};
 use rayon::prelude::*;
 
@@ -57,35 +56,38 @@ pub fn sink_gravity(
     if ns == 0 {
         return;
     }
-    acc.par_iter_mut()
-        .zip(phi.par_iter_mut())
-        .zip(out.fonr.par_iter_mut())
+    // one pass over the gas in fixed chunks: each chunk updates its particles and returns its
+    // part of the reaction on every sink; the parts are added in chunk order, so the sum is the
+    // same for any thread count
+    const CHUNK: usize = 4096;
+    let parts: Vec<Vec<V3>> = acc
+        .par_chunks_mut(CHUNK)
+        .zip(phi.par_chunks_mut(CHUNK))
+        .zip(out.fonr.par_chunks_mut(CHUNK))
         .enumerate()
-        .for_each(|(i, ((a, ph), fonr))| {
-            if !p.is_active(i) {
-                return;
+        .map(|(c, ((ac, pc), fc))| {
+            let mut react = vec![V3::zeros(); ns];
+            for (j, ((a, ph), fonr)) in ac.iter_mut().zip(pc).zip(fc).enumerate() {
+                let i = c * CHUNK + j;
+                if !p.is_active(i) {
+                    continue;
+                }
+                for (s, r) in sinks.iter().zip(react.iter_mut()) {
+                    let dx = p.pos[i] - s.pos;
+                    let (f, pot) = kernel(dx.norm(), s.h_soft);
+                    *a -= dx * (g * s.mass * f);
+                    *ph += g * s.mass * pot;
+                    *fonr = fonr.max(g * s.mass * f);
+                    *r += dx * (g * p.mass(i) * f);
+                }
             }
-            for s in sinks {
-                let dx = p.pos[i] - s.pos;
-                let r = dx.norm();
-                let (f, pot) = kernel(r, s.h_soft);
-                *a -= dx * (g * s.mass * f);
-                *ph += g * s.mass * pot;
-                *fonr = fonr.max(g * s.mass * f);
-            }
-        });
-    // reaction on each sink, summed in a fixed order
-    for (k, s) in sinks.iter().enumerate() {
-        let a = det_sum3(n, |i| {
-            if !p.is_active(i) {
-                return [0.0; 3];
-            }
-            let dx = p.pos[i] - s.pos;
-            let (f, _) = kernel(dx.norm(), s.h_soft);
-            let c = g * p.mass(i) * f;
-            [c * dx[0], c * dx[1], c * dx[2]]
-        });
-        out.acc[k] = V3::new(a[0], a[1], a[2]);
+            react
+        })
+        .collect();
+    for part in &parts {
+        for (a, r) in out.acc.iter_mut().zip(part) {
+            *a += r;
+        }
     }
     for a in 0..ns {
         for b in a + 1..ns {
