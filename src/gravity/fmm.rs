@@ -16,92 +16,214 @@
 //! in R, which is what makes the pair force antisymmetric.
 
 use super::moments::{self, Moments};
-use super::poly::{Local, NMONO, tables};
+use super::poly::{INV_FACT, Local};
 use super::softening;
 use crate::parallel::DisjointSlice;
 use crate::particles::{Particles, V3};
 use crate::tree::Tree;
 use rayon::prelude::*;
 
-/// Add the field of source node `b` at target centre `za` to the local expansion `l`: the
-/// expansion of the potential of B to total order 4 in the offsets from both centres (source
-/// monopole, quadrupole and octupole), written as the polynomial coefficients of poly.rs.
-fn add_source(l: &mut Local, za: &[f64; 3], b: &Moments) {
-    let r = [za[0] - b.z[0], za[1] - b.z[1], za[2] - b.z[2]];
-    let r2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
-    let rinv = 1.0 / r2.sqrt();
-    let r3 = rinv * rinv * rinv;
-    let r5 = r3 * rinv * rinv;
-    let r7 = r5 * rinv * rinv;
-    let r9 = r7 * rinv * rinv;
-    let m = b.m;
-    let q = &b.q;
-    let o = &b.o;
-    // contractions of the moments with R: the D_n are sums of products of R and δ, so every
-    // moment contraction reduces to these few scalars and vectors
-    let trq = q[0][0] + q[1][1] + q[2][2];
-    let mut qr = [0.0; 3];
-    let mut t = [0.0; 3]; // t_i = O_ikk
-    let mut orr = [0.0; 3]; // (O:RR)_i
-    for i in 0..3 {
-        for j in 0..3 {
-            qr[i] += q[i][j] * r[j];
-            t[i] += o[i][j][j];
-            for k in 0..3 {
-                orr[i] += o[i][j][k] * r[j] * r[k];
+/// What one source contributes, reduced to scalars and vectors: the D_n are sums of products
+/// of R and δ, so every contraction of a moment with them is built from these few numbers.
+struct Pair {
+    r: [f64; 3],
+    /// R_i R_j.
+    rr: [[f64; 3]; 3],
+    g: f64,
+    g3: f64,
+    g5: f64,
+    g7: f64,
+    g9: f64,
+    m: f64,
+    /// 3 M g⁵, −15 M g⁷, 105 M g⁹: the monopole's factors in D2…D4.
+    m5: f64,
+    m7: f64,
+    m9: f64,
+    q: [[f64; 3]; 3],
+    trq: f64,
+    qr: [f64; 3],
+    t: [f64; 3],
+    orr: [f64; 3],
+    rqr: f64,
+    orrr: f64,
+    rt: f64,
+}
+
+impl Pair {
+    #[inline(always)]
+    fn new(za: &[f64; 3], b: &Moments) -> Pair {
+        let r = [za[0] - b.z[0], za[1] - b.z[1], za[2] - b.z[2]];
+        let mut rr = [[0.0; 3]; 3];
+        for i in 0..3 {
+            for j in 0..3 {
+                rr[i][j] = r[i] * r[j];
             }
         }
+        let r2 = rr[0][0] + rr[1][1] + rr[2][2];
+        let g = 1.0 / r2.sqrt();
+        let g2 = g * g;
+        let g3 = g * g2;
+        let (g5, g7, g9) = (g3 * g2, g3 * g2 * g2, g3 * g2 * g2 * g2);
+        let (q, o) = (&b.q, &b.o);
+        let mut qr = [0.0; 3];
+        let mut t = [0.0; 3]; // t_i = O_ikk
+        let mut orr = [0.0; 3]; // (O:RR)_i
+        for i in 0..3 {
+            for j in 0..3 {
+                qr[i] += q[i][j] * r[j];
+                t[i] += o[i][j][j];
+            }
+            // O and RR are symmetric: six distinct products
+            let oi = &o[i];
+            orr[i] = oi[0][0] * rr[0][0]
+                + oi[1][1] * rr[1][1]
+                + oi[2][2] * rr[2][2]
+                + 2.0 * (oi[0][1] * rr[0][1] + oi[0][2] * rr[0][2] + oi[1][2] * rr[1][2]);
+        }
+        let dot = |u: &[f64; 3]| r[0] * u[0] + r[1] * u[1] + r[2] * u[2];
+        Pair {
+            r,
+            rr,
+            g,
+            g3,
+            g5,
+            g7,
+            g9,
+            m: b.m,
+            m5: 3.0 * b.m * g5,
+            m7: -15.0 * b.m * g7,
+            m9: 105.0 * b.m * g9,
+            q: *q,
+            trq: q[0][0] + q[1][1] + q[2][2],
+            qr,
+            t,
+            orr,
+            rqr: dot(&qr),
+            orrr: dot(&orr),
+            rt: dot(&t),
+        }
     }
-    let rqr = r[0] * qr[0] + r[1] * qr[1] + r[2] * qr[2];
-    let orrr = r[0] * orr[0] + r[1] * orr[1] + r[2] * orr[2];
-    let rt = r[0] * t[0] + r[1] * t[1] + r[2] * t[2];
-    let del = |i: usize, j: usize| if i == j { 1.0 } else { 0.0 };
-    let tb = tables();
-    // Φ_0 = −M g − ½ Q:D2 + ⅙ O:D3
-    let qd2 = 3.0 * r5 * rqr - r3 * trq;
-    let od3 = -15.0 * r7 * orrr + 9.0 * r5 * rt;
-    l.c[0] += -m * rinv - 0.5 * qd2 + od3 / 6.0;
-    // the acceleration tensors F_n enter the potential polynomial as −F_α / α!; monomials are
-    // ordered by degree: 1..4 linear, 4..10 quadratic, 10..20 cubic, 20..35 quartic
-    for k in 1..4 {
-        // F0 = M D1 + ½ Q:D3 − ⅙ O:D4
-        let i = tb.axes[k][0];
-        let qd3 = -15.0 * r7 * r[i] * rqr + 3.0 * r5 * (r[i] * trq + 2.0 * qr[i]);
-        let od4 = 105.0 * r9 * r[i] * orrr - 45.0 * r7 * (r[i] * rt + orr[i]) + 9.0 * r5 * t[i];
-        l.c[k] -= -m * r[i] * r3 + 0.5 * qd3 - od4 / 6.0;
+    /// Φ_0 = −M g − ½ Q:D2 + ⅙ O:D3.
+    #[inline(always)]
+    fn p0(&self) -> f64 {
+        let qd2 = 3.0 * self.g5 * self.rqr - self.g3 * self.trq;
+        let od3 = -15.0 * self.g7 * self.orrr + 9.0 * self.g5 * self.rt;
+        -self.m * self.g - 0.5 * qd2 + od3 / 6.0
     }
-    for k in 4..10 {
-        // F1 = M D2 + ½ Q:D4
-        let (i, j) = (tb.axes[k][0], tb.axes[k][1]);
-        let (rij, dij) = (r[i] * r[j], del(i, j));
-        let qd4 = 105.0 * r9 * rij * rqr
-            - 15.0 * r7 * (rij * trq + 2.0 * r[i] * qr[j] + 2.0 * r[j] * qr[i] + dij * rqr)
-            + 3.0 * r5 * (dij * trq + 2.0 * q[i][j]);
-        l.c[k] -= (m * (3.0 * rij * r5 - dij * r3) + 0.5 * qd4) * tb.inv_fact[k];
+    /// F0_i = M D1 + ½ Q:D3 − ⅙ O:D4.
+    #[inline(always)]
+    fn f0(&self, i: usize) -> f64 {
+        let (r, g3, g5, g7, g9) = (&self.r, self.g3, self.g5, self.g7, self.g9);
+        let qd3 = -15.0 * g7 * r[i] * self.rqr + 3.0 * g5 * (r[i] * self.trq + 2.0 * self.qr[i]);
+        let od4 = 105.0 * g9 * r[i] * self.orrr - 45.0 * g7 * (r[i] * self.rt + self.orr[i])
+            + 9.0 * g5 * self.t[i];
+        -self.m * r[i] * g3 + 0.5 * qd3 - od4 / 6.0
     }
-    let (m5, m7, m9) = (m * r5, m * r7, m * r9);
-    for k in 10..20 {
-        let [i, j, kk, _] = tb.axes[k];
-        let d3 = -15.0 * r[i] * r[j] * r[kk] * m7
-            + 3.0 * (r[i] * del(j, kk) + r[j] * del(i, kk) + r[kk] * del(i, j)) * m5;
-        l.c[k] -= d3 * tb.inv_fact[k];
+    /// F1_ij = M D2 + ½ Q:D4.
+    #[inline(always)]
+    fn f1(&self, i: usize, j: usize) -> f64 {
+        let (r, g3, g5, g7, g9) = (&self.r, self.g3, self.g5, self.g7, self.g9);
+        let rij = self.rr[i][j];
+        let mut qd4 = 105.0 * g9 * rij * self.rqr
+            - 15.0 * g7 * (rij * self.trq + 2.0 * r[i] * self.qr[j] + 2.0 * r[j] * self.qr[i])
+            + 6.0 * g5 * self.q[i][j];
+        let mut md2 = self.m5 * rij;
+        // the δ_ij terms, as branches on constant indices (a product with δ = 0 would not
+        // fold: 0 × x is not 0 in IEEE arithmetic)
+        if i == j {
+            qd4 += -15.0 * g7 * self.rqr + 3.0 * g5 * self.trq;
+            md2 -= self.m * g3;
+        }
+        md2 + 0.5 * qd4
     }
-    for k in 20..NMONO {
-        let [i, j, kk, ll] = tb.axes[k];
-        let d4 = 105.0 * r[i] * r[j] * r[kk] * r[ll] * m9
-            - 15.0
-                * (r[i] * r[j] * del(kk, ll)
-                    + r[i] * r[kk] * del(j, ll)
-                    + r[i] * r[ll] * del(j, kk)
-                    + r[j] * r[kk] * del(i, ll)
-                    + r[j] * r[ll] * del(i, kk)
-                    + r[kk] * r[ll] * del(i, j))
-                * m7
-            + 3.0
-                * (del(i, j) * del(kk, ll) + del(i, kk) * del(j, ll) + del(i, ll) * del(j, kk))
-                * m5;
-        l.c[k] -= d4 * tb.inv_fact[k];
+    /// F2_ijk = M D3.
+    #[inline(always)]
+    fn f2(&self, i: usize, j: usize, k: usize) -> f64 {
+        let r = &self.r;
+        let mut s = 0.0;
+        if j == k {
+            s += r[i];
+        }
+        if i == k {
+            s += r[j];
+        }
+        if i == j {
+            s += r[k];
+        }
+        self.m7 * self.rr[i][j] * r[k] + self.m5 * s
     }
+    /// F3_ijkl = M D4.
+    #[inline(always)]
+    fn f3(&self, i: usize, j: usize, k: usize, l: usize) -> f64 {
+        let rr = &self.rr;
+        let mut s = 0.0;
+        for (a, b, c, d) in [
+            (i, j, k, l),
+            (i, k, j, l),
+            (i, l, j, k),
+            (j, k, i, l),
+            (j, l, i, k),
+            (k, l, i, j),
+        ] {
+            if c == d {
+                s += rr[a][b];
+            }
+        }
+        let dd =
+            ((i == j && k == l) as u8 + (i == k && j == l) as u8 + (i == l && j == k) as u8) as f64;
+        self.m9 * rr[i][j] * rr[k][l] + self.m7 * s + self.m5 * dd
+    }
+}
+
+/// Add the field of source node `b` at target centre `za` to the local expansion `l`: the
+/// expansion of the potential of B to total order 4 in the offsets from both centres (source
+/// monopole, quadrupole and octupole), written as the polynomial coefficients of poly.rs. The
+/// acceleration tensors F_n enter the polynomial as −F_α / α!. Every monomial is written out
+/// with its tensor indices (poly::AXES, checked by a test) so that all δ's fold at compile time.
+fn add_source(l: &mut Local, za: &[f64; 3], b: &Moments) {
+    let p = Pair::new(za, b);
+    l.c[0] += p.p0();
+    macro_rules! term {
+        ($($k:literal => $f:ident($($ax:literal),+)),+ $(,)?) => {
+            $( l.c[$k] -= p.$f($($ax),+) * INV_FACT[$k]; )+
+        };
+    }
+    term!(
+        1 => f0(0),
+        2 => f0(1),
+        3 => f0(2),
+        4 => f1(0, 0),
+        5 => f1(0, 1),
+        6 => f1(0, 2),
+        7 => f1(1, 1),
+        8 => f1(1, 2),
+        9 => f1(2, 2),
+        10 => f2(0, 0, 0),
+        11 => f2(0, 0, 1),
+        12 => f2(0, 0, 2),
+        13 => f2(0, 1, 1),
+        14 => f2(0, 1, 2),
+        15 => f2(0, 2, 2),
+        16 => f2(1, 1, 1),
+        17 => f2(1, 1, 2),
+        18 => f2(1, 2, 2),
+        19 => f2(2, 2, 2),
+        20 => f3(0, 0, 0, 0),
+        21 => f3(0, 0, 0, 1),
+        22 => f3(0, 0, 0, 2),
+        23 => f3(0, 0, 1, 1),
+        24 => f3(0, 0, 1, 2),
+        25 => f3(0, 0, 2, 2),
+        26 => f3(0, 1, 1, 1),
+        27 => f3(0, 1, 1, 2),
+        28 => f3(0, 1, 2, 2),
+        29 => f3(0, 2, 2, 2),
+        30 => f3(1, 1, 1, 1),
+        31 => f3(1, 1, 1, 2),
+        32 => f3(1, 1, 2, 2),
+        33 => f3(1, 2, 2, 2),
+        34 => f3(2, 2, 2, 2),
+    );
 }
 
 /// Interaction lists of one dual walk.
@@ -400,5 +522,45 @@ pub fn softened(
     for (i, (da, dp)) in corr.into_iter().enumerate() {
         acc[i] += da;
         pot[i] += dp;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gravity::poly::{AXES, NMONO};
+
+    /// The written-out monomials of add_source follow poly's ordering: each coefficient equals
+    /// the one built from the table of tensor indices.
+    #[test]
+    fn written_out_terms_match_the_table() {
+        let mut b = Moments {
+            m: 1.3,
+            z: [0.1, -0.2, 0.05],
+            ..Default::default()
+        };
+        for i in 0..3 {
+            for j in 0..3 {
+                b.q[i][j] = 0.01 * ((i + 1) * (j + 1)) as f64;
+                for k in 0..3 {
+                    b.o[i][j][k] = 1e-3 * ((i + 2) * (j + 1) * (k + 3)) as f64;
+                }
+            }
+        }
+        let za = [2.0, 1.1, -0.7];
+        let mut l = Local::default();
+        add_source(&mut l, &za, &b);
+        let p = Pair::new(&za, &b);
+        for k in 1..NMONO {
+            let a = AXES[k];
+            let deg = crate::gravity::poly::EXPS[k].iter().sum::<u8>();
+            let f = match deg {
+                1 => p.f0(a[0]),
+                2 => p.f1(a[0], a[1]),
+                3 => p.f2(a[0], a[1], a[2]),
+                _ => p.f3(a[0], a[1], a[2], a[3]),
+            };
+            assert_eq!(l.c[k], -f * INV_FACT[k], "monomial {k}");
+        }
     }
 }

@@ -11,19 +11,107 @@ pub const DEG: usize = 4;
 /// Number of monomials of degree ≤ 4 in three variables.
 pub const NMONO: usize = 35;
 
-pub struct Tables {
-    /// Exponents of each monomial, by increasing degree.
-    pub exps: [[u8; 3]; NMONO],
-    /// 1/α!.
-    pub inv_fact: [f64; NMONO],
-    /// For each monomial and axis: the index of α − e_axis and the factor α_axis (0 if none).
-    pub deriv: [[(u8, f64); 3]; NMONO],
-    /// Shift terms (α, β, α−β, C(α, β)) for β ≤ α.
-    pub shift: Vec<(u8, u8, u8, f64)>,
-    /// Index of each exponent triple.
-    pub index: [[[u8; DEG + 1]; DEG + 1]; DEG + 1],
-    /// The tensor indices a monomial stands for, e.g. x²y → (0, 0, 1).
-    pub axes: [[usize; DEG]; NMONO],
+/// Exponents of each monomial, ordered by degree: 0 constant, 1..4 linear, 4..10 quadratic,
+/// 10..20 cubic, 20..35 quartic. Compile-time tables, so that the loops over monomials in the
+/// expansion and evaluation unroll with every index and factor folded in.
+pub const EXPS: [[u8; 3]; NMONO] = exps();
+/// 1/α!.
+pub const INV_FACT: [f64; NMONO] = inv_fact();
+/// For each monomial and axis: the index of α − e_axis and the factor α_axis (0 if none).
+pub const DERIV: [[(u8, f64); 3]; NMONO] = deriv();
+/// The tensor indices a monomial stands for, e.g. x²y → (0, 0, 1).
+pub const AXES: [[usize; DEG]; NMONO] = axes();
+
+const fn exps() -> [[u8; 3]; NMONO] {
+    let mut e = [[0u8; 3]; NMONO];
+    let mut k = 0;
+    let mut deg = 0u8;
+    while deg <= DEG as u8 {
+        let mut ax = deg as i32;
+        while ax >= 0 {
+            let mut ay = deg as i32 - ax;
+            while ay >= 0 {
+                e[k] = [ax as u8, ay as u8, deg - ax as u8 - ay as u8];
+                k += 1;
+                ay -= 1;
+            }
+            ax -= 1;
+        }
+        deg += 1;
+    }
+    e
+}
+
+const fn index_of(e: [u8; 3]) -> usize {
+    let mut k = 0;
+    while k < NMONO {
+        let f = EXPS[k];
+        if f[0] == e[0] && f[1] == e[1] && f[2] == e[2] {
+            return k;
+        }
+        k += 1;
+    }
+    panic!("no such monomial")
+}
+
+const fn fact(n: u8) -> f64 {
+    let mut f = 1.0;
+    let mut i = 2;
+    while i <= n {
+        f *= i as f64;
+        i += 1;
+    }
+    f
+}
+
+const fn inv_fact() -> [f64; NMONO] {
+    let mut out = [0.0; NMONO];
+    let mut k = 0;
+    while k < NMONO {
+        let e = EXPS[k];
+        out[k] = 1.0 / (fact(e[0]) * fact(e[1]) * fact(e[2]));
+        k += 1;
+    }
+    out
+}
+
+const fn deriv() -> [[(u8, f64); 3]; NMONO] {
+    let mut out = [[(0u8, 0.0); 3]; NMONO];
+    let mut k = 0;
+    while k < NMONO {
+        let mut ax = 0;
+        while ax < 3 {
+            let mut f = EXPS[k];
+            if f[ax] > 0 {
+                let n = f[ax];
+                f[ax] -= 1;
+                out[k][ax] = (index_of(f) as u8, n as f64);
+            }
+            ax += 1;
+        }
+        k += 1;
+    }
+    out
+}
+
+const fn axes() -> [[usize; DEG]; NMONO] {
+    let mut out = [[0usize; DEG]; NMONO];
+    let mut k = 0;
+    while k < NMONO {
+        let mut n = 0;
+        let mut ax = 0;
+        while ax < 3 {
+            let mut c = 0;
+            while c < EXPS[k][ax] {
+                out[k][n] = ax;
+                n += 1;
+                c += 1;
+            }
+            ax += 1;
+        }
+        k += 1;
+    }
+    out
 }
 
 fn binom(n: u8, k: u8) -> f64 {
@@ -34,76 +122,27 @@ fn binom(n: u8, k: u8) -> f64 {
     c
 }
 
-pub fn tables() -> &'static Tables {
-    static T: OnceLock<Tables> = OnceLock::new();
+/// Shift terms (α, β, α−β, C(α, β)) for β ≤ α: moving a centre re-expands every coefficient.
+pub fn shift_terms() -> &'static [(u8, u8, u8, f64)] {
+    static T: OnceLock<Vec<(u8, u8, u8, f64)>> = OnceLock::new();
     T.get_or_init(|| {
-        let mut exps = [[0u8; 3]; NMONO];
-        let mut index = [[[u8::MAX; DEG + 1]; DEG + 1]; DEG + 1];
-        let mut k = 0;
-        for deg in 0..=DEG as u8 {
-            for ax in (0..=deg).rev() {
-                for ay in (0..=deg - ax).rev() {
-                    let az = deg - ax - ay;
-                    exps[k] = [ax, ay, az];
-                    index[ax as usize][ay as usize][az as usize] = k as u8;
-                    k += 1;
-                }
-            }
-        }
-        let fact = |n: u8| (1..=n).map(|x| x as f64).product::<f64>();
-        let mut inv_fact = [0.0; NMONO];
-        let mut deriv = [[(0u8, 0.0); 3]; NMONO];
         let mut shift = Vec::new();
-        for (a, e) in exps.iter().enumerate() {
-            inv_fact[a] = 1.0 / (fact(e[0]) * fact(e[1]) * fact(e[2]));
-            for ax in 0..3 {
-                if e[ax] > 0 {
-                    let mut f = *e;
-                    f[ax] -= 1;
-                    deriv[a][ax] = (
-                        index[f[0] as usize][f[1] as usize][f[2] as usize],
-                        e[ax] as f64,
-                    );
-                }
-            }
-            for (b, g) in exps.iter().enumerate() {
+        for (a, e) in EXPS.iter().enumerate() {
+            for g in EXPS.iter() {
                 if g[0] <= e[0] && g[1] <= e[1] && g[2] <= e[2] {
                     let d = [e[0] - g[0], e[1] - g[1], e[2] - g[2]];
                     let c = binom(e[0], g[0]) * binom(e[1], g[1]) * binom(e[2], g[2]);
-                    shift.push((
-                        a as u8,
-                        b as u8,
-                        index[d[0] as usize][d[1] as usize][d[2] as usize],
-                        c,
-                    ));
+                    shift.push((a as u8, index_of(*g) as u8, index_of(d) as u8, c));
                 }
             }
         }
-        let mut axes = [[0usize; DEG]; NMONO];
-        for (a, e) in exps.iter().enumerate() {
-            let mut n = 0;
-            for (ax, &count) in e.iter().enumerate() {
-                for _ in 0..count {
-                    axes[a][n] = ax;
-                    n += 1;
-                }
-            }
-        }
-        Tables {
-            exps,
-            inv_fact,
-            deriv,
-            shift,
-            index,
-            axes,
-        }
+        shift
     })
 }
 
 /// All monomials d^α of degree ≤ 4.
 #[inline]
 pub fn monomials(d: &[f64; 3]) -> [f64; NMONO] {
-    let t = tables();
     let mut px = [1.0; DEG + 1];
     let mut py = [1.0; DEG + 1];
     let mut pz = [1.0; DEG + 1];
@@ -113,7 +152,7 @@ pub fn monomials(d: &[f64; 3]) -> [f64; NMONO] {
         pz[n] = pz[n - 1] * d[2];
     }
     let mut m = [0.0; NMONO];
-    for (k, e) in t.exps.iter().enumerate() {
+    for (k, e) in EXPS.iter().enumerate() {
         m[k] = px[e[0] as usize] * py[e[1] as usize] * pz[e[2] as usize];
     }
     m
@@ -141,7 +180,7 @@ impl Local {
     pub fn shifted(&self, d: &[f64; 3]) -> Local {
         let m = monomials(d);
         let mut out = Local::default();
-        for &(a, b, g, c) in &tables().shift {
+        for &(a, b, g, c) in shift_terms() {
             out.c[b as usize] += c * m[g as usize] * self.c[a as usize];
         }
         out
@@ -149,14 +188,13 @@ impl Local {
     /// (acceleration, potential) at offset d: a = −∇Φ.
     #[inline]
     pub fn eval(&self, d: &[f64; 3]) -> ([f64; 3], f64) {
-        let t = tables();
         let m = monomials(d);
         let mut phi = 0.0;
         let mut a = [0.0; 3];
         for k in 0..NMONO {
             phi += self.c[k] * m[k];
             for (ax, acc) in a.iter_mut().enumerate() {
-                let (j, f) = t.deriv[k][ax];
+                let (j, f) = DERIV[k][ax];
                 if f > 0.0 {
                     *acc -= f * self.c[k] * m[j as usize];
                 }
