@@ -232,52 +232,97 @@ struct Lists {
     near: Vec<(u32, u32)>,
 }
 
+/// One pair of the dual walk: file it as far or near, or hand its children to `open`.
+#[inline]
+fn visit(
+    tree: &Tree,
+    mom: &[Moments],
+    theta: f64,
+    (a, b): (u32, u32),
+    l: &mut Lists,
+    mut open: impl FnMut((u32, u32)),
+) {
+    let (na, nb) = (&tree.nodes[a as usize], &tree.nodes[b as usize]);
+    let (ma, mb) = (&mom[a as usize], &mom[b as usize]);
+    if ma.m == 0.0 || mb.m == 0.0 {
+        return;
+    }
+    if a == b {
+        if na.is_leaf() {
+            l.near.push((a, a));
+        } else {
+            let (c1, c2) = (a + 1, na.right);
+            open((c2, c2));
+            open((c1, c2));
+            open((c1, c1));
+        }
+        return;
+    }
+    let d = [ma.z[0] - mb.z[0], ma.z[1] - mb.z[1], ma.z[2] - mb.z[2]];
+    let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    let sep = ma.rmax + mb.rmax;
+    if sep < theta * r {
+        l.far.push((a, b));
+    } else if na.is_leaf() && nb.is_leaf() {
+        l.near.push((a, b));
+    } else {
+        // open the bigger node (or the one that can be opened)
+        let split_a = !na.is_leaf() && (nb.is_leaf() || ma.rmax >= mb.rmax);
+        if split_a {
+            open((na.right, b));
+            open((a + 1, b));
+        } else {
+            open((a, nb.right));
+            open((a, b + 1));
+        }
+    }
+}
+
+/// Pairs to expand breadth-first before the walk goes parallel.
+const WALK_TASKS: usize = 256;
+
+/// The dual walk: breadth-first from (root, root) until there are `WALK_TASKS` open pairs, then
+/// each of those walked depth-first in parallel; the lists are joined in task order, so they
+/// (and every sum over them) are the same for any thread count.
 fn walk(tree: &Tree, mom: &[Moments], theta: f64) -> Lists {
-    let mut l = Lists {
+    let mut head = Lists {
         far: Vec::new(),
         near: Vec::new(),
     };
     if tree.nodes.is_empty() {
-        return l;
+        return head;
     }
-    let mut stack: Vec<(u32, u32)> = vec![(0, 0)];
-    while let Some((a, b)) = stack.pop() {
-        let (na, nb) = (&tree.nodes[a as usize], &tree.nodes[b as usize]);
-        let (ma, mb) = (&mom[a as usize], &mom[b as usize]);
-        if ma.m == 0.0 || mb.m == 0.0 {
-            continue;
-        }
-        if a == b {
-            if na.is_leaf() {
-                l.near.push((a, a));
-            } else {
-                let (c1, c2) = (a + 1, na.right);
-                stack.push((c2, c2));
-                stack.push((c1, c2));
-                stack.push((c1, c1));
-            }
-            continue;
-        }
-        let d = [ma.z[0] - mb.z[0], ma.z[1] - mb.z[1], ma.z[2] - mb.z[2]];
-        let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-        let sep = ma.rmax + mb.rmax;
-        if sep < theta * r {
-            l.far.push((a, b));
-        } else if na.is_leaf() && nb.is_leaf() {
-            l.near.push((a, b));
-        } else {
-            // open the bigger node (or the one that can be opened)
-            let split_a = !na.is_leaf() && (nb.is_leaf() || ma.rmax >= mb.rmax);
-            if split_a {
-                stack.push((na.right, b));
-                stack.push((a + 1, b));
-            } else {
-                stack.push((a, nb.right));
-                stack.push((a, b + 1));
-            }
-        }
+    let mut queue = std::collections::VecDeque::from([(0u32, 0u32)]);
+    while queue.len() < WALK_TASKS {
+        let Some(pair) = queue.pop_front() else {
+            break;
+        };
+        visit(tree, mom, theta, pair, &mut head, |c| queue.push_back(c));
     }
-    l
+    let tasks: Vec<(u32, u32)> = queue.into();
+    let parts: Vec<Lists> = tasks
+        .par_iter()
+        .map(|&t| {
+            let mut l = Lists {
+                far: Vec::new(),
+                near: Vec::new(),
+            };
+            let mut stack = vec![t];
+            while let Some(pair) = stack.pop() {
+                visit(tree, mom, theta, pair, &mut l, |c| stack.push(c));
+            }
+            l
+        })
+        .collect();
+    let nf = head.far.len() + parts.iter().map(|l| l.far.len()).sum::<usize>();
+    let nn = head.near.len() + parts.iter().map(|l| l.near.len()).sum::<usize>();
+    head.far.reserve_exact(nf - head.far.len());
+    head.near.reserve_exact(nn - head.near.len());
+    for l in parts {
+        head.far.extend_from_slice(&l.far);
+        head.near.extend_from_slice(&l.near);
+    }
+    head
 }
 
 /// Compressed per-node lists: partners of node k are `idx[off[k]..off[k+1]]`.

@@ -50,15 +50,57 @@ pub fn dpot_dh(r: f64, h: f64) -> f64 {
     -(psi(q) + q * dpsi(q)) / (h * h)
 }
 
+/// ψ'(q) given 1/q as well, so that the pair loop, which has 1/r and 1/h, divides nothing.
+#[inline(always)]
+fn dpsi_recip(q: f64, qinv: f64) -> f64 {
+    let q2 = q * q;
+    if q < 1.0 {
+        q * (4.0 / 3.0 - 1.2 * q2 + 0.5 * q2 * q)
+    } else if q < 2.0 {
+        8.0 / 3.0 * q - 3.0 * q2 + 1.2 * q2 * q - q2 * q2 / 6.0 - qinv * qinv * (1.0 / 15.0)
+    } else {
+        qinv * qinv
+    }
+}
+
+/// ψ(q) given 1/q as well.
+#[inline(always)]
+fn psi_recip(q: f64, qinv: f64) -> f64 {
+    let q2 = q * q;
+    if q < 1.0 {
+        2.0 / 3.0 * q2 - 0.3 * q2 * q2 + 0.1 * q2 * q2 * q - 1.4
+    } else if q < 2.0 {
+        4.0 / 3.0 * q2 - q2 * q + 0.3 * q2 * q2 - q2 * q2 * q / 30.0 - 1.6 + qinv * (1.0 / 15.0)
+    } else {
+        -qinv
+    }
+}
+
 /// The softened pair force and potential minus the plain ones, for a pair closer than
 /// 2 max(h_a, h_b): (½[φ'(r,h_a) + φ'(r,h_b)] − 1/r², φ(r,h_a) + 1/r). Both vanish beyond the
 /// supports; the force part is symmetric in a, b, so the pair forces stay antisymmetric.
 #[inline]
 pub fn pair_correction(r: f64, ha: f64, hb: f64) -> (f64, f64) {
-    let rinv = 1.0 / r;
+    pair_correction_recip(r, 1.0 / r, ha, 1.0 / ha, hb, 1.0 / hb)
+}
+
+/// [`pair_correction`] from the reciprocals 1/r, 1/h_a, 1/h_b the force loop already holds
+/// (1/q = h/r): no division in the pair loop.
+#[inline(always)]
+pub fn pair_correction_recip(
+    r: f64,
+    rinv: f64,
+    ha: f64,
+    ha1: f64,
+    hb: f64,
+    hb1: f64,
+) -> (f64, f64) {
+    let (qa, qainv) = (r * ha1, ha * rinv);
+    let fa = dpsi_recip(qa, qainv) * ha1 * ha1;
+    let fb = dpsi_recip(r * hb1, hb * rinv) * hb1 * hb1;
     (
-        0.5 * (force(r, ha) + force(r, hb)) - rinv * rinv,
-        potential(r, ha) + rinv,
+        0.5 * (fa + fb) - rinv * rinv,
+        psi_recip(qa, qainv) * ha1 + rinv,
     )
 }
 
@@ -84,6 +126,15 @@ mod tests {
             assert!((fdh - dpot_dh(r, h)).abs() < 1e-6);
         }
         // the kernel's enclosed mass: ψ'(q) q² = 4π ∫₀^q f(s) s² ds / π
+        // the reciprocal form used by the pair loop agrees with the plain one
+        for i in 1..70 {
+            let r = i as f64 * 0.04;
+            let (a, b) = pair_correction(r, 0.7, 0.9);
+            let (fa, fb) = (force(r, 0.7), force(r, 0.9));
+            let want = (0.5 * (fa + fb) - 1.0 / (r * r), potential(r, 0.7) + 1.0 / r);
+            assert!((a - want.0).abs() < 1e-12 * (1.0 + want.0.abs()), "r = {r}");
+            assert!((b - want.1).abs() < 1e-12 * (1.0 + want.1.abs()), "r = {r}");
+        }
         let q = 1.5;
         let n = 10000;
         let mut m = 0.0;

@@ -52,11 +52,33 @@ pub struct ForceOut {
     pub dpot: Vec<f64>,
 }
 
+/// One leaf's neighbour candidates with what the pair loop reads of them, gathered once per
+/// leaf (and the divisions done once per candidate rather than once per pair).
 #[derive(Default)]
 struct Cache {
     stack: Vec<u32>,
     idx: Vec<u32>,
     x: Vec<[f64; 3]>,
+    h: Vec<f64>,
+    /// 1/h.
+    h1: Vec<f64>,
+    /// 1/(Ω ρ²).
+    orho2: Vec<f64>,
+    /// 1/(Ω ρ).
+    orho: Vec<f64>,
+    /// ζ/Ω (self-gravity).
+    zom: Vec<f64>,
+}
+
+impl Cache {
+    fn clear(&mut self) {
+        self.x.clear();
+        self.h.clear();
+        self.h1.clear();
+        self.orho2.clear();
+        self.orho.clear();
+        self.zom.clear();
+    }
 }
 
 pub fn force(
@@ -116,7 +138,7 @@ fn force_k<K: Kernel>(
                 &mut cache.idx,
             );
             let cv = V3::new(c[0], c[1], c[2]);
-            cache.x.clear();
+            cache.clear();
             // the walk returns whole leaves: keep only particles whose kernel, or the leaf's
             // largest kernel, can reach into the leaf box
             let mut kept = 0;
@@ -128,6 +150,15 @@ fn force_k<K: Kernel>(
                 if p.h[b] > 0.0 && point_box_gap2(&d, &hw) < reach * reach {
                     cache.idx[kept] = b as u32;
                     cache.x.push(d);
+                    let hb = p.h[b];
+                    cache.h.push(hb);
+                    cache.h1.push(1.0 / hb);
+                    let orho = 1.0 / (fin.omega[b] * fin.rho[b]);
+                    cache.orho.push(orho);
+                    cache.orho2.push(orho / fin.rho[b]);
+                    if opts.gravity_g.is_some() {
+                        cache.zom.push(fin.zeta[b] / fin.omega[b]);
+                    }
                     kept += 1;
                 }
             }
@@ -154,6 +185,13 @@ fn force_k<K: Kernel>(
                 let csi = fin.cs[i];
                 let alphai = p.alpha[i];
                 let pro2i = pri / (omi * rhoi * rhoi);
+                let orhoi = 1.0 / (omi * rhoi);
+                let orho2i = orhoi / rhoi;
+                let zomi = if opts.gravity_g.is_some() {
+                    fin.zeta[i] / omi
+                } else {
+                    0.0
+                };
                 let ui = if opts.energy { p.u[i] } else { 0.0 };
                 let hi1 = 1.0 / hi;
                 let hi4 = K::CNORM * hi1 * hi1 * hi1 * hi1;
@@ -166,8 +204,8 @@ fn force_k<K: Kernel>(
                 let mut dpot = 0.0;
                 for (k, &b) in cache.idx.iter().enumerate() {
                     let b = b as usize;
-                    let hj = p.h[b];
-                    if b == i || hj <= 0.0 {
+                    let hj = cache.h[k];
+                    if b == i {
                         continue;
                     }
                     let dx = xi[0] - cache.x[k][0];
@@ -186,8 +224,8 @@ fn force_k<K: Kernel>(
                     } else {
                         0.0
                     };
+                    let hj1 = cache.h1[k];
                     let fb = if r2 < hj2x4 {
-                        let hj1 = 1.0 / hj;
                         K::CNORM * hj1 * hj1 * hj1 * hj1 * K::df(r * hj1)
                     } else {
                         0.0
@@ -199,7 +237,6 @@ fn force_k<K: Kernel>(
                     let projv = dvx * rx + dvy * ry + dvz * rz;
                     let mb = p.mass(b);
                     let rhoj = fin.rho[b];
-                    let omj = fin.omega[b];
                     let prj = fin.pressure[b];
                     let csj = fin.cs[b];
                     let (mut qa, mut qb) = (0.0, 0.0);
@@ -210,16 +247,15 @@ fn force_k<K: Kernel>(
                         qb = -0.5 * rhoj * vsigb * projv;
                         du_visc -= mb * 0.5 * vsiga * projv * projv * fa;
                     }
-                    let termi = (pri + qa) / (omi * rhoi * rhoi) * fa;
-                    let termj = (prj + qb) / (omj * rhoj * rhoj) * fb;
+                    let termi = (pri + qa) * orho2i * fa;
+                    let termj = (prj + qb) * cache.orho2[k] * fb;
                     let mut f = mb * (termi + termj);
                     if let Some(g) = opts.gravity_g {
                         // kernel softening of the pair (the tree gives plain 1/r²) and the
                         // energy-conserving softening gradient terms (Price & Monaghan 2007 eq. 35)
-                        let (dfs, dph) = softening::pair_correction(r, hi, hj);
-                        f += g
-                            * mb
-                            * (dfs + 0.5 * (fin.zeta[i] / omi * fa + fin.zeta[b] / omj * fb));
+                        let (dfs, dph) =
+                            softening::pair_correction_recip(r, rinv, hi, hi1, hj, hj1);
+                        f += g * mb * (dfs + 0.5 * (zomi * fa + cache.zom[k] * fb));
                         dpot += g * mb * dph;
                     }
                     a[0] -= f * rx;
@@ -239,7 +275,7 @@ fn force_k<K: Kernel>(
                                 * vsigu
                                 * (ui - p.u[b])
                                 * 0.5
-                                * (fa / (omi * rhoi) + fb / (omj * rhoj));
+                                * (fa * orhoi + fb * cache.orho[k]);
                         }
                     }
                 }
