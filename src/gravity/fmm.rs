@@ -408,6 +408,7 @@ pub fn gravity(
     drop((foff, fidx));
     let (noff, nidx) = csr(nn, &near, true);
     drop(near);
+    let wide = avx512();
     let oacc = DisjointSlice::new(acc);
     let opot = DisjointSlice::new(pot);
     tree.leaves
@@ -434,7 +435,17 @@ pub fn gravity(
                 let xa = p.pos[a];
                 let d = [xa[0] - z[0], xa[1] - z[1], xa[2] - z[2]];
                 let (far, far_phi) = cf.eval(&d);
-                let (near, near_phi) = buf.sum(&xa);
+                let (near, near_phi) = if wide {
+                    // SAFETY: the processor has AVX-512F (checked by avx512())
+                    #[cfg(target_arch = "x86_64")]
+                    unsafe {
+                        buf.sum_avx512(&xa)
+                    }
+                    #[cfg(not(target_arch = "x86_64"))]
+                    buf.sum(&xa)
+                } else {
+                    buf.sum(&xa)
+                };
                 let phi = far_phi + near_phi + p.mass(a) * softening::potential(0.0, ha);
                 // SAFETY: particle a belongs to this leaf only
                 unsafe {
@@ -519,6 +530,105 @@ impl NearBuf {
         }
         let total = |v: [f64; LANES]| v.iter().sum::<f64>();
         ([total(ax), total(ay), total(az)], total(ph))
+    }
+}
+
+/// Whether the near-field sums can use AVX-512 (decided once per evaluation).
+fn avx512() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx512f")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl NearBuf {
+    /// [`NearBuf::sum`] eight partners at a time with AVX-512, where 1/r comes from the
+    /// hardware's 14-bit reciprocal square root and two Newton steps y ← y (3 − r² y²)/2
+    /// (relative error 2⁻¹⁴ → 3e-9 → ~1e-16), instead of a √ and a ÷ that keep the divider
+    /// busy for most of the pair's cost. A pair's 1/r depends only on r², which is the same
+    /// seen from either particle, so the pair forces stay exactly antisymmetric; and the lanes
+    /// and their final sum are in a fixed order, so the result is the same for any thread
+    /// count. Pairs with r² below the smallest normal number (coincident particles) contribute
+    /// nothing, as in the plain sum.
+    ///
+    /// # Safety
+    /// The processor must support AVX-512F.
+    #[target_feature(enable = "avx512f")]
+    unsafe fn sum_avx512(&self, xa: &V3) -> ([f64; 3], f64) {
+        use std::arch::x86_64::*;
+        let n = self.m.len();
+        let (px, py, pz, pm) = (
+            self.x.as_ptr(),
+            self.y.as_ptr(),
+            self.z.as_ptr(),
+            self.m.as_ptr(),
+        );
+        let (xa0, xa1, xa2) = (
+            _mm512_set1_pd(xa[0]),
+            _mm512_set1_pd(xa[1]),
+            _mm512_set1_pd(xa[2]),
+        );
+        let (half, three_half, tiny) = (
+            _mm512_set1_pd(0.5),
+            _mm512_set1_pd(1.5),
+            _mm512_set1_pd(f64::MIN_POSITIVE),
+        );
+        let mut ax = _mm512_setzero_pd();
+        let mut ay = _mm512_setzero_pd();
+        let mut az = _mm512_setzero_pd();
+        let mut ph = _mm512_setzero_pd();
+        let mut k = 0;
+        while k < n {
+            // the last chunk loads only what is there (masked lanes read 0: m = 0 adds nothing)
+            let mask: __mmask8 = if n - k >= 8 {
+                0xff
+            } else {
+                (1u8 << (n - k)) - 1
+            };
+            // SAFETY: masked loads touch only indices k .. min(k + 8, n)
+            let (bx, by, bz, bm) = unsafe {
+                (
+                    _mm512_maskz_loadu_pd(mask, px.add(k)),
+                    _mm512_maskz_loadu_pd(mask, py.add(k)),
+                    _mm512_maskz_loadu_pd(mask, pz.add(k)),
+                    _mm512_maskz_loadu_pd(mask, pm.add(k)),
+                )
+            };
+            let dx = _mm512_sub_pd(xa0, bx);
+            let dy = _mm512_sub_pd(xa1, by);
+            let dz = _mm512_sub_pd(xa2, bz);
+            let r2 = _mm512_add_pd(
+                _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)),
+                _mm512_mul_pd(dz, dz),
+            );
+            let mut y = _mm512_rsqrt14_pd(r2);
+            for _ in 0..2 {
+                let t = _mm512_mul_pd(_mm512_mul_pd(r2, y), y);
+                y = _mm512_mul_pd(y, _mm512_fnmadd_pd(half, t, three_half));
+            }
+            let live = _mm512_mask_cmp_pd_mask::<_CMP_GE_OQ>(mask, r2, tiny);
+            let rinv = _mm512_maskz_mov_pd(live, y);
+            let mr = _mm512_mul_pd(bm, rinv);
+            let f = _mm512_mul_pd(_mm512_mul_pd(mr, rinv), rinv);
+            ax = _mm512_fnmadd_pd(f, dx, ax);
+            ay = _mm512_fnmadd_pd(f, dy, ay);
+            az = _mm512_fnmadd_pd(f, dz, az);
+            ph = _mm512_sub_pd(ph, mr);
+            k += 8;
+        }
+        (
+            [
+                _mm512_reduce_add_pd(ax),
+                _mm512_reduce_add_pd(ay),
+                _mm512_reduce_add_pd(az),
+            ],
+            _mm512_reduce_add_pd(ph),
+        )
     }
 }
 
@@ -607,5 +717,32 @@ mod tests {
             };
             assert_eq!(l.c[k], -f * INV_FACT[k], "monomial {k}");
         }
+    }
+
+    /// The AVX-512 near-field sum (reciprocal square root and Newton steps) agrees with the
+    /// plain one to round-off, including a coincident partner and a ragged last chunk.
+    #[test]
+    fn wide_near_sum_matches_plain() {
+        if !avx512() {
+            eprintln!("no AVX-512 here: nothing to compare");
+            return;
+        }
+        let mut buf = NearBuf::default();
+        let xa = V3::new(0.3, -0.1, 0.2);
+        buf.push(xa, 0.7);
+        for k in 0..37 {
+            let t = k as f64;
+            buf.push(
+                V3::new((t * 0.37).sin(), (t * 0.71).cos(), (t * 1.3).sin() * 0.5),
+                1.0 + 0.1 * t,
+            );
+        }
+        let (a, p) = buf.sum(&xa);
+        // SAFETY: checked above
+        let (b, q) = unsafe { buf.sum_avx512(&xa) };
+        for k in 0..3 {
+            assert!((a[k] - b[k]).abs() < 1e-13 * a[k].abs().max(1.0), "{a:?} {b:?}");
+        }
+        assert!((p - q).abs() < 1e-13 * p.abs(), "{p} {q}");
     }
 }
