@@ -741,7 +741,10 @@ mod tests {
         // SAFETY: checked above
         let (b, q) = unsafe { buf.sum_avx512(&xa) };
         for k in 0..3 {
-            assert!((a[k] - b[k]).abs() < 1e-13 * a[k].abs().max(1.0), "{a:?} {b:?}");
+            assert!(
+                (a[k] - b[k]).abs() < 1e-13 * a[k].abs().max(1.0),
+                "{a:?} {b:?}"
+            );
         }
         assert!((p - q).abs() < 1e-13 * p.abs(), "{p} {q}");
     }

@@ -50,6 +50,20 @@ pub fn dpot_dh(r: f64, h: f64) -> f64 {
     -(psi(q) + q * dpsi(q)) / (h * h)
 }
 
+/// ψ(q) + q ψ'(q), so that ∂φ/∂h = −[ψ + q ψ']/h²: the 1/q terms of the two cancel, leaving a
+/// polynomial on each interval (no division in the density loop), and 0 beyond q = 2.
+#[inline(always)]
+pub fn psi_plus_q_dpsi(q: f64) -> f64 {
+    let q2 = q * q;
+    if q < 1.0 {
+        2.0 * q2 - 1.5 * q2 * q2 + 0.6 * q2 * q2 * q - 1.4
+    } else if q < 2.0 {
+        4.0 * q2 - 4.0 * q2 * q + 1.5 * q2 * q2 - 0.2 * q2 * q2 * q - 1.6
+    } else {
+        0.0
+    }
+}
+
 /// ψ'(q) given 1/q as well, so that the pair loop, which has 1/r and 1/h, divides nothing.
 #[inline(always)]
 fn dpsi_recip(q: f64, qinv: f64) -> f64 {
@@ -126,6 +140,11 @@ mod tests {
             assert!((fdh - dpot_dh(r, h)).abs() < 1e-6);
         }
         // the kernel's enclosed mass: ψ'(q) q² = 4π ∫₀^q f(s) s² ds / π
+        for i in 0..70 {
+            let q = i as f64 * 0.04 + 1e-3;
+            let want = psi(q) + q * dpsi(q);
+            assert!((psi_plus_q_dpsi(q) - want).abs() < 1e-12, "q = {q}");
+        }
         // the reciprocal form used by the pair loop agrees with the plain one
         for i in 1..70 {
             let r = i as f64 * 0.04;

@@ -146,7 +146,7 @@ fn sums<K: Kernel>(xi: &[f64; 3], vi: &[f64; 3], h: f64, c: &Cache, grav: bool) 
         s.n += 1;
         if grav {
             // ∂φ/∂h = −[ψ(q) + q ψ'(q)]/h²; the 1/h² is applied below
-            s.dphidh -= m * (softening::psi(q) + q * softening::dpsi(q));
+            s.dphidh -= m * (softening::psi_plus_q_dpsi(q));
         }
         if r2 > 0.0 {
             // (v_ab · r̂) F with r̂ = dx/r and F = df/h⁴: fold 1/r = 1/(q h)
