@@ -28,6 +28,13 @@ impl<'a, T> DisjointSlice<'a, T> {
         assert!(i < self.len);
         unsafe { *self.ptr.add(i) = v };
     }
+    /// # Safety
+    /// As for [`Self::set`]: index `i` belongs to the calling thread alone.
+    #[inline(always)]
+    pub unsafe fn get(&self, i: usize) -> &T {
+        assert!(i < self.len);
+        unsafe { &*self.ptr.add(i) }
+    }
 }
 
 /// Sum of `f(i)` over 0..n in a fixed order whatever the thread count: fixed-size chunks summed

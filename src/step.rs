@@ -5,7 +5,7 @@
 //! a^{n+1} = a(r^{n+1}, v*); v^{n+1} = v^{n+½} + ½dt a^{n+1} (u likewise with du/dt).
 
 use crate::error::{Error, Result};
-use crate::gravity::fmm::gravity;
+use crate::gravity::fmm::gravity_add;
 use crate::hydro::density::{DensityOut, density};
 use crate::hydro::force::{ForceIn, ForceOpts, ForceOut, force};
 use crate::hydro::switch::update_alpha;
@@ -27,7 +27,6 @@ pub struct Engine {
     dens: DensityOut,
     fout: ForceOut,
     vhalf: Vec<V3>,
-    gacc: Vec<V3>,
     gpot: Vec<f64>,
     uhalf: Vec<f64>,
     sphi: Vec<f64>,
@@ -104,22 +103,25 @@ impl Engine {
         if d.divv_prev.len() != n {
             d.divv_prev = self.dens.divv.clone();
         }
-        d.rho.clone_from(&self.dens.rho);
-        d.omega.clone_from(&self.dens.omega);
-        d.divv.clone_from(&self.dens.divv);
-        d.curlv.clone_from(&self.dens.curlv);
+        // the density pass rewrites every entry, so its buffers trade places with the state's
+        // rather than being copied
+        std::mem::swap(&mut d.rho, &mut self.dens.rho);
+        std::mem::swap(&mut d.omega, &mut self.dens.omega);
+        std::mem::swap(&mut d.divv, &mut self.dens.divv);
+        std::mem::swap(&mut d.curlv, &mut self.dens.curlv);
         // equation of state
         let eos = &st.eos;
         let u = &st.parts.u;
         let rho = &d.rho;
-        let pc: Vec<(f64, f64)> = (0..n)
-            .into_par_iter()
-            .map(|i| eos.pressure_cs(rho[i], if ph.energy { u[i] } else { 0.0 }))
-            .collect();
-        d.pressure.clear();
-        d.cs.clear();
-        d.pressure.extend(pc.iter().map(|x| x.0));
-        d.cs.extend(pc.iter().map(|x| x.1));
+        d.pressure.resize(n, 0.0);
+        d.cs.resize(n, 0.0);
+        d.pressure
+            .par_iter_mut()
+            .zip(d.cs.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, (pr, cs))| {
+                (*pr, *cs) = eos.pressure_cs(rho[i], if ph.energy { u[i] } else { 0.0 });
+            });
         if ph.switch {
             update_alpha(
                 &mut st.parts,
@@ -167,20 +169,15 @@ impl Engine {
         self.timers.stop(Pass::Force, t);
         if ph.gravity {
             let t = self.timers.start();
-            gravity(
+            gravity_add(
                 &st.parts,
                 &self.tree,
                 prm.tree_accuracy,
                 g,
-                &mut self.gacc,
+                &mut d.acc,
                 &mut self.gpot,
             );
             let p = &st.parts;
-            d.acc.par_iter_mut().enumerate().for_each(|(i, a)| {
-                if p.is_active(i) {
-                    *a += self.gacc[i];
-                }
-            });
             // the kernel-softening part of the potential, from the neighbour loop
             if self.fout.dpot.len() == p.len() {
                 for (phi, dp) in self.gpot.iter_mut().zip(&self.fout.dpot) {

@@ -282,15 +282,16 @@ fn visit(
 const WALK_TASKS: usize = 256;
 
 /// The dual walk: breadth-first from (root, root) until there are `WALK_TASKS` open pairs, then
-/// each of those walked depth-first in parallel; the lists are joined in task order, so they
-/// (and every sum over them) are the same for any thread count.
-fn walk(tree: &Tree, mom: &[Moments], theta: f64) -> Lists {
+/// each of those walked depth-first in parallel. The lists come back per task (the breadth-first
+/// part first), in task order, so their order (and every sum over them) is the same for any
+/// thread count; they are never joined into one copy.
+fn walk(tree: &Tree, mom: &[Moments], theta: f64) -> Vec<Lists> {
     let mut head = Lists {
         far: Vec::new(),
         near: Vec::new(),
     };
     if tree.nodes.is_empty() {
-        return head;
+        return vec![head];
     }
     let mut queue = std::collections::VecDeque::from([(0u32, 0u32)]);
     while queue.len() < WALK_TASKS {
@@ -311,27 +312,33 @@ fn walk(tree: &Tree, mom: &[Moments], theta: f64) -> Lists {
             while let Some(pair) = stack.pop() {
                 visit(tree, mom, theta, pair, &mut l, |c| stack.push(c));
             }
+            // give back the growth slack: the lists are the largest transient of a step
+            l.far.shrink_to_fit();
+            l.near.shrink_to_fit();
             l
         })
         .collect();
-    let nf = head.far.len() + parts.iter().map(|l| l.far.len()).sum::<usize>();
-    let nn = head.near.len() + parts.iter().map(|l| l.near.len()).sum::<usize>();
-    head.far.reserve_exact(nf - head.far.len());
-    head.near.reserve_exact(nn - head.near.len());
-    for l in parts {
-        head.far.extend_from_slice(&l.far);
-        head.near.extend_from_slice(&l.near);
-    }
-    head
+    let mut all = Vec::with_capacity(parts.len() + 1);
+    all.push(head);
+    all.extend(parts);
+    all
 }
 
-/// Compressed per-node lists: partners of node k are `idx[off[k]..off[k+1]]`.
-fn csr(n: usize, pairs: &[(u32, u32)], both: bool) -> (Vec<usize>, Vec<u32>) {
+/// Compressed per-node lists from the walk's pairs (`pick` chooses the far or the near list of
+/// each task, which is freed as soon as it has been read): partners of node k are
+/// `idx[off[k]..off[k+1]]`, in walk order.
+fn csr(
+    n: usize,
+    parts: &mut [Lists],
+    pick: fn(&mut Lists) -> &mut Vec<(u32, u32)>,
+) -> (Vec<usize>, Vec<u32>) {
     let mut cnt = vec![0usize; n + 1];
-    for &(a, b) in pairs {
-        cnt[a as usize + 1] += 1;
-        if both && a != b {
-            cnt[b as usize + 1] += 1;
+    for l in parts.iter_mut() {
+        for &(a, b) in pick(l).iter() {
+            cnt[a as usize + 1] += 1;
+            if a != b {
+                cnt[b as usize + 1] += 1;
+            }
         }
     }
     for k in 0..n {
@@ -339,15 +346,17 @@ fn csr(n: usize, pairs: &[(u32, u32)], both: bool) -> (Vec<usize>, Vec<u32>) {
     }
     let mut fill = cnt.clone();
     let mut idx = vec![0u32; cnt[n]];
-    for &(a, b) in pairs {
-        idx[fill[a as usize]] = b;
-        fill[a as usize] += 1;
-        if both && a != b {
-            idx[fill[b as usize]] = a;
-            fill[b as usize] += 1;
+    for l in parts.iter_mut() {
+        let pairs = std::mem::take(pick(l));
+        for (a, b) in pairs {
+            idx[fill[a as usize]] = b;
+            fill[a as usize] += 1;
+            if a != b {
+                idx[fill[b as usize]] = a;
+                fill[b as usize] += 1;
+            }
         }
     }
-    // the walk is serial, so this order (and every sum over it) is the same for any thread count
     (cnt, idx)
 }
 
@@ -364,9 +373,36 @@ pub fn gravity(
     acc: &mut Vec<V3>,
     pot: &mut Vec<f64>,
 ) {
-    let n = p.len();
     acc.clear();
-    acc.resize(n, V3::zeros());
+    acc.resize(p.len(), V3::zeros());
+    evaluate(p, tree, theta, g, acc, pot, false);
+}
+
+/// [`gravity`] with the accelerations added to those in `acc` (the hydro ones, in a run) of
+/// the particles that move (`Particles::is_active`), so that no separate gravity array is
+/// held.
+pub fn gravity_add(
+    p: &Particles,
+    tree: &Tree,
+    theta: f64,
+    g: f64,
+    acc: &mut [V3],
+    pot: &mut Vec<f64>,
+) {
+    assert_eq!(acc.len(), p.len());
+    evaluate(p, tree, theta, g, acc, pot, true);
+}
+
+fn evaluate(
+    p: &Particles,
+    tree: &Tree,
+    theta: f64,
+    g: f64,
+    acc: &mut [V3],
+    pot: &mut Vec<f64>,
+    add: bool,
+) {
+    let n = p.len();
     pot.clear();
     pot.resize(n, 0.0);
     let nn = tree.nodes.len();
@@ -374,11 +410,10 @@ pub fn gravity(
         return;
     }
     let mom = moments::build(tree, p);
-    let Lists { far, near } = walk(tree, &mom, theta);
+    let mut parts = walk(tree, &mom, theta);
     // far field: each node's own expansion from its far partners (each list is freed as soon
-    // as it has been turned into per-node form, so the peak memory holds one of them)
-    let (foff, fidx) = csr(nn, &far, true);
-    drop(far);
+    // as it has been turned into per-node form)
+    let (foff, fidx) = csr(nn, &mut parts, |l| &mut l.far);
     let mut coef: Vec<Local> = (0..nn)
         .into_par_iter()
         .map(|k| {
@@ -406,8 +441,8 @@ pub fn gravity(
         }
     }
     drop((foff, fidx));
-    let (noff, nidx) = csr(nn, &near, true);
-    drop(near);
+    let (noff, nidx) = csr(nn, &mut parts, |l| &mut l.near);
+    drop(parts);
     let wide = avx512();
     let oacc = DisjointSlice::new(acc);
     let opot = DisjointSlice::new(pot);
@@ -448,15 +483,17 @@ pub fn gravity(
                 };
                 let phi = far_phi + near_phi + p.mass(a) * softening::potential(0.0, ha);
                 // SAFETY: particle a belongs to this leaf only
+                let ga = V3::new(
+                    g * (far[0] + near[0]),
+                    g * (far[1] + near[1]),
+                    g * (far[2] + near[2]),
+                );
                 unsafe {
-                    oacc.set(
-                        a,
-                        V3::new(
-                            g * (far[0] + near[0]),
-                            g * (far[1] + near[1]),
-                            g * (far[2] + near[2]),
-                        ),
-                    );
+                    if !add {
+                        oacc.set(a, ga);
+                    } else if p.is_active(a) {
+                        oacc.set(a, *oacc.get(a) + ga);
+                    }
                     opot.set(a, g * phi);
                 }
             }

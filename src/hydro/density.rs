@@ -221,9 +221,21 @@ fn density_k<K: Kernel>(
                 let cv = V3::new(c[0], c[1], c[2]);
                 for i in nd.start as usize..(nd.start + nd.count) as usize {
                     if p.h[i] <= 0.0 {
-                        // accreted: keep its (negative) h, which the caller copies back
+                        // accreted: keep its (negative) h, which the caller copies back; every
+                        // output is written each pass (the caller swaps these buffers with the
+                        // state's, so nothing may be left from an earlier pass)
                         // SAFETY: particle i belongs to this leaf only
-                        unsafe { oh.set(i, p.h[i]) };
+                        unsafe {
+                            oh.set(i, p.h[i]);
+                            orho.set(i, 0.0);
+                            oom.set(i, 1.0);
+                            odiv.set(i, 0.0);
+                            ocurl.set(i, V3::zeros());
+                            onn.set(i, 0);
+                            if grav {
+                                ozeta.set(i, 0.0);
+                            }
+                        }
                         continue;
                     }
                     let d = dom.sep(&p.pos[i], &cv);
