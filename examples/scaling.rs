@@ -20,10 +20,7 @@ fn run(dir: &Path, n: usize, nmax: i64) -> (f64, usize) {
     std::fs::write(dir.join("s.setup"), text).unwrap();
     let f = sph::setup::run_setup("r2sphere", &dir.join("s")).unwrap();
     let inp = std::fs::read_to_string(&f.infile).unwrap();
-    let inp = inp.replace(
-        "nmax =          -1",
-        &format!("nmax = {nmax:>11}"),
-    );
+    let inp = inp.replace("nmax =          -1", &format!("nmax = {nmax:>11}"));
     std::fs::write(&f.infile, inp).unwrap();
     let s = sph::simulation::run(&f.infile, &sph::simulation::RunOptions { quiet: true }).unwrap();
     (s.wall, s.npart)
@@ -57,7 +54,8 @@ fn main() {
     std::fs::create_dir_all(out).unwrap();
     let tmp = std::env::temp_dir().join(format!("sph-scaling-{}", std::process::id()));
     let threads = rayon::current_num_threads();
-    let mut csv = String::from("n,threads,startup_s,step_s,updates_per_s,peak_rss_bytes_per_particle\n");
+    let mut csv =
+        String::from("n,threads,startup_s,step_s,updates_per_s,peak_rss_bytes_per_particle\n");
     let mut pts = Vec::new();
     for &n in &ns {
         let (w0, npart) = run(&tmp, n, 0);

@@ -57,6 +57,107 @@ pub enum Command {
     /// Analyses of a dump (ours or Phantom's).
     #[command(subcommand)]
     Analyse(Analyse),
+    /// Figures (PNG with axes, units and legend, plus a CSV of the plotted numbers).
+    #[command(subcommand)]
+    Plot(Plot),
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Plot {
+    /// Jeans mass M_J = 5.46 (kT/(G mu m_u))^(3/2) rho^(-1/2) against density.
+    ///
+    /// For the isothermal T and, with --in (a .in with ieos = 8) or --barotropic, for the
+    /// barotropic T(rho) = T (P/rho)/c_s^2 of Phantom's piecewise polytrope (rhocrit1..4,
+    /// gamma1..4 of the .in; Phantom's defaults with --barotropic alone). Molecular-cloud and
+    /// protostellar-core densities are marked. Writes <out>.csv and <out>.png.
+    Jeans {
+        /// Temperature [K].
+        #[arg(long = "temp", default_value_t = 10.0)]
+        temperature: f64,
+        /// Mean molecular weight.
+        #[arg(long, default_value_t = 2.381)]
+        mu: f64,
+        /// A .in file whose barotropic thresholds to use.
+        #[arg(long = "in")]
+        infile: Option<PathBuf>,
+        /// Draw the barotropic curve with Phantom's default thresholds.
+        #[arg(long)]
+        barotropic: bool,
+        /// Density range [g/cm^3].
+        #[arg(long, default_value_t = 1e-24)]
+        rho_min: f64,
+        #[arg(long, default_value_t = 1e-8)]
+        rho_max: f64,
+        #[arg(long, default_value = "jeans")]
+        out: PathBuf,
+    },
+    /// Spherically averaged density rho(r) of one or more dumps on one log-log plot.
+    ///
+    /// About the most massive sink, else the densest particle; mass in logarithmic shells over
+    /// the shell volume; r^-2 and r^-3/2 guide lines. Writes <out>.csv and <out>.png.
+    Profile {
+        dumps: Vec<PathBuf>,
+        /// Inner and outer radius [au] (default: half the smallest h, the outermost particle).
+        #[arg(long)]
+        rmin: Option<f64>,
+        #[arg(long)]
+        rmax: Option<f64>,
+        #[arg(long, default_value_t = 30)]
+        nbins: usize,
+        /// Output prefix (default: <first dump>_profile).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Sink masses M(t) (each and total) and accretion rates against Shu's 0.975 c_s^3/G.
+    ///
+    /// Reads a .sink file (ours or Phantom's) or, given a prefix, its <prefix>Sink*.ev files.
+    /// dM/dt is the slope of a least-squares line through M(t) in consecutive windows from each
+    /// sink's formation. Units and c_s come from --dump (any dump of the run); without it the
+    /// code units are taken as au, Msun, G = 1 and c_s from --temp and --mu. Writes <out>.csv,
+    /// <out>_mass.png and <out>_rate.png.
+    Sinks {
+        /// A sink file or a per-sink .ev prefix.
+        path: PathBuf,
+        /// Window of the rate fits [yr].
+        #[arg(long, default_value_t = 1000.0)]
+        window: f64,
+        #[arg(long)]
+        dump: Option<PathBuf>,
+        #[arg(long = "temp", default_value_t = 10.0)]
+        temperature: f64,
+        #[arg(long, default_value_t = 2.381)]
+        mu: f64,
+        /// Output prefix (default: <sink file without extension>_sinks).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Columns of .ev files against time (several files of one run are joined in order).
+    Ev {
+        files: Vec<PathBuf>,
+        /// Columns to plot, by their header names, comma-separated (e.g. etot,ekin,epot).
+        #[arg(long, value_delimiter = ',', required = true)]
+        y: Vec<String>,
+        /// Column for the x axis.
+        #[arg(long, default_value = "time")]
+        x: String,
+        /// Logarithmic axes.
+        #[arg(long)]
+        log: bool,
+        /// Output prefix (default: <first file without extension>_ev).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+/// `<path without extension><suffix>`.
+fn out_name(p: &std::path::Path, suffix: &str) -> PathBuf {
+    PathBuf::from(format!("{}{suffix}", p.with_extension("").display()))
+}
+
+fn print_lines(lines: Vec<String>) {
+    for l in lines {
+        println!("{l}");
+    }
 }
 
 #[derive(Subcommand, Debug)]
@@ -192,5 +293,116 @@ pub fn main_with(cli: Cli) -> Result<()> {
             );
             Ok(())
         }
+        Command::Plot(p) => plot(p),
     }
+}
+
+fn plot(p: Plot) -> Result<()> {
+    use crate::analysis::{evplot, jeans, profile, sinkplot};
+    let pos = |x: f64| x.is_finite() && x > 0.0;
+    match p {
+        Plot::Jeans {
+            temperature,
+            mu,
+            infile,
+            barotropic,
+            rho_min,
+            rho_max,
+            out,
+        } => {
+            if !pos(temperature) || !pos(mu) || !pos(rho_min) || !pos(rho_max) || rho_max <= rho_min {
+                return Err(Error::Input(
+                    "sph plot jeans: --temp, --mu, --rho-min must be > 0 and --rho-max above --rho-min"
+                        .into(),
+                ));
+            }
+            let baro = match &infile {
+                Some(f) => {
+                    let prm = crate::params::Params::read(f)?;
+                    if prm.ieos != 8 {
+                        return Err(Error::Input(format!(
+                            "{}: ieos = {}, not 8 (barotropic): no thresholds to draw",
+                            f.display(),
+                            prm.ieos
+                        )));
+                    }
+                    Some(prm)
+                }
+                None => barotropic.then(crate::params::Params::default),
+            }
+            .map(|prm| {
+                (
+                    [
+                        prm.rhocrit[1],
+                        prm.rhocrit[2],
+                        prm.rhocrit[3],
+                        prm.rhocrit[4],
+                    ],
+                    prm.gammas,
+                )
+            });
+            let o = jeans::JeansOpts {
+                temperature,
+                mu,
+                barotropic: baro,
+                rho_min,
+                rho_max,
+            };
+            print_lines(jeans::run(&o, &out)?);
+        }
+        Plot::Profile {
+            dumps,
+            rmin,
+            rmax,
+            nbins,
+            out,
+        } => {
+            if nbins == 0 || rmin.is_some_and(|r| !pos(r)) || rmax.is_some_and(|r| !pos(r)) {
+                return Err(Error::Input(
+                    "sph plot profile: --nbins must be >= 1 and --rmin, --rmax > 0".into(),
+                ));
+            }
+            let Some(first) = dumps.first() else {
+                return Err(Error::Input(
+                    "usage: sph plot profile DUMP... [--out PREFIX]".into(),
+                ));
+            };
+            let out = out.unwrap_or_else(|| PathBuf::from(format!("{}_profile", first.display())));
+            let o = profile::ProfileOpts { rmin, rmax, nbins };
+            print_lines(profile::run(&dumps, &o, &out)?);
+        }
+        Plot::Sinks {
+            path,
+            window,
+            dump,
+            temperature,
+            mu,
+            out,
+        } => {
+            let out = out.unwrap_or_else(|| out_name(&path, "_sinks"));
+            let o = sinkplot::SinkOpts {
+                window_yr: window,
+                dump,
+                temperature,
+                mu,
+            };
+            print_lines(sinkplot::run(&path, &o, &out)?);
+        }
+        Plot::Ev {
+            files,
+            y,
+            x,
+            log,
+            out,
+        } => {
+            let Some(first) = files.first() else {
+                return Err(Error::Input(
+                    "usage: sph plot ev FILE... --y COL,COL".into(),
+                ));
+            };
+            let out = out.unwrap_or_else(|| out_name(first, "_ev"));
+            print_lines(evplot::run(&files, &evplot::EvOpts { y, x, log }, &out)?);
+        }
+    }
+    Ok(())
 }

@@ -54,16 +54,46 @@ pub fn loglog(
     ylabel: &str,
     series: &[Series],
 ) -> Result<()> {
-    let pos = |p: &(f64, f64)| p.0 > 0.0 && p.1 > 0.0;
-    let (x0, x1, y0, y1) = bounds(path, series, pos)?;
+    // drawn on linear axes of log₁₀ x and log₁₀ y, labelled at whole decades: plotters' own
+    // log axes leave out the ticks of ranges far below 1 (e.g. densities of 1e-24 g/cm³)
+    let logged: Vec<Series> = series
+        .iter()
+        .map(|s| Series {
+            label: s.label.clone(),
+            points: s
+                .points
+                .iter()
+                .filter(|p| p.0 > 0.0 && p.1 > 0.0)
+                .map(|p| (p.0.log10(), p.1.log10()))
+                .collect(),
+            color: s.color,
+            line: s.line,
+        })
+        .collect();
+    let fin = |p: &(f64, f64)| p.0.is_finite() && p.1.is_finite();
+    let (x0, x1, y0, y1) = bounds(path, &logged, fin)?;
+    let pad = |a: f64, b: f64| {
+        let d = (b - a).max(0.2);
+        (a - 0.04 * d, b + 0.04 * d)
+    };
+    let ((x0, x1), (y0, y1)) = (pad(x0, x1), pad(y0, y1));
     draw(
         path,
         (title, xlabel, ylabel),
-        series,
-        pos,
-        ((x0 / 1.5)..(x1 * 1.5)).log_scale(),
-        ((y0 / 1.5)..(y1 * 1.5)).log_scale(),
+        &logged,
+        fin,
+        (x0..x1, y0..y1),
+        &decade,
     )
+}
+
+/// The label of a log₁₀ axis position: the value at whole decades, nothing in between.
+fn decade(v: &f64) -> String {
+    if (v - v.round()).abs() < 1e-9 {
+        tick(&10f64.powi(v.round() as i32))
+    } else {
+        String::new()
+    }
 }
 
 /// A plot with linear axes of the series to `path` (PNG, 900 × 650).
@@ -82,7 +112,35 @@ pub fn linear(
     };
     let (x0, x1) = pad(x0, x1);
     let (y0, y1) = pad(y0.min(0.0), y1);
-    draw(path, (title, xlabel, ylabel), series, fin, x0..x1, y0..y1)
+    draw(
+        path,
+        (title, xlabel, ylabel),
+        series,
+        fin,
+        (x0..x1, y0..y1),
+        &tick,
+    )
+}
+
+/// Tick labels that stay short at any magnitude: plain numbers from 0.001 to 10⁵, otherwise
+/// the shortest e-format that tells neighbouring ticks apart (1e-13, 2.5e-6).
+fn tick(v: &f64) -> String {
+    let a = v.abs();
+    if a == 0.0 {
+        return "0".into();
+    }
+    if (1e-3..1e5).contains(&a) {
+        let s = format!("{v:.3}");
+        let s = s.trim_end_matches('0').trim_end_matches('.');
+        return s.to_string();
+    }
+    for d in 0..4 {
+        let s = format!("{v:.d$e}");
+        if (s.parse::<f64>().unwrap_or(f64::NAN) / v - 1.0).abs() < 1e-6 || d == 3 {
+            return s;
+        }
+    }
+    format!("{v:e}")
 }
 
 fn bounds(
@@ -108,20 +166,14 @@ fn bounds(
     Ok((x0, x1, y0, y1))
 }
 
-fn draw<X, Y>(
+fn draw(
     path: &Path,
     (title, xlabel, ylabel): (&str, &str, &str),
     series: &[Series],
     keep: impl Fn(&(f64, f64)) -> bool,
-    xr: X,
-    yr: Y,
-) -> Result<()>
-where
-    X: plotters::coord::ranged1d::AsRangedCoord<Value = f64>,
-    Y: plotters::coord::ranged1d::AsRangedCoord<Value = f64>,
-    X::CoordDescType: plotters::coord::ranged1d::ValueFormatter<f64>,
-    Y::CoordDescType: plotters::coord::ranged1d::ValueFormatter<f64>,
-{
+    (xr, yr): (std::ops::Range<f64>, std::ops::Range<f64>),
+    label: &dyn Fn(&f64) -> String,
+) -> Result<()> {
     let text = font_ok();
     let err = |e: String| Error::Run(format!("{}: plotting failed: {e}", path.display()));
     let root = BitMapBackend::new(path, (900, 650)).into_drawing_area();
@@ -138,6 +190,10 @@ where
     if text {
         mesh.x_desc(xlabel)
             .y_desc(ylabel)
+            .x_labels(12)
+            .y_labels(12)
+            .x_label_formatter(label)
+            .y_label_formatter(label)
             .label_style(("sans-serif", 16))
             .axis_desc_style(("sans-serif", 18));
     } else {
@@ -155,10 +211,16 @@ where
                 .draw_series(LineSeries::new(data.clone(), c.stroke_width(2)))
                 .map_err(|e| err(e.to_string()))?;
         }
+        // long time series are lines only: markers on thousands of points hide the curve
+        let marked: &[(f64, f64)] = if s.line && data.len() > 60 {
+            &[]
+        } else {
+            &data
+        };
         let ann = chart
-            .draw_series(data.iter().map(|&p| Circle::new(p, 4, c.filled())))
+            .draw_series(marked.iter().map(|&p| Circle::new(p, 4, c.filled())))
             .map_err(|e| err(e.to_string()))?;
-        if text {
+        if text && !s.label.is_empty() {
             ann.label(s.label.clone())
                 .legend(move |(x, y)| Circle::new((x + 10, y), 5, c.filled()));
         }
@@ -166,6 +228,7 @@ where
     if text {
         chart
             .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
             .background_style(WHITE.mix(0.9))
             .border_style(BLACK)
             .label_font(("sans-serif", 16))

@@ -1,5 +1,10 @@
-//! Analysis of runs (ours and Phantom's): accretion rates from sink files.
+//! Analysis of runs (ours and Phantom's): accretion rates, discs, energy ratios, and the
+//! `sph plot` figures (Jeans mass, density profiles, sink histories, .ev columns).
 
 pub mod accretion;
 pub mod disc;
 pub mod energies;
+pub mod evplot;
+pub mod jeans;
+pub mod profile;
+pub mod sinkplot;

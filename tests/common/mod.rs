@@ -63,3 +63,21 @@ pub fn run_on_threads(
     let ev = std::fs::read_to_string(dir.join(format!("{prefix}01.ev"))).unwrap();
     (d, ev)
 }
+
+/// A figure is a PNG of the expected size that is not blank: it decodes, is `w` × `h`, and has
+/// a good share of pixels that are not the background (axes, text, curves).
+pub fn assert_figure(path: &Path, w: u32, h: u32) {
+    let img = image::open(path)
+        .unwrap_or_else(|e| panic!("{}: not a readable PNG: {e}", path.display()))
+        .to_rgb8();
+    assert_eq!(img.dimensions(), (w, h), "{}", path.display());
+    let bg = *img.get_pixel(0, 0);
+    let inked = img.pixels().filter(|p| **p != bg).count();
+    let share = inked as f64 / (w * h) as f64;
+    assert!(
+        share > 0.01 && share < 0.9,
+        "{}: {:.3} of the pixels differ from the background",
+        path.display(),
+        share
+    );
+}

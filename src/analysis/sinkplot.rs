@@ -1,0 +1,277 @@
+//! Sink masses and accretion rates from a sink file — ours or Phantom's `<prefix>NN.sink`, or
+//! the per-sink `<prefix>Sink<iiii>N<NN>.ev` files — against Shu's 0.975 c_s³/G: M(t) per sink
+//! and in total, and Ṁ from least-squares lines through M(t) in consecutive windows after each
+//! sink's formation (analysis::accretion::windowed_rates).
+
+use super::accretion::{mass_history, shu_rate, windowed_rates};
+use crate::error::{Error, Result};
+use crate::plot::{Series, linear};
+use crate::units::{ATOMIC_MASS_UNIT, AU, KBOLTZ, SOLARM, Units, YEAR};
+use std::path::{Path, PathBuf};
+
+/// One sink's samples: its index (from 1), times and masses in code units.
+pub type History = (usize, Vec<f64>, Vec<f64>);
+
+/// Sink histories: per sink, the (time, mass) samples.
+pub fn histories(path: &Path) -> Result<Vec<History>> {
+    let mut out = Vec::new();
+    if path.is_file() {
+        let rows = crate::sinks::output::read(path)?;
+        let mut ids: Vec<usize> = rows.iter().map(|r| r.0).collect();
+        ids.sort_unstable();
+        ids.dedup();
+        for id in ids {
+            let (t, m) = mass_history(&rows, id);
+            out.push((id + 1, t, m));
+        }
+    } else {
+        for (k, f) in per_sink_files(path)?.iter().enumerate() {
+            let rows = crate::sinks::output::read(f)?;
+            let (t, m) = mass_history(&rows, 0);
+            out.push((k + 1, t, m));
+        }
+    }
+    if out.iter().all(|(_, t, _)| t.is_empty()) {
+        return Err(Error::Input(format!("{}: no sink rows", path.display())));
+    }
+    Ok(out)
+}
+
+/// `<prefix>Sink*.ev` beside a prefix, in name order (sink 1, 2, …); a clear error when none.
+fn per_sink_files(prefix: &Path) -> Result<Vec<PathBuf>> {
+    let dir = prefix
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let stem = prefix
+        .file_name()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_default();
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| Error::io(dir, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.file_name().is_some_and(|n| {
+                let n = n.to_string_lossy();
+                n.starts_with(&format!("{stem}Sink")) && n.ends_with(".ev")
+            })
+        })
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        return Err(Error::Input(format!(
+            "{}: neither a sink file nor the prefix of {}Sink*.ev files",
+            prefix.display(),
+            stem
+        )));
+    }
+    Ok(files)
+}
+
+pub struct SinkOpts {
+    /// Width of the rate windows [yr].
+    pub window_yr: f64,
+    /// A dump of the run, for its units and c_s (else au, M☉, G = 1 and `temperature`, `mu`).
+    pub dump: Option<PathBuf>,
+    pub temperature: f64,
+    pub mu: f64,
+}
+
+/// Write `<out>_mass.png`, `<out>_rate.png`, `<out>.csv`; returns the lines to print.
+pub fn run(path: &Path, o: &SinkOpts, out: &Path) -> Result<Vec<String>> {
+    if o.window_yr.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+        return Err(Error::Input(format!(
+            "plot sinks: --window must be a positive number of years, not {}",
+            o.window_yr
+        )));
+    }
+    let sinks = histories(path)?;
+    let mut lines = Vec::new();
+    let (units, cs_cgs) = match &o.dump {
+        Some(d) => {
+            let st = crate::io::snapshot::read_state(d)?;
+            // the isothermal (low-density) sound speed: c_s² = polyk for ieos 1 and 8
+            let cs = st.eos.polyk().sqrt() * st.units.unit_velocity();
+            lines.push(format!(
+                "units and c_s = {:.4e} cm/s from {}",
+                cs,
+                d.display()
+            ));
+            (st.units, cs)
+        }
+        None => {
+            let cs = (KBOLTZ * o.temperature / (o.mu * ATOMIC_MASS_UNIT)).sqrt();
+            lines.push(format!(
+                "no --dump: code units taken as au, Msun, G = 1; c_s = {cs:.4e} cm/s from T = {} K, mu = {}",
+                o.temperature, o.mu
+            ));
+            (Units::with_g_one(AU, SOLARM), cs)
+        }
+    };
+    let yr = units.utime / YEAR;
+    let msun = units.umass / SOLARM;
+    let shu = shu_rate(cs_cgs, crate::units::GG) / SOLARM * YEAR;
+    lines.push(format!("Shu 0.975 c_s^3/G = {shu:.4e} Msun/yr"));
+    let palette = [
+        (200, 30, 30),
+        (30, 30, 200),
+        (30, 150, 30),
+        (160, 90, 20),
+        (130, 30, 160),
+        (20, 140, 160),
+    ];
+    let mut csv = String::from("sink,t0_yr,t1_yr,mdot_msun_per_yr,ratio_to_shu\n");
+    let (mut mass_series, mut rate_series) = (Vec::new(), Vec::new());
+    // total mass on the union of sample times (each sink's last mass carried forward)
+    let mut times: Vec<f64> = sinks.iter().flat_map(|s| s.1.iter().copied()).collect();
+    times.sort_by(f64::total_cmp);
+    times.dedup();
+    let total: Vec<(f64, f64)> = times
+        .iter()
+        .map(|&t| {
+            let m: f64 = sinks
+                .iter()
+                .map(|(_, ts, ms)| match ts.partition_point(|&x| x <= t) {
+                    0 => 0.0,
+                    k => ms[k - 1],
+                })
+                .sum();
+            (t * yr / 1e3, m * msun)
+        })
+        .collect();
+    for (k, (id, t, m)) in sinks.iter().enumerate() {
+        if t.is_empty() {
+            continue;
+        }
+        let color = palette[k % palette.len()];
+        let (t0, tn) = (t[0], *t.last().unwrap());
+        let rates = windowed_rates(t, m, t0, o.window_yr / yr);
+        let mut vals: Vec<f64> = rates.iter().map(|r| r.2 * msun / yr).collect();
+        for (a, b, r) in &rates {
+            let r = r * msun / yr;
+            csv += &format!("{id},{:e},{:e},{r:e},{:e}\n", a * yr, b * yr, r / shu);
+        }
+        vals.sort_by(f64::total_cmp);
+        let mean = if tn > t0 {
+            (m.last().unwrap() - m[0]) / (tn - t0) * msun / yr
+        } else {
+            f64::NAN
+        };
+        let median = vals.get(vals.len() / 2).copied().unwrap_or(f64::NAN);
+        lines.push(format!(
+            "sink {id}: formed t = {:.1} yr at {:.4e} Msun; at t = {:.1} yr {:.4e} Msun; \
+             mean dM/dt {mean:.4e} Msun/yr ({:.2} x Shu); median of {} windows of {} yr {median:.4e} ({:.2} x Shu)",
+            t0 * yr,
+            m[0] * msun,
+            tn * yr,
+            m.last().unwrap() * msun,
+            mean / shu,
+            vals.len(),
+            o.window_yr,
+            median / shu
+        ));
+        mass_series.push(Series {
+            label: format!("sink {id}"),
+            points: t
+                .iter()
+                .zip(m)
+                .map(|(&t, &m)| (t * yr / 1e3, m * msun))
+                .collect(),
+            color,
+            line: true,
+        });
+        rate_series.push(Series {
+            label: format!("sink {id}"),
+            points: rates
+                .iter()
+                .map(|(a, b, r)| (0.5 * (a + b) * yr / 1e3, r * msun / yr))
+                .collect(),
+            color,
+            line: true,
+        });
+    }
+    if sinks.len() > 1 {
+        mass_series.push(Series {
+            label: "total".into(),
+            points: total,
+            color: (0, 0, 0),
+            line: true,
+        });
+    }
+    let (ta, tb) = rate_series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|p| p.0))
+        .fold((f64::MAX, f64::MIN), |(a, b), x| (a.min(x), b.max(x)));
+    if ta <= tb {
+        rate_series.push(Series {
+            label: format!("Shu 0.975 c_s³/G = {shu:.3e} M☉/yr"),
+            points: vec![(ta, shu), (tb, shu)],
+            color: (120, 120, 120),
+            line: true,
+        });
+    }
+    let csv_path = out.with_extension("csv");
+    let mpng = PathBuf::from(format!("{}_mass.png", out.display()));
+    let rpng = PathBuf::from(format!("{}_rate.png", out.display()));
+    crate::io::atomic::write(&csv_path, csv.as_bytes())?;
+    linear(&mpng, "sink masses", "t [kyr]", "M [M☉]", &mass_series)?;
+    if rate_series.len() > 1 {
+        linear(
+            &rpng,
+            &format!("accretion rates ({} yr windows)", o.window_yr),
+            "t [kyr]",
+            "dM/dt [M☉/yr]",
+            &rate_series,
+        )?;
+        lines.push(format!("wrote {}", rpng.display()));
+    } else {
+        lines.push(format!(
+            "no rate plot: no sink lives longer than one {} yr window",
+            o.window_yr
+        ));
+    }
+    lines.push(format!("wrote {}", mpng.display()));
+    lines.push(format!("wrote {}", csv_path.display()));
+    Ok(lines)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A synthetic .sink file with M(t) = M0 + Ṁ t gives back Ṁ, per sink, with the per-sink
+    /// id column of the .sink layout.
+    #[test]
+    fn synthetic_sink_file() {
+        let dir = std::env::temp_dir().join(format!("sph-sinkplot-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let f = dir.join("x01.sink");
+        let mut text = String::from("# header\n");
+        for k in 0..400 {
+            let t = 10.0 * k as f64;
+            for id in 1..=2 {
+                let mut row = [0.0; 20];
+                row[0] = t;
+                row[4] = 0.01 * id as f64 + 1e-6 * id as f64 * t;
+                row[18] = id as f64;
+                text += &row
+                    .iter()
+                    .map(|x| format!("{x:.10e}"))
+                    .collect::<Vec<_>>()
+                    .join(" ");
+                text.push('\n');
+            }
+        }
+        std::fs::write(&f, text).unwrap();
+        let h = histories(&f).unwrap();
+        assert_eq!(h.len(), 2);
+        for (id, t, m) in &h {
+            let r = windowed_rates(t, m, t[0], 500.0);
+            assert!(r.len() >= 7);
+            for (_, _, s) in r {
+                assert!((s / (1e-6 * *id as f64) - 1.0).abs() < 1e-9, "{s}");
+            }
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
