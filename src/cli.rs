@@ -131,6 +131,48 @@ pub enum Plot {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Column-density images: the kernel integrated exactly along the line of sight.
+    ///
+    /// Sigma = sum m/h^2 F(R/h) with F the line-of-sight integral of the cubic spline (as
+    /// Splash's projections), each particle drawn with at least half a pixel of smoothing and
+    /// its footprint normalised to its mass. Log colour scale with a colour bar [g/cm^2], axes in
+    /// au, sinks as circles, optional velocity arrows. Several dumps give numbered frames on the
+    /// first one's view and colour range; --movie joins them with ffmpeg. Writes <out>.png and
+    /// <out>.csv (the map in g/cm^2) per frame.
+    Render {
+        dumps: Vec<PathBuf>,
+        /// Projection: xy, xz or yz.
+        #[arg(long, default_value = "xy")]
+        proj: String,
+        /// Pixels across.
+        #[arg(long, default_value_t = 512)]
+        npix: usize,
+        /// Centre of the view [au], as x,y (default: the gas's centre of mass).
+        #[arg(
+            long,
+            value_delimiter = ',',
+            num_args = 2,
+            allow_negative_numbers = true
+        )]
+        centre: Option<Vec<f64>>,
+        /// Width of the view [au] (default: the whole gas).
+        #[arg(long)]
+        width: Option<f64>,
+        /// Colour-bar limits, log10 Sigma [g/cm^2] (default: the maximum and 4 decades below).
+        #[arg(long, allow_negative_numbers = true)]
+        vmin: Option<f64>,
+        #[arg(long, allow_negative_numbers = true)]
+        vmax: Option<f64>,
+        /// Velocity arrows.
+        #[arg(long)]
+        vectors: bool,
+        /// Join the frames into this movie (needs ffmpeg).
+        #[arg(long)]
+        movie: Option<PathBuf>,
+        /// Output prefix (default: <first dump>_render).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Columns of .ev files against time (several files of one run are joined in order).
     Ev {
         files: Vec<PathBuf>,
@@ -310,7 +352,8 @@ fn plot(p: Plot) -> Result<()> {
             rho_max,
             out,
         } => {
-            if !pos(temperature) || !pos(mu) || !pos(rho_min) || !pos(rho_max) || rho_max <= rho_min {
+            if !pos(temperature) || !pos(mu) || !pos(rho_min) || !pos(rho_max) || rho_max <= rho_min
+            {
                 return Err(Error::Input(
                     "sph plot jeans: --temp, --mu, --rho-min must be > 0 and --rho-max above --rho-min"
                         .into(),
@@ -387,6 +430,51 @@ fn plot(p: Plot) -> Result<()> {
                 mu,
             };
             print_lines(sinkplot::run(&path, &o, &out)?);
+        }
+        Plot::Render {
+            dumps,
+            proj,
+            npix,
+            centre,
+            width,
+            vmin,
+            vmax,
+            vectors,
+            movie,
+            out,
+        } => {
+            let axes = match proj.as_str() {
+                "xy" => (0, 1),
+                "xz" => (0, 2),
+                "yz" => (1, 2),
+                p => {
+                    return Err(Error::Input(format!(
+                        "sph plot render: --proj must be xy, xz or yz, not '{p}'"
+                    )));
+                }
+            };
+            if !(8..=8192).contains(&npix) || width.is_some_and(|w| !pos(w)) {
+                return Err(Error::Input(
+                    "sph plot render: --npix must be 8..8192 and --width > 0".into(),
+                ));
+            }
+            let Some(first) = dumps.first() else {
+                return Err(Error::Input(
+                    "usage: sph plot render DUMP... [--out PREFIX]".into(),
+                ));
+            };
+            let out = out.unwrap_or_else(|| PathBuf::from(format!("{}_render", first.display())));
+            let o = crate::render::RenderOpts {
+                axes,
+                npix,
+                centre: centre.map(|c| (c[0], c[1])),
+                width,
+                vmin,
+                vmax,
+                vectors,
+                movie,
+            };
+            print_lines(crate::render::run(&dumps, &o, &out)?);
         }
         Plot::Ev {
             files,

@@ -19,6 +19,7 @@ pub mod params;
 pub mod particles;
 pub mod physics;
 pub mod plot;
+pub mod render;
 pub mod setup;
 pub mod simulation;
 pub mod sinks;

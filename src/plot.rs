@@ -25,7 +25,7 @@ const FONT_PATHS: &[&str] = &[
 ];
 
 /// Register a font once; false when none is found (the plot is then drawn without text).
-fn font_ok() -> bool {
+pub(crate) fn font_ok() -> bool {
     static OK: OnceLock<bool> = OnceLock::new();
     *OK.get_or_init(|| {
         let env = std::env::var("SPH_FONT").ok();
@@ -124,7 +124,7 @@ pub fn linear(
 
 /// Tick labels that stay short at any magnitude: plain numbers from 0.001 to 10⁵, otherwise
 /// the shortest e-format that tells neighbouring ticks apart (1e-13, 2.5e-6).
-fn tick(v: &f64) -> String {
+pub(crate) fn tick(v: &f64) -> String {
     let a = v.abs();
     if a == 0.0 {
         return "0".into();

@@ -179,9 +179,14 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
     let mut steps_since_ev = 0u64;
     let mut nsteps = 0u64;
     let tstart_steps = Instant::now();
+    // how often each criterion set the step (reported at the end)
+    let mut limits: std::collections::BTreeMap<&'static str, u64> = Default::default();
     while st.time < prm.tmax - eps {
         let (dtc, who, why) = eng.timestep(&st, &prm);
         let mut dt = dtc.min(tnext - st.time).min(prm.tmax - st.time);
+        *limits
+            .entry(if dt < dtc { "output time" } else { why })
+            .or_insert(0) += 1;
         if !(dt.is_finite()) || dt <= 0.0 {
             dt = (tnext - st.time).min(prm.tmax - st.time);
         }
@@ -233,7 +238,7 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
         if !opts.quiet && (last_print.elapsed().as_secs_f64() > 2.0 || at_dump || finished) {
             let w = tstart_steps.elapsed().as_secs_f64();
             println!(
-                "t = {:<12.6e} step {:>7}  dt = {:.3e}  wall {:>8.1} s  {:.3e} particle-updates/s",
+                "t = {:<12.6e} step {:>7}  dt = {:.3e} ({why})  wall {:>8.1} s  {:.3e} particle-updates/s",
                 st.time,
                 nsteps,
                 dt,
@@ -274,6 +279,13 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
             summary.wall,
             npart as f64 * nsteps as f64 / summary.wall.max(1e-9)
         );
+        if nsteps > 0 {
+            let by: Vec<String> = limits
+                .iter()
+                .map(|(k, v)| format!("{k} {:.1}%", 100.0 * *v as f64 / nsteps as f64))
+                .collect();
+            println!("timestep set by: {}", by.join(", "));
+        }
         println!("{}", eng.timers.table(summary.wall));
     }
     Ok(summary)
