@@ -86,19 +86,13 @@ fn agrees_with_splash_pixel_map() {
     let py: Vec<f64> = p.pos.iter().map(|r| r[1]).collect();
     let m: Vec<f64> = (0..p.len()).map(|i| p.mass(i)).collect();
     let d = (xr.1 - xr.0) / (nx - 1) as f64;
-    let _ = yr;
     let map = column_density(&px, &py, &m, &p.h, (xr.0, yr.0), (d, d), (nx, ny));
     let smax = vals.iter().cloned().fold(0.0, f64::max);
     let mut compared = 0;
-    for k in 0..nx * ny {
-        if vals[k] > 0.01 * smax {
-            let e = map.data[k] / vals[k] - 1.0;
-            assert!(
-                e.abs() < 0.05,
-                "pixel {k}: ours {} splash {}",
-                map.data[k],
-                vals[k]
-            );
+    for (k, (&ours, &theirs)) in map.data.iter().zip(&vals).enumerate() {
+        if theirs > 0.01 * smax {
+            let e = ours / theirs - 1.0;
+            assert!(e.abs() < 0.05, "pixel {k}: ours {ours} splash {theirs}");
             compared += 1;
         }
     }
