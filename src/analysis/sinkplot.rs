@@ -263,6 +263,23 @@ mod tests {
             }
         }
         std::fs::write(&f, text).unwrap();
+        // the per-sink .ev layout (no sink-id column), found from the prefix
+        for id in 1..=2 {
+            let mut t = String::from("# [01 time] ...\n");
+            for k in 0..400 {
+                let mut row = [0.0; 18];
+                row[0] = 10.0 * k as f64;
+                row[4] = 0.01 * id as f64 + 1e-6 * id as f64 * row[0];
+                t += &row.map(|x| format!("{x:.10e}")).join(" ");
+                t.push('\n');
+            }
+            std::fs::write(dir.join(format!("xSink000{id}N01.ev")), t).unwrap();
+        }
+        let per = histories(&dir.join("x")).unwrap();
+        assert_eq!(per.len(), 2);
+        assert_eq!(per[1].0, 2);
+        assert!((per[1].2[10] - (0.02 + 2e-6 * 100.0)).abs() < 1e-12);
+        assert!(histories(&dir.join("nosuch")).is_err());
         let h = histories(&f).unwrap();
         assert_eq!(h.len(), 2);
         for (id, t, m) in &h {
