@@ -96,6 +96,7 @@ pub enum Plot {
     /// About the most massive sink, else the densest particle; mass in logarithmic shells over
     /// the shell volume; r^-2 and r^-3/2 guide lines. Writes <out>.csv and <out>.png.
     Profile {
+        /// Dumps (ours or Phantom's).
         dumps: Vec<PathBuf>,
         /// Inner and outer radius [au] (default: half the smallest h, the outermost particle).
         #[arg(long)]
@@ -140,6 +141,7 @@ pub enum Plot {
     /// first one's view and colour range; --movie joins them with ffmpeg. Writes <out>.png and
     /// <out>.csv (the map in g/cm^2) per frame.
     Render {
+        /// Dumps (ours or Phantom's); several give numbered frames.
         dumps: Vec<PathBuf>,
         /// Projection: xy, xz or yz.
         #[arg(long, default_value = "xy")]
@@ -175,6 +177,7 @@ pub enum Plot {
     },
     /// Columns of .ev files against time (several files of one run are joined in order).
     Ev {
+        /// .ev files of one run, in order (ours or Phantom's).
         files: Vec<PathBuf>,
         /// Columns to plot, by their header names, comma-separated (e.g. etot,ekin,epot).
         #[arg(long, value_delimiter = ',', required = true)]
