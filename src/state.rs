@@ -38,7 +38,11 @@ pub struct Derived {
     pub curlv: Vec<V3>,
     pub pressure: Vec<f64>,
     pub cs: Vec<f64>,
+    /// Hydrodynamic plus self-gravity acceleration (the SPH forces, as Phantom's fxyzu).
     pub acc: Vec<V3>,
+    /// Acceleration of the gas by the sinks (runs with sinks; Phantom's fext), integrated in
+    /// substeps inside each step.
+    pub ext_acc: Vec<V3>,
     pub dudt: Vec<f64>,
     pub vsigmax: Vec<f64>,
     pub poten: Vec<f64>,
@@ -66,6 +70,7 @@ impl Derived {
         perm(&mut self.pressure, order);
         perm(&mut self.cs, order);
         perm(&mut self.acc, order);
+        perm(&mut self.ext_acc, order);
         perm(&mut self.dudt, order);
         perm(&mut self.vsigmax, order);
         perm(&mut self.poten, order);

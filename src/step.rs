@@ -15,6 +15,8 @@ use crate::physics::Physics;
 use crate::sinks::accrete::{MergeVel, accrete};
 use crate::sinks::create::{CreateIn, create};
 use crate::sinks::gravity::{SinkField, sink_gravity, sink_timestep};
+
+mod substeps;
 use crate::state::State;
 use crate::timing::{Pass, Timers};
 use crate::tree::Tree;
@@ -32,6 +34,8 @@ pub struct Engine {
     sphi: Vec<f64>,
     sinkfield: SinkField,
     sink_vhalf: Vec<V3>,
+    /// Substeps of the sinks' field taken so far in this run.
+    pub substeps: u64,
     /// Particles accreted and sinks created so far in this run.
     pub accreted: usize,
     pub created: usize,
@@ -198,22 +202,15 @@ impl Engine {
         Ok(())
     }
 
-    /// Sink–gas and sink–sink gravity: added to the gas accelerations, potential and `poten`;
-    /// the sinks' own accelerations go to `derived.sink_acc`.
+    /// Sink–gas and sink–sink gravity: the gas's acceleration by the sinks to
+    /// `derived.ext_acc`, added to the potential and `poten`; the sinks' own accelerations go to
+    /// `derived.sink_acc`.
     fn sink_forces(&mut self, st: &mut State, prm: &Params, g: f64) {
         let n = st.parts.len();
         let d = &mut st.derived;
         self.sphi.clear();
         self.sphi.resize(n, 0.0);
-        sink_gravity(
-            &st.parts,
-            &st.sinks,
-            g,
-            prm.h_soft_sinksink,
-            &mut d.acc,
-            &mut self.sphi,
-            &mut self.sinkfield,
-        );
+        sink_field(&st.parts, &st.sinks, g, prm.h_soft_sinksink, d, &mut self.sphi, &mut self.sinkfield);
         d.phi.clear();
         if self.gpot.len() == n && st.gravity {
             d.phi
@@ -234,7 +231,9 @@ impl Engine {
         d.epot_ss = self.sinkfield.epot_ss;
     }
 
-    /// The next timestep: min over moving particles of the Courant and force criteria
+    /// The next timestep: min over moving particles of the Courant and force criteria (the
+    /// force criterion on the SPH forces alone: the sinks' pull is integrated in substeps, see
+    /// [`Engine::step`])
     /// (Price et al. 2018 eqs. 72–74). Returns (dt, particle index, which criterion).
     pub fn timestep(&self, st: &State, prm: &Params) -> (f64, usize, &'static str) {
         let p = &st.parts;
@@ -284,21 +283,31 @@ impl Engine {
                 best
             })
             .unwrap_or((f64::INFINITY, 0, "none"))
-            .min_by_sink(if st.sinks.is_empty() {
+            // no gas left to set it: the sinks' own criterion
+            .min_by_sink(if st.sinks.is_empty() || !p.is_empty() {
                 f64::INFINITY
             } else {
-                sink_timestep(
-                    &st.sinks,
-                    &self.sinkfield,
-                    st.units.g_code(),
-                    prm.h_soft_sinksink,
-                    prm.c_force,
-                )
+                self.ext_timestep(st, prm)
             })
+    }
+
+    /// The substep for the sinks' pull: C_force / √(max G M / r³) over gas and sink pairs
+    /// (Phantom's dtextforce).
+    fn ext_timestep(&self, st: &State, prm: &Params) -> f64 {
+        sink_timestep(
+            &st.sinks,
+            &self.sinkfield,
+            st.units.g_code(),
+            prm.h_soft_sinksink,
+            prm.c_force,
+        )
     }
 
     /// Advance the state by dt (derivatives must be current on entry and are current on exit).
     pub fn step(&mut self, st: &mut State, prm: &Params, ph: &Physics, dt: f64) -> Result<()> {
+        if ph.sinks {
+            return self.step_with_sinks(st, prm, ph, dt);
+        }
         self.rebuild(st);
         let t = self.timers.start();
         let ma2_old = if ph.energy { sum_ma2(st) } else { 0.0 };
@@ -496,4 +505,21 @@ pub fn check_finite(st: &State) -> Result<()> {
         )));
     }
     Ok(())
+}
+
+/// The sinks' field at the current positions: the gas's acceleration by the sinks into
+/// `d.ext_acc` (overwritten), their potential per unit mass into `sphi` (added), and the sinks'
+/// own accelerations and criteria into `field`.
+fn sink_field(
+    p: &crate::particles::Particles,
+    sinks: &[crate::particles::Sink],
+    g: f64,
+    h_soft_sinksink: f64,
+    d: &mut crate::state::Derived,
+    sphi: &mut [f64],
+    field: &mut SinkField,
+) {
+    d.ext_acc.clear();
+    d.ext_acc.resize(p.len(), V3::zeros());
+    sink_gravity(p, sinks, g, h_soft_sinksink, &mut d.ext_acc, sphi, field);
 }

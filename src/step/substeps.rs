@@ -1,0 +1,200 @@
+//! The step with sinks: the sinks' pull integrated in substeps inside each kick–drift–kick step
+//! (Phantom's step_leapfrog with step_extern; a reversible RESPA split, Tuckerman et al. 1992).
+//! The SPH forces (pressure, viscosity, self-gravity) kick the gas by ½dt at each end of the
+//! step; in between, substeps of dt_ext = C_force/√(max G M/r³) kick gas and sinks by the
+//! sink–gas and sink–sink forces, drift them, and recompute those forces. The step itself is
+//! then set by the gas's Courant and force criteria alone, as in Phantom, instead of by the
+//! sinks' much shorter one.
+
+use super::{Engine, sink_field};
+use crate::error::Result;
+use crate::params::Params;
+use crate::particles::IGAS;
+use crate::physics::Physics;
+use crate::sinks::accrete::{MergeVel, accrete};
+use crate::state::State;
+use crate::timing::Pass;
+use rayon::prelude::*;
+
+impl Engine {
+    pub(super) fn step_with_sinks(
+        &mut self,
+        st: &mut State,
+        prm: &Params,
+        ph: &Physics,
+        dt: f64,
+    ) -> Result<()> {
+        self.rebuild(st);
+        let t = self.timers.start();
+        let hdt = 0.5 * dt;
+        let n = st.parts.len();
+        let g = st.units.g_code();
+        let active: Vec<bool> = (0..n).map(|i| st.parts.is_active(i)).collect();
+        // ½ kick of the gas by the SPH forces
+        {
+            let d = &st.derived;
+            st.parts.vel.par_iter_mut().enumerate().for_each(|(i, v)| {
+                if active[i] {
+                    *v += d.acc[i] * hdt;
+                }
+            });
+        }
+        if ph.energy {
+            self.uhalf.resize(n, 0.0);
+            let d = &st.derived;
+            st.parts
+                .u
+                .par_iter_mut()
+                .zip(self.uhalf.par_iter_mut())
+                .enumerate()
+                .for_each(|(i, (u, uh))| {
+                    if !active[i] {
+                        *uh = *u;
+                        return;
+                    }
+                    *uh = *u + d.dudt[i] * hdt;
+                    *u = *uh + d.dudt[i] * hdt;
+                });
+        }
+        // substeps: kick ½ by the sinks' field, drift, new field, kick ½
+        let mut done = 0.0;
+        while done < dt {
+            let dte = self.ext_timestep(st, prm);
+            let mut ds = dte.min(dt - done);
+            // no sliver of a substep at the end
+            if dt - done - ds < 1e-9 * dt {
+                ds = dt - done;
+            }
+            let hs = 0.5 * ds;
+            self.kick_ext(st, hs);
+            {
+                let dom = &st.domain;
+                let p = &mut st.parts;
+                let (itype, h) = (&p.itype, &p.h);
+                p.pos
+                    .par_iter_mut()
+                    .zip(p.vel.par_iter())
+                    .enumerate()
+                    .for_each(|(i, (x, v))| {
+                        if itype[i] == IGAS && h[i] > 0.0 {
+                            *x += *v * ds;
+                            dom.wrap(x);
+                        }
+                    });
+                for s in st.sinks.iter_mut() {
+                    s.pos += s.vel * ds;
+                }
+            }
+            // accretion at the drifted positions, every substep (as Phantom), before the
+            // field there is computed: a particle does not swing unaccreted through a sink
+            // during a long step; the merge conserves the momentum of the current velocities
+            if !st.sinks.is_empty() {
+                let ta = self.timers.start();
+                self.tree.refit(&st.parts.pos, &st.parts.h);
+                self.vhalf.clear();
+                self.vhalf.extend_from_slice(&st.parts.vel);
+                self.sink_vhalf.clear();
+                self.sink_vhalf.extend(st.sinks.iter().map(|s| s.vel));
+                self.accreted += accrete(
+                    &mut st.parts,
+                    &mut st.sinks,
+                    MergeVel {
+                        gas_vh: &self.vhalf,
+                        sink_vh: &mut self.sink_vhalf,
+                    },
+                    &self.tree,
+                    &st.domain,
+                    g,
+                    &ph.sink,
+                );
+                for (k, s) in st.sinks.iter_mut().enumerate() {
+                    s.vel = self.sink_vhalf[k];
+                }
+                self.timers.stop(Pass::Sinks, ta);
+            }
+            self.sphi.clear();
+            self.sphi.resize(n, 0.0);
+            sink_field(
+                &st.parts,
+                &st.sinks,
+                g,
+                prm.h_soft_sinksink,
+                &mut st.derived,
+                &mut self.sphi,
+                &mut self.sinkfield,
+            );
+            st.derived.sink_acc.clone_from(&self.sinkfield.acc);
+            self.kick_ext(st, hs);
+            done += ds;
+            self.substeps += 1;
+        }
+        st.time += dt;
+        // the velocities at the end of the drift are the conserved ones for the merge; the
+        // predicted ones (for viscosity and the accretion criteria) add the SPH half kick
+        self.vhalf.clear();
+        self.vhalf.extend_from_slice(&st.parts.vel);
+        self.sink_vhalf.clear();
+        self.sink_vhalf.extend(st.sinks.iter().map(|s| s.vel));
+        let active: Vec<bool> = (0..n).map(|i| st.parts.is_active(i)).collect();
+        {
+            let d = &st.derived;
+            st.parts.vel.par_iter_mut().enumerate().for_each(|(i, v)| {
+                if active[i] {
+                    *v += d.acc[i] * hdt;
+                }
+            });
+        }
+        self.timers.stop(Pass::Integrate, t);
+        self.derivs(st, prm, ph, dt)?;
+        // the closing ½ kick by the new SPH forces (the sinks feel no SPH force)
+        let t = self.timers.start();
+        {
+            let p = &mut st.parts;
+            let d = &st.derived;
+            p.vel.par_iter_mut().enumerate().for_each(|(i, v)| {
+                if active[i] {
+                    *v = self.vhalf[i] + d.acc[i] * hdt;
+                }
+            });
+            if ph.energy {
+                p.u.par_iter_mut().enumerate().for_each(|(i, u)| {
+                    if active[i] {
+                        *u = self.uhalf[i] + d.dudt[i] * hdt;
+                    }
+                });
+            }
+        }
+        for (k, s) in st.sinks.iter_mut().enumerate() {
+            s.vel = self.sink_vhalf[k];
+        }
+        if ph.sink.create && st.gravity {
+            let t = self.timers.start();
+            let made = self.try_create(st, ph);
+            self.timers.stop(Pass::Sinks, t);
+            if made {
+                self.derivs(st, prm, ph, dt)?;
+            }
+        }
+        self.timers.stop(Pass::Integrate, t);
+        super::check_finite(st)
+    }
+
+    /// Kick the moving gas and the sinks by the sinks' field for `h`.
+    fn kick_ext(&self, st: &mut State, h: f64) {
+        let d = &st.derived;
+        let p = &mut st.parts;
+        if d.ext_acc.len() == p.len() {
+            let (itype, hs) = (&p.itype, &p.h);
+            p.vel.par_iter_mut().enumerate().for_each(|(i, v)| {
+                if itype[i] == IGAS && hs[i] > 0.0 {
+                    *v += d.ext_acc[i] * h;
+                }
+            });
+        }
+        for (k, s) in st.sinks.iter_mut().enumerate() {
+            if let Some(a) = d.sink_acc.get(k) {
+                s.vel += *a * h;
+            }
+        }
+    }
+}
