@@ -285,6 +285,13 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
                 .map(|(k, v)| format!("{k} {:.1}%", 100.0 * *v as f64 / nsteps as f64))
                 .collect();
             println!("timestep set by: {}", by.join(", "));
+            if eng.substeps > 0 {
+                println!(
+                    "sink substeps: {} ({:.2} per step)",
+                    eng.substeps,
+                    eng.substeps as f64 / nsteps as f64
+                );
+            }
         }
         println!("{}", eng.timers.table(summary.wall));
     }

@@ -210,7 +210,15 @@ impl Engine {
         let d = &mut st.derived;
         self.sphi.clear();
         self.sphi.resize(n, 0.0);
-        sink_field(&st.parts, &st.sinks, g, prm.h_soft_sinksink, d, &mut self.sphi, &mut self.sinkfield);
+        sink_field(
+            &st.parts,
+            &st.sinks,
+            g,
+            prm.h_soft_sinksink,
+            d,
+            &mut self.sphi,
+            &mut self.sinkfield,
+        );
         d.phi.clear();
         if self.gpot.len() == n && st.gravity {
             d.phi
