@@ -17,6 +17,16 @@ pub struct Series {
     pub line: bool,
 }
 
+/// Series colours, in order (one per dump, sink or column).
+pub const PALETTE: [(u8, u8, u8); 6] = [
+    (200, 30, 30),
+    (30, 30, 200),
+    (30, 150, 30),
+    (160, 90, 20),
+    (130, 30, 160),
+    (20, 140, 160),
+];
+
 const FONT_PATHS: &[&str] = &[
     "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
     "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",

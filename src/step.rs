@@ -12,7 +12,6 @@ use crate::hydro::switch::update_alpha;
 use crate::params::Params;
 use crate::particles::V3;
 use crate::physics::Physics;
-use crate::sinks::accrete::{MergeVel, accrete};
 use crate::sinks::create::{CreateIn, create};
 use crate::sinks::gravity::{SinkField, sink_gravity, sink_timestep};
 
@@ -312,6 +311,7 @@ impl Engine {
     }
 
     /// Advance the state by dt (derivatives must be current on entry and are current on exit).
+    /// With sinks (present or allowed to form) the step is [`Engine::step_with_sinks`].
     pub fn step(&mut self, st: &mut State, prm: &Params, ph: &Physics, dt: f64) -> Result<()> {
         if ph.sinks {
             return self.step_with_sinks(st, prm, ph, dt);
@@ -356,41 +356,8 @@ impl Engine {
                     *u = *uh + d.dudt[i] * hdt;
                 });
         }
-        // sinks: the same kick, drift and prediction
-        self.sink_vhalf.clear();
-        for (k, s) in st.sinks.iter_mut().enumerate() {
-            let a = st
-                .derived
-                .sink_acc
-                .get(k)
-                .copied()
-                .unwrap_or_else(V3::zeros);
-            let vh = s.vel + a * hdt;
-            s.pos += vh * dt;
-            s.vel = vh + a * hdt;
-            self.sink_vhalf.push(vh);
-        }
         st.time += dt;
         self.timers.stop(Pass::Integrate, t);
-        if !st.sinks.is_empty() {
-            // accrete at the drifted positions, before the forces there are computed, so the
-            // forces and the merge see the same particles (momentum then stays conserved)
-            let t = self.timers.start();
-            self.tree.refit(&st.parts.pos, &st.parts.h);
-            self.accreted += accrete(
-                &mut st.parts,
-                &mut st.sinks,
-                MergeVel {
-                    gas_vh: &self.vhalf,
-                    sink_vh: &mut self.sink_vhalf,
-                },
-                &self.tree,
-                &st.domain,
-                st.units.g_code(),
-                &ph.sink,
-            );
-            self.timers.stop(Pass::Sinks, t);
-        }
         self.derivs(st, prm, ph, dt)?;
         // correct with the new accelerations
         let t = self.timers.start();
@@ -407,18 +374,6 @@ impl Engine {
                     *u = self.uhalf[i] + d.dudt[i] * hdt;
                 }
             });
-        }
-        for (k, s) in st.sinks.iter_mut().enumerate() {
-            s.vel = self.sink_vhalf[k] + d.sink_acc[k] * hdt;
-        }
-        if ph.sinks && ph.sink.create && st.gravity {
-            let t = self.timers.start();
-            let made = self.try_create(st, ph);
-            self.timers.stop(Pass::Sinks, t);
-            if made {
-                // the new sink and its vanished particles: derivatives afresh
-                self.derivs(st, prm, ph, dt)?;
-            }
         }
         if ph.energy {
             let e = crate::energies::totals(st);

@@ -2,7 +2,7 @@
 //! time or any other column.
 
 use crate::error::{Error, Result};
-use crate::plot::{Series, linear, loglog};
+use crate::plot::{PALETTE, Series, linear, loglog};
 use std::path::{Path, PathBuf};
 
 pub struct EvOpts {
@@ -53,14 +53,6 @@ pub fn run(files: &[PathBuf], o: &EvOpts, out: &Path) -> Result<Vec<String>> {
         o.y.iter()
             .map(|y| column(&labels, y, &files[0]))
             .collect::<Result<_>>()?;
-    let palette = [
-        (200, 30, 30),
-        (30, 30, 200),
-        (30, 150, 30),
-        (160, 90, 20),
-        (130, 30, 160),
-        (20, 140, 160),
-    ];
     let mut csv = labels[xi].clone();
     for &k in &yi {
         csv += &format!(",{}", labels[k]);
@@ -82,7 +74,7 @@ pub fn run(files: &[PathBuf], o: &EvOpts, out: &Path) -> Result<Vec<String>> {
                 .iter()
                 .filter_map(|r| Some((*r.get(xi)?, *r.get(k)?)))
                 .collect(),
-            color: palette[s % palette.len()],
+            color: PALETTE[s % PALETTE.len()],
             line: true,
         })
         .collect();

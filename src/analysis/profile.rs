@@ -5,7 +5,7 @@
 
 use crate::error::{Error, Result};
 use crate::particles::V3;
-use crate::plot::{Series, loglog};
+use crate::plot::{PALETTE, Series, loglog};
 use crate::state::State;
 use std::path::{Path, PathBuf};
 
@@ -75,14 +75,6 @@ pub fn run(dumps: &[PathBuf], o: &ProfileOpts, out: &Path) -> Result<Vec<String>
     if dumps.is_empty() {
         return Err(Error::Input("plot profile: give at least one dump".into()));
     }
-    let palette = [
-        (200, 30, 30),
-        (30, 30, 200),
-        (30, 150, 30),
-        (160, 90, 20),
-        (130, 30, 160),
-        (20, 140, 160),
-    ];
     let mut lines = Vec::new();
     let mut csv = String::from("dump,time_yr,r_au,rho_g_cm3,n_particles\n");
     let mut series = Vec::new();
@@ -140,7 +132,7 @@ pub fn run(dumps: &[PathBuf], o: &ProfileOpts, out: &Path) -> Result<Vec<String>
                 st.time * yr / 1e3
             ),
             points: pts,
-            color: palette[k % palette.len()],
+            color: PALETTE[k % PALETTE.len()],
             line: true,
         });
     }

@@ -5,7 +5,7 @@
 
 use super::accretion::{mass_history, shu_rate, windowed_rates};
 use crate::error::{Error, Result};
-use crate::plot::{Series, linear};
+use crate::plot::{PALETTE, Series, linear};
 use crate::units::{ATOMIC_MASS_UNIT, AU, KBOLTZ, SOLARM, Units, YEAR};
 use std::path::{Path, PathBuf};
 
@@ -112,14 +112,6 @@ pub fn run(path: &Path, o: &SinkOpts, out: &Path) -> Result<Vec<String>> {
     let msun = units.umass / SOLARM;
     let shu = shu_rate(cs_cgs, crate::units::GG) / SOLARM * YEAR;
     lines.push(format!("Shu 0.975 c_s^3/G = {shu:.4e} Msun/yr"));
-    let palette = [
-        (200, 30, 30),
-        (30, 30, 200),
-        (30, 150, 30),
-        (160, 90, 20),
-        (130, 30, 160),
-        (20, 140, 160),
-    ];
     let mut csv = String::from("sink,t0_yr,t1_yr,mdot_msun_per_yr,ratio_to_shu\n");
     let (mut mass_series, mut rate_series) = (Vec::new(), Vec::new());
     // total mass on the union of sample times (each sink's last mass carried forward)
@@ -143,7 +135,7 @@ pub fn run(path: &Path, o: &SinkOpts, out: &Path) -> Result<Vec<String>> {
         if t.is_empty() {
             continue;
         }
-        let color = palette[k % palette.len()];
+        let color = PALETTE[k % PALETTE.len()];
         let (t0, tn) = (t[0], *t.last().unwrap());
         let rates = windowed_rates(t, m, t0, o.window_yr / yr);
         let mut vals: Vec<f64> = rates.iter().map(|r| r.2 * msun / yr).collect();
