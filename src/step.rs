@@ -361,6 +361,22 @@ impl Engine {
         self.derivs(st, prm, ph, dt)?;
         // correct with the new accelerations
         let t = self.timers.start();
+        self.closing_kick(st, ph, &active, hdt);
+        if ph.energy {
+            let e = crate::energies::totals(st);
+            let scale = (e.ekin + e.etherm + e.epot.abs()).max(1e-300);
+            self.last_energy_err = 0.125 * dt * dt * (sum_ma2(st) - ma2_old).abs() / scale;
+            self.last_dt = dt;
+        }
+        self.timers.stop(Pass::Integrate, t);
+        check_finite(st)
+    }
+}
+
+impl Engine {
+    /// The closing ½ kick of KDK: v = v½ + a hdt (and u likewise) for the moving particles,
+    /// from the new SPH accelerations.
+    fn closing_kick(&self, st: &mut State, ph: &Physics, active: &[bool], hdt: f64) {
         let p = &mut st.parts;
         let d = &st.derived;
         p.vel.par_iter_mut().enumerate().for_each(|(i, v)| {
@@ -375,18 +391,8 @@ impl Engine {
                 }
             });
         }
-        if ph.energy {
-            let e = crate::energies::totals(st);
-            let scale = (e.ekin + e.etherm + e.epot.abs()).max(1e-300);
-            self.last_energy_err = 0.125 * dt * dt * (sum_ma2(st) - ma2_old).abs() / scale;
-            self.last_dt = dt;
-        }
-        self.timers.stop(Pass::Integrate, t);
-        check_finite(st)
     }
-}
 
-impl Engine {
     /// One attempt at sink creation with the current derivatives; true if a sink formed.
     fn try_create(&mut self, st: &mut State, ph: &Physics) -> bool {
         let n = st.parts.len();

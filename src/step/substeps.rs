@@ -148,22 +148,7 @@ impl Engine {
         self.derivs(st, prm, ph, dt)?;
         // the closing ½ kick by the new SPH forces (the sinks feel no SPH force)
         let t = self.timers.start();
-        {
-            let p = &mut st.parts;
-            let d = &st.derived;
-            p.vel.par_iter_mut().enumerate().for_each(|(i, v)| {
-                if active[i] {
-                    *v = self.vhalf[i] + d.acc[i] * hdt;
-                }
-            });
-            if ph.energy {
-                p.u.par_iter_mut().enumerate().for_each(|(i, u)| {
-                    if active[i] {
-                        *u = self.uhalf[i] + d.dudt[i] * hdt;
-                    }
-                });
-            }
-        }
+        self.closing_kick(st, ph, &active, hdt);
         for (k, s) in st.sinks.iter_mut().enumerate() {
             s.vel = self.sink_vhalf[k];
         }
