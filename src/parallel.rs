@@ -35,6 +35,14 @@ impl<'a, T> DisjointSlice<'a, T> {
         assert!(i < self.len);
         unsafe { &*self.ptr.add(i) }
     }
+    /// # Safety
+    /// As for [`Self::set`]: index `i` belongs to the calling thread alone.
+    #[allow(clippy::mut_from_ref)]
+    #[inline(always)]
+    pub unsafe fn get_mut(&self, i: usize) -> &mut T {
+        assert!(i < self.len);
+        unsafe { &mut *self.ptr.add(i) }
+    }
 }
 
 /// Sum of `f(i)` over 0..n in a fixed order whatever the thread count: fixed-size chunks summed

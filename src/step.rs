@@ -28,7 +28,6 @@ pub struct Engine {
     dens: DensityOut,
     fout: ForceOut,
     vhalf: Vec<V3>,
-    gpot: Vec<f64>,
     uhalf: Vec<f64>,
     sphi: Vec<f64>,
     sinkfield: SinkField,
@@ -90,28 +89,29 @@ impl Engine {
         self.timers.stop(Pass::Tree, t);
 
         let t = self.timers.start();
-        density(
-            &st.parts,
-            &self.tree,
-            &st.domain,
-            prm.kernel,
-            st.hfact,
-            prm.tolh,
-            ph.gravity,
-            &mut self.dens,
-        )?;
-        st.parts.h.copy_from_slice(&self.dens.h);
+        // the density pass rewrites every entry, so it writes into the state's own arrays
+        // (lent to its output for the call) rather than into a second copy of them; the old
+        // ∇·v is kept for the switch and its stale buffer becomes the new one
         let d = &mut st.derived;
         std::mem::swap(&mut d.divv_prev, &mut d.divv);
+        let dens = &mut self.dens;
+        dens.rho = std::mem::take(&mut d.rho);
+        dens.omega = std::mem::take(&mut d.omega);
+        dens.divv = std::mem::take(&mut d.divv);
+        dens.curlv = std::mem::take(&mut d.curlv);
+        let res = density(
+            &st.parts, &self.tree, &st.domain, prm.kernel, st.hfact, prm.tolh, ph.gravity, dens,
+        );
+        let d = &mut st.derived;
+        d.rho = std::mem::take(&mut dens.rho);
+        d.omega = std::mem::take(&mut dens.omega);
+        d.divv = std::mem::take(&mut dens.divv);
+        d.curlv = std::mem::take(&mut dens.curlv);
+        res?;
+        st.parts.h.copy_from_slice(&dens.h);
         if d.divv_prev.len() != n {
-            d.divv_prev = self.dens.divv.clone();
+            d.divv_prev = d.divv.clone();
         }
-        // the density pass rewrites every entry, so its buffers trade places with the state's
-        // rather than being copied
-        std::mem::swap(&mut d.rho, &mut self.dens.rho);
-        std::mem::swap(&mut d.omega, &mut self.dens.omega);
-        std::mem::swap(&mut d.divv, &mut self.dens.divv);
-        std::mem::swap(&mut d.curlv, &mut self.dens.curlv);
         // equation of state
         let eos = &st.eos;
         let u = &st.parts.u;
@@ -157,18 +157,15 @@ impl Engine {
             kernel: prm.kernel,
             gravity_g: ph.gravity.then_some(g),
         };
-        force(
-            &st.parts,
-            &self.tree,
-            &st.domain,
-            &fin,
-            opts,
-            &mut self.fout,
-        );
-        // the force pass rewrites every entry, so its buffers can trade places with the state's
-        std::mem::swap(&mut d.acc, &mut self.fout.acc);
-        std::mem::swap(&mut d.dudt, &mut self.fout.dudt);
-        std::mem::swap(&mut d.vsigmax, &mut self.fout.vsigmax);
+        // as the density pass, the force pass writes into the state's arrays lent to it
+        let fout = &mut self.fout;
+        fout.acc = std::mem::take(&mut d.acc);
+        fout.dudt = std::mem::take(&mut d.dudt);
+        fout.vsigmax = std::mem::take(&mut d.vsigmax);
+        force(&st.parts, &self.tree, &st.domain, &fin, opts, fout);
+        d.acc = std::mem::take(&mut fout.acc);
+        d.dudt = std::mem::take(&mut fout.dudt);
+        d.vsigmax = std::mem::take(&mut fout.vsigmax);
         self.timers.stop(Pass::Force, t);
         if ph.gravity {
             let t = self.timers.start();
@@ -178,19 +175,19 @@ impl Engine {
                 prm.tree_accuracy,
                 g,
                 &mut d.acc,
-                &mut self.gpot,
+                &mut d.phi,
             );
             let p = &st.parts;
             // the kernel-softening part of the potential, from the neighbour loop
             if self.fout.dpot.len() == p.len() {
-                for (phi, dp) in self.gpot.iter_mut().zip(&self.fout.dpot) {
+                for (phi, dp) in d.phi.iter_mut().zip(&self.fout.dpot) {
                     *phi += dp;
                 }
             }
             // poten = ½ m Φ, so that Σ poten is the gravitational energy (as Phantom's dumps)
             d.poten.clear();
             d.poten
-                .extend((0..p.len()).map(|i| 0.5 * p.mass(i) * self.gpot[i]));
+                .extend((0..p.len()).map(|i| 0.5 * p.mass(i) * d.phi[i]));
             self.timers.stop(Pass::Gravity, t);
         }
         if ph.sinks {
@@ -207,8 +204,6 @@ impl Engine {
     fn sink_forces(&mut self, st: &mut State, prm: &Params, g: f64) {
         let n = st.parts.len();
         let d = &mut st.derived;
-        self.sphi.clear();
-        self.sphi.resize(n, 0.0);
         sink_field(
             &st.parts,
             &st.sinks,
@@ -218,20 +213,21 @@ impl Engine {
             &mut self.sphi,
             &mut self.sinkfield,
         );
-        d.phi.clear();
-        if self.gpot.len() == n && st.gravity {
-            d.phi
-                .extend(self.gpot.iter().zip(&self.sphi).map(|(a, b)| a + b));
-        } else {
-            d.phi.extend_from_slice(&self.sphi);
+        // the total potential Φ (self-gravity, already in phi, plus the sinks')
+        if !st.gravity {
+            d.phi.clear();
+            d.phi.resize(n, 0.0);
         }
         if d.poten.len() != n {
             d.poten.clear();
             d.poten.resize(n, 0.0);
         }
-        let p = &st.parts;
-        for i in 0..n {
-            d.poten[i] += p.mass(i) * self.sphi[i];
+        if self.sphi.len() == n {
+            let p = &st.parts;
+            for i in 0..n {
+                d.phi[i] += self.sphi[i];
+                d.poten[i] += p.mass(i) * self.sphi[i];
+            }
         }
         d.sink_acc.clone_from(&self.sinkfield.acc);
         d.sink_fss.clone_from(&self.sinkfield.fss);
@@ -477,7 +473,7 @@ pub fn check_finite(st: &State) -> Result<()> {
 }
 
 /// The sinks' field at the current positions: the gas's acceleration by the sinks into
-/// `d.ext_acc` (overwritten), their potential per unit mass into `sphi` (added), and the sinks'
+/// `d.ext_acc` (overwritten), their potential per unit mass into `sphi` (overwritten; both stay empty while there is no sink), and the sinks'
 /// own accelerations and criteria into `field`.
 fn sink_field(
     p: &crate::particles::Particles,
@@ -485,10 +481,15 @@ fn sink_field(
     g: f64,
     h_soft_sinksink: f64,
     d: &mut crate::state::Derived,
-    sphi: &mut [f64],
+    sphi: &mut Vec<f64>,
     field: &mut SinkField,
 ) {
     d.ext_acc.clear();
-    d.ext_acc.resize(p.len(), V3::zeros());
+    sphi.clear();
+    if !sinks.is_empty() {
+        // none of these arrays exist until there is a sink
+        d.ext_acc.resize(p.len(), V3::zeros());
+        sphi.resize(p.len(), 0.0);
+    }
     sink_gravity(p, sinks, g, h_soft_sinksink, &mut d.ext_acc, sphi, field);
 }

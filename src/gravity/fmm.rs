@@ -9,6 +9,13 @@
 //! 2 max(h_a, h_b) is a separate, antisymmetric pair correction (as Phantom adds its softening in
 //! the SPH neighbour loop), so the walk needs no knowledge of h.
 //!
+//! The walk is over ordered pairs (target A, source B) with a mirror-symmetric opening rule, so
+//! (A, B) and (B, A) are filed alike. Its top (targets holding more than 1/256 of the particles)
+//! runs serially; below, each subtree is one parallel task that walks the pairs whose target it
+//! holds, adds far pairs straight into its own nodes' expansions, passes them down and sums its
+//! leaves' near pairs. No interaction list outlives its task (a list of all pairs would be the
+//! largest array of a step), and every sum runs in walk order, whatever the thread count.
+//!
 //! With R = z_A − z_B and g = 1/|R|, D_n = ∇ⁿg. The acceleration in A at d = x − z_A,
 //! a = F0 + F1 d + ½ F2 dd + ⅙ F3 ddd, has F0 = M_B D1 + ½ D3:Q_B − ⅙ D4:O_B,
 //! F1 = M_B D2 + ½ D4:Q_B, F2 = M_B D3, F3 = M_B D4; the potential follows by integration with
@@ -226,138 +233,117 @@ fn add_source(l: &mut Local, za: &[f64; 3], b: &Moments) {
     );
 }
 
-/// Interaction lists of one dual walk.
-struct Lists {
-    far: Vec<(u32, u32)>,
-    near: Vec<(u32, u32)>,
+/// What the walk decides for an ordered pair (target A, source B).
+enum Visit {
+    /// Either node is empty (all its particles accreted).
+    Skip,
+    /// Well separated: B's expansion is added to A's.
+    Far,
+    /// Two leaves (or a leaf with itself): summed particle by particle.
+    Near,
+    /// Open the target: (A₁, B) and (A₂, B).
+    SplitA,
+    /// Open the source: (A, B₁) and (A, B₂).
+    SplitB,
+    /// A node with itself: its children's four ordered pairs.
+    SplitSelf,
 }
 
-/// One pair of the dual walk: file it as far or near, or hand its children to `open`.
+/// The walk's decision for the ordered pair (a, b). The rule is mirror-symmetric — (b, a) gets
+/// the mirrored decision, a tie between equal sizes going to the lower node index — so the
+/// far and near pairs of the walk come in mirrored couples and the force of A on B is minus
+/// that of B on A.
 #[inline]
-fn visit(
-    tree: &Tree,
-    mom: &[Moments],
-    theta: f64,
-    (a, b): (u32, u32),
-    l: &mut Lists,
-    mut open: impl FnMut((u32, u32)),
-) {
-    let (na, nb) = (&tree.nodes[a as usize], &tree.nodes[b as usize]);
+fn decide(tree: &Tree, mom: &[Moments], theta2: f64, a: u32, b: u32) -> Visit {
     let (ma, mb) = (&mom[a as usize], &mom[b as usize]);
     if ma.m == 0.0 || mb.m == 0.0 {
-        return;
+        return Visit::Skip;
     }
+    let (la, lb) = (
+        tree.nodes[a as usize].is_leaf(),
+        tree.nodes[b as usize].is_leaf(),
+    );
     if a == b {
-        if na.is_leaf() {
-            l.near.push((a, a));
-        } else {
-            let (c1, c2) = (a + 1, na.right);
-            open((c2, c2));
-            open((c1, c2));
-            open((c1, c1));
-        }
-        return;
+        return if la { Visit::Near } else { Visit::SplitSelf };
     }
     let d = [ma.z[0] - mb.z[0], ma.z[1] - mb.z[1], ma.z[2] - mb.z[2]];
-    let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
     let sep = ma.rmax + mb.rmax;
-    if sep < theta * r {
-        l.far.push((a, b));
-    } else if na.is_leaf() && nb.is_leaf() {
-        l.near.push((a, b));
+    // (r_max,A + r_max,B) < θ R, squared
+    if sep * sep < theta2 * r2 {
+        Visit::Far
+    } else if la && lb {
+        Visit::Near
+    } else if !la && (lb || ma.rmax > mb.rmax || (ma.rmax == mb.rmax && a < b)) {
+        Visit::SplitA
     } else {
-        // open the bigger node (or the one that can be opened)
-        let split_a = !na.is_leaf() && (nb.is_leaf() || ma.rmax >= mb.rmax);
-        if split_a {
-            open((na.right, b));
-            open((a + 1, b));
-        } else {
-            open((a, nb.right));
-            open((a, b + 1));
+        Visit::SplitB
+    }
+}
+
+/// Subtrees of at most this share of the particles are walked as one task.
+const TASKS: usize = 256;
+
+/// Writes of one walk task: only the expansions of its own subtree's nodes.
+struct Shared<'a> {
+    tree: &'a Tree,
+    mom: &'a [Moments],
+    theta2: f64,
+    coef: DisjointSlice<'a, Local>,
+}
+
+/// The walk below one task root: every ordered pair whose target lies in the root's subtree,
+/// depth first from the pairs the top of the walk handed down, in a fixed order. Far pairs are
+/// added to the target's expansion at once (this task alone writes its nodes' expansions);
+/// near pairs of leaves are returned, in walk order.
+fn walk_task(sh: &Shared<'_>, handed: &[(u32, u32)], near: &mut Vec<(u32, u32)>) {
+    let (tree, mom) = (sh.tree, sh.mom);
+    let mut stack: Vec<(u32, u32)> = handed.iter().rev().copied().collect();
+    while let Some((a, b)) = stack.pop() {
+        match decide(tree, mom, sh.theta2, a, b) {
+            Visit::Skip => {}
+            Visit::Far => {
+                // SAFETY: node a is in this task's subtree, whose expansions no other task touches
+                let c = unsafe { sh.coef.get_mut(a as usize) };
+                add_source(c, &mom[a as usize].z, &mom[b as usize]);
+            }
+            Visit::Near => near.push((a, b)),
+            Visit::SplitA => {
+                let r = tree.nodes[a as usize].right;
+                stack.push((r, b));
+                stack.push((a + 1, b));
+            }
+            Visit::SplitB => {
+                let r = tree.nodes[b as usize].right;
+                stack.push((a, r));
+                stack.push((a, b + 1));
+            }
+            Visit::SplitSelf => {
+                let (c1, c2) = (a + 1, tree.nodes[a as usize].right);
+                stack.push((c2, c1));
+                stack.push((c2, c2));
+                stack.push((c1, c2));
+                stack.push((c1, c1));
+            }
         }
     }
 }
 
-/// Pairs to expand breadth-first before the walk goes parallel.
-const WALK_TASKS: usize = 256;
-
-/// The dual walk: breadth-first from (root, root) until there are `WALK_TASKS` open pairs, then
-/// each of those walked depth-first in parallel. The lists come back per task (the breadth-first
-/// part first), in task order, so their order (and every sum over them) is the same for any
-/// thread count; they are never joined into one copy.
-fn walk(tree: &Tree, mom: &[Moments], theta: f64) -> Vec<Lists> {
-    let mut head = Lists {
-        far: Vec::new(),
-        near: Vec::new(),
-    };
-    if tree.nodes.is_empty() {
-        return vec![head];
+/// The expansion at node k shifted into its two children (Dehnen 2002 §2.3, L2L).
+#[inline]
+fn push_down(tree: &Tree, mom: &[Moments], coef: &DisjointSlice<'_, Local>, k: usize) {
+    let nd = &tree.nodes[k];
+    // SAFETY (caller): node k and its children belong to the calling thread
+    let parent = unsafe { coef.get(k) }.clone();
+    for c in [k + 1, nd.right as usize] {
+        let d = [
+            mom[c].z[0] - mom[k].z[0],
+            mom[c].z[1] - mom[k].z[1],
+            mom[c].z[2] - mom[k].z[2],
+        ];
+        let s = parent.shifted(&d);
+        unsafe { coef.get_mut(c) }.add(&s);
     }
-    let mut queue = std::collections::VecDeque::from([(0u32, 0u32)]);
-    while queue.len() < WALK_TASKS {
-        let Some(pair) = queue.pop_front() else {
-            break;
-        };
-        visit(tree, mom, theta, pair, &mut head, |c| queue.push_back(c));
-    }
-    let tasks: Vec<(u32, u32)> = queue.into();
-    let parts: Vec<Lists> = tasks
-        .par_iter()
-        .map(|&t| {
-            let mut l = Lists {
-                far: Vec::new(),
-                near: Vec::new(),
-            };
-            let mut stack = vec![t];
-            while let Some(pair) = stack.pop() {
-                visit(tree, mom, theta, pair, &mut l, |c| stack.push(c));
-            }
-            // give back the growth slack: the lists are the largest transient of a step
-            l.far.shrink_to_fit();
-            l.near.shrink_to_fit();
-            l
-        })
-        .collect();
-    let mut all = Vec::with_capacity(parts.len() + 1);
-    all.push(head);
-    all.extend(parts);
-    all
-}
-
-/// Compressed per-node lists from the walk's pairs (`pick` chooses the far or the near list of
-/// each task, which is freed as soon as it has been read): partners of node k are
-/// `idx[off[k]..off[k+1]]`, in walk order.
-fn csr(
-    n: usize,
-    parts: &mut [Lists],
-    pick: fn(&mut Lists) -> &mut Vec<(u32, u32)>,
-) -> (Vec<usize>, Vec<u32>) {
-    let mut cnt = vec![0usize; n + 1];
-    for l in parts.iter_mut() {
-        for &(a, b) in pick(l).iter() {
-            cnt[a as usize + 1] += 1;
-            if a != b {
-                cnt[b as usize + 1] += 1;
-            }
-        }
-    }
-    for k in 0..n {
-        cnt[k + 1] += cnt[k];
-    }
-    let mut fill = cnt.clone();
-    let mut idx = vec![0u32; cnt[n]];
-    for l in parts.iter_mut() {
-        let pairs = std::mem::take(pick(l));
-        for (a, b) in pairs {
-            idx[fill[a as usize]] = b;
-            fill[a as usize] += 1;
-            if a != b {
-                idx[fill[b as usize]] = a;
-                fill[b as usize] += 1;
-            }
-        }
-    }
-    (cnt, idx)
 }
 
 /// Unsoftened (1/r²) gravitational acceleration and potential Φ (per unit mass) of every
@@ -410,94 +396,141 @@ fn evaluate(
         return;
     }
     let mom = moments::build(tree, p);
-    let mut parts = walk(tree, &mom, theta);
-    // far field: each node's own expansion from its far partners (each list is freed as soon
-    // as it has been turned into per-node form)
-    let (foff, fidx) = csr(nn, &mut parts, |l| &mut l.far);
-    let mut coef: Vec<Local> = (0..nn)
-        .into_par_iter()
-        .map(|k| {
-            let mut c = Local::default();
-            for &b in &fidx[foff[k]..foff[k + 1]] {
-                add_source(&mut c, &mom[k].z, &mom[b as usize]);
-            }
-            c
-        })
-        .collect();
-    // downward pass: parents precede children in the node array
-    for k in 0..nn {
-        let nd = &tree.nodes[k];
-        if nd.is_leaf() {
+    let theta2 = theta * theta;
+    let mut coef = vec![Local::default(); nn];
+    // The top of the walk, serially: ordered pairs whose target holds more than 1/TASKS of the
+    // particles (their far pairs are few and go straight into the expansions); a pair whose
+    // target is small enough is handed to that target's task.
+    let small = (n / TASKS).max(crate::tree::LEAF_SIZE) as u32;
+    let mut handed: Vec<(u32, u32)> = Vec::new();
+    let mut stack = vec![(0u32, 0u32)];
+    while let Some((a, b)) = stack.pop() {
+        if tree.nodes[a as usize].count <= small {
+            handed.push((a, b));
             continue;
         }
-        for c in [k + 1, nd.right as usize] {
-            let d = [
-                mom[c].z[0] - mom[k].z[0],
-                mom[c].z[1] - mom[k].z[1],
-                mom[c].z[2] - mom[k].z[2],
-            ];
-            let s = coef[k].shifted(&d);
-            coef[c].add(&s);
+        match decide(tree, &mom, theta2, a, b) {
+            Visit::Skip | Visit::Near => {}
+            Visit::Far => add_source(&mut coef[a as usize], &mom[a as usize].z, &mom[b as usize]),
+            Visit::SplitA => {
+                let r = tree.nodes[a as usize].right;
+                stack.push((r, b));
+                stack.push((a + 1, b));
+            }
+            Visit::SplitB => {
+                let r = tree.nodes[b as usize].right;
+                stack.push((a, r));
+                stack.push((a, b + 1));
+            }
+            Visit::SplitSelf => {
+                let (c1, c2) = (a + 1, tree.nodes[a as usize].right);
+                stack.push((c2, c1));
+                stack.push((c2, c2));
+                stack.push((c1, c2));
+                stack.push((c1, c1));
+            }
         }
     }
-    drop((foff, fidx));
-    let (noff, nidx) = csr(nn, &mut parts, |l| &mut l.near);
-    drop(parts);
+    // the task roots in node order, each with the pairs handed to it (in walk order)
+    handed.sort_by_key(|&(a, _)| a);
+    let mut tasks: Vec<(u32, std::ops::Range<usize>)> = Vec::new();
+    for (i, &(a, _)) in handed.iter().enumerate() {
+        match tasks.last_mut() {
+            Some((r, range)) if *r == a => range.end = i + 1,
+            _ => tasks.push((a, i..i + 1)),
+        }
+    }
+    let sh = Shared {
+        tree,
+        mom: &mom,
+        theta2,
+        coef: DisjointSlice::new(&mut coef),
+    };
+    // downward pass over the top of the tree (parents precede children in the node array)
+    for k in 0..nn {
+        if tree.nodes[k].count > small && !tree.nodes[k].is_leaf() {
+            // SAFETY: serial
+            push_down(tree, &mom, &sh.coef, k);
+        }
+    }
     let wide = avx512();
     let oacc = DisjointSlice::new(acc);
     let opot = DisjointSlice::new(pot);
-    tree.leaves
-        .par_iter()
-        .for_each_init(NearBuf::default, |buf, &leaf| {
-            let k = leaf as usize;
-            let nd = &tree.nodes[k];
-            let cf = &coef[k];
-            let z = mom[k].z;
-            // the near-field partners of this leaf as flat arrays (accreted particles get m = 0),
-            // so the pair loop below has no branches and vectorises
-            buf.clear();
-            for &bl in &nidx[noff[k]..noff[k + 1]] {
-                let nb = &tree.nodes[bl as usize];
-                for b in nb.start as usize..(nb.start + nb.count) as usize {
-                    buf.push(p.pos[b], if p.h[b] > 0.0 { p.mass(b) } else { 0.0 });
+    tasks.par_iter().for_each_init(
+        || (Vec::new(), NearBuf::default()),
+        |(near, buf), (root, range)| {
+            let root = *root as usize;
+            near.clear();
+            walk_task(&sh, &handed[range.clone()], near);
+            // the root's subtree is nodes root ..= its rightmost leaf (pre-order layout)
+            let mut last = root;
+            while !tree.nodes[last].is_leaf() {
+                last = tree.nodes[last].right as usize;
+            }
+            for k in root..=last {
+                if !tree.nodes[k].is_leaf() {
+                    push_down(tree, &mom, &sh.coef, k);
                 }
             }
-            for a in nd.start as usize..(nd.start + nd.count) as usize {
-                let ha = p.h[a];
-                if ha <= 0.0 {
-                    continue;
+            // near pairs grouped by target leaf, each group in walk order
+            near.sort_by_key(|&(a, _)| a);
+            let mut i = 0;
+            while i < near.len() {
+                let k = near[i].0 as usize;
+                let mut j = i;
+                // the near-field partners of this leaf as flat arrays (accreted particles get
+                // m = 0), so the pair loop below has no branches and vectorises
+                buf.clear();
+                while j < near.len() && near[j].0 as usize == k {
+                    let nb = &tree.nodes[near[j].1 as usize];
+                    for b in nb.start as usize..(nb.start + nb.count) as usize {
+                        buf.push(p.pos[b], if p.h[b] > 0.0 { p.mass(b) } else { 0.0 });
+                    }
+                    j += 1;
                 }
-                let xa = p.pos[a];
-                let d = [xa[0] - z[0], xa[1] - z[1], xa[2] - z[2]];
-                let (far, far_phi) = cf.eval(&d);
-                let (near, near_phi) = if wide {
-                    // SAFETY: the processor has AVX-512F (checked by avx512())
-                    #[cfg(target_arch = "x86_64")]
+                i = j;
+                let nd = &tree.nodes[k];
+                // SAFETY: leaf k is in this task's subtree
+                let cf = unsafe { sh.coef.get(k) };
+                let z = mom[k].z;
+                for a in nd.start as usize..(nd.start + nd.count) as usize {
+                    let ha = p.h[a];
+                    if ha <= 0.0 {
+                        continue;
+                    }
+                    let xa = p.pos[a];
+                    let d = [xa[0] - z[0], xa[1] - z[1], xa[2] - z[2]];
+                    let (far, far_phi) = cf.eval(&d);
+                    let (near, near_phi) = if wide {
+                        // SAFETY: the processor has AVX-512F (checked by avx512())
+                        #[cfg(target_arch = "x86_64")]
+                        unsafe {
+                            buf.sum_avx512(&xa)
+                        }
+                        #[cfg(not(target_arch = "x86_64"))]
+                        buf.sum(&xa)
+                    } else {
+                        buf.sum(&xa)
+                    };
+                    let phi = far_phi + near_phi + p.mass(a) * softening::potential(0.0, ha);
+                    let ga = V3::new(
+                        g * (far[0] + near[0]),
+                        g * (far[1] + near[1]),
+                        g * (far[2] + near[2]),
+                    );
+                    // SAFETY: particle a belongs to this leaf, in this task's subtree, only
                     unsafe {
-                        buf.sum_avx512(&xa)
+                        if !add {
+                            oacc.set(a, ga);
+                        } else if p.is_active(a) {
+                            oacc.set(a, *oacc.get(a) + ga);
+                        }
+                        opot.set(a, g * phi);
                     }
-                    #[cfg(not(target_arch = "x86_64"))]
-                    buf.sum(&xa)
-                } else {
-                    buf.sum(&xa)
-                };
-                let phi = far_phi + near_phi + p.mass(a) * softening::potential(0.0, ha);
-                // SAFETY: particle a belongs to this leaf only
-                let ga = V3::new(
-                    g * (far[0] + near[0]),
-                    g * (far[1] + near[1]),
-                    g * (far[2] + near[2]),
-                );
-                unsafe {
-                    if !add {
-                        oacc.set(a, ga);
-                    } else if p.is_active(a) {
-                        oacc.set(a, *oacc.get(a) + ga);
-                    }
-                    opot.set(a, g * phi);
                 }
             }
-        });
+        },
+    );
 }
 
 /// Near-field partners of one leaf, structure-of-arrays.

@@ -47,15 +47,16 @@ pub fn sink_gravity(
     let n = p.len();
     let ns = sinks.len();
     out.fonr.clear();
-    out.fonr.resize(n, 0.0);
     out.acc.clear();
     out.acc.resize(ns, V3::zeros());
     out.fss.clear();
     out.fss.resize(ns, V3::zeros());
     out.epot_ss = 0.0;
     if ns == 0 {
+        // no sinks, no per-particle arrays (fonr, and the callers' acc and phi stay empty)
         return;
     }
+    out.fonr.resize(n, 0.0);
     // one pass over the gas in fixed chunks: each chunk updates its particles and returns its
     // part of the reaction on every sink; the parts are added in chunk order, so the sum is the
     // same for any thread count

@@ -112,8 +112,6 @@ impl Engine {
                 }
                 self.timers.stop(Pass::Sinks, ta);
             }
-            self.sphi.clear();
-            self.sphi.resize(n, 0.0);
             sink_field(
                 &st.parts,
                 &st.sinks,
