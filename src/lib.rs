@@ -28,3 +28,4 @@ pub mod step;
 pub mod timing;
 pub mod tree;
 pub mod units;
+pub mod watch;

@@ -62,6 +62,31 @@ pub struct Params {
     /// Self-gravity on or off regardless of the dump (sph's own key `selfgravity`; absent =
     /// as the dump says: on for Phantom dumps whose file id has `+grav`).
     pub selfgravity: Option<bool>,
+    /// Timestep floor (sph's own key `dtmin`; 0 = [`DTMIN_FRACTION`] × dtmax): a step below it
+    /// stops the run with the particle and criterion that set it.
+    pub dtmin: f64,
+    /// Conservation watch (sph's own keys): warn when the total energy of an adiabatic run
+    /// drifts by more than `tol_energy` of its initial value, or the linear momentum by more
+    /// than `tol_momentum` of Σ m|v|.
+    pub tol_energy: f64,
+    pub tol_momentum: f64,
+}
+
+/// The default timestep floor as a fraction of dtmax: far below any physical step of the
+/// scenes here (the collapse to 10³ ρ_crit reaches ~10⁻³ dtmax), far above a run that crawls.
+pub const DTMIN_FRACTION: f64 = 1e-8;
+const TOL_ENERGY: f64 = 1e-2;
+const TOL_MOMENTUM: f64 = 1e-4;
+
+impl Params {
+    /// The timestep floor in force.
+    pub fn dt_floor(&self) -> f64 {
+        if self.dtmin > 0.0 {
+            self.dtmin
+        } else {
+            DTMIN_FRACTION * self.dtmax
+        }
+    }
 }
 
 impl Default for Params {
@@ -116,6 +141,9 @@ impl Default for Params {
             gw: false,
             kernel: crate::kernel::KernelKind::Cubic,
             selfgravity: None,
+            dtmin: 0.0,
+            tol_energy: TOL_ENERGY,
+            tol_momentum: TOL_MOMENTUM,
         }
     }
 }
@@ -222,6 +250,9 @@ impl Params {
             "calc_erot" => self.calc_erot = logical(v)?,
             "gw" => self.gw = logical(v)?,
             "selfgravity" => self.selfgravity = Some(logical(v)?),
+            "dtmin" => self.dtmin = real(v)?,
+            "tol_energy" => self.tol_energy = real(v)?,
+            "tol_momentum" => self.tol_momentum = real(v)?,
             "kernel" => {
                 self.kernel = crate::kernel::KernelKind::parse(v)
                     .ok_or_else(|| format!("'kernel' expects cubic or quintic, found '{v}'"))?
@@ -288,6 +319,21 @@ impl Params {
         pos("C_cour", self.c_cour)?;
         pos("C_force", self.c_force)?;
         pos("tolh", self.tolh)?;
+        for (k, x) in [
+            ("dtmin", self.dtmin),
+            ("tol_energy", self.tol_energy),
+            ("tol_momentum", self.tol_momentum),
+        ] {
+            if !(x >= 0.0 && x.is_finite()) {
+                return Err(format!("'{k}' must be a number >= 0, found {x}"));
+            }
+        }
+        if self.dtmin >= self.dtmax {
+            return Err(format!(
+                "'dtmin' = {} must be below dtmax = {}",
+                self.dtmin, self.dtmax
+            ));
+        }
         if self.tmax < 0.0 {
             return Err(format!("'tmax' must be >= 0, found {}", self.tmax));
         }
@@ -397,6 +443,27 @@ impl Params {
                 "selfgravity",
                 g,
                 "self-gravity on/off, overriding the dump (sph only)",
+            );
+        }
+        if self.dtmin > 0.0 {
+            s += &real_line(
+                "dtmin",
+                self.dtmin,
+                "timestep floor: stop below it (sph only)",
+            );
+        }
+        if self.tol_energy != TOL_ENERGY {
+            s += &real_line(
+                "tol_energy",
+                self.tol_energy,
+                "warn when E_tot drifts by this fraction (sph only)",
+            );
+        }
+        if self.tol_momentum != TOL_MOMENTUM {
+            s += &real_line(
+                "tol_momentum",
+                self.tol_momentum,
+                "warn when |P| drifts by this fraction of sum m|v| (sph only)",
             );
         }
         if self.kernel != crate::kernel::KernelKind::Cubic {

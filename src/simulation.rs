@@ -82,11 +82,71 @@ pub fn cs2_code(t_kelvin: f64, mu: f64, units: &crate::units::Units) -> f64 {
     KBOLTZ * t_kelvin / (mu * ATOMIC_MASS_UNIT) / units.unit_ergg()
 }
 
+/// The state and the physics of a run from a dump and the `.in`: the one way a run starts,
+/// whether from the setup's dump, on a restart, or on going on past a full dump of its own
+/// (which is what makes a continuation bit-identical to the uninterrupted run).
+fn load(dump_path: &Path, prm: &Params) -> Result<(State, Physics)> {
+    let mut st = snapshot::read_state(dump_path)?;
+    let header_gamma = st.eos.gamma();
+    st.eos = eos_from_params(&st, prm, header_gamma)?;
+    st.hfact = prm.hfact;
+    if let Some(g) = prm.selfgravity {
+        st.gravity = g;
+    }
+    if prm.alphamax <= prm.alpha || st.get_conserv > 0.0 {
+        // constant α, or a fresh start: every particle starts at α_min and the switch raises it
+        st.parts.alpha.iter_mut().for_each(|a| *a = prm.alpha);
+    }
+    let ph = Physics::decide(&st, prm)
+        .map_err(|m| Error::Input(format!("{}: {m}", dump_path.display())))?;
+    Ok((st, ph))
+}
+
+/// [`load`], then the first derivatives (and, on a fresh start, the initial totals that the
+/// conservation figures are measured from), with no memory of earlier steps in `eng`.
+fn start(dump_path: &Path, prm: &Params, eng: &mut Engine) -> Result<(State, Physics)> {
+    let (mut st, ph) = load(dump_path, prm)?;
+    eng.forget_history();
+    eng.rebuild(&mut st);
+    eng.derivs(&mut st, prm, &ph, 0.0)?;
+    if st.get_conserv > 0.0 {
+        let t = energies::totals(&st);
+        st.conserv_in = [t.mass, t.etot, t.angtot(), t.totmom()];
+    }
+    Ok((st, ph))
+}
+
+/// A run that failed mid-way: its state goes to `<prefix>_crash` (a full dump, for Splash or
+/// `sph info`), and the message says so and names the last good dump.
+fn crash(
+    st: &mut State,
+    hp: &HeaderParams,
+    out: &Outputs,
+    last_good: Option<&PathBuf>,
+    err: Error,
+) -> Error {
+    let Error::Run(msg) = err else {
+        return err;
+    };
+    let path = out.dir.join(format!("{}_crash", out.prefix));
+    let d = snapshot::to_dump(
+        st,
+        hp,
+        true,
+        &snapshot::fileid(true, st.gravity, &timestamp()),
+    );
+    let wrote = match atomic::write(&path, &d.to_bytes()) {
+        Ok(()) => format!("state written to {}", path.display()),
+        Err(e) => format!("crash dump not written ({e})"),
+    };
+    let good = last_good.map_or("none this run".to_string(), |p| p.display().to_string());
+    Error::Run(format!("{msg}; {wrote}; last good dump: {good}"))
+}
+
 struct Outputs {
     dir: PathBuf,
     prefix: String,
     next_dump: i64,
-    dumps_this_run: i64,
     in_path: PathBuf,
     logfile_bumped: bool,
 }
@@ -108,19 +168,8 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
             prm.dumpfile
         ))
     })?;
-    let mut st = snapshot::read_state(&dump_path)?;
-    let header_gamma = st.eos.gamma();
-    st.eos = eos_from_params(&st, &prm, header_gamma)?;
-    st.hfact = prm.hfact;
-    if let Some(g) = prm.selfgravity {
-        st.gravity = g;
-    }
-    if prm.alphamax <= prm.alpha || st.get_conserv > 0.0 {
-        // constant α, or a fresh start: every particle starts at α_min and the switch raises it
-        st.parts.alpha.iter_mut().for_each(|a| *a = prm.alpha);
-    }
-    let ph = Physics::decide(&st, &prm)
-        .map_err(|m| Error::Input(format!("{}: {m}", dump_path.display())))?;
+    let mut eng = Engine::default();
+    let (mut st, mut ph) = start(&dump_path, &prm, &mut eng)?;
     let ev_path = dir.join(prm.logfile.replace(".log", ".ev"));
     let mut sink_out = crate::sinks::output::SinkOutput::new(
         &dir,
@@ -132,18 +181,10 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
         dir: dir.clone(),
         prefix,
         next_dump: if fresh { num } else { num + 1 },
-        dumps_this_run: 0,
         in_path: in_path.to_path_buf(),
         logfile_bumped: false,
     };
-    let hp = HeaderParams::from_params(&prm);
-    let mut eng = Engine::default();
-    eng.rebuild(&mut st);
-    eng.derivs(&mut st, &prm, &ph, 0.0)?;
-    if st.get_conserv > 0.0 {
-        let t = energies::totals(&st);
-        st.conserv_in = [t.mass, t.etot, t.angtot(), t.totmom()];
-    }
+    let mut hp = HeaderParams::from_params(&prm);
     let labels = energies::labels(&st, prm.calc_erot);
     let mut ev = EvWriter::create(&ev_path, &labels)?;
     ev.write(&energies::row(&st, 0.0, prm.mu, prm.calc_erot))?;
@@ -169,16 +210,21 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
         summary.wall = wall0.elapsed().as_secs_f64();
         return Ok(summary);
     }
+    if fresh {
+        // go on from what the dump just written holds, as a restart from it would
+        (st, ph, hp) = resume(&mut prm, &out, &summary, &mut eng)?;
+    }
     st.get_conserv = -1.0;
     let npart = st.parts.len();
     let eps = 1e-12 * prm.dtmax;
-    let mut tnext = st.time + prm.dtmax * if prm.nout > 0 { prm.nout as f64 } else { 1.0 };
-    // dumps fall on multiples of dtmax from the start
+    let every = |prm: &Params| prm.dtmax * if prm.nout > 0 { prm.nout as f64 } else { 1.0 };
+    // dumps fall every dtmax (× nout) from the start and from each dump on
+    let mut tnext = st.time + every(&prm);
     let mut last_print = Instant::now();
-    let mut dt_last = 0.0;
     let mut steps_since_ev = 0u64;
     let mut nsteps = 0u64;
     let tstart_steps = Instant::now();
+    let mut watch = crate::watch::Watch::default();
     // how often each criterion set the step (reported at the end)
     let mut limits: std::collections::BTreeMap<&'static str, u64> = Default::default();
     while st.time < prm.tmax - eps {
@@ -190,13 +236,19 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
         if !(dt.is_finite()) || dt <= 0.0 {
             dt = (tnext - st.time).min(prm.tmax - st.time);
         }
-        if dtc < 1e-12 * prm.dtmax {
-            return Err(Error::Run(format!(
-                "timestep collapsed to {dtc:.3e} at t = {} ({why} condition of particle {})",
-                st.time, st.parts.iorig[who]
-            )));
+        if dtc < prm.dt_floor() {
+            let e = Error::Run(crate::step::guard::dt_floor_message(
+                &st,
+                dtc,
+                who,
+                why,
+                prm.dt_floor(),
+            ));
+            return Err(crash(&mut st, &hp, &out, summary.dumps.last(), e));
         }
-        eng.step(&mut st, &prm, &ph, dt)?;
+        if let Err(e) = eng.step(&mut st, &prm, &ph, dt) {
+            return Err(crash(&mut st, &hp, &out, summary.dumps.last(), e));
+        }
         if ph.sinks && !st.sinks.is_empty() {
             // every step is a full step's worth of particle updates (global timestep)
             let t = eng.timers.start();
@@ -210,18 +262,18 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
         }
         nsteps += 1;
         steps_since_ev += 1;
-        dt_last = dt;
         let at_dump = st.time >= tnext - eps;
         if steps_since_ev >= 2 || at_dump {
             let t = eng.timers.start();
             ev.write(&energies::row(&st, dt, prm.mu, prm.calc_erot))?;
+            watch.check(&st, &ph, &prm);
             eng.timers.stop(Pass::Output, t);
             steps_since_ev = 0;
         }
         let finished = st.time >= prm.tmax - eps || (prm.nmax > 0 && nsteps as i64 >= prm.nmax);
         if at_dump || finished {
-            out.dumps_this_run += 1;
-            let full = finished || out.dumps_this_run % prm.nfulldump == 0;
+            // full dumps by dump number, so that a restart keeps the same ones
+            let full = finished || out.next_dump % prm.nfulldump == 0;
             write_dump(
                 &mut st,
                 &mut prm,
@@ -231,8 +283,11 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
                 &mut summary,
                 &mut eng,
             )?;
+            if full && !finished {
+                (st, ph, hp) = resume(&mut prm, &out, &summary, &mut eng)?;
+            }
             if at_dump {
-                tnext += prm.dtmax * if prm.nout > 0 { prm.nout as f64 } else { 1.0 };
+                tnext = st.time + every(&prm);
             }
         }
         if !opts.quiet && (last_print.elapsed().as_secs_f64() > 2.0 || at_dump || finished) {
@@ -257,7 +312,6 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
             break;
         }
     }
-    let _ = dt_last;
     summary.steps = nsteps;
     summary.wall = wall0.elapsed().as_secs_f64();
     summary.final_time = st.time;
@@ -296,6 +350,25 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
         println!("{}", eng.timers.table(summary.wall));
     }
     Ok(summary)
+}
+
+/// After a full dump: read back the `.in` and the dump just written and start from them, so
+/// that the run goes on exactly as `sph run` restarted from that dump would (values the dump
+/// holds in single precision, and the switch's memory of the last step, are the same either
+/// way): a run killed after this point and restarted is bit-identical to one never stopped.
+fn resume(
+    prm: &mut Params,
+    out: &Outputs,
+    summary: &RunSummary,
+    eng: &mut Engine,
+) -> Result<(State, Physics, HeaderParams)> {
+    *prm = Params::read(&out.in_path)?;
+    let dump = summary
+        .dumps
+        .last()
+        .ok_or_else(|| Error::Run("no dump to resume from".into()))?;
+    let (st, ph) = start(dump, prm, eng)?;
+    Ok((st, ph, HeaderParams::from_params(prm)))
 }
 
 fn write_dump(

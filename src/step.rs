@@ -4,7 +4,7 @@
 //! v^{n+½} = v^n + ½dt a^n; r^{n+1} = r^n + dt v^{n+½}; v* = v^{n+½} + ½dt a^n;
 //! a^{n+1} = a(r^{n+1}, v*); v^{n+1} = v^{n+½} + ½dt a^{n+1} (u likewise with du/dt).
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::gravity::fmm::gravity_add;
 use crate::hydro::density::{DensityOut, density};
 use crate::hydro::force::{ForceIn, ForceOpts, ForceOut, force};
@@ -15,10 +15,12 @@ use crate::physics::Physics;
 use crate::sinks::create::{CreateIn, create};
 use crate::sinks::gravity::{SinkField, sink_gravity, sink_timestep};
 
+pub mod guard;
 mod substeps;
 use crate::state::State;
 use crate::timing::{Pass, Timers};
 use crate::tree::Tree;
+use guard::Stage;
 use rayon::prelude::*;
 
 /// Reusable engine buffers: the tree and every per-pass output, kept across steps.
@@ -64,6 +66,13 @@ fn sum_ma2(st: &State) -> f64 {
 }
 
 impl Engine {
+    /// Drop what the engine remembers of earlier steps (the energy-error control), as on a
+    /// fresh start.
+    pub fn forget_history(&mut self) {
+        self.last_energy_err = 0.0;
+        self.last_dt = 0.0;
+    }
+
     /// Rebuild the tree and reorder the particles (and every derived array) along it.
     pub fn rebuild(&mut self, st: &mut State) {
         let t = self.timers.start();
@@ -138,6 +147,8 @@ impl Engine {
             );
         }
         self.timers.stop(Pass::Density, t);
+        guard::check(st, Stage::Density)?;
+        let d = &mut st.derived;
 
         let t = self.timers.start();
         self.tree.refit(&st.parts.pos, &st.parts.h);
@@ -195,7 +206,7 @@ impl Engine {
             self.sink_forces(st, prm, g);
             self.timers.stop(Pass::Sinks, t);
         }
-        Ok(())
+        guard::check(st, Stage::Force)
     }
 
     /// Sink–gas and sink–sink gravity: the gas's acceleration by the sinks to
@@ -354,6 +365,8 @@ impl Engine {
         }
         st.time += dt;
         self.timers.stop(Pass::Integrate, t);
+        // no tree is built over positions that are not numbers
+        guard::check(st, Stage::Integrate)?;
         self.derivs(st, prm, ph, dt)?;
         // correct with the new accelerations
         let t = self.timers.start();
@@ -365,7 +378,7 @@ impl Engine {
             self.last_dt = dt;
         }
         self.timers.stop(Pass::Integrate, t);
-        check_finite(st)
+        guard::check(st, Stage::Integrate)
     }
 }
 
@@ -437,39 +450,6 @@ impl MinBySink for (f64, usize, &'static str) {
     fn min_by_sink(self, dts: f64) -> Self {
         if dts < self.0 { (dts, 0, "sink") } else { self }
     }
-}
-
-/// After each step: any non-finite or negative ρ, u, h, position or velocity stops the run.
-pub fn check_finite(st: &State) -> Result<()> {
-    let p = &st.parts;
-    let bad = (0..p.len()).into_par_iter().find_first(|&i| {
-        if p.h[i] < 0.0 {
-            return false;
-        }
-        !(p.pos[i].iter().all(|x| x.is_finite())
-            && p.vel[i].iter().all(|x| x.is_finite())
-            && p.h[i].is_finite()
-            && st
-                .derived
-                .rho
-                .get(i)
-                .is_none_or(|r| r.is_finite() && *r > 0.0)
-            && p.u.get(i).is_none_or(|u| u.is_finite() && *u >= 0.0))
-    });
-    if let Some(i) = bad {
-        let u = p.u.get(i).copied();
-        return Err(Error::Run(format!(
-            "non-finite or negative value for particle {} at t = {}: x = {:?}, v = {:?}, h = {}, rho = {:?}, u = {:?}",
-            p.iorig[i],
-            st.time,
-            p.pos[i].as_slice(),
-            p.vel[i].as_slice(),
-            p.h[i],
-            st.derived.rho.get(i),
-            u
-        )));
-    }
-    Ok(())
 }
 
 /// The sinks' field at the current positions: the gas's acceleration by the sinks into

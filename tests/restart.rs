@@ -63,22 +63,15 @@ fn restart_continues_from_last_full_dump() {
     let whole = run(&inp, &common::quiet()).unwrap();
     let b = read_state(whole.dumps.last().unwrap()).unwrap();
     assert_eq!(a.time, b.time);
-    // the dump stores h and α in single precision and the switch restarts its d(∇·v)/dt history,
-    // so the continuation differs from the uninterrupted run at a small fraction of the spacing
-    // (bit-identical continuation is issue 7's)
-    let mut ia: Vec<usize> = (0..a.parts.len()).collect();
-    ia.sort_by_key(|&i| a.parts.iorig[i]);
-    let mut ib: Vec<usize> = (0..b.parts.len()).collect();
-    ib.sort_by_key(|&i| b.parts.iorig[i]);
-    let mut dmax: f64 = 0.0;
-    for (&i, &j) in ia.iter().zip(&ib) {
-        dmax = dmax.max((a.parts.pos[i] - b.parts.pos[j]).norm());
-    }
-    let dx = 0.5 / 16.0;
-    assert!(
-        dmax < 1e-3 * dx,
-        "restart diverged by {dmax} (spacing {dx})"
-    );
+    // every full dump is a restart point: the run goes on from what the dump holds (h and α in
+    // single precision, the switch's history cleared) exactly as a restart does, so the
+    // continuation is bit-identical to the uninterrupted run
+    assert_eq!(a.parts.iorig, b.parts.iorig);
+    assert_eq!(a.parts.pos, b.parts.pos);
+    assert_eq!(a.parts.vel, b.parts.vel);
+    assert_eq!(a.parts.u, b.parts.u);
+    assert_eq!(a.parts.h, b.parts.h);
+    assert_eq!(a.parts.alpha, b.parts.alpha);
 }
 
 #[test]

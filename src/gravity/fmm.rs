@@ -334,7 +334,7 @@ fn walk_task(sh: &Shared<'_>, handed: &[(u32, u32)], near: &mut Vec<(u32, u32)>)
 fn push_down(tree: &Tree, mom: &[Moments], coef: &DisjointSlice<'_, Local>, k: usize) {
     let nd = &tree.nodes[k];
     // SAFETY (caller): node k and its children belong to the calling thread
-    let parent = unsafe { coef.get(k) }.clone();
+    let parent = *unsafe { coef.get(k) };
     for c in [k + 1, nd.right as usize] {
         let d = [
             mom[c].z[0] - mom[k].z[0],
@@ -484,7 +484,7 @@ fn evaluate(
                 while j < near.len() && near[j].0 as usize == k {
                     let nb = &tree.nodes[near[j].1 as usize];
                     for b in nb.start as usize..(nb.start + nb.count) as usize {
-                        buf.push(p.pos[b], if p.h[b] > 0.0 { p.mass(b) } else { 0.0 });
+                        buf.push(p.pos[b], if p.h[b] > 0.0 { p.mass(b) } else { 0.0 }, p.h[b]);
                     }
                     j += 1;
                 }
@@ -505,12 +505,12 @@ fn evaluate(
                         // SAFETY: the processor has AVX-512F (checked by avx512())
                         #[cfg(target_arch = "x86_64")]
                         unsafe {
-                            buf.sum_avx512(&xa)
+                            buf.sum_avx512(&xa, softening::COINCIDENT * ha)
                         }
                         #[cfg(not(target_arch = "x86_64"))]
-                        buf.sum(&xa)
+                        buf.sum(&xa, softening::COINCIDENT * ha)
                     } else {
-                        buf.sum(&xa)
+                        buf.sum(&xa, softening::COINCIDENT * ha)
                     };
                     let phi = far_phi + near_phi + p.mass(a) * softening::potential(0.0, ha);
                     let ga = V3::new(
@@ -540,6 +540,8 @@ struct NearBuf {
     y: Vec<f64>,
     z: Vec<f64>,
     m: Vec<f64>,
+    /// softening::COINCIDENT × h of the partner.
+    e: Vec<f64>,
 }
 
 impl NearBuf {
@@ -548,33 +550,41 @@ impl NearBuf {
         self.y.clear();
         self.z.clear();
         self.m.clear();
+        self.e.clear();
     }
-    fn push(&mut self, x: V3, m: f64) {
+    fn push(&mut self, x: V3, m: f64, h: f64) {
         self.x.push(x[0]);
         self.y.push(x[1]);
         self.z.push(x[2]);
         self.m.push(m);
+        self.e.push(softening::COINCIDENT * h);
     }
     /// Plain 1/r² acceleration and −1/r potential at `xa` from every partner; the particle
-    /// itself (and any coincident one, r = 0) contributes nothing — its softened pair term
-    /// comes from the correction.
+    /// itself and any partner closer than COINCIDENT × min(h_a, h_b) (`ea` = COINCIDENT × h_a)
+    /// contribute nothing — their whole softened pair term comes from the correction
+    /// (softening::coincident).
     ///
     /// The sum runs in `LANES` independent partial sums (partner b goes to lane b mod LANES),
     /// added in a fixed order at the end: the compiler may not reorder one floating-point sum,
     /// but it vectorises independent lanes, and the result stays the same for any thread count.
     #[inline]
-    fn sum(&self, xa: &V3) -> ([f64; 3], f64) {
+    fn sum(&self, xa: &V3, ea: f64) -> ([f64; 3], f64) {
         const LANES: usize = 8;
         let n = self.m.len();
         let full = n - n % LANES;
         let (mut ax, mut ay, mut az, mut ph) =
             ([0.0; LANES], [0.0; LANES], [0.0; LANES], [0.0; LANES]);
-        let mut one = |l: usize, bx: f64, by: f64, bz: f64, m: f64| {
+        let mut one = |l: usize, bx: f64, by: f64, bz: f64, m: f64, eb: f64| {
             let dx = xa[0] - bx;
             let dy = xa[1] - by;
             let dz = xa[2] - bz;
             let r2 = dx * dx + dy * dy + dz * dz;
-            let rinv = if r2 > 0.0 { 1.0 / r2.sqrt() } else { 0.0 };
+            let t = ea.min(eb);
+            let rinv = if r2 > t * t && r2 > 0.0 {
+                1.0 / r2.sqrt()
+            } else {
+                0.0
+            };
             let mr = m * rinv;
             let f = mr * rinv * rinv;
             ax[l] -= f * dx;
@@ -582,7 +592,7 @@ impl NearBuf {
             az[l] -= f * dz;
             ph[l] -= mr;
         };
-        for ((x, y), (z, m)) in self.x[..full]
+        for (((x, y), (z, m)), e) in self.x[..full]
             .chunks_exact(LANES)
             .zip(self.y[..full].chunks_exact(LANES))
             .zip(
@@ -590,13 +600,21 @@ impl NearBuf {
                     .chunks_exact(LANES)
                     .zip(self.m[..full].chunks_exact(LANES)),
             )
+            .zip(self.e[..full].chunks_exact(LANES))
         {
             for l in 0..LANES {
-                one(l, x[l], y[l], z[l], m[l]);
+                one(l, x[l], y[l], z[l], m[l], e[l]);
             }
         }
         for b in full..n {
-            one(b - full, self.x[b], self.y[b], self.z[b], self.m[b]);
+            one(
+                b - full,
+                self.x[b],
+                self.y[b],
+                self.z[b],
+                self.m[b],
+                self.e[b],
+            );
         }
         let total = |v: [f64; LANES]| v.iter().sum::<f64>();
         ([total(ax), total(ay), total(az)], total(ph))
@@ -629,15 +647,17 @@ impl NearBuf {
     /// # Safety
     /// The processor must support AVX-512F.
     #[target_feature(enable = "avx512f")]
-    unsafe fn sum_avx512(&self, xa: &V3) -> ([f64; 3], f64) {
+    unsafe fn sum_avx512(&self, xa: &V3, ea: f64) -> ([f64; 3], f64) {
         use std::arch::x86_64::*;
         let n = self.m.len();
-        let (px, py, pz, pm) = (
+        let (px, py, pz, pm, pe) = (
             self.x.as_ptr(),
             self.y.as_ptr(),
             self.z.as_ptr(),
             self.m.as_ptr(),
+            self.e.as_ptr(),
         );
+        let eav = _mm512_set1_pd(ea);
         let (xa0, xa1, xa2) = (
             _mm512_set1_pd(xa[0]),
             _mm512_set1_pd(xa[1]),
@@ -681,7 +701,11 @@ impl NearBuf {
                 let t = _mm512_mul_pd(_mm512_mul_pd(r2, y), y);
                 y = _mm512_mul_pd(y, _mm512_fnmadd_pd(half, t, three_half));
             }
-            let live = _mm512_mask_cmp_pd_mask::<_CMP_GE_OQ>(mask, r2, tiny);
+            // SAFETY: as the loads above
+            let be = unsafe { _mm512_maskz_loadu_pd(mask, pe.add(k)) };
+            let t = _mm512_min_pd(eav, be);
+            let live = _mm512_mask_cmp_pd_mask::<_CMP_GE_OQ>(mask, r2, tiny)
+                & _mm512_mask_cmp_pd_mask::<_CMP_GT_OQ>(mask, r2, _mm512_mul_pd(t, t));
             let rinv = _mm512_maskz_mov_pd(live, y);
             let mr = _mm512_mul_pd(bm, rinv);
             let f = _mm512_mul_pd(_mm512_mul_pd(mr, rinv), rinv);
@@ -733,7 +757,11 @@ pub fn softened(
                     }
                     let d = p.pos[a] - p.pos[b];
                     let r = d.norm();
-                    if r == 0.0 || (r >= 2.0 * p.h[a] && r >= 2.0 * p.h[b]) {
+                    if r == 0.0 {
+                        dp += p.mass(b) * softening::potential(0.0, p.h[a]);
+                        continue;
+                    }
+                    if r >= 2.0 * p.h[a] && r >= 2.0 * p.h[b] {
                         continue;
                     }
                     let (df, dph) = softening::pair_correction(r, p.h[a], p.h[b]);
@@ -799,17 +827,28 @@ mod tests {
         }
         let mut buf = NearBuf::default();
         let xa = V3::new(0.3, -0.1, 0.2);
-        buf.push(xa, 0.7);
+        buf.push(xa, 0.7, 0.1);
+        // a partner within COINCIDENT h of xa: left out by both
+        buf.push(xa + V3::new(1e-5, 0.0, 0.0), 0.7, 0.1);
         for k in 0..37 {
             let t = k as f64;
             buf.push(
                 V3::new((t * 0.37).sin(), (t * 0.71).cos(), (t * 1.3).sin() * 0.5),
                 1.0 + 0.1 * t,
+                0.1,
             );
         }
-        let (a, p) = buf.sum(&xa);
+        let ea = softening::COINCIDENT * 0.1;
+        let (a, p) = buf.sum(&xa, ea);
+        // the near-coincident partner contributes nothing: the same sum without it
+        let mut without = NearBuf::default();
+        for k in (0..buf.m.len()).filter(|&k| k != 1) {
+            without.push(V3::new(buf.x[k], buf.y[k], buf.z[k]), buf.m[k], 0.1);
+        }
+        let (c, _) = without.sum(&xa, ea);
+        assert!((a[0] - c[0]).abs() < 1e-12 * c[0].abs(), "{a:?} {c:?}");
         // SAFETY: checked above
-        let (b, q) = unsafe { buf.sum_avx512(&xa) };
+        let (b, q) = unsafe { buf.sum_avx512(&xa, ea) };
         for k in 0..3 {
             assert!(
                 (a[k] - b[k]).abs() < 1e-13 * a[k].abs().max(1.0),

@@ -90,6 +90,15 @@ fn psi_recip(q: f64, qinv: f64) -> f64 {
     }
 }
 
+/// Pairs closer than this fraction of the smaller smoothing length count as coincident: the
+/// tree's plain near-field sum leaves them out and [`pair_correction_recip`] gives their whole
+/// softened force and potential. Two particles put at one position drift apart by round-off;
+/// at such r the tree's +1/r² and the correction's −1/r², computed from coordinates that differ
+/// in their last bits, no longer cancel, and the leftover (of order ε_pos/r × 1/r², ε_pos the
+/// rounding of the coordinates) would fling them apart. At r = 10⁻² h that leftover is below
+/// 10⁻³ of a typical pair force even for coordinates 10⁶ h from the origin.
+pub const COINCIDENT: f64 = 1e-2;
+
 /// The softened pair force and potential minus the plain ones, for a pair closer than
 /// 2 max(h_a, h_b): (½[φ'(r,h_a) + φ'(r,h_b)] − 1/r², φ(r,h_a) + 1/r). Both vanish beyond the
 /// supports; the force part is symmetric in a, b, so the pair forces stay antisymmetric.
@@ -112,6 +121,12 @@ pub fn pair_correction_recip(
     let (qa, qainv) = (r * ha1, ha * rinv);
     let fa = dpsi_recip(qa, qainv) * ha1 * ha1;
     let fb = dpsi_recip(r * hb1, hb * rinv) * hb1 * hb1;
+    let e = COINCIDENT * ha.min(hb);
+    if r * r <= e * e {
+        // the tree left this pair out (fmm::NearBuf::sum): the softened terms alone, which
+        // inside q < 1 are polynomials in q (no 1/r in them)
+        return (0.5 * (fa + fb), psi_recip(qa, qainv) * ha1);
+    }
     (
         0.5 * (fa + fb) - rinv * rinv,
         psi_recip(qa, qainv) * ha1 + rinv,

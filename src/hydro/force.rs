@@ -213,7 +213,15 @@ fn force_k<K: Kernel>(
                     let dz = xi[2] - cache.x[k][2];
                     let r2 = dx * dx + dy * dy + dz * dz;
                     let hj2x4 = K::RADKERN2 * hj * hj;
-                    if r2 >= hi2x4 && r2 >= hj2x4 || r2 == 0.0 {
+                    if r2 >= hi2x4 && r2 >= hj2x4 {
+                        continue;
+                    }
+                    if r2 == 0.0 {
+                        // a partner at the very same position: no force (no direction), but
+                        // its softened potential φ(0, h) (the tree leaves it out)
+                        if let Some(g) = opts.gravity_g {
+                            dpot += g * p.mass(b) * softening::potential(0.0, hi);
+                        }
                         continue;
                     }
                     let r = r2.sqrt();

@@ -6,6 +6,7 @@
 //! then set by the gas's Courant and force criteria alone, as in Phantom, instead of by the
 //! sinks' much shorter one.
 
+use super::guard::{self, Stage};
 use super::{Engine, sink_field};
 use crate::error::Result;
 use crate::params::Params;
@@ -143,6 +144,8 @@ impl Engine {
             });
         }
         self.timers.stop(Pass::Integrate, t);
+        // no tree is built over positions that are not numbers
+        guard::check(st, Stage::Integrate)?;
         self.derivs(st, prm, ph, dt)?;
         // the closing ½ kick by the new SPH forces (the sinks feel no SPH force)
         let t = self.timers.start();
@@ -159,7 +162,7 @@ impl Engine {
             }
         }
         self.timers.stop(Pass::Integrate, t);
-        super::check_finite(st)
+        guard::check(st, Stage::Integrate)
     }
 
     /// Kick the moving gas and the sinks by the sinks' field for `h`.

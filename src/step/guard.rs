@@ -1,0 +1,192 @@
+//! Guards against a run that has gone wrong: after each pass of a step, a scan for the first
+//! particle whose values are no longer physical (non-finite, or ρ, h ≤ 0, u < 0), named with
+//! the quantity and the pass, so the run can stop with a diagnosis and a crash dump instead of
+//! carrying NaN forward. One pass over a few arrays: a fraction of a percent of a step.
+
+use crate::error::{Error, Result};
+use crate::particles::V3;
+use crate::state::State;
+use rayon::prelude::*;
+
+/// Where in the step a check runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stage {
+    /// After the h–ρ solve and the equation of state.
+    Density,
+    /// After the SPH forces (pressure, viscosity) and self-gravity.
+    Force,
+    /// After the kicks and drifts.
+    Integrate,
+}
+
+impl Stage {
+    fn name(self) -> &'static str {
+        match self {
+            Stage::Density => "density",
+            Stage::Force => "force",
+            Stage::Integrate => "integrate",
+        }
+    }
+}
+
+/// The first bad value of particle i, if any: (quantity, value).
+fn bad_value(st: &State, stage: Stage, i: usize) -> Option<(&'static str, String)> {
+    let p = &st.parts;
+    let d = &st.derived;
+    if p.h[i] <= 0.0 && p.h[i].is_finite() {
+        // accreted (h < 0) particles are not followed
+        return None;
+    }
+    let v3 = |v: &V3| v.iter().all(|x| x.is_finite());
+    let show3 = |v: &V3| format!("({:e}, {:e}, {:e})", v[0], v[1], v[2]);
+    let scal = |name: &'static str, x: Option<&f64>, min_ok: fn(f64) -> bool| {
+        x.filter(|x| !(x.is_finite() && min_ok(**x)))
+            .map(|x| (name, format!("{x:e}")))
+    };
+    let positive = |x: f64| x > 0.0;
+    let nonneg = |x: f64| x >= 0.0;
+    let any = |_: f64| true;
+    match stage {
+        Stage::Density => scal("h", p.h.get(i), positive)
+            .or_else(|| scal("rho", d.rho.get(i), positive))
+            .or_else(|| scal("omega (grad-h term)", d.omega.get(i), positive))
+            .or_else(|| scal("pressure", d.pressure.get(i), nonneg))
+            .or_else(|| scal("sound speed", d.cs.get(i), nonneg)),
+        Stage::Force => d
+            .acc
+            .get(i)
+            .filter(|a| !v3(a))
+            .map(|a| ("acceleration", show3(a)))
+            .or_else(|| scal("du/dt", d.dudt.get(i), any)),
+        Stage::Integrate => {
+            if !v3(&p.pos[i]) {
+                Some(("position", show3(&p.pos[i])))
+            } else if !v3(&p.vel[i]) {
+                Some(("velocity", show3(&p.vel[i])))
+            } else {
+                scal("u", p.u.get(i), nonneg)
+            }
+        }
+    }
+}
+
+/// Check every particle after `stage`; the error names the first bad particle (by its original
+/// index), the quantity, its value and the pass.
+pub fn check(st: &State, stage: Stage) -> Result<()> {
+    let n = st.parts.len();
+    let bad = (0..n)
+        .into_par_iter()
+        .find_first(|&i| bad_value(st, stage, i).is_some());
+    let Some(i) = bad else {
+        for (k, s) in st.sinks.iter().enumerate() {
+            if !(v3ok(&s.pos) && v3ok(&s.vel) && s.mass.is_finite()) {
+                return Err(Error::Run(format!(
+                    "sink {} has a non-finite position, velocity or mass after the {} pass at t = {:e}",
+                    k + 1,
+                    stage.name(),
+                    st.time
+                )));
+            }
+        }
+        return Ok(());
+    };
+    let (what, value) = bad_value(st, stage, i).unwrap_or(("?", String::new()));
+    let p = &st.parts;
+    Err(Error::Run(format!(
+        "{what} = {value} for particle {} after the {} pass at t = {:e} (x = ({:e}, {:e}, {:e}), h = {:e})",
+        p.iorig[i],
+        stage.name(),
+        st.time,
+        p.pos[i][0],
+        p.pos[i][1],
+        p.pos[i][2],
+        p.h[i]
+    )))
+}
+
+fn v3ok(v: &V3) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+/// Why the run stops when the step falls below the floor `dtmin`: the particle and criterion
+/// that set it, with what that criterion reads.
+pub fn dt_floor_message(st: &State, dt: f64, who: usize, why: &str, floor: f64) -> String {
+    let p = &st.parts;
+    let d = &st.derived;
+    let mut s = format!(
+        "timestep dt = {dt:.3e} fell below dtmin = {floor:.3e} at t = {:e}: set by the {why} criterion of particle {}",
+        st.time,
+        p.iorig.get(who).copied().unwrap_or(-1)
+    );
+    if who < p.len() {
+        let get = |v: &Vec<f64>| v.get(who).map_or("-".to_string(), |x| format!("{x:.3e}"));
+        s += &format!(
+            " (h = {:.3e}, rho = {}, v_sig = {}, |a| = {}",
+            p.h[who],
+            get(&d.rho),
+            get(&d.vsigmax),
+            d.acc
+                .get(who)
+                .map_or("-".to_string(), |a| format!("{:.3e}", a.norm()))
+        );
+        if let Some(u) = p.u.get(who) {
+            s += &format!(", u = {u:.3e}, du/dt = {}", get(&d.dudt));
+        }
+        s += ")";
+    }
+    s + "; raise dtmin in the .in only if such steps are expected"
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::boundary::Domain;
+    use crate::eos::Eos;
+    use crate::particles::Particles;
+    use crate::units::Units;
+
+    fn state() -> State {
+        let mut p = Particles::default();
+        p.massoftype[0] = 1.0;
+        for k in 0..10 {
+            p.push(V3::new(k as f64, 0.0, 0.0), V3::zeros(), 1.0, 1);
+        }
+        p.iorig = (1..=10).collect();
+        let units = Units {
+            udist: 1.0,
+            umass: 1.0,
+            utime: 1.0,
+        };
+        let mut st = State::new(p, Domain::open(), units, Eos::Isothermal { cs2: 1.0 }, 1.2);
+        st.derived.rho = vec![1.0; 10];
+        st.derived.omega = vec![1.0; 10];
+        st.derived.acc = vec![V3::zeros(); 10];
+        st
+    }
+
+    #[test]
+    fn names_the_particle_the_quantity_and_the_pass() {
+        let mut st = state();
+        assert!(check(&st, Stage::Density).is_ok());
+        st.derived.rho[3] = -2.0;
+        let e = check(&st, Stage::Density).unwrap_err().to_string();
+        assert!(
+            e.starts_with("rho = -2e0 for particle 4 after the density pass"),
+            "{e}"
+        );
+        st.derived.acc[6][1] = f64::NAN;
+        let e = check(&st, Stage::Force).unwrap_err().to_string();
+        assert!(
+            e.contains("acceleration") && e.contains("particle 7"),
+            "{e}"
+        );
+        st.parts.vel[2][0] = f64::INFINITY;
+        let e = check(&st, Stage::Integrate).unwrap_err().to_string();
+        assert!(e.contains("velocity") && e.contains("particle 3"), "{e}");
+        // accreted particles (h < 0) are not followed
+        let mut st = state();
+        st.parts.h[5] = -1.0;
+        st.derived.rho[5] = f64::NAN;
+        assert!(check(&st, Stage::Density).is_ok());
+    }
+}

@@ -1,0 +1,217 @@
+//! Issue 7: runs that survive a crash, guards that diagnose, and degenerate inputs that are
+//! either handled or refused with one line.
+
+mod common;
+use sph::io::snapshot::{self, HeaderParams, read_state};
+use sph::params::Params;
+use std::path::Path;
+use std::process::Command;
+
+fn sph() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_sph"))
+}
+
+/// A dump's bytes after its file id (the first record holds the wall-clock date).
+fn body(path: &Path) -> Vec<u8> {
+    let b = std::fs::read(path).unwrap();
+    // record 1: int32 marker, int32 tag check ... record 2 (fileid): 4 + 100 + 4 bytes
+    let first = 4 + u32::from_le_bytes(b[0..4].try_into().unwrap()) as usize + 4;
+    b[first + 4 + 100 + 4..].to_vec()
+}
+
+/// Append sph's own keys to a `.in`.
+fn add_keys(inp: &Path, lines: &[&str]) {
+    let mut t = std::fs::read_to_string(inp).unwrap();
+    t += "\n# added by the test\n";
+    for l in lines {
+        t += l;
+        t += "\n";
+    }
+    std::fs::write(inp, t).unwrap();
+}
+
+fn sedov(dir: &Path, nx: &str) -> std::path::PathBuf {
+    common::setup_scene(
+        dir,
+        "sedov",
+        "s",
+        &[("nx", nx), ("tmax", "0.06"), ("dtmax", "0.01")],
+    )
+}
+
+#[test]
+fn kill_9_then_rerun_is_bit_identical_to_an_uninterrupted_run() {
+    let a = common::scratch("kill-a");
+    let inp_a = sedov(&a, "20");
+    let whole = sph().arg("run").arg("-q").arg(&inp_a).output().unwrap();
+    assert!(whole.status.success(), "{whole:?}");
+    let b = common::scratch("kill-b");
+    let inp_b = sedov(&b, "20");
+    let mut child = sph().arg("run").arg("-q").arg(&inp_b).spawn().unwrap();
+    // kill as soon as the second dump is there (the run is then mid-way, between dumps)
+    let t0 = std::time::Instant::now();
+    while !b.join("s_00002").exists() {
+        assert!(t0.elapsed().as_secs() < 120, "no dump s_00002");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    assert!(
+        !b.join("s_00006").exists(),
+        "the run finished before it was killed: the test proves nothing"
+    );
+    // nothing half-written: every dump there reads, and no temporary file is left visible
+    for e in std::fs::read_dir(&b).unwrap() {
+        let p = e.unwrap().path();
+        let name = p.file_name().unwrap().to_string_lossy().to_string();
+        if name.starts_with("s_0") && !name.ends_with(".tmp") && !name.ends_with(".tmpwrite") {
+            read_state(&p).unwrap_or_else(|e| panic!("{name} does not read after kill -9: {e}"));
+        }
+    }
+    let prm = Params::read(&inp_b).unwrap();
+    assert!(prm.dumpfile.starts_with("s_0000"), "{}", prm.dumpfile);
+    let again = sph().arg("run").arg("-q").arg(&inp_b).output().unwrap();
+    assert!(again.status.success(), "{again:?}");
+    for k in 3..=6 {
+        let name = format!("s_{k:05}");
+        assert_eq!(
+            body(&a.join(&name)),
+            body(&b.join(&name)),
+            "{name} differs between the uninterrupted and the killed-and-restarted run"
+        );
+    }
+}
+
+#[test]
+fn a_step_below_dtmin_stops_with_the_particle_and_criterion_and_a_crash_dump() {
+    let dir = common::scratch("dtmin");
+    let inp = sedov(&dir, "12");
+    add_keys(&inp, &["dtmin = 0.009"]);
+    let o = sph().arg("run").arg("-q").arg(&inp).output().unwrap();
+    assert_eq!(o.status.code(), Some(1), "{o:?}");
+    let err = String::from_utf8_lossy(&o.stderr);
+    let line = err.lines().find(|l| l.starts_with("error:")).unwrap();
+    assert!(line.contains("fell below dtmin"), "{line}");
+    assert!(line.contains("criterion of particle"), "{line}");
+    assert!(line.contains("s_crash"), "{line}");
+    assert!(line.contains("last good dump"), "{line}");
+    // the crash dump and the last good dump both read
+    read_state(&dir.join("s_crash")).unwrap();
+    read_state(&dir.join("s_00000")).unwrap();
+    // and the .in still points at a good dump
+    assert_eq!(Params::read(&inp).unwrap().dumpfile, "s_00000");
+}
+
+#[test]
+fn bad_tolerance_keys_are_refused_with_the_key() {
+    let dir = common::scratch("badkeys");
+    let inp = sedov(&dir, "8");
+    add_keys(&inp, &["dtmin = -1"]);
+    let o = sph().arg("run").arg(&inp).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("'dtmin'") && err.contains("s.in"), "{err}");
+}
+
+/// Read the setup's dump of a small r²-sphere, change it, write it back.
+fn edit_dump(dir: &Path, f: impl FnOnce(&mut sph::state::State)) -> std::path::PathBuf {
+    let inp = common::setup_scene(
+        dir,
+        "r2sphere",
+        "c",
+        &[
+            ("n_particles", "3000"),
+            ("tmax_tff", "0.002"),
+            ("dtmax_tff", "0.001"),
+        ],
+    );
+    let dump = dir.join("c_00000.tmp");
+    let mut st = read_state(&dump).unwrap();
+    f(&mut st);
+    let hp = HeaderParams::from_params(&Params::read(&inp).unwrap());
+    let d = snapshot::to_dump(&st, &hp, true, &snapshot::fileid(true, st.gravity, "test"));
+    std::fs::write(&dump, d.to_bytes()).unwrap();
+    inp
+}
+
+fn set_nmax(inp: &Path, n: i64) {
+    let mut prm = Params::read(inp).unwrap();
+    prm.nmax = n;
+    let t = prm.to_in_string(
+        sph::params::InLayout {
+            gravity: true,
+            sinks_section: true,
+        },
+        "test",
+    );
+    std::fs::write(inp, t).unwrap();
+}
+
+#[test]
+fn two_particles_at_one_position_run_on() {
+    let dir = common::scratch("twins");
+    let inp = edit_dump(&dir, |st| {
+        st.parts.pos[1] = st.parts.pos[0];
+        st.parts.vel[1] = st.parts.vel[0];
+    });
+    set_nmax(&inp, 5);
+    let s = sph::simulation::run(&inp, &common::quiet()).unwrap();
+    let st = read_state(s.dumps.last().unwrap()).unwrap();
+    assert!(st.parts.pos.iter().all(|x| x.iter().all(|c| c.is_finite())));
+    // the pair is pushed apart by pressure, not flung out: no particle faster than 10× the
+    // sound speed (the cloud starts at rest)
+    let vmax = st.parts.vel.iter().map(|v| v.norm()).fold(0.0, f64::max);
+    let cs = st.eos.polyk().sqrt();
+    assert!(vmax < 10.0 * cs, "vmax {vmax} vs cs {cs}");
+}
+
+#[test]
+fn a_particle_a_million_cloud_radii_away_costs_no_more_than_the_cloud() {
+    let dir = common::scratch("far");
+    let mut r = 0.0;
+    let inp = edit_dump(&dir, |st| {
+        r = st.parts.pos.iter().map(|x| x.norm()).fold(0.0, f64::max);
+        st.parts.pos[7] = sph::particles::V3::new(1e6 * r, 0.0, 0.0);
+    });
+    set_nmax(&inp, 5);
+    let t0 = std::time::Instant::now();
+    let s = sph::simulation::run(&inp, &common::quiet()).unwrap();
+    assert!(t0.elapsed().as_secs() < 60, "took {:?}", t0.elapsed());
+    let st = read_state(s.dumps.last().unwrap()).unwrap();
+    let i = st.parts.iorig.iter().position(|&k| k == 8).unwrap();
+    let x = st.parts.pos[i];
+    assert!(x.iter().all(|c| c.is_finite()));
+    assert!((x.norm() / (1e6 * r) - 1.0).abs() < 1e-3, "{x:?}");
+}
+
+/// `sph run` on the edited dump: one line on stderr, `error: <file>: ...`, exit code 2.
+fn refused(name: &str, f: impl FnOnce(&mut sph::state::State), needle: &str) {
+    let dir = common::scratch(name);
+    let inp = edit_dump(&dir, f);
+    let o = sph().arg("run").arg(&inp).output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "{name}: {o:?}");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(err.lines().count(), 1, "{name}: {err}");
+    assert!(
+        err.starts_with("error: ") && err.contains("c_00000.tmp"),
+        "{err}"
+    );
+    assert!(err.contains(needle), "{name}: {err}");
+}
+
+#[test]
+fn zero_or_negative_mass_zero_h_and_empty_dumps_are_refused_in_one_line() {
+    refused("mass0", |st| st.parts.massoftype[0] = 0.0, "massoftype");
+    refused("massneg", |st| st.parts.massoftype[0] = -1.0, "massoftype");
+    refused("h0", |st| st.parts.h[5] = 0.0, "particle 6");
+    refused(
+        "empty",
+        |st| {
+            let keep: Vec<u32> = Vec::new();
+            st.parts.permute(&keep);
+            st.derived = Default::default();
+        },
+        "no particles",
+    );
+}
