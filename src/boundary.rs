@@ -26,6 +26,26 @@ impl Domain {
     }
     /// Minimum-image separation a − b.
     #[inline(always)]
+    /// For pair separations taken between positions relative to a tree leaf's centre (as the
+    /// density and force loops do): the periodic lengths to fold them with when that difference
+    /// may not be the nearest image — when 2 hw + radius exceeds half the box in a periodic
+    /// direction (hw the leaf's half-width, radius how far from the box its partners lie); None
+    /// when no fold is needed, the usual case.
+    pub fn fold_lengths(&self, hw: &[f64; 3], radius: f64) -> Option<[f64; 3]> {
+        let mut l = [0.0; 3];
+        let mut any = false;
+        for k in 0..3 {
+            if self.periodic[k] {
+                let lk = self.max[k] - self.min[k];
+                if 2.0 * hw[k] + radius > 0.5 * lk {
+                    l[k] = lk;
+                    any = true;
+                }
+            }
+        }
+        any.then_some(l)
+    }
+
     pub fn sep(&self, a: &V3, b: &V3) -> V3 {
         let mut d = a - b;
         if self.any_periodic() {
@@ -54,6 +74,21 @@ impl Domain {
                         x[k] = self.min[k];
                     }
                 }
+            }
+        }
+    }
+}
+
+/// Fold a separation into the nearest image along the directions with a length in `l` (from
+/// [`Domain::fold_lengths`]; 0 = leave alone).
+#[inline(always)]
+pub fn fold(d: &mut [f64; 3], l: &[f64; 3]) {
+    for k in 0..3 {
+        if l[k] > 0.0 {
+            if d[k] > 0.5 * l[k] {
+                d[k] -= l[k];
+            } else if d[k] < -0.5 * l[k] {
+                d[k] += l[k];
             }
         }
     }

@@ -12,6 +12,8 @@ pub struct Params {
     pub tmax: f64,
     pub dtmax: f64,
     pub nmax: i64,
+    /// Stop when the densest particle reaches this density [g cm⁻³] (0 = never).
+    pub rhofinal_cgs: f64,
     pub nout: i64,
     /// Wall-time limit [s] (0 = none).
     pub twallmax: f64,
@@ -97,6 +99,7 @@ impl Default for Params {
             tmax: 10.0,
             dtmax: 1.0,
             nmax: -1,
+            rhofinal_cgs: 0.0,
             nout: -1,
             twallmax: 0.0,
             nfulldump: 10,
@@ -176,7 +179,6 @@ const ACCEPTED_INERT: &[&str] = &[
     "dtmax_min",
     "C_cool",
     "Tfloor",
-    "rhofinal_cgs",
 ];
 
 impl Params {
@@ -250,6 +252,7 @@ impl Params {
             "calc_erot" => self.calc_erot = logical(v)?,
             "gw" => self.gw = logical(v)?,
             "selfgravity" => self.selfgravity = Some(logical(v)?),
+            "rhofinal_cgs" => self.rhofinal_cgs = real(v)?,
             "dtmin" => self.dtmin = real(v)?,
             "tol_energy" => self.tol_energy = real(v)?,
             "tol_momentum" => self.tol_momentum = real(v)?,
@@ -402,6 +405,13 @@ impl Params {
             self.nmax,
             "maximum number of timesteps (0=just get derivs and stop)",
         );
+        if self.rhofinal_cgs > 0.0 {
+            s += &real_line(
+                "rhofinal_cgs",
+                self.rhofinal_cgs,
+                "maximum allowed density (cgs) (<=0 to ignore)",
+            );
+        }
         s += &int_line(
             "nout",
             self.nout,

@@ -263,14 +263,23 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
         nsteps += 1;
         steps_since_ev += 1;
         let at_dump = st.time >= tnext - eps;
-        if steps_since_ev >= 2 || at_dump {
+        let dense = prm.rhofinal_cgs > 0.0 && rho_max_cgs(&st) >= prm.rhofinal_cgs;
+        if dense && !opts.quiet {
+            println!(
+                "rho_max = {:.3e} g/cm^3 reached rhofinal_cgs = {:.3e}; stopping",
+                rho_max_cgs(&st),
+                prm.rhofinal_cgs
+            );
+        }
+        let finished =
+            st.time >= prm.tmax - eps || (prm.nmax > 0 && nsteps as i64 >= prm.nmax) || dense;
+        if steps_since_ev >= 2 || at_dump || finished {
             let t = eng.timers.start();
             ev.write(&energies::row(&st, dt, prm.mu, prm.calc_erot))?;
             watch.check(&st, &ph, &prm);
             eng.timers.stop(Pass::Output, t);
             steps_since_ev = 0;
         }
-        let finished = st.time >= prm.tmax - eps || (prm.nmax > 0 && nsteps as i64 >= prm.nmax);
         if at_dump || finished {
             // full dumps by dump number, so that a restart keeps the same ones
             let full = finished || out.next_dump % prm.nfulldump == 0;
@@ -350,6 +359,17 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
         println!("{}", eng.timers.table(summary.wall));
     }
     Ok(summary)
+}
+
+/// The largest density of a moving gas particle, g cm⁻³.
+fn rho_max_cgs(st: &State) -> f64 {
+    let p = &st.parts;
+    let rho = &st.derived.rho;
+    let m = (0..p.len())
+        .filter(|&i| p.is_active(i))
+        .map(|i| rho[i])
+        .fold(0.0, f64::max);
+    m * st.units.unit_density()
 }
 
 /// After a full dump: read back the `.in` and the dump just written and start from them, so

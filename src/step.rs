@@ -148,6 +148,7 @@ impl Engine {
         }
         self.timers.stop(Pass::Density, t);
         guard::check(st, Stage::Density)?;
+        guard::check_periodic_support(st, prm.kernel.radkern())?;
         let d = &mut st.derived;
 
         let t = self.timers.start();

@@ -128,7 +128,8 @@ fn bad_input_is_refused_cleanly() {
 #[test]
 fn nmax_zero_writes_one_full_dump() {
     let dir = common::scratch("nmax0");
-    let inp = common::setup_scene(&dir, "sod", "z", &[("nx", "8"), ("ny", "4")]);
+    // ny = 16: the kernel (3h of the right state) must fit in half the periodic cross-section
+    let inp = common::setup_scene(&dir, "sod", "z", &[("nx", "8"), ("ny", "16")]);
     let text = std::fs::read_to_string(&inp)
         .unwrap()
         .replace("nmax =          -1", "nmax =           0");

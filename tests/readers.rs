@@ -74,7 +74,7 @@ fn make_dumps(name: &str) -> (PathBuf, Vec<PathBuf>) {
         "rd",
         &[
             ("nx", "16"),
-            ("ny", "8"),
+            ("ny", "16"),
             ("tmax", "0.02"),
             ("dtmax", "0.01"),
         ],

@@ -25,7 +25,7 @@ fn set_tmax(inp: &std::path::Path, tmax: &str) {
 fn restart_continues_from_last_full_dump() {
     let over = [
         ("nx", "16"),
-        ("ny", "8"),
+        ("ny", "16"),
         ("tmax", "0.02"),
         ("dtmax", "0.01"),
     ];
@@ -55,7 +55,7 @@ fn restart_continues_from_last_full_dump() {
         "r",
         &[
             ("nx", "16"),
-            ("ny", "8"),
+            ("ny", "16"),
             ("tmax", "0.04"),
             ("dtmax", "0.01"),
         ],
@@ -116,7 +116,7 @@ fn ev_columns_match_phantoms_for_the_same_physics() {
         "e",
         &[
             ("nx", "8"),
-            ("ny", "4"),
+            ("ny", "16"),
             ("tmax", "0.01"),
             ("dtmax", "0.01"),
         ],

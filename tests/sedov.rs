@@ -18,13 +18,7 @@ fn sedov_radius_and_conservation() {
     let de = (t1.etot - t0.etot) / t0.etot;
     let p = &st.parts;
     let sum_mv: f64 = (0..p.len()).map(|i| p.mass(i) * p.vel[i].norm()).sum();
-    // shock radius: the density-weighted mean radius of the densest 1% of particles
-    let mut r: Vec<(f64, f64)> = (0..p.len())
-        .map(|i| (st.rho_from_h(i), p.pos[i].norm()))
-        .collect();
-    r.sort_by(|a, b| b.0.total_cmp(&a.0));
-    let top = &r[..p.len() / 100];
-    let rs = top.iter().map(|x| x.0 * x.1).sum::<f64>() / top.iter().map(|x| x.0).sum::<f64>();
+    let rs = common::shock_radius(&st);
     let rst = sedov::radius(1.0, 1.0, st.time, 5.0 / 3.0);
     eprintln!(
         "Sedov nx=32: R = {rs:.4} vs {rst:.4} ({:+.2}%), dE/E = {de:.3e}, |P|/sum m|v| = {:.3e}, {} steps {:.1} s",

@@ -38,7 +38,7 @@ fn sod_nx64_l1_norms() {
 fn results_identical_with_one_and_two_threads() {
     let over = [
         ("nx", "16"),
-        ("ny", "8"),
+        ("ny", "16"),
         ("tmax", "0.05"),
         ("dtmax", "0.05"),
     ];

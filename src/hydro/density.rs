@@ -64,6 +64,8 @@ struct Cache {
     x: Vec<[f64; 3]>,
     v: Vec<[f64; 3]>,
     m: Vec<f64>,
+    /// Periodic lengths to fold pair separations with (a leaf wide against the box).
+    fold: Option<[f64; 3]>,
 }
 
 impl Cache {
@@ -89,6 +91,7 @@ impl Cache {
         self.x.clear();
         self.v.clear();
         self.m.clear();
+        self.fold = dom.fold_lengths(hw, radius);
         let cv = V3::new(c[0], c[1], c[2]);
         for &b in &self.idx {
             let b = b as usize;
@@ -130,9 +133,11 @@ fn sums<K: Kernel>(xi: &[f64; 3], vi: &[f64; 3], h: f64, c: &Cache, grav: bool) 
     let h4 = K::RADKERN2 * h * h;
     let mut s = Sums::default();
     for k in 0..c.x.len() {
-        let dx = xi[0] - c.x[k][0];
-        let dy = xi[1] - c.x[k][1];
-        let dz = xi[2] - c.x[k][2];
+        let mut d = [xi[0] - c.x[k][0], xi[1] - c.x[k][1], xi[2] - c.x[k][2]];
+        if let Some(l) = &c.fold {
+            crate::boundary::fold(&mut d, l);
+        }
+        let [dx, dy, dz] = d;
         let r2 = dx * dx + dy * dy + dz * dz;
         if r2 >= h4 {
             continue;

@@ -163,6 +163,8 @@ fn force_k<K: Kernel>(
                 }
             }
             cache.idx.truncate(kept);
+            let reach = K::RADKERN * cache.h.iter().cloned().fold(nd.hmax, f64::max);
+            let fold = dom.fold_lengths(&hw, reach);
             for i in nd.start as usize..(nd.start + nd.count) as usize {
                 let hi = p.h[i];
                 if hi <= 0.0 || !p.is_active(i) {
@@ -208,9 +210,15 @@ fn force_k<K: Kernel>(
                     if b == i {
                         continue;
                     }
-                    let dx = xi[0] - cache.x[k][0];
-                    let dy = xi[1] - cache.x[k][1];
-                    let dz = xi[2] - cache.x[k][2];
+                    let mut d = [
+                        xi[0] - cache.x[k][0],
+                        xi[1] - cache.x[k][1],
+                        xi[2] - cache.x[k][2],
+                    ];
+                    if let Some(l) = &fold {
+                        crate::boundary::fold(&mut d, l);
+                    }
+                    let [dx, dy, dz] = d;
                     let r2 = dx * dx + dy * dy + dz * dz;
                     let hj2x4 = K::RADKERN2 * hj * hj;
                     if r2 >= hi2x4 && r2 >= hj2x4 {

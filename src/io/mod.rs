@@ -5,5 +5,6 @@ pub mod dump;
 pub mod ev;
 pub mod fortran;
 pub mod fortran_fmt;
+pub mod fuzz;
 pub mod infile;
 pub mod snapshot;

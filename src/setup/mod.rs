@@ -4,8 +4,10 @@
 pub mod boss_bodenheimer;
 pub mod cloud;
 pub mod cluster;
+pub mod colliding_flows;
 pub mod evrard;
 pub mod lattice;
+pub mod noh;
 pub mod r2sphere;
 pub mod scene;
 pub mod sedov;
@@ -48,6 +50,18 @@ pub const SCENES: &[Scene] = &[
         summary: "Sedov-Taylor blast wave in a periodic box, E = 1 in the kernel of the centre",
         template: include_str!("../../setups/sedov.toml"),
         build: sedov::build,
+    },
+    Scene {
+        name: "noh",
+        summary: "Noh implosion: a cold uniform ball falling in at unit speed; shock at t/3, density 64 behind it",
+        template: include_str!("../../setups/noh.toml"),
+        build: noh::build,
+    },
+    Scene {
+        name: "colliding-flows",
+        summary: "isothermal streams colliding head-on at Mach 100: a layer 10^4 times denser (rho2/rho1 = M^2)",
+        template: include_str!("../../setups/colliding-flows.toml"),
+        build: colliding_flows::build,
     },
     Scene {
         name: "evrard",

@@ -137,6 +137,42 @@ pub fn dt_floor_message(st: &State, dt: f64, who: usize, why: &str, floor: f64) 
     s + "; raise dtmin in the .in only if such steps are expected"
 }
 
+/// In a periodic direction the neighbour search takes the nearest image of each particle, which
+/// is right only while the kernel support (radkern × h) is under half the box: a particle whose
+/// h has grown past that (gas expanding into a void of a thin periodic box) would get forces
+/// that are no longer equal and opposite. Stop, naming it, rather than run on wrongly.
+pub fn check_periodic_support(st: &State, radkern: f64) -> Result<()> {
+    let dom = &st.domain;
+    let half: Vec<(usize, f64)> = (0..3)
+        .filter(|&k| dom.periodic[k])
+        .map(|k| (k, 0.5 * (dom.max[k] - dom.min[k])))
+        .collect();
+    if half.is_empty() {
+        return Ok(());
+    }
+    let p = &st.parts;
+    let lim = half.iter().map(|x| x.1).fold(f64::INFINITY, f64::min);
+    let bad = (0..p.len())
+        .into_par_iter()
+        .find_first(|&i| radkern * p.h[i] >= lim);
+    let Some(i) = bad else {
+        return Ok(());
+    };
+    let (k, l) = half
+        .iter()
+        .copied()
+        .find(|x| x.1 == lim)
+        .unwrap_or((0, lim));
+    Err(Error::Run(format!(
+        "particle {} has a kernel support {radkern} h = {:.4e} beyond half the periodic box in {} ({:.4e}) at t = {:e}: its nearest-image neighbours miss the other images (too few particles across the box, or gas thinning into a void); widen the box or add particles in that direction",
+        p.iorig[i],
+        radkern * p.h[i],
+        ["x", "y", "z"][k],
+        l,
+        st.time
+    )))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -81,3 +81,15 @@ pub fn assert_figure(path: &Path, w: u32, h: u32) {
         share
     );
 }
+
+/// A blast's shock radius about the origin: the density-weighted mean radius of the densest 1%
+/// of the particles.
+pub fn shock_radius(st: &sph::state::State) -> f64 {
+    let p = &st.parts;
+    let mut r: Vec<(f64, f64)> = (0..p.len())
+        .map(|i| (st.rho_from_h(i), p.pos[i].norm()))
+        .collect();
+    r.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let top = &r[..(p.len() / 100).max(1)];
+    top.iter().map(|x| x.0 * x.1).sum::<f64>() / top.iter().map(|x| x.0).sum::<f64>()
+}

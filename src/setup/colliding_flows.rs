@@ -1,0 +1,80 @@
+//! Colliding isothermal flows: a close-packed lattice filling −½ < x < ½ (open in x, periodic
+//! in y and z), the half x < 0 moving at +M c_s and the half x > 0 at −M c_s. The flows meet at
+//! x = 0 and make a layer bounded by two isothermal shocks.
+//! In the frame of a shock the inflow is at w = v + v_s, and mass flux and momentum give
+//! ρ₂/ρ₁ = w²/c_s² and v_s = c_s²/w, so w = (v + √(v² + 4c_s²))/2 ([`jump`]).
+
+use super::SetupOut;
+use super::lattice::{close_packed, close_packed_density_bias, dy_of, dz_of};
+use super::scene::SceneParams;
+use crate::boundary::Domain;
+use crate::eos::Eos;
+use crate::error::Result;
+use crate::kernel::Cubic;
+use crate::particles::{IGAS, Particles, V3};
+use crate::state::State;
+use crate::units::Units;
+
+pub const HFACT: f64 = 1.2;
+
+/// The isothermal jump of a stream at speed v (sound speed c) stopped by its mirror image:
+/// (ρ₂/ρ₁, shock speed in the lab frame).
+pub fn jump(v: f64, c: f64) -> (f64, f64) {
+    let w = 0.5 * (v + (v * v + 4.0 * c * c).sqrt());
+    (w * w / (c * c), c * c / w)
+}
+
+pub fn build(sp: &SceneParams) -> Result<SetupOut> {
+    let nx = sp.int_in("nx", 4, 4096)? as usize;
+    let ny = sp.int_in("ny", 2, 1024)? as usize;
+    let rho0 = sp.positive("rho0")?;
+    let mach = sp.positive("mach")?;
+    let dx = 1.0 / nx as f64;
+    let ny = ny + ny % 2;
+    let (ly, lz) = (ny as f64 * dy_of(dx), ny as f64 * dz_of(dx));
+    let min = V3::new(-0.5, -0.5 * ly, -0.5 * lz);
+    let pts = close_packed(min, nx, ny, ny, dx);
+    let m = rho0 * ly * lz / pts.len() as f64 / close_packed_density_bias::<Cubic>(HFACT);
+    let h = HFACT * (m / rho0).cbrt();
+    let cs = 1.0;
+    let v = mach * cs;
+    let mut p = Particles::default();
+    p.massoftype[(IGAS - 1) as usize] = m;
+    // left stream first: iorig 1 ..= n/2 for x < 0
+    let mut order: Vec<&V3> = pts.iter().collect();
+    order.sort_by(|a, b| (a[0] >= 0.0).cmp(&(b[0] >= 0.0)));
+    for x in order {
+        let vx = if x[0] < 0.0 { v } else { -v };
+        p.push(*x, V3::new(vx, 0.0, 0.0), h, IGAS);
+    }
+    // open in x: the streams' tails expand into vacuum at about c_s (in a periodic x they would
+    // part at 2v, leaving particles with nothing around them); periodic in y and z
+    let domain = Domain {
+        min,
+        max: -min,
+        periodic: [false, true, true],
+    };
+    let mut st = State::new(
+        p,
+        domain,
+        Units::unity(),
+        Eos::Isothermal { cs2: cs * cs },
+        HFACT,
+    );
+    st.rhozero = rho0;
+    let prm = sp.run_params(1, HFACT)?;
+    let (ratio, vs) = jump(v, cs);
+    let report = vec![
+        format!(
+            "particles: {} ({nx} per unit length, cross-section {ly:.4} x {lz:.4}), mass {m:.6e}",
+            st.parts.len()
+        ),
+        format!("streams at +-{v} (Mach {mach}), c_s = {cs}"),
+        format!("jump: rho2/rho1 = {ratio:.6e}, shocks move out at {vs:.4e}"),
+    ];
+    Ok(SetupOut {
+        state: st,
+        params: prm,
+        report,
+    })
+}

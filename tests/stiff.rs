@@ -1,0 +1,315 @@
+//! Issue 7's stiff and extreme scenes: each against its exact answer, with no negative or
+//! non-finite value anywhere (the engine's guards would stop the run) and its figures printed
+//! for the README's table.
+
+mod common;
+use sph::energies::totals;
+use sph::exact::sedov;
+use sph::io::snapshot::read_state;
+use sph::simulation::run;
+
+/// Sedov–Taylor with the ambient gas at 10⁻⁶ of the blast's specific energy (not zero), to the
+/// time the shock has crossed a third of the box.
+#[test]
+fn strong_sedov_contrast_1e6_to_a_third_of_the_box() {
+    let nx = "24";
+    // the blast's peak u from a setup with cold gas, then the ambient u at 10⁻⁶ of it
+    let dir = common::scratch("strong-sedov-probe");
+    common::setup_scene(&dir, "sedov", "p", &[("nx", nx)]);
+    let st = read_state(&dir.join("p_00000.tmp")).unwrap();
+    let umax = st.parts.u.iter().cloned().fold(0.0, f64::max);
+    let u0 = 1e-6 * umax;
+    // R = 1/3 at t = (R/ξ)^(5/2) (ρ/E)^(1/2)
+    let xi = sedov::radius(1.0, 1.0, 1.0, 5.0 / 3.0);
+    let t = (1.0 / 3.0 / xi).powf(2.5);
+    let dir = common::scratch("strong-sedov");
+    let inp = common::setup_scene(
+        &dir,
+        "sedov",
+        "s",
+        &[
+            ("nx", nx),
+            ("u_ambient", &format!("{u0:e}")),
+            ("tmax", &format!("{t:.6}")),
+            ("dtmax", &format!("{:.6}", t / 3.0)),
+        ],
+    );
+    let s = run(&inp, &common::quiet()).unwrap();
+    let first = read_state(&s.dumps[0]).unwrap();
+    let contrast = first.parts.u.iter().cloned().fold(0.0, f64::max) / u0;
+    assert!(contrast >= 1e6, "energy contrast {contrast}");
+    let mut umin = f64::INFINITY;
+    for d in &s.dumps {
+        let st = read_state(d).unwrap();
+        umin = umin.min(st.parts.u.iter().cloned().fold(f64::INFINITY, f64::min));
+        assert!((0..st.parts.len()).all(|i| st.rho_from_h(i) > 0.0));
+    }
+    let last = read_state(s.dumps.last().unwrap()).unwrap();
+    let (e0, e1) = (totals(&first).etot, totals(&last).etot);
+    let de = (e1 - e0) / e0;
+    let rs = common::shock_radius(&last);
+    let rst = sedov::radius(1.0, 1.0, last.time, 5.0 / 3.0);
+    eprintln!(
+        "strong Sedov nx={nx}: contrast {contrast:.2e}, t = {:.4}, R = {rs:.4} vs {rst:.4} ({:+.2}%), dE/E = {de:.2e}, min u = {umin:.3e} (u0 {u0:.3e}), {} steps {:.1} s",
+        last.time,
+        100.0 * (rs / rst - 1.0),
+        s.steps,
+        s.wall
+    );
+    assert!((rs / rst - 1.0).abs() < 0.05, "shock radius {rs} vs {rst}");
+    assert!(de.abs() < 1e-3, "energy error {de}");
+    assert!(umin > 0.0, "u fell to {umin}");
+}
+
+/// The r²-sphere collapse with sinks off, barotropic, with the last threshold lowered to
+/// 10⁻⁸ g cm⁻³ so that one run crosses all three stiffenings (γ = 1.4 above 10⁻¹³, 1.1 above
+/// 10⁻¹⁰, 5/3 above 10⁻⁸), to ρ_max ≥ 10⁻⁷ g cm⁻³ = 10³ × the sink creation density: the
+/// h–ρ solve and the timestep follow without a crash, and dt falls as the density rises.
+#[test]
+fn collapse_far_past_rho_crit_with_sinks_off() {
+    let dir = common::scratch("deep-collapse");
+    let inp = common::setup_scene(
+        &dir,
+        "r2sphere",
+        "c",
+        &[
+            ("n_particles", "3000"),
+            ("eos", "\"barotropic\""),
+            ("tmax_tff", "0.2"),
+        ],
+    );
+    let text = std::fs::read_to_string(&inp).unwrap();
+    let mut prm = sph::params::Params::parse(&text, &inp).unwrap();
+    prm.icreate_sinks = 0;
+    prm.rhocrit[3] = 1e-8;
+    prm.rhofinal_cgs = 1e-7;
+    let layout = sph::params::InLayout {
+        gravity: true,
+        sinks_section: true,
+    };
+    std::fs::write(&inp, prm.to_in_string(layout, "test")).unwrap();
+    let s = run(&inp, &common::quiet()).unwrap();
+    let last = read_state(s.dumps.last().unwrap()).unwrap();
+    assert!(last.sinks.is_empty());
+    let ud = last.units.unit_density();
+    // (ρ_max [g/cm³], dt, T_max) along the run, from the .ev
+    let ev = std::fs::read_to_string(dir.join("c01.ev")).unwrap();
+    let rows: Vec<(f64, f64, f64)> = ev
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| {
+            let c: Vec<f64> = l.split_whitespace().map(|x| x.parse().unwrap()).collect();
+            (c[9] * ud, c[11], c[19])
+        })
+        .filter(|r| r.1 > 0.0)
+        .collect();
+    let (rho_end, _, t_end) = *rows.last().unwrap();
+    assert!(rho_end >= 1e-7, "rho_max reached only {rho_end:e}");
+    // the barotropic temperature at the end: 10 K × (10⁻¹⁰/10⁻¹³)^0.4 × (10⁻⁸/10⁻¹⁰)^0.1 ×
+    // (ρ/10⁻⁸)^(2/3) at least (the densest particle sits above all three thresholds)
+    let t_expected = 10.0 * 1e3f64.powf(0.4) * 1e2f64.powf(0.1) * (rho_end / 1e-8).powf(2.0 / 3.0);
+    assert!(
+        (t_end / t_expected - 1.0).abs() < 0.1,
+        "T_max {t_end} vs barotropic {t_expected}"
+    );
+    // dt at the first row past each decade of ρ_max
+    eprintln!(
+        "deep collapse, {} steps {:.1} s: rho_max [g/cm3] -> dt [code]",
+        s.steps, s.wall
+    );
+    let mut dts = Vec::new();
+    for d in -18..=-7 {
+        let lim = 10f64.powi(d);
+        if let Some(r) = rows
+            .iter()
+            .find(|r| r.0 >= lim)
+            .filter(|r| r.0 < 10.0 * lim)
+        {
+            eprintln!("  {:.2e}  {:.3e}  T_max {:.0} K", r.0, r.1, r.2);
+            dts.push(r.1);
+        }
+    }
+    // the step falls with the density: by more than 10³ from the start to 10⁻⁷ g/cm³
+    assert!(dts.len() >= 4);
+    assert!(
+        dts[0] / dts.last().unwrap() > 1e3,
+        "dt fell only from {} to {}",
+        dts[0],
+        dts.last().unwrap()
+    );
+}
+
+/// One Noh run: (shock radius, mean post-shock density on 0.3–0.75 r_s, centre density,
+/// centre u), against r_s = t/3, 64 and u = ½.
+fn noh(n: &str) -> (f64, f64, f64, f64) {
+    let dir = common::scratch(&format!("noh{n}"));
+    let inp = common::setup_scene(&dir, "noh", "n", &[("n_particles", n)]);
+    let s = run(&inp, &common::quiet()).unwrap();
+    let st = read_state(s.dumps.last().unwrap()).unwrap();
+    let t = st.time;
+    let (rs_exact, rho2) = sph::exact::noh::shock(1.0, 5.0 / 3.0, t);
+    let p = &st.parts;
+    assert!(p.u.iter().all(|u| u.is_finite() && *u > 0.0));
+    // spherical shells of 0.02 out to the ball's edge (at 1 − t): mean density and u
+    let dr = 0.02;
+    let nb = ((1.0 - t) / dr) as usize;
+    let mut shells = vec![(0.0f64, 0.0f64, 0usize); nb];
+    for i in 0..p.len() {
+        let k = (p.pos[i].norm() / dr) as usize;
+        if k < nb {
+            shells[k].0 += st.rho_from_h(i);
+            shells[k].1 += p.u[i];
+            shells[k].2 += 1;
+        }
+    }
+    let prof: Vec<(f64, f64, f64)> = shells
+        .iter()
+        .enumerate()
+        .filter(|s| s.1.2 > 0)
+        .map(|(k, s)| ((k as f64 + 0.5) * dr, s.0 / s.2 as f64, s.1 / s.2 as f64))
+        .collect();
+    // the shock: where the density falls half-way from its peak to the exact pre-shock value
+    let peak = prof.iter().map(|x| x.1).fold(0.0, f64::max);
+    let kpeak = prof.iter().position(|x| x.1 == peak).unwrap();
+    let pre = sph::exact::noh::density(1.0, 5.0 / 3.0, t, rs_exact * 1.0001);
+    let half = 0.5 * (peak + pre);
+    let rs = prof[kpeak..]
+        .windows(2)
+        .find(|w| w[0].1 >= half && w[1].1 < half)
+        .map(|w| w[0].0 + (w[0].1 - half) / (w[0].1 - w[1].1) * (w[1].0 - w[0].0))
+        .unwrap();
+    let plateau: Vec<f64> = prof
+        .iter()
+        .filter(|x| x.0 > 0.3 * rs_exact && x.0 < 0.75 * rs_exact)
+        .map(|x| x.1)
+        .collect();
+    let rho_plateau = plateau.iter().sum::<f64>() / plateau.len() as f64;
+    let (rho_c, u_c) = (prof[0].1, prof[0].2);
+    eprintln!(
+        "Noh N = {}: t = {t}, shock r = {rs:.4} vs {rs_exact:.4} ({:+.1}%), post-shock rho = {rho_plateau:.1} vs {rho2} ({:+.1}%), centre rho = {rho_c:.1}, u = {u_c:.3} vs 0.5 (wall heating), {} steps {:.1} s",
+        p.len(),
+        100.0 * (rs / rs_exact - 1.0),
+        100.0 * (rho_plateau / rho2 - 1.0),
+        s.steps,
+        s.wall
+    );
+    (rs / rs_exact, rho_plateau / rho2, rho_c, u_c)
+}
+
+/// Noh's implosion (3D, γ = 5/3, Mach ~10³ infall) at two resolutions: the shock position
+/// against v_s = 1/3, and the post-shock density converging toward 64 ρ₀. SPH's artificial
+/// viscosity also heats the converging pre-shock flow, which lowers the compression: the
+/// plateau is well below 64 and the shock ahead of t/3 at these resolutions (README's table),
+/// so the test asserts that both errors fall with resolution, and reports them.
+#[test]
+fn noh_implosion_shock_and_convergence_toward_64() {
+    let (rs8, rho8, _, _) = noh("8000");
+    let (rs30, rho30, _, u_c) = noh("30000");
+    // both errors fall with resolution (the shock leads because the pre-heated gas is stiffer)
+    assert!(
+        (rs30 - 1.0).abs() < 0.9 * (rs8 - 1.0).abs(),
+        "shock position does not converge: {rs8} -> {rs30} of t/3"
+    );
+    assert!(
+        (1.0 - rho30) < 0.9 * (1.0 - rho8),
+        "post-shock density does not converge: {rho8} -> {rho30} of 64"
+    );
+    assert!(
+        u_c.is_finite() && u_c > 0.5,
+        "wall heating expected at the centre"
+    );
+}
+
+/// What one colliding-flows run gives: (median density of the inner half of the stopped layer,
+/// jump ρ₂/ρ₁,
+/// overlap of the two streams in units of the layer's h).
+fn colliding(name: &str, mach: f64, nx: &str, ny: &str, tmax: &str) -> (f64, f64, f64) {
+    let dir = common::scratch(name);
+    let inp = common::setup_scene(
+        &dir,
+        "colliding-flows",
+        "c",
+        &[
+            ("mach", &format!("{mach:.1}")),
+            ("nx", nx),
+            ("ny", ny),
+            ("tmax", tmax),
+            ("dtmax", tmax),
+        ],
+    );
+    let s = run(&inp, &common::quiet()).unwrap();
+    let st = read_state(s.dumps.last().unwrap()).unwrap();
+    let (ratio, vs) = sph::setup::colliding_flows::jump(mach, 1.0);
+    let p = &st.parts;
+    let n = p.len();
+    // linear momentum conserved to round-off
+    let (m0, m1) = (
+        totals(&read_state(&s.dumps[0]).unwrap()).mom,
+        totals(&st).mom,
+    );
+    let sum_mv: f64 = (0..n).map(|i| p.mass(i) * mach).sum();
+    let dp = ((m1[0] - m0[0]).powi(2) + (m1[1] - m0[1]).powi(2) + (m1[2] - m0[2]).powi(2)).sqrt();
+    assert!(dp < 1e-10 * sum_mv, "momentum changed by {dp}");
+    // the layer at x = 0: particles stopped to below a tenth of the stream speed
+    let layer: Vec<usize> = (0..n)
+        .filter(|&i| p.vel[i][0].abs() < 0.1 * mach && p.pos[i][0].abs() < 0.25)
+        .collect();
+    // its inner half (the outer parts are the shocks, smoothed over a few h)
+    let inner = 0.5 * vs * st.time;
+    let mut rho: Vec<f64> = layer
+        .iter()
+        .filter(|&&i| p.pos[i][0].abs() < inner.max(1e-300))
+        .map(|&i| st.rho_from_h(i))
+        .collect();
+    if rho.is_empty() {
+        rho = layer.iter().map(|&i| st.rho_from_h(i)).collect();
+    }
+    rho.sort_by(f64::total_cmp);
+    let median = rho[rho.len() / 2];
+    // the streams apart: the left one (iorig ≤ n/2) against the right one inside the layer
+    let edge = |left: bool| {
+        layer
+            .iter()
+            .filter(|&&i| (p.iorig[i] as usize <= n / 2) == left)
+            .map(|&i| if left { p.pos[i][0] } else { -p.pos[i][0] })
+            .fold(f64::MIN, f64::max)
+    };
+    let overlap = edge(true) + edge(false);
+    let h_layer = layer.iter().map(|&i| p.h[i]).sum::<f64>() / layer.len() as f64;
+    eprintln!(
+        "colliding flows Mach {mach}, N = {n}, t = {:.2e}: {} particles in the layer, median rho = {median:.3e} vs jump {ratio:.4e} ({:+.0}%); streams overlap by {:.2} h_layer; shocks at +-{:.2e}; {} steps {:.1} s",
+        st.time,
+        layer.len(),
+        100.0 * (median / ratio - 1.0),
+        overlap / h_layer,
+        vs * st.time,
+        s.steps,
+        s.wall
+    );
+    (median, ratio, overlap / h_layer)
+}
+
+/// Isothermal streams colliding at Mach 5, where the layer (1/M² of the swept length thick)
+/// is resolved: its density against the jump condition ρ₂/ρ₁ = ((v + v_s)/c_s)², and the two
+/// streams kept apart.
+#[test]
+fn colliding_flows_mach_5_jump_condition() {
+    let (rho, ratio, overlap) = colliding("colliding5", 5.0, "64", "16", "0.075");
+    assert!(
+        (rho / ratio - 1.0).abs() < 0.2,
+        "layer density {rho} vs {ratio}"
+    );
+    assert!(overlap < 3.0, "streams interpenetrate by {overlap} h");
+}
+
+/// At Mach 100 the layer should be 10⁴ times denser than the streams and 10⁻⁴ of the swept
+/// length thick: at any resolution a test can afford it is thinner than one smoothing length,
+/// so its SPH density stays far below M² (reported, not asserted). What must hold: the run goes
+/// through the 200 c_s velocity jump without a crash, momentum stays zero, and the streams do not
+/// pass through each other.
+#[test]
+fn colliding_flows_mach_100_stay_apart() {
+    let (rho, ratio, overlap) = colliding("colliding100", 100.0, "32", "8", "0.0025");
+    assert!(rho > 1.0 && rho < 2.0 * ratio);
+    assert!(overlap < 3.0, "streams interpenetrate by {overlap} h");
+}
