@@ -366,6 +366,13 @@ impl Dump {
                 }
                 *num = c as usize;
             }
+            // a length with no arrays would be a count nothing backs (and a loop over it)
+            if n > 0 && nums.iter().all(|&c| c == 0) {
+                return Err(format!(
+                    "array block {}: claims {n} entries but holds no arrays",
+                    k + 1
+                ));
+            }
             counts.push((n as usize, nums));
         }
         for (k, (n, nums)) in counts.into_iter().enumerate() {

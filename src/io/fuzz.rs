@@ -13,10 +13,10 @@ pub fn dump(data: &[u8]) {
 
 /// Bytes as a `.in` file: parse and validate; an error must be one line.
 pub fn infile(data: &[u8]) {
-    if let Ok(text) = std::str::from_utf8(data) {
-        if let Err(e) = crate::params::Params::parse(text, Path::new("fuzz.in")) {
-            let s = e.to_string();
-            assert!(!s.contains('\n'), "multi-line error: {s:?}");
-        }
+    if let Ok(text) = std::str::from_utf8(data)
+        && let Err(e) = crate::params::Params::parse(text, Path::new("fuzz.in"))
+    {
+        let s = e.to_string();
+        assert!(!s.contains('\n'), "multi-line error: {s:?}");
     }
 }
