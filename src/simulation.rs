@@ -212,7 +212,7 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
     }
     if fresh {
         // go on from what the dump just written holds, as a restart from it would
-        (st, ph, hp) = resume(&mut prm, &out, &summary, &mut eng)?;
+        (st, ph, hp) = resume(&mut st, &mut prm, &out, &summary, &mut eng)?;
     }
     st.get_conserv = -1.0;
     let npart = st.parts.len();
@@ -293,7 +293,7 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
                 &mut eng,
             )?;
             if full && !finished {
-                (st, ph, hp) = resume(&mut prm, &out, &summary, &mut eng)?;
+                (st, ph, hp) = resume(&mut st, &mut prm, &out, &summary, &mut eng)?;
             }
             if at_dump {
                 tnext = st.time + every(&prm);
@@ -377,11 +377,15 @@ fn rho_max_cgs(st: &State) -> f64 {
 /// holds in single precision, and the switch's memory of the last step, are the same either
 /// way): a run killed after this point and restarted is bit-identical to one never stopped.
 fn resume(
+    st: &mut State,
     prm: &mut Params,
     out: &Outputs,
     summary: &RunSummary,
     eng: &mut Engine,
 ) -> Result<(State, Physics, HeaderParams)> {
+    // the state being replaced goes first: two at once would double the run's peak memory
+    st.parts = Default::default();
+    st.derived = Default::default();
     *prm = Params::read(&out.in_path)?;
     let dump = summary
         .dumps

@@ -127,14 +127,21 @@ struct Sums {
 }
 
 #[inline]
-fn sums<K: Kernel>(xi: &[f64; 3], vi: &[f64; 3], h: f64, c: &Cache, grav: bool) -> Sums {
+fn sums<K: Kernel, const FOLD: bool>(
+    xi: &[f64; 3],
+    vi: &[f64; 3],
+    h: f64,
+    c: &Cache,
+    grav: bool,
+) -> Sums {
     let hi1 = 1.0 / h;
     let hi21 = hi1 * hi1;
     let h4 = K::RADKERN2 * h * h;
     let mut s = Sums::default();
     for k in 0..c.x.len() {
         let mut d = [xi[0] - c.x[k][0], xi[1] - c.x[k][1], xi[2] - c.x[k][2]];
-        if let Some(l) = &c.fold {
+        // (a copy of this loop per FOLD: the usual one tests nothing per pair)
+        if FOLD && let Some(l) = &c.fold {
             crate::boundary::fold(&mut d, l);
         }
         let [dx, dy, dz] = d;
@@ -309,7 +316,11 @@ fn solve_h<K: Kernel>(
     let centre = p.pos[i];
     let eval = |h: f64, own: &mut Cache, own_radius: &mut f64| -> Sums {
         if K::RADKERN * h <= radius {
-            sums::<K>(xi, vi, h, cache, grav)
+            if cache.fold.is_some() {
+                sums::<K, true>(xi, vi, h, cache, grav)
+            } else {
+                sums::<K, false>(xi, vi, h, cache, grav)
+            }
         } else {
             if K::RADKERN * h > *own_radius {
                 *own_radius = K::RADKERN * h * ENLARGE;
@@ -317,7 +328,11 @@ fn solve_h<K: Kernel>(
                 own.fill(p, dom, tree, &c, &[0.0; 3], *own_radius);
             }
             // own cache positions are relative to the particle itself
-            sums::<K>(&[0.0; 3], vi, h, own, grav)
+            if own.fold.is_some() {
+                sums::<K, true>(&[0.0; 3], vi, h, own, grav)
+            } else {
+                sums::<K, false>(&[0.0; 3], vi, h, own, grav)
+            }
         }
     };
     let mut h = p.h[i];

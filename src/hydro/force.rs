@@ -204,96 +204,106 @@ fn force_k<K: Kernel>(
                 let mut du_cond = 0.0;
                 let mut vsigmax = csi;
                 let mut dpot = 0.0;
-                for (k, &b) in cache.idx.iter().enumerate() {
-                    let b = b as usize;
-                    let hj = cache.h[k];
-                    if b == i {
-                        continue;
-                    }
-                    let mut d = [
-                        xi[0] - cache.x[k][0],
-                        xi[1] - cache.x[k][1],
-                        xi[2] - cache.x[k][2],
-                    ];
-                    if let Some(l) = &fold {
-                        crate::boundary::fold(&mut d, l);
-                    }
-                    let [dx, dy, dz] = d;
-                    let r2 = dx * dx + dy * dy + dz * dz;
-                    let hj2x4 = K::RADKERN2 * hj * hj;
-                    if r2 >= hi2x4 && r2 >= hj2x4 {
-                        continue;
-                    }
-                    if r2 == 0.0 {
-                        // a partner at the very same position: no force (no direction), but
-                        // its softened potential φ(0, h) (the tree leaves it out)
+                // the nearest-image fold only where a leaf is wide against a periodic box: two
+                // copies of the pair loop, so that the usual one tests nothing per pair
+                macro_rules! pairs {
+                    ($fold:expr) => {
+                    for (k, &b) in cache.idx.iter().enumerate() {
+                        let b = b as usize;
+                        let hj = cache.h[k];
+                        if b == i {
+                            continue;
+                        }
+                        let mut d = [
+                            xi[0] - cache.x[k][0],
+                            xi[1] - cache.x[k][1],
+                            xi[2] - cache.x[k][2],
+                        ];
+                        if let Some(l) = $fold {
+                            crate::boundary::fold(&mut d, l);
+                        }
+                        let [dx, dy, dz] = d;
+                        let r2 = dx * dx + dy * dy + dz * dz;
+                        let hj2x4 = K::RADKERN2 * hj * hj;
+                        if r2 >= hi2x4 && r2 >= hj2x4 {
+                            continue;
+                        }
+                        if r2 == 0.0 {
+                            // a partner at the very same position: no force (no direction), but
+                            // its softened potential φ(0, h) (the tree leaves it out)
+                            if let Some(g) = opts.gravity_g {
+                                dpot += g * p.mass(b) * softening::potential(0.0, hi);
+                            }
+                            continue;
+                        }
+                        let r = r2.sqrt();
+                        let rinv = 1.0 / r;
+                        let (rx, ry, rz) = (dx * rinv, dy * rinv, dz * rinv);
+                        let fa = if r2 < hi2x4 {
+                            hi4 * K::df(r * hi1)
+                        } else {
+                            0.0
+                        };
+                        let hj1 = cache.h1[k];
+                        let fb = if r2 < hj2x4 {
+                            K::CNORM * hj1 * hj1 * hj1 * hj1 * K::df(r * hj1)
+                        } else {
+                            0.0
+                        };
+                        let vj = &p.vel[b];
+                        let dvx = vi[0] - vj[0];
+                        let dvy = vi[1] - vj[1];
+                        let dvz = vi[2] - vj[2];
+                        let projv = dvx * rx + dvy * ry + dvz * rz;
+                        let mb = p.mass(b);
+                        let rhoj = fin.rho[b];
+                        let prj = fin.pressure[b];
+                        let csj = fin.cs[b];
+                        let (mut qa, mut qb) = (0.0, 0.0);
+                        if projv < 0.0 {
+                            let vsiga = alphai * csi - beta * projv;
+                            let vsigb = p.alpha[b] * csj - beta * projv;
+                            qa = -0.5 * rhoi * vsiga * projv;
+                            qb = -0.5 * rhoj * vsigb * projv;
+                            du_visc -= mb * 0.5 * vsiga * projv * projv * fa;
+                        }
+                        let termi = (pri + qa) * orho2i * fa;
+                        let termj = (prj + qb) * cache.orho2[k] * fb;
+                        let mut f = mb * (termi + termj);
                         if let Some(g) = opts.gravity_g {
-                            dpot += g * p.mass(b) * softening::potential(0.0, hi);
+                            // kernel softening of the pair (the tree gives plain 1/r²) and the
+                            // energy-conserving softening gradient terms (Price & Monaghan 2007 eq. 35)
+                            let (dfs, dph) =
+                                softening::pair_correction_recip(r, rinv, hi, hi1, hj, hj1);
+                            f += g * mb * (dfs + 0.5 * (zomi * fa + cache.zom[k] * fb));
+                            dpot += g * mb * dph;
                         }
-                        continue;
-                    }
-                    let r = r2.sqrt();
-                    let rinv = 1.0 / r;
-                    let (rx, ry, rz) = (dx * rinv, dy * rinv, dz * rinv);
-                    let fa = if r2 < hi2x4 {
-                        hi4 * K::df(r * hi1)
-                    } else {
-                        0.0
-                    };
-                    let hj1 = cache.h1[k];
-                    let fb = if r2 < hj2x4 {
-                        K::CNORM * hj1 * hj1 * hj1 * hj1 * K::df(r * hj1)
-                    } else {
-                        0.0
-                    };
-                    let vj = &p.vel[b];
-                    let dvx = vi[0] - vj[0];
-                    let dvy = vi[1] - vj[1];
-                    let dvz = vi[2] - vj[2];
-                    let projv = dvx * rx + dvy * ry + dvz * rz;
-                    let mb = p.mass(b);
-                    let rhoj = fin.rho[b];
-                    let prj = fin.pressure[b];
-                    let csj = fin.cs[b];
-                    let (mut qa, mut qb) = (0.0, 0.0);
-                    if projv < 0.0 {
-                        let vsiga = alphai * csi - beta * projv;
-                        let vsigb = p.alpha[b] * csj - beta * projv;
-                        qa = -0.5 * rhoi * vsiga * projv;
-                        qb = -0.5 * rhoj * vsigb * projv;
-                        du_visc -= mb * 0.5 * vsiga * projv * projv * fa;
-                    }
-                    let termi = (pri + qa) * orho2i * fa;
-                    let termj = (prj + qb) * cache.orho2[k] * fb;
-                    let mut f = mb * (termi + termj);
-                    if let Some(g) = opts.gravity_g {
-                        // kernel softening of the pair (the tree gives plain 1/r²) and the
-                        // energy-conserving softening gradient terms (Price & Monaghan 2007 eq. 35)
-                        let (dfs, dph) =
-                            softening::pair_correction_recip(r, rinv, hi, hi1, hj, hj1);
-                        f += g * mb * (dfs + 0.5 * (zomi * fa + cache.zom[k] * fb));
-                        dpot += g * mb * dph;
-                    }
-                    a[0] -= f * rx;
-                    a[1] -= f * ry;
-                    a[2] -= f * rz;
-                    let vsig_dt = csi.max(csj) + beta * (-projv).max(0.0);
-                    vsigmax = vsigmax.max(vsig_dt);
-                    if opts.energy {
-                        du_pdv += mb * projv * fa;
-                        if opts.alphau > 0.0 {
-                            let vsigu = if opts.cond_vsig_velocity {
-                                projv.abs()
-                            } else {
-                                ((pri - prj).abs() * 2.0 / (rhoi + rhoj)).sqrt()
-                            };
-                            du_cond += mb
-                                * vsigu
-                                * (ui - p.u[b])
-                                * 0.5
-                                * (fa * orhoi + fb * cache.orho[k]);
+                        a[0] -= f * rx;
+                        a[1] -= f * ry;
+                        a[2] -= f * rz;
+                        let vsig_dt = csi.max(csj) + beta * (-projv).max(0.0);
+                        vsigmax = vsigmax.max(vsig_dt);
+                        if opts.energy {
+                            du_pdv += mb * projv * fa;
+                            if opts.alphau > 0.0 {
+                                let vsigu = if opts.cond_vsig_velocity {
+                                    projv.abs()
+                                } else {
+                                    ((pri - prj).abs() * 2.0 / (rhoi + rhoj)).sqrt()
+                                };
+                                du_cond += mb
+                                    * vsigu
+                                    * (ui - p.u[b])
+                                    * 0.5
+                                    * (fa * orhoi + fb * cache.orho[k]);
+                            }
                         }
                     }
+                    };
+                }
+                match &fold {
+                    Some(l) => pairs!(Some(l)),
+                    None => pairs!(None::<&[f64; 3]>),
                 }
                 unsafe {
                     oacc.set(i, V3::new(a[0], a[1], a[2]));
