@@ -218,13 +218,16 @@ fn zero_or_negative_mass_zero_h_and_empty_dumps_are_refused_in_one_line() {
 
 #[test]
 fn the_conservation_watch_warns_once_past_its_tolerance() {
-    let dir = common::scratch("watch");
-    let inp = common::setup_scene(
-        &dir,
-        "sedov",
-        "w",
-        &[("nx", "12"), ("tmax", "0.02"), ("dtmax", "0.01")],
-    );
+    let small = |name: &str| {
+        let dir = common::scratch(name);
+        common::setup_scene(
+            &dir,
+            "sedov",
+            "w",
+            &[("nx", "12"), ("tmax", "0.02"), ("dtmax", "0.01")],
+        )
+    };
+    let inp = small("watch");
     // tolerances no real run meets: both warnings must fire, once each
     add_keys(&inp, &["tol_energy = 1e-15", "tol_momentum = 1e-30"]);
     let o = sph().arg("run").arg("-q").arg(&inp).output().unwrap();
@@ -237,13 +240,7 @@ fn the_conservation_watch_warns_once_past_its_tolerance() {
     );
     assert_eq!(err.matches("warning: |total momentum|").count(), 1, "{err}");
     // at the defaults the same run is quiet
-    let dir = common::scratch("watch-quiet");
-    let inp = common::setup_scene(
-        &dir,
-        "sedov",
-        "w",
-        &[("nx", "12"), ("tmax", "0.02"), ("dtmax", "0.01")],
-    );
+    let inp = small("watch-quiet");
     let o = sph().arg("run").arg("-q").arg(&inp).output().unwrap();
     assert!(
         !String::from_utf8_lossy(&o.stderr).contains("warning"),

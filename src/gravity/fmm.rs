@@ -281,6 +281,29 @@ fn decide(tree: &Tree, mom: &[Moments], theta2: f64, a: u32, b: u32) -> Visit {
     }
 }
 
+/// Push the child pairs of a split onto the walk's stack, the first to be taken last.
+#[inline]
+fn open(tree: &Tree, split: Visit, (a, b): (u32, u32), stack: &mut Vec<(u32, u32)>) {
+    match split {
+        Visit::SplitA => {
+            stack.push((tree.nodes[a as usize].right, b));
+            stack.push((a + 1, b));
+        }
+        Visit::SplitB => {
+            stack.push((a, tree.nodes[b as usize].right));
+            stack.push((a, b + 1));
+        }
+        Visit::SplitSelf => {
+            let (c1, c2) = (a + 1, tree.nodes[a as usize].right);
+            stack.push((c2, c1));
+            stack.push((c2, c2));
+            stack.push((c1, c2));
+            stack.push((c1, c1));
+        }
+        Visit::Skip | Visit::Far | Visit::Near => {}
+    }
+}
+
 /// Subtrees of at most this share of the particles are walked as one task.
 const TASKS: usize = 256;
 
@@ -308,23 +331,7 @@ fn walk_task(sh: &Shared<'_>, handed: &[(u32, u32)], near: &mut Vec<(u32, u32)>)
                 add_source(c, &mom[a as usize].z, &mom[b as usize]);
             }
             Visit::Near => near.push((a, b)),
-            Visit::SplitA => {
-                let r = tree.nodes[a as usize].right;
-                stack.push((r, b));
-                stack.push((a + 1, b));
-            }
-            Visit::SplitB => {
-                let r = tree.nodes[b as usize].right;
-                stack.push((a, r));
-                stack.push((a, b + 1));
-            }
-            Visit::SplitSelf => {
-                let (c1, c2) = (a + 1, tree.nodes[a as usize].right);
-                stack.push((c2, c1));
-                stack.push((c2, c2));
-                stack.push((c1, c2));
-                stack.push((c1, c1));
-            }
+            split => open(tree, split, (a, b), &mut stack),
         }
     }
 }
@@ -412,23 +419,7 @@ fn evaluate(
         match decide(tree, &mom, theta2, a, b) {
             Visit::Skip | Visit::Near => {}
             Visit::Far => add_source(&mut coef[a as usize], &mom[a as usize].z, &mom[b as usize]),
-            Visit::SplitA => {
-                let r = tree.nodes[a as usize].right;
-                stack.push((r, b));
-                stack.push((a + 1, b));
-            }
-            Visit::SplitB => {
-                let r = tree.nodes[b as usize].right;
-                stack.push((a, r));
-                stack.push((a, b + 1));
-            }
-            Visit::SplitSelf => {
-                let (c1, c2) = (a + 1, tree.nodes[a as usize].right);
-                stack.push((c2, c1));
-                stack.push((c2, c2));
-                stack.push((c1, c2));
-                stack.push((c1, c1));
-            }
+            split => open(tree, split, (a, b), &mut stack),
         }
     }
     // the task roots in node order, each with the pairs handed to it (in walk order)
