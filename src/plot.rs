@@ -87,14 +87,26 @@ pub fn loglog(
         (a - 0.04 * d, b + 0.04 * d)
     };
     let ((x0, x1), (y0, y1)) = (pad(x0, x1), pad(y0, y1));
+    // an axis under about a decade long would get no label at all: then every tick is labelled
+    let narrow = (x1 - x0).min(y1 - y0) < 1.2;
+    let every = |v: &f64| tick(&sig2(10f64.powf(*v)));
     draw(
         path,
         (title, xlabel, ylabel),
         &logged,
         fin,
         (x0..x1, y0..y1),
-        &decade,
+        &|v: &f64| if narrow { every(v) } else { decade(v) },
     )
+}
+
+/// Two significant digits.
+fn sig2(x: f64) -> f64 {
+    if x == 0.0 || !x.is_finite() {
+        return x;
+    }
+    let e = 10f64.powi(x.abs().log10().floor() as i32 - 1);
+    (x / e).round() * e
 }
 
 /// The label of a log₁₀ axis position: the value at whole decades, nothing in between.

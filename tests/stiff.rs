@@ -139,61 +139,27 @@ fn collapse_far_past_rho_crit_with_sinks_off() {
     );
 }
 
-/// One Noh run: (shock radius, mean post-shock density on 0.3–0.75 r_s, centre density,
-/// centre u), against r_s = t/3, 64 and u = ½.
+/// One Noh run: (shock radius over t/3, post-shock density over 64, centre density, centre u)
+/// by exact::noh::errors.
 fn noh(n: &str) -> (f64, f64, f64, f64) {
     let dir = common::scratch(&format!("noh{n}"));
     let inp = common::setup_scene(&dir, "noh", "n", &[("n_particles", n)]);
     let s = run(&inp, &common::quiet()).unwrap();
     let st = read_state(s.dumps.last().unwrap()).unwrap();
-    let t = st.time;
-    let (rs_exact, rho2) = sph::exact::noh::shock(1.0, 5.0 / 3.0, t);
-    let p = &st.parts;
-    assert!(p.u.iter().all(|u| u.is_finite() && *u > 0.0));
-    // spherical shells of 0.02 out to the ball's edge (at 1 − t): mean density and u
-    let dr = 0.02;
-    let nb = ((1.0 - t) / dr) as usize;
-    let mut shells = vec![(0.0f64, 0.0f64, 0usize); nb];
-    for i in 0..p.len() {
-        let k = (p.pos[i].norm() / dr) as usize;
-        if k < nb {
-            shells[k].0 += st.rho_from_h(i);
-            shells[k].1 += p.u[i];
-            shells[k].2 += 1;
-        }
-    }
-    let prof: Vec<(f64, f64, f64)> = shells
-        .iter()
-        .enumerate()
-        .filter(|s| s.1.2 > 0)
-        .map(|(k, s)| ((k as f64 + 0.5) * dr, s.0 / s.2 as f64, s.1 / s.2 as f64))
-        .collect();
-    // the shock: where the density falls half-way from its peak to the exact pre-shock value
-    let peak = prof.iter().map(|x| x.1).fold(0.0, f64::max);
-    let kpeak = prof.iter().position(|x| x.1 == peak).unwrap();
-    let pre = sph::exact::noh::density(1.0, 5.0 / 3.0, t, rs_exact * 1.0001);
-    let half = 0.5 * (peak + pre);
-    let rs = prof[kpeak..]
-        .windows(2)
-        .find(|w| w[0].1 >= half && w[1].1 < half)
-        .map(|w| w[0].0 + (w[0].1 - half) / (w[0].1 - w[1].1) * (w[1].0 - w[0].0))
-        .unwrap();
-    let plateau: Vec<f64> = prof
-        .iter()
-        .filter(|x| x.0 > 0.3 * rs_exact && x.0 < 0.75 * rs_exact)
-        .map(|x| x.1)
-        .collect();
-    let rho_plateau = plateau.iter().sum::<f64>() / plateau.len() as f64;
-    let (rho_c, u_c) = (prof[0].1, prof[0].2);
+    assert!(st.parts.u.iter().all(|u| u.is_finite() && *u > 0.0));
+    let e = sph::exact::noh::errors(&st);
     eprintln!(
-        "Noh N = {}: t = {t}, shock r = {rs:.4} vs {rs_exact:.4} ({:+.1}%), post-shock rho = {rho_plateau:.1} vs {rho2} ({:+.1}%), centre rho = {rho_c:.1}, u = {u_c:.3} vs 0.5 (wall heating), {} steps {:.1} s",
-        p.len(),
-        100.0 * (rs / rs_exact - 1.0),
-        100.0 * (rho_plateau / rho2 - 1.0),
+        "Noh N = {}: t = {}, shock at {:+.1}% of t/3, post-shock rho {:+.1}% of 64, centre rho = {:.1}, u = {:.3} vs 0.5 (wall heating), {} steps {:.1} s",
+        st.parts.len(),
+        st.time,
+        100.0 * (e.shock - 1.0),
+        100.0 * (e.plateau - 1.0),
+        e.rho_centre,
+        e.u_centre,
         s.steps,
         s.wall
     );
-    (rs / rs_exact, rho_plateau / rho2, rho_c, u_c)
+    (e.shock, e.plateau, e.rho_centre, e.u_centre)
 }
 
 /// Noh's implosion (3D, γ = 5/3, Mach ~10³ infall) at two resolutions: the shock position
