@@ -177,10 +177,11 @@ pub fn totals(st: &State) -> Totals {
 }
 
 /// One `.ev` row matching [`labels`].
-pub fn row(st: &State, dt: f64, mu: f64, calc_erot: bool) -> Vec<f64> {
+/// One `.ev` row; `t` = [`totals`] of the same state (computed once by the caller, who also
+/// hands it to the conservation watch).
+pub fn row(st: &State, t: &Totals, dt: f64, mu: f64, calc_erot: bool) -> Vec<f64> {
     let p = &st.parts;
     let n = p.len();
-    let t = totals(st);
     let rho = |i: usize| {
         if st.derived.rho.len() == n {
             st.derived.rho[i]

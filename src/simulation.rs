@@ -187,7 +187,13 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
     let mut hp = HeaderParams::from_params(&prm);
     let labels = energies::labels(&st, prm.calc_erot);
     let mut ev = EvWriter::create(&ev_path, &labels)?;
-    ev.write(&energies::row(&st, 0.0, prm.mu, prm.calc_erot))?;
+    ev.write(&energies::row(
+        &st,
+        &energies::totals(&st),
+        0.0,
+        prm.mu,
+        prm.calc_erot,
+    ))?;
     let mut summary = RunSummary {
         steps: 0,
         wall: 0.0,
@@ -275,8 +281,9 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
             st.time >= prm.tmax - eps || (prm.nmax > 0 && nsteps as i64 >= prm.nmax) || dense;
         if steps_since_ev >= 2 || at_dump || finished {
             let t = eng.timers.start();
-            ev.write(&energies::row(&st, dt, prm.mu, prm.calc_erot))?;
-            watch.check(&st, &ph, &prm);
+            let totals = energies::totals(&st);
+            ev.write(&energies::row(&st, &totals, dt, prm.mu, prm.calc_erot))?;
+            watch.check(&st, &totals, &ph, &prm);
             eng.timers.stop(Pass::Output, t);
             steps_since_ev = 0;
         }

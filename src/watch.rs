@@ -4,7 +4,7 @@
 //! which a momentum error matters). The initial values are the header's `etot_in` and
 //! `totmom_in` (Phantom's conserv_in), so a restarted run is measured from the same start.
 
-use crate::energies;
+use crate::energies::Totals;
 use crate::params::Params;
 use crate::physics::Physics;
 use crate::state::State;
@@ -16,11 +16,11 @@ pub struct Watch {
 }
 
 impl Watch {
-    /// Compare the totals now with the initial ones; print a warning line the first time a
-    /// tolerance is exceeded. Returns the warnings printed this call (for tests).
-    pub fn check(&mut self, st: &State, ph: &Physics, prm: &Params) -> Vec<String> {
+    /// Compare the totals now (`t`, those of the `.ev` row just written) with the initial
+    /// ones; print a warning line the first time a tolerance is exceeded. Returns the warnings
+    /// printed this call (for tests).
+    pub fn check(&mut self, st: &State, t: &Totals, ph: &Physics, prm: &Params) -> Vec<String> {
         let mut said = Vec::new();
-        let t = energies::totals(st);
         let [_, e0, _, p0] = st.conserv_in;
         // energy is conserved by the equations only when it is followed (adiabatic) and no
         // sink takes it away

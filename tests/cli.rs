@@ -2,11 +2,8 @@
 //! no partial output file.
 
 mod common;
+use common::{ok, sph};
 use std::process::Command;
-
-fn sph() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_sph"))
-}
 
 fn fails_with(cmd: &mut Command, needle: &str) {
     let out = cmd.output().unwrap();
@@ -148,19 +145,11 @@ fn analyse_disc_reports_and_refuses_dumps_without_sinks() {
     let dir = common::scratch("cli-disc");
     common::setup_scene(&dir, "shu", "sh", &[("n_particles", "2000")]);
     let dump = dir.join("sh_00000.tmp");
-    let out = sph()
+    let so = ok(sph()
         .args(["analyse", "disc"])
         .arg(&dump)
         .args(["--out"])
-        .arg(dir.join("d"))
-        .output()
-        .unwrap();
-    let so = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+        .arg(dir.join("d")));
     assert!(so.contains("sink 1: mass 2.0000e-3 Msun"), "{so}");
     assert!(so.contains("no rotationally supported disc"), "{so}");
     let csv = std::fs::read_to_string(dir.join("d_disc1.csv")).unwrap();

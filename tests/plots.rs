@@ -1,21 +1,7 @@
 //! `sph plot`: the figures and their numbers, on Phantom's own files (skipped without the
 //! reference directory, failed under CI) and on ours.
 mod common;
-use std::process::Command;
-
-fn sph() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_sph"))
-}
-
-fn ok(cmd: &mut Command) -> String {
-    let out = cmd.output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).to_string()
-}
+use common::{ok, sph};
 
 /// A number following `key` in `text`.
 fn number_after(text: &str, key: &str) -> f64 {

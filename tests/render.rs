@@ -52,26 +52,21 @@ fn agrees_with_splash_pixel_map() {
     let dir = common::scratch("render-splash");
     common::setup_scene(&dir, "cluster", "cl", &[("n_particles", "6000")]);
     std::fs::copy(dir.join("cl_00000.tmp"), dir.join("cl_00000")).unwrap();
-    let out = Command::new("timeout")
-        .args([
-            "120",
-            "splash",
-            "-f",
-            "phantom",
-            "--codeunits",
-            "--npix=128",
-        ])
-        .args([
-            "-x", "1", "-y", "2", "-r", "6", "-dev", "/null", "-o", "ascii", "cl_00000",
-        ])
-        .current_dir(&dir)
-        .stdin(std::process::Stdio::null())
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    common::ok(
+        Command::new("timeout")
+            .args([
+                "120",
+                "splash",
+                "-f",
+                "phantom",
+                "--codeunits",
+                "--npix=128",
+            ])
+            .args([
+                "-x", "1", "-y", "2", "-r", "6", "-dev", "/null", "-o", "ascii", "cl_00000",
+            ])
+            .current_dir(&dir)
+            .stdin(std::process::Stdio::null()),
     );
     let pix = std::fs::read_dir(&dir)
         .unwrap()
@@ -150,28 +145,22 @@ fn render_command_frames() {
         return;
     };
     let dir = common::scratch("render-cli");
-    let out = Command::new(env!("CARGO_BIN_EXE_sph"))
-        .args(["plot", "render"])
-        .arg(r.join("r2sphere_n30k_dump00000_t0"))
-        .arg(r.join("r2sphere_n30k_dump00008_sink"))
-        .args([
-            "--npix",
-            "128",
-            "--width",
-            "3000",
-            "--vectors",
-            "--proj",
-            "xz",
-            "--out",
-        ])
-        .arg(dir.join("f"))
-        .output()
-        .unwrap();
-    let so = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let so = common::ok(
+        common::sph()
+            .args(["plot", "render"])
+            .arg(r.join("r2sphere_n30k_dump00000_t0"))
+            .arg(r.join("r2sphere_n30k_dump00008_sink"))
+            .args([
+                "--npix",
+                "128",
+                "--width",
+                "3000",
+                "--vectors",
+                "--proj",
+                "xz",
+                "--out",
+            ])
+            .arg(dir.join("f")),
     );
     assert!(so.contains("on 128^2 pixels"), "{so}");
     for k in 0..2 {

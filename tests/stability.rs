@@ -2,14 +2,10 @@
 //! either handled or refused with one line.
 
 mod common;
+use common::{ok, sph};
 use sph::io::snapshot::{self, HeaderParams, read_state};
 use sph::params::Params;
 use std::path::Path;
-use std::process::Command;
-
-fn sph() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_sph"))
-}
 
 /// A dump's bytes after its file id (the first record holds the wall-clock date).
 fn body(path: &Path) -> Vec<u8> {
@@ -43,8 +39,7 @@ fn sedov(dir: &Path, nx: &str) -> std::path::PathBuf {
 fn kill_9_then_rerun_is_bit_identical_to_an_uninterrupted_run() {
     let a = common::scratch("kill-a");
     let inp_a = sedov(&a, "20");
-    let whole = sph().arg("run").arg("-q").arg(&inp_a).output().unwrap();
-    assert!(whole.status.success(), "{whole:?}");
+    ok(sph().arg("run").arg("-q").arg(&inp_a));
     let b = common::scratch("kill-b");
     let inp_b = sedov(&b, "20");
     let mut child = sph().arg("run").arg("-q").arg(&inp_b).spawn().unwrap();
@@ -70,8 +65,7 @@ fn kill_9_then_rerun_is_bit_identical_to_an_uninterrupted_run() {
     }
     let prm = Params::read(&inp_b).unwrap();
     assert!(prm.dumpfile.starts_with("s_0000"), "{}", prm.dumpfile);
-    let again = sph().arg("run").arg("-q").arg(&inp_b).output().unwrap();
-    assert!(again.status.success(), "{again:?}");
+    ok(sph().arg("run").arg("-q").arg(&inp_b));
     for k in 3..=6 {
         let name = format!("s_{k:05}");
         assert_eq!(

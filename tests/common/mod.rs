@@ -93,3 +93,19 @@ pub fn shock_radius(st: &sph::state::State) -> f64 {
     let top = &r[..(p.len() / 100).max(1)];
     top.iter().map(|x| x.0 * x.1).sum::<f64>() / top.iter().map(|x| x.0).sum::<f64>()
 }
+
+/// The `sph` binary built with the tests.
+pub fn sph() -> std::process::Command {
+    std::process::Command::new(env!("CARGO_BIN_EXE_sph"))
+}
+
+/// Run a command that must succeed (its stderr is the failure message); its stdout.
+pub fn ok(cmd: &mut std::process::Command) -> String {
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).to_string()
+}
