@@ -9,6 +9,7 @@
 //! leaf's largest h, so that h may grow during the iteration without a second walk. The loops
 //! are generic over the kernel.
 
+use super::select;
 use crate::boundary::Domain;
 use crate::error::{Error, Result};
 use crate::gravity::softening;
@@ -20,6 +21,9 @@ use rayon::prelude::*;
 
 /// Search radius of a leaf's candidate list, in units of 2 h_max of the leaf.
 pub const ENLARGE: f64 = 1.2;
+/// Radius of one particle's gathered neighbours, in units of its 2h (h may grow this much
+/// during the iteration before they are gathered again).
+const NEAR_ENLARGE: f64 = 1.1;
 const MAX_NEWTON: usize = 30;
 
 /// What the density pass computes per particle.
@@ -56,12 +60,14 @@ impl DensityOut {
 }
 
 /// Candidate data cached for one leaf: positions relative to the leaf centre (minimum image
-/// already applied), velocities and masses.
+/// already applied; structure-of-arrays, for the distance sweep), velocities and masses.
 #[derive(Default)]
 struct Cache {
     stack: Vec<u32>,
     idx: Vec<u32>,
-    x: Vec<[f64; 3]>,
+    x: Vec<f64>,
+    y: Vec<f64>,
+    z: Vec<f64>,
     v: Vec<[f64; 3]>,
     m: Vec<f64>,
     /// Periodic lengths to fold pair separations with (a leaf wide against the box).
@@ -88,27 +94,77 @@ impl Cache {
             &mut self.stack,
             &mut self.idx,
         );
-        self.x.clear();
-        self.v.clear();
-        self.m.clear();
         self.fold = dom.fold_lengths(hw, radius);
         let cv = V3::new(c[0], c[1], c[2]);
+        // every candidate is written at the cursor, which advances only for those kept (no
+        // branch): accreted particles take no part, and of the whole leaves the walk returns
+        // only particles that can be inside a kernel are kept
+        let n = self.idx.len();
+        self.x.resize(n, 0.0);
+        self.y.resize(n, 0.0);
+        self.z.resize(n, 0.0);
+        self.v.resize(n, [0.0; 3]);
+        self.m.resize(n, 0.0);
+        let mut kept = 0;
         for &b in &self.idx {
             let b = b as usize;
-            if p.h[b] <= 0.0 {
-                continue; // accreted particles take no part
-            }
             let d = dom.sep(&p.pos[b], &cv);
             let d = [d[0], d[1], d[2]];
-            // the walk returns whole leaves: keep only particles that can be inside a kernel
-            if point_box_gap2(&d, hw) >= radius * radius {
-                continue;
-            }
-            self.x.push(d);
+            let keep = (p.h[b] > 0.0) & (point_box_gap2(&d, hw) < radius * radius);
             let vb = &p.vel[b];
-            self.v.push([vb[0], vb[1], vb[2]]);
-            self.m.push(p.mass(b));
+            // SAFETY: kept ≤ the candidates seen so far < n
+            unsafe {
+                *self.x.get_unchecked_mut(kept) = d[0];
+                *self.y.get_unchecked_mut(kept) = d[1];
+                *self.z.get_unchecked_mut(kept) = d[2];
+                *self.v.get_unchecked_mut(kept) = [vb[0], vb[1], vb[2]];
+                *self.m.get_unchecked_mut(kept) = p.mass(b);
+            }
+            kept += keep as usize;
         }
+        self.x.truncate(kept);
+        self.y.truncate(kept);
+        self.z.truncate(kept);
+        self.v.truncate(kept);
+        self.m.truncate(kept);
+    }
+}
+
+/// One particle's candidates within `radius` of it, picked from a leaf's (or its own) cache:
+/// separations x_a − x_b (folded), velocities and masses, in the cache's order.
+#[derive(Default)]
+struct Near {
+    /// The radius gathered for (0: nothing yet).
+    radius: f64,
+    r2: Vec<f64>,
+    sel: Vec<u32>,
+    d: Vec<[f64; 3]>,
+    v: Vec<[f64; 3]>,
+    m: Vec<f64>,
+}
+
+impl Near {
+    fn gather(&mut self, xi: &[f64; 3], c: &Cache, radius: f64) {
+        select::distances2(xi, (&c.x, &c.y, &c.z), c.fold.as_ref(), &mut self.r2);
+        let m = select::within(&self.r2, radius * radius, &mut self.sel);
+        self.d.resize(m, [0.0; 3]);
+        self.v.resize(m, [0.0; 3]);
+        self.m.resize(m, 0.0);
+        for ((d, v), (mb, &k)) in self
+            .d
+            .iter_mut()
+            .zip(self.v.iter_mut())
+            .zip(self.m.iter_mut().zip(&self.sel[..m]))
+        {
+            let k = k as usize;
+            *d = [xi[0] - c.x[k], xi[1] - c.y[k], xi[2] - c.z[k]];
+            if let Some(l) = &c.fold {
+                crate::boundary::fold(d, l);
+            }
+            *v = c.v[k];
+            *mb = c.m[k];
+        }
+        self.radius = radius;
     }
 }
 
@@ -127,23 +183,13 @@ struct Sums {
 }
 
 #[inline]
-fn sums<K: Kernel, const FOLD: bool>(
-    xi: &[f64; 3],
-    vi: &[f64; 3],
-    h: f64,
-    c: &Cache,
-    grav: bool,
-) -> Sums {
+fn sums<K: Kernel>(vi: &[f64; 3], h: f64, c: &Near, grav: bool) -> Sums {
     let hi1 = 1.0 / h;
     let hi21 = hi1 * hi1;
     let h4 = K::RADKERN2 * h * h;
     let mut s = Sums::default();
-    for k in 0..c.x.len() {
-        let mut d = [xi[0] - c.x[k][0], xi[1] - c.x[k][1], xi[2] - c.x[k][2]];
-        // (a copy of this loop per FOLD: the usual one tests nothing per pair)
-        if FOLD && let Some(l) = &c.fold {
-            crate::boundary::fold(&mut d, l);
-        }
+    for k in 0..c.d.len() {
+        let d = c.d[k];
         let [dx, dy, dz] = d;
         let r2 = dx * dx + dy * dy + dz * dz;
         if r2 >= h4 {
@@ -223,8 +269,8 @@ fn density_k<K: Kernel>(
         .leaves
         .par_iter()
         .map_init(
-            || (Cache::default(), Cache::default()),
-            |(cache, own), &leaf| {
+            || (Cache::default(), Cache::default(), Near::default()),
+            |(cache, own, near), &leaf| {
                 let nd = &tree.nodes[leaf as usize];
                 let c = nd.centre();
                 let hw = nd.half();
@@ -255,7 +301,7 @@ fn density_k<K: Kernel>(
                     let vi = [p.vel[i][0], p.vel[i][1], p.vel[i][2]];
                     let m = p.mass(i);
                     let Some((h, s)) = solve_h::<K>(
-                        p, dom, tree, i, &xi, &vi, m, hfact, tolh, radius, grav, cache, own,
+                        p, dom, tree, i, &xi, &vi, m, hfact, tolh, radius, grav, cache, own, near,
                     ) else {
                         return Some(i);
                     };
@@ -309,31 +355,29 @@ fn solve_h<K: Kernel>(
     grav: bool,
     cache: &Cache,
     own: &mut Cache,
+    near: &mut Near,
 ) -> Option<(f64, Sums)> {
     let hf3 = m * hfact * hfact * hfact;
     // the leaf cache serves while 2h fits in its radius; beyond, a search of our own
     let mut own_radius = 0.0;
     let centre = p.pos[i];
-    let eval = |h: f64, own: &mut Cache, own_radius: &mut f64| -> Sums {
-        if K::RADKERN * h <= radius {
-            if cache.fold.is_some() {
-                sums::<K, true>(xi, vi, h, cache, grav)
+    near.radius = 0.0;
+    let mut eval = |h: f64, own: &mut Cache, own_radius: &mut f64| -> Sums {
+        let need = K::RADKERN * h;
+        if need > near.radius {
+            if need <= radius {
+                near.gather(xi, cache, (need * NEAR_ENLARGE).min(radius));
             } else {
-                sums::<K, false>(xi, vi, h, cache, grav)
-            }
-        } else {
-            if K::RADKERN * h > *own_radius {
-                *own_radius = K::RADKERN * h * ENLARGE;
-                let c = [centre[0], centre[1], centre[2]];
-                own.fill(p, dom, tree, &c, &[0.0; 3], *own_radius);
-            }
-            // own cache positions are relative to the particle itself
-            if own.fold.is_some() {
-                sums::<K, true>(&[0.0; 3], vi, h, own, grav)
-            } else {
-                sums::<K, false>(&[0.0; 3], vi, h, own, grav)
+                if need > *own_radius {
+                    *own_radius = need * ENLARGE;
+                    let c = [centre[0], centre[1], centre[2]];
+                    own.fill(p, dom, tree, &c, &[0.0; 3], *own_radius);
+                }
+                // own cache positions are relative to the particle itself
+                near.gather(&[0.0; 3], own, *own_radius);
             }
         }
+        sums::<K>(vi, h, near, grav)
     };
     let mut h = p.h[i];
     for _ in 0..MAX_NEWTON {
@@ -351,7 +395,8 @@ fn solve_h<K: Kernel>(
         h = hnew;
     }
     // bisection on g(h): g < 0 for small h (self term alone is too small), g > 0 for large h
-    let g = |h: f64, own: &mut Cache, orad: &mut f64| eval(h, own, orad).rho - hf3 / (h * h * h);
+    let mut g =
+        |h: f64, own: &mut Cache, orad: &mut f64| eval(h, own, orad).rho - hf3 / (h * h * h);
     let (mut lo, mut hi) = (p.h[i], p.h[i]);
     let mut k = 0;
     while g(lo, own, &mut own_radius) > 0.0 {

@@ -3,4 +3,5 @@
 
 pub mod density;
 pub mod force;
+pub mod select;
 pub mod switch;
