@@ -8,6 +8,7 @@
 //! Pairs are all (a, b) within the kernel support of either h_a or h_b; the sum is symmetric, so momentum and energy
 //! are conserved to round-off.
 
+use super::select;
 use crate::boundary::Domain;
 use crate::gravity::softening;
 use crate::kernel::{Cubic, Kernel, KernelKind, Quintic};
@@ -58,8 +59,13 @@ pub struct ForceOut {
 struct Cache {
     stack: Vec<u32>,
     idx: Vec<u32>,
-    x: Vec<[f64; 3]>,
+    /// Positions relative to the leaf centre, structure-of-arrays for the distance sweep.
+    x: Vec<f64>,
+    y: Vec<f64>,
+    z: Vec<f64>,
     h: Vec<f64>,
+    /// (R h)², the squared kernel support.
+    h2x4: Vec<f64>,
     /// 1/h.
     h1: Vec<f64>,
     /// 1/(Ω ρ²).
@@ -68,12 +74,18 @@ struct Cache {
     orho: Vec<f64>,
     /// ζ/Ω (self-gravity).
     zom: Vec<f64>,
+    /// One particle's squared distances to the candidates, and the candidates within reach.
+    r2: Vec<f64>,
+    sel: Vec<u32>,
 }
 
 impl Cache {
     fn clear(&mut self) {
         self.x.clear();
+        self.y.clear();
+        self.z.clear();
         self.h.clear();
+        self.h2x4.clear();
         self.h1.clear();
         self.orho2.clear();
         self.orho.clear();
@@ -149,9 +161,12 @@ fn force_k<K: Kernel>(
                 let reach = K::RADKERN * nd.hmax.max(p.h[b]);
                 if p.h[b] > 0.0 && point_box_gap2(&d, &hw) < reach * reach {
                     cache.idx[kept] = b as u32;
-                    cache.x.push(d);
+                    cache.x.push(d[0]);
+                    cache.y.push(d[1]);
+                    cache.z.push(d[2]);
                     let hb = p.h[b];
                     cache.h.push(hb);
+                    cache.h2x4.push(K::RADKERN2 * hb * hb);
                     cache.h1.push(1.0 / hb);
                     let orho = 1.0 / (fin.omega[b] * fin.rho[b]);
                     cache.orho.push(orho);
@@ -204,38 +219,45 @@ fn force_k<K: Kernel>(
                 let mut du_cond = 0.0;
                 let mut vsigmax = csi;
                 let mut dpot = 0.0;
+                // the candidates within either kernel, picked in two branch-free sweeps
+                // (select.rs); the pair loop then runs over these alone, in the candidates' order
+                select::distances2(
+                    &xi,
+                    (&cache.x, &cache.y, &cache.z),
+                    fold.as_ref(),
+                    &mut cache.r2,
+                );
+                let nsel = select::within_either(&cache.r2, hi2x4, &cache.h2x4, &mut cache.sel);
                 // the nearest-image fold only where a leaf is wide against a periodic box: two
                 // copies of the pair loop, so that the usual one tests nothing per pair
                 macro_rules! pairs {
-                    ($fold:expr) => {
-                    for (k, &b) in cache.idx.iter().enumerate() {
-                        let b = b as usize;
-                        let hj = cache.h[k];
-                        if b == i {
-                            continue;
+                ($fold:expr) => {
+                for &k in &cache.sel[..nsel] {
+                    let k = k as usize;
+                    let b = cache.idx[k] as usize;
+                    if b == i {
+                        continue;
+                    }
+                    let hj = cache.h[k];
+                    let mut d = [
+                        xi[0] - cache.x[k],
+                        xi[1] - cache.y[k],
+                        xi[2] - cache.z[k],
+                    ];
+                    if let Some(l) = $fold {
+                        crate::boundary::fold(&mut d, l);
+                    }
+                    let [dx, dy, dz] = d;
+                    let r2 = dx * dx + dy * dy + dz * dz;
+                    let hj2x4 = cache.h2x4[k];
+                    if r2 == 0.0 {
+                        // a partner at the very same position: no force (no direction), but
+                        // its softened potential φ(0, h) (the tree leaves it out)
+                        if let Some(g) = opts.gravity_g {
+                            dpot += g * p.mass(b) * softening::potential(0.0, hi);
                         }
-                        let mut d = [
-                            xi[0] - cache.x[k][0],
-                            xi[1] - cache.x[k][1],
-                            xi[2] - cache.x[k][2],
-                        ];
-                        if let Some(l) = $fold {
-                            crate::boundary::fold(&mut d, l);
-                        }
-                        let [dx, dy, dz] = d;
-                        let r2 = dx * dx + dy * dy + dz * dz;
-                        let hj2x4 = K::RADKERN2 * hj * hj;
-                        if r2 >= hi2x4 && r2 >= hj2x4 {
-                            continue;
-                        }
-                        if r2 == 0.0 {
-                            // a partner at the very same position: no force (no direction), but
-                            // its softened potential φ(0, h) (the tree leaves it out)
-                            if let Some(g) = opts.gravity_g {
-                                dpot += g * p.mass(b) * softening::potential(0.0, hi);
-                            }
-                            continue;
-                        }
+                        continue;
+                    }
                         let r = r2.sqrt();
                         let rinv = 1.0 / r;
                         let (rx, ry, rz) = (dx * rinv, dy * rinv, dz * rinv);
