@@ -80,16 +80,28 @@ struct Cache {
 }
 
 impl Cache {
-    fn clear(&mut self) {
-        self.x.clear();
-        self.y.clear();
-        self.z.clear();
-        self.h.clear();
-        self.h2x4.clear();
-        self.h1.clear();
-        self.orho2.clear();
-        self.orho.clear();
-        self.zom.clear();
+    fn resize(&mut self, n: usize, gravity: bool) {
+        self.x.resize(n, 0.0);
+        self.y.resize(n, 0.0);
+        self.z.resize(n, 0.0);
+        self.h.resize(n, 0.0);
+        self.h2x4.resize(n, 0.0);
+        self.h1.resize(n, 0.0);
+        self.orho2.resize(n, 0.0);
+        self.orho.resize(n, 0.0);
+        self.zom.resize(if gravity { n } else { 0 }, 0.0);
+    }
+    fn truncate(&mut self, n: usize) {
+        self.idx.truncate(n);
+        self.x.truncate(n);
+        self.y.truncate(n);
+        self.z.truncate(n);
+        self.h.truncate(n);
+        self.h2x4.truncate(n);
+        self.h1.truncate(n);
+        self.orho2.truncate(n);
+        self.orho.truncate(n);
+        self.zom.truncate(n);
     }
 }
 
@@ -150,34 +162,38 @@ fn force_k<K: Kernel>(
                 &mut cache.idx,
             );
             let cv = V3::new(c[0], c[1], c[2]);
-            cache.clear();
             // the walk returns whole leaves: keep only particles whose kernel, or the leaf's
-            // largest kernel, can reach into the leaf box
+            // largest kernel, can reach into the leaf box. Every candidate is written at the
+            // cursor, which advances only for those kept (no branch to mispredict).
+            let n = cache.idx.len();
+            cache.resize(n, opts.gravity_g.is_some());
             let mut kept = 0;
-            for k in 0..cache.idx.len() {
+            for k in 0..n {
                 let b = cache.idx[k] as usize;
                 let d = dom.sep(&p.pos[b], &cv);
                 let d = [d[0], d[1], d[2]];
-                let reach = K::RADKERN * nd.hmax.max(p.h[b]);
-                if p.h[b] > 0.0 && point_box_gap2(&d, &hw) < reach * reach {
-                    cache.idx[kept] = b as u32;
-                    cache.x.push(d[0]);
-                    cache.y.push(d[1]);
-                    cache.z.push(d[2]);
-                    let hb = p.h[b];
-                    cache.h.push(hb);
-                    cache.h2x4.push(K::RADKERN2 * hb * hb);
-                    cache.h1.push(1.0 / hb);
-                    let orho = 1.0 / (fin.omega[b] * fin.rho[b]);
-                    cache.orho.push(orho);
-                    cache.orho2.push(orho / fin.rho[b]);
+                let hb = p.h[b];
+                let reach = K::RADKERN * nd.hmax.max(hb);
+                let keep = (hb > 0.0) & (point_box_gap2(&d, &hw) < reach * reach);
+                let orho = 1.0 / (fin.omega[b] * fin.rho[b]);
+                // SAFETY: kept ≤ k < n, the length of every array
+                unsafe {
+                    *cache.idx.get_unchecked_mut(kept) = b as u32;
+                    *cache.x.get_unchecked_mut(kept) = d[0];
+                    *cache.y.get_unchecked_mut(kept) = d[1];
+                    *cache.z.get_unchecked_mut(kept) = d[2];
+                    *cache.h.get_unchecked_mut(kept) = hb;
+                    *cache.h2x4.get_unchecked_mut(kept) = K::RADKERN2 * hb * hb;
+                    *cache.h1.get_unchecked_mut(kept) = 1.0 / hb;
+                    *cache.orho.get_unchecked_mut(kept) = orho;
+                    *cache.orho2.get_unchecked_mut(kept) = orho / fin.rho[b];
                     if opts.gravity_g.is_some() {
-                        cache.zom.push(fin.zeta[b] / fin.omega[b]);
+                        *cache.zom.get_unchecked_mut(kept) = fin.zeta[b] / fin.omega[b];
                     }
-                    kept += 1;
                 }
+                kept += keep as usize;
             }
-            cache.idx.truncate(kept);
+            cache.truncate(kept);
             let reach = K::RADKERN * cache.h.iter().cloned().fold(nd.hmax, f64::max);
             let fold = dom.fold_lengths(&hw, reach);
             for i in nd.start as usize..(nd.start + nd.count) as usize {
