@@ -474,9 +474,7 @@ fn evaluate(
                 buf.clear();
                 while j < near.len() && near[j].0 as usize == k {
                     let nb = &tree.nodes[near[j].1 as usize];
-                    for b in nb.start as usize..(nb.start + nb.count) as usize {
-                        buf.push(p.pos[b], if p.h[b] > 0.0 { p.mass(b) } else { 0.0 }, p.h[b]);
-                    }
+                    buf.extend(p, nb.start as usize..(nb.start + nb.count) as usize);
                     j += 1;
                 }
                 i = j;
@@ -543,6 +541,33 @@ impl NearBuf {
         self.m.clear();
         self.e.clear();
     }
+    /// Append the particles of `range` (a source node's, contiguous in tree order), accreted
+    /// ones with m = 0: the arrays grown once, then filled in one pass without a branch.
+    fn extend(&mut self, p: &Particles, range: std::ops::Range<usize>) {
+        let (s, e) = (self.m.len(), self.m.len() + range.len());
+        for v in [
+            &mut self.x,
+            &mut self.y,
+            &mut self.z,
+            &mut self.m,
+            &mut self.e,
+        ] {
+            v.resize(e, 0.0);
+        }
+        let (pos, h, it) = (&p.pos[range.clone()], &p.h[range.clone()], &p.itype[range]);
+        for (((x, y), (z, m)), (e, ((pb, &hb), &ib))) in self.x[s..]
+            .iter_mut()
+            .zip(self.y[s..].iter_mut())
+            .zip(self.z[s..].iter_mut().zip(self.m[s..].iter_mut()))
+            .zip(self.e[s..].iter_mut().zip(pos.iter().zip(h).zip(it)))
+        {
+            (*x, *y, *z) = (pb[0], pb[1], pb[2]);
+            let mb = p.massoftype[(ib.max(1) - 1) as usize];
+            *m = if hb > 0.0 { mb } else { 0.0 };
+            *e = softening::COINCIDENT * hb;
+        }
+    }
+    #[cfg(test)]
     fn push(&mut self, x: V3, m: f64, h: f64) {
         self.x.push(x[0]);
         self.y.push(x[1]);
