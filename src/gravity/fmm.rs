@@ -22,6 +22,7 @@
 //! P0 = −M_B g − ½ Q_B:D2 + ⅙ O_B:D3. The D4:O terms cancel between A and B, and the rest is odd
 //! in R, which is what makes the pair force antisymmetric.
 
+use super::lanes::{F4, LANES};
 use super::moments::{self, Moments};
 use super::poly::{INV_FACT, Local};
 use super::softening;
@@ -30,37 +31,38 @@ use crate::particles::{Particles, V3};
 use crate::tree::Tree;
 use rayon::prelude::*;
 
-/// What one source contributes, reduced to scalars and vectors: the D_n are sums of products
-/// of R and δ, so every contraction of a moment with them is built from these few numbers.
+/// What four sources contribute (one per lane), reduced to scalars and vectors: the D_n are
+/// sums of products of R and δ, so every contraction of a moment with them is built from these
+/// few numbers.
 struct Pair {
-    r: [f64; 3],
+    r: [F4; 3],
     /// R_i R_j.
-    rr: [[f64; 3]; 3],
-    g: f64,
-    g3: f64,
-    g5: f64,
-    g7: f64,
-    g9: f64,
-    m: f64,
+    rr: [[F4; 3]; 3],
+    g: F4,
+    g3: F4,
+    g5: F4,
+    g7: F4,
+    g9: F4,
+    m: F4,
     /// 3 M g⁵, −15 M g⁷, 105 M g⁹: the monopole's factors in D2…D4.
-    m5: f64,
-    m7: f64,
-    m9: f64,
-    q: [[f64; 3]; 3],
-    trq: f64,
-    qr: [f64; 3],
-    t: [f64; 3],
-    orr: [f64; 3],
-    rqr: f64,
-    orrr: f64,
-    rt: f64,
+    m5: F4,
+    m7: F4,
+    m9: F4,
+    q: [[F4; 3]; 3],
+    trq: F4,
+    qr: [F4; 3],
+    t: [F4; 3],
+    orr: [F4; 3],
+    rqr: F4,
+    orrr: F4,
+    rt: F4,
 }
 
 impl Pair {
     #[inline(always)]
-    fn new(za: &[f64; 3], b: &Moments) -> Pair {
-        let r = [za[0] - b.z[0], za[1] - b.z[1], za[2] - b.z[2]];
-        let mut rr = [[0.0; 3]; 3];
+    fn new(za: &[f64; 3], b: [&Moments; LANES]) -> Pair {
+        let r: [F4; 3] = std::array::from_fn(|i| F4::from_fn(|l| za[i] - b[l].z[i]));
+        let mut rr = [[F4::default(); 3]; 3];
         for i in 0..3 {
             for j in 0..3 {
                 rr[i][j] = r[i] * r[j];
@@ -71,23 +73,25 @@ impl Pair {
         let g2 = g * g;
         let g3 = g * g2;
         let (g5, g7, g9) = (g3 * g2, g3 * g2 * g2, g3 * g2 * g2 * g2);
-        let (q, o) = (&b.q, &b.o);
-        let mut qr = [0.0; 3];
-        let mut t = [0.0; 3]; // t_i = O_ikk
-        let mut orr = [0.0; 3]; // (O:RR)_i
+        let m = F4::from_fn(|l| b[l].m);
+        let q: [[F4; 3]; 3] =
+            std::array::from_fn(|i| std::array::from_fn(|j| F4::from_fn(|l| b[l].q[i][j])));
+        let mut qr = [F4::default(); 3];
+        let mut t = [F4::default(); 3]; // t_i = O_ikk
+        let mut orr = [F4::default(); 3]; // (O:RR)_i
         for i in 0..3 {
             for j in 0..3 {
                 qr[i] += q[i][j] * r[j];
-                t[i] += o[i][j][j];
+                t[i] += F4::from_fn(|l| b[l].o[i][j][j]);
             }
             // O and RR are symmetric: six distinct products
-            let oi = &o[i];
-            orr[i] = oi[0][0] * rr[0][0]
-                + oi[1][1] * rr[1][1]
-                + oi[2][2] * rr[2][2]
-                + 2.0 * (oi[0][1] * rr[0][1] + oi[0][2] * rr[0][2] + oi[1][2] * rr[1][2]);
+            let o = |j: usize, k: usize| F4::from_fn(|l| b[l].o[i][j][k]);
+            orr[i] = o(0, 0) * rr[0][0]
+                + o(1, 1) * rr[1][1]
+                + o(2, 2) * rr[2][2]
+                + 2.0 * (o(0, 1) * rr[0][1] + o(0, 2) * rr[0][2] + o(1, 2) * rr[1][2]);
         }
-        let dot = |u: &[f64; 3]| r[0] * u[0] + r[1] * u[1] + r[2] * u[2];
+        let dot = |u: &[F4; 3]| r[0] * u[0] + r[1] * u[1] + r[2] * u[2];
         Pair {
             r,
             rr,
@@ -96,11 +100,11 @@ impl Pair {
             g5,
             g7,
             g9,
-            m: b.m,
-            m5: 3.0 * b.m * g5,
-            m7: -15.0 * b.m * g7,
-            m9: 105.0 * b.m * g9,
-            q: *q,
+            m,
+            m5: 3.0 * m * g5,
+            m7: -15.0 * m * g7,
+            m9: 105.0 * m * g9,
+            q,
             trq: q[0][0] + q[1][1] + q[2][2],
             qr,
             t,
@@ -112,14 +116,14 @@ impl Pair {
     }
     /// Φ_0 = −M g − ½ Q:D2 + ⅙ O:D3.
     #[inline(always)]
-    fn p0(&self) -> f64 {
+    fn p0(&self) -> F4 {
         let qd2 = 3.0 * self.g5 * self.rqr - self.g3 * self.trq;
         let od3 = -15.0 * self.g7 * self.orrr + 9.0 * self.g5 * self.rt;
         -self.m * self.g - 0.5 * qd2 + od3 / 6.0
     }
     /// F0_i = M D1 + ½ Q:D3 − ⅙ O:D4.
     #[inline(always)]
-    fn f0(&self, i: usize) -> f64 {
+    fn f0(&self, i: usize) -> F4 {
         let (r, g3, g5, g7, g9) = (&self.r, self.g3, self.g5, self.g7, self.g9);
         let qd3 = -15.0 * g7 * r[i] * self.rqr + 3.0 * g5 * (r[i] * self.trq + 2.0 * self.qr[i]);
         let od4 = 105.0 * g9 * r[i] * self.orrr - 45.0 * g7 * (r[i] * self.rt + self.orr[i])
@@ -128,7 +132,7 @@ impl Pair {
     }
     /// F1_ij = M D2 + ½ Q:D4.
     #[inline(always)]
-    fn f1(&self, i: usize, j: usize) -> f64 {
+    fn f1(&self, i: usize, j: usize) -> F4 {
         let (r, g3, g5, g7, g9) = (&self.r, self.g3, self.g5, self.g7, self.g9);
         let rij = self.rr[i][j];
         let mut qd4 = 105.0 * g9 * rij * self.rqr
@@ -145,9 +149,9 @@ impl Pair {
     }
     /// F2_ijk = M D3.
     #[inline(always)]
-    fn f2(&self, i: usize, j: usize, k: usize) -> f64 {
+    fn f2(&self, i: usize, j: usize, k: usize) -> F4 {
         let r = &self.r;
-        let mut s = 0.0;
+        let mut s = F4::default();
         if j == k {
             s += r[i];
         }
@@ -161,9 +165,9 @@ impl Pair {
     }
     /// F3_ijkl = M D4.
     #[inline(always)]
-    fn f3(&self, i: usize, j: usize, k: usize, l: usize) -> f64 {
+    fn f3(&self, i: usize, j: usize, k: usize, l: usize) -> F4 {
         let rr = &self.rr;
-        let mut s = 0.0;
+        let mut s = F4::default();
         for (a, b, c, d) in [
             (i, j, k, l),
             (i, k, j, l),
@@ -182,17 +186,18 @@ impl Pair {
     }
 }
 
-/// Add the field of source node `b` at target centre `za` to the local expansion `l`: the
-/// expansion of the potential of B to total order 4 in the offsets from both centres (source
-/// monopole, quadrupole and octupole), written as the polynomial coefficients of poly.rs. The
-/// acceleration tensors F_n enter the polynomial as −F_α / α!. Every monomial is written out
-/// with its tensor indices (poly::AXES, checked by a test) so that all δ's fold at compile time.
-fn add_source(l: &mut Local, za: &[f64; 3], b: &Moments) {
+/// Add the fields of four source nodes `b` (one per lane; a lane of zero moments adds
+/// nothing) at target centre `za` to the local expansion `l`: the expansion of the potential of
+/// each B to total order 4 in the offsets from both centres (source monopole, quadrupole and
+/// octupole), written as the polynomial coefficients of poly.rs. The acceleration tensors F_n
+/// enter the polynomial as −F_α / α!. Every monomial is written out with its tensor indices
+/// (poly::AXES, checked by a test) so that all δ's fold at compile time.
+fn add_sources(l: &mut Local, za: &[f64; 3], b: [&Moments; LANES]) {
     let p = Pair::new(za, b);
-    l.c[0] += p.p0();
+    l.c[0] += p.p0().sum();
     macro_rules! term {
         ($($k:literal => $f:ident($($ax:literal),+)),+ $(,)?) => {
-            $( l.c[$k] -= p.$f($($ax),+) * INV_FACT[$k]; )+
+            $( l.c[$k] -= (p.$f($($ax),+) * INV_FACT[$k]).sum(); )+
         };
     }
     term!(
@@ -231,6 +236,20 @@ fn add_source(l: &mut Local, za: &[f64; 3], b: &Moments) {
         33 => f3(1, 2, 2, 2),
         34 => f3(2, 2, 2, 2),
     );
+}
+
+/// Add the far pairs (target, source) of `far`, all of one target, to its expansion `l`, four
+/// sources at a time in the pairs' order (the last four padded with empty sources at the
+/// first one's centre).
+fn add_far(l: &mut Local, za: &[f64; 3], far: &[(u32, u32)], mom: &[Moments]) {
+    for ch in far.chunks(LANES) {
+        let pad = Moments {
+            z: mom[ch[0].1 as usize].z,
+            ..Default::default()
+        };
+        let b = std::array::from_fn(|k| ch.get(k).map_or(&pad, |&(_, s)| &mom[s as usize]));
+        add_sources(l, za, b);
+    }
 }
 
 /// What the walk decides for an ordered pair (target A, source B).
@@ -317,23 +336,75 @@ struct Shared<'a> {
 
 /// The walk below one task root: every ordered pair whose target lies in the root's subtree,
 /// depth first from the pairs the top of the walk handed down, in a fixed order. Far pairs are
-/// added to the target's expansion at once (this task alone writes its nodes' expansions);
-/// near pairs of leaves are returned, in walk order.
-fn walk_task(sh: &Shared<'_>, handed: &[(u32, u32)], near: &mut Vec<(u32, u32)>) {
+/// added to the targets' expansions (this task alone writes its nodes' expansions), grouped by
+/// target and four sources at a time, each group in walk order; near pairs of leaves are
+/// returned, in walk order.
+fn walk_task(
+    sh: &Shared<'_>,
+    handed: &[(u32, u32)],
+    (root, last): (usize, usize),
+    lists: &mut Lists,
+) {
+    let Lists {
+        far,
+        near,
+        count,
+        scratch,
+    } = lists;
     let (tree, mom) = (sh.tree, sh.mom);
     let mut stack: Vec<(u32, u32)> = handed.iter().rev().copied().collect();
+    far.clear();
     while let Some((a, b)) = stack.pop() {
         match decide(tree, mom, sh.theta2, a, b) {
             Visit::Skip => {}
-            Visit::Far => {
-                // SAFETY: node a is in this task's subtree, whose expansions no other task touches
-                let c = unsafe { sh.coef.get_mut(a as usize) };
-                add_source(c, &mom[a as usize].z, &mom[b as usize]);
-            }
+            Visit::Far => far.push((a, b)),
             Visit::Near => near.push((a, b)),
             split => open(tree, split, (a, b), &mut stack),
         }
     }
+    group_by_target(far, (root, last), count, scratch);
+    group_by_target(near, (root, last), count, scratch);
+    for group in far.chunk_by(|x, y| x.0 == y.0) {
+        let a = group[0].0 as usize;
+        // SAFETY: node a is in this task's subtree, whose expansions no other task touches
+        let c = unsafe { sh.coef.get_mut(a) };
+        add_far(c, &mom[a].z, group, mom);
+    }
+}
+
+/// A task's pair lists and the scratch to reorder them, kept from task to task.
+#[derive(Default)]
+struct Lists {
+    far: Vec<(u32, u32)>,
+    near: Vec<(u32, u32)>,
+    count: Vec<u32>,
+    scratch: Vec<(u32, u32)>,
+}
+
+/// Reorder `pairs` by target, all of which lie in lo..=hi (one task's subtree): a stable
+/// counting sort, so each target's pairs stay in walk order, in time linear in the pairs.
+fn group_by_target(
+    pairs: &mut Vec<(u32, u32)>,
+    (lo, hi): (usize, usize),
+    count: &mut Vec<u32>,
+    scratch: &mut Vec<(u32, u32)>,
+) {
+    count.clear();
+    count.resize(hi - lo + 2, 0);
+    for &(a, _) in pairs.iter() {
+        count[a as usize - lo + 1] += 1;
+    }
+    for k in 1..count.len() {
+        count[k] += count[k - 1];
+    }
+    scratch.clear();
+    scratch.resize(pairs.len(), (0, 0));
+    for &pair in pairs.iter() {
+        let c = &mut count[pair.0 as usize - lo];
+        scratch[*c as usize] = pair;
+        *c += 1;
+    }
+    std::mem::swap(pairs, scratch);
 }
 
 /// The expansion at node k shifted into its two children (Dehnen 2002 §2.3, L2L).
@@ -410,6 +481,7 @@ fn evaluate(
     // target is small enough is handed to that target's task.
     let small = (n / TASKS).max(crate::tree::LEAF_SIZE) as u32;
     let mut handed: Vec<(u32, u32)> = Vec::new();
+    let mut far: Vec<(u32, u32)> = Vec::new();
     let mut stack = vec![(0u32, 0u32)];
     while let Some((a, b)) = stack.pop() {
         if tree.nodes[a as usize].count <= small {
@@ -418,9 +490,15 @@ fn evaluate(
         }
         match decide(tree, &mom, theta2, a, b) {
             Visit::Skip | Visit::Near => {}
-            Visit::Far => add_source(&mut coef[a as usize], &mom[a as usize].z, &mom[b as usize]),
+            Visit::Far => far.push((a, b)),
             split => open(tree, split, (a, b), &mut stack),
         }
+    }
+    // (a stable sort: each target's sources in walk order)
+    far.sort_by_key(|&(a, _)| a);
+    for group in far.chunk_by(|x, y| x.0 == y.0) {
+        let a = group[0].0 as usize;
+        add_far(&mut coef[a], &mom[a].z, group, &mom);
     }
     // the task roots in node order, each with the pairs handed to it (in walk order)
     handed.sort_by_key(|&(a, _)| a);
@@ -448,23 +526,23 @@ fn evaluate(
     let oacc = DisjointSlice::new(acc);
     let opot = DisjointSlice::new(pot);
     tasks.par_iter().for_each_init(
-        || (Vec::new(), NearBuf::default()),
-        |(near, buf), (root, range)| {
+        || (Lists::default(), NearBuf::default()),
+        |(lists, buf), (root, range)| {
             let root = *root as usize;
-            near.clear();
-            walk_task(&sh, &handed[range.clone()], near);
             // the root's subtree is nodes root ..= its rightmost leaf (pre-order layout)
             let mut last = root;
             while !tree.nodes[last].is_leaf() {
                 last = tree.nodes[last].right as usize;
             }
+            lists.near.clear();
+            walk_task(&sh, &handed[range.clone()], (root, last), lists);
+            let near = &lists.near;
             for k in root..=last {
                 if !tree.nodes[k].is_leaf() {
                     push_down(tree, &mom, &sh.coef, k);
                 }
             }
-            // near pairs grouped by target leaf, each group in walk order
-            near.sort_by_key(|&(a, _)| a);
+            // near pairs grouped by target leaf (walk_task), each group in walk order
             let mut i = 0;
             while i < near.len() {
                 let k = near[i].0 as usize;
@@ -799,7 +877,7 @@ mod tests {
     use super::*;
     use crate::gravity::poly::{AXES, NMONO};
 
-    /// The written-out monomials of add_source follow poly's ordering: each coefficient equals
+    /// The written-out monomials of add_sources follow poly's ordering: each coefficient equals
     /// the one built from the table of tensor indices.
     #[test]
     fn written_out_terms_match_the_table() {
@@ -818,8 +896,12 @@ mod tests {
         }
         let za = [2.0, 1.1, -0.7];
         let mut l = Local::default();
-        add_source(&mut l, &za, &b);
-        let p = Pair::new(&za, &b);
+        add_far(&mut l, &za, &[(0, 0)], &[b]);
+        let pad = Moments {
+            z: b.z,
+            ..Default::default()
+        };
+        let p = Pair::new(&za, [&b, &pad, &pad, &pad]);
         for k in 1..NMONO {
             let a = AXES[k];
             let deg = crate::gravity::poly::EXPS[k].iter().sum::<u8>();
@@ -829,7 +911,35 @@ mod tests {
                 3 => p.f2(a[0], a[1], a[2]),
                 _ => p.f3(a[0], a[1], a[2], a[3]),
             };
-            assert_eq!(l.c[k], -f * INV_FACT[k], "monomial {k}");
+            // the padding lanes add nothing
+            assert_eq!(l.c[k], -f.to_array()[0] * INV_FACT[k], "monomial {k}");
+        }
+        // four sources at once (and a fifth in a padded second chunk) agree with one at a time
+        let mom: Vec<Moments> = (0..5)
+            .map(|s| {
+                let mut m = b;
+                m.m *= 1.0 + 0.3 * s as f64;
+                m.z[s % 3] += 0.2 * s as f64;
+                m.q[0][1] *= -(s as f64);
+                m.o[2][1][0] += 1e-3 * s as f64;
+                m
+            })
+            .collect();
+        let pairs: Vec<(u32, u32)> = (0..5).map(|s| (0, s)).collect();
+        let mut all = Local::default();
+        add_far(&mut all, &za, &pairs, &mom);
+        let mut each = Local::default();
+        for pair in &pairs {
+            add_far(&mut each, &za, std::slice::from_ref(pair), &mom);
+        }
+        for k in 0..NMONO {
+            let tol = 1e-14 * each.c[k].abs().max(1e-300);
+            assert!(
+                (all.c[k] - each.c[k]).abs() <= tol,
+                "monomial {k}: {} {}",
+                all.c[k],
+                each.c[k]
+            );
         }
     }
 

@@ -1,0 +1,193 @@
+//! Four f64 lanes with element-wise arithmetic, for the multipole-to-local sums of four source
+//! nodes at once (fmm::add_sources). Plain arrays and inlined element-wise loops: the compiler
+//! turns each operation into one 256-bit instruction, and each lane rounds exactly as the
+//! scalar operation would.
+
+use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub, SubAssign};
+
+pub const LANES: usize = 4;
+
+/// Four lanes: an AVX register where the build targets AVX (x86-64-v3, .cargo/config.toml),
+/// otherwise an array the compiler may vectorise as it can.
+#[cfg(all(target_arch = "x86_64", target_feature = "avx"))]
+#[derive(Clone, Copy, Debug)]
+pub struct F4(std::arch::x86_64::__m256d);
+
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx")))]
+#[derive(Clone, Copy, Debug)]
+pub struct F4([f64; LANES]);
+
+#[cfg(all(target_arch = "x86_64", target_feature = "avx"))]
+mod imp {
+    use super::{F4, LANES};
+    use std::arch::x86_64::*;
+    // SAFETY (every block below): the build enables AVX, checked by the cfg above
+    impl F4 {
+        #[inline(always)]
+        pub fn splat(x: f64) -> F4 {
+            F4(unsafe { _mm256_set1_pd(x) })
+        }
+        #[inline(always)]
+        pub fn new(a: [f64; LANES]) -> F4 {
+            F4(unsafe { _mm256_loadu_pd(a.as_ptr()) })
+        }
+        #[inline(always)]
+        pub fn to_array(self) -> [f64; LANES] {
+            let mut a = [0.0; LANES];
+            unsafe { _mm256_storeu_pd(a.as_mut_ptr(), self.0) };
+            a
+        }
+        #[inline(always)]
+        pub fn sqrt(self) -> F4 {
+            F4(unsafe { _mm256_sqrt_pd(self.0) })
+        }
+        #[inline(always)]
+        pub(super) fn add_(self, o: F4) -> F4 {
+            F4(unsafe { _mm256_add_pd(self.0, o.0) })
+        }
+        #[inline(always)]
+        pub(super) fn sub_(self, o: F4) -> F4 {
+            F4(unsafe { _mm256_sub_pd(self.0, o.0) })
+        }
+        #[inline(always)]
+        pub(super) fn mul_(self, o: F4) -> F4 {
+            F4(unsafe { _mm256_mul_pd(self.0, o.0) })
+        }
+        #[inline(always)]
+        pub(super) fn div_(self, o: F4) -> F4 {
+            F4(unsafe { _mm256_div_pd(self.0, o.0) })
+        }
+    }
+}
+
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx")))]
+mod imp {
+    use super::{F4, LANES};
+    impl F4 {
+        #[inline(always)]
+        pub fn splat(x: f64) -> F4 {
+            F4([x; LANES])
+        }
+        #[inline(always)]
+        pub fn new(a: [f64; LANES]) -> F4 {
+            F4(a)
+        }
+        #[inline(always)]
+        pub fn to_array(self) -> [f64; LANES] {
+            self.0
+        }
+        #[inline(always)]
+        pub fn sqrt(self) -> F4 {
+            F4(self.0.map(f64::sqrt))
+        }
+        #[inline(always)]
+        pub(super) fn add_(self, o: F4) -> F4 {
+            F4(std::array::from_fn(|l| self.0[l] + o.0[l]))
+        }
+        #[inline(always)]
+        pub(super) fn sub_(self, o: F4) -> F4 {
+            F4(std::array::from_fn(|l| self.0[l] - o.0[l]))
+        }
+        #[inline(always)]
+        pub(super) fn mul_(self, o: F4) -> F4 {
+            F4(std::array::from_fn(|l| self.0[l] * o.0[l]))
+        }
+        #[inline(always)]
+        pub(super) fn div_(self, o: F4) -> F4 {
+            F4(std::array::from_fn(|l| self.0[l] / o.0[l]))
+        }
+    }
+}
+
+impl Default for F4 {
+    #[inline(always)]
+    fn default() -> F4 {
+        F4::splat(0.0)
+    }
+}
+
+impl F4 {
+    #[inline(always)]
+    pub fn from_fn(f: impl Fn(usize) -> f64) -> F4 {
+        F4::new([f(0), f(1), f(2), f(3)])
+    }
+    /// The lanes added in a fixed order, (0 + 1) + (2 + 3).
+    #[inline(always)]
+    pub fn sum(self) -> f64 {
+        let a = self.to_array();
+        (a[0] + a[1]) + (a[2] + a[3])
+    }
+}
+
+macro_rules! binop {
+    ($tr:ident, $f:ident, $imp:ident) => {
+        impl $tr for F4 {
+            type Output = F4;
+            #[inline(always)]
+            fn $f(self, o: F4) -> F4 {
+                self.$imp(o)
+            }
+        }
+        impl $tr<f64> for F4 {
+            type Output = F4;
+            #[inline(always)]
+            fn $f(self, o: f64) -> F4 {
+                self.$imp(F4::splat(o))
+            }
+        }
+        impl $tr<F4> for f64 {
+            type Output = F4;
+            #[inline(always)]
+            fn $f(self, o: F4) -> F4 {
+                F4::splat(self).$imp(o)
+            }
+        }
+    };
+}
+binop!(Add, add, add_);
+binop!(Sub, sub, sub_);
+binop!(Mul, mul, mul_);
+binop!(Div, div, div_);
+
+impl Neg for F4 {
+    type Output = F4;
+    #[inline(always)]
+    fn neg(self) -> F4 {
+        // −0 − x is −x exactly, signed zeros included
+        F4::splat(-0.0).sub_(self)
+    }
+}
+
+impl AddAssign for F4 {
+    #[inline(always)]
+    fn add_assign(&mut self, o: F4) {
+        *self = *self + o;
+    }
+}
+
+impl SubAssign for F4 {
+    #[inline(always)]
+    fn sub_assign(&mut self, o: F4) {
+        *self = *self - o;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lanes_round_as_scalars() {
+        let a = F4::new([1.0, 2.0, 3.0, 0.1]);
+        let b = F4::new([3.0, 0.7, -1.0, 0.2]);
+        let c = (a * b + 2.0) / (1.0 - b) - a.sqrt() * 3.0 + -a;
+        for l in 0..LANES {
+            let (x, y) = (a.to_array()[l], b.to_array()[l]);
+            assert_eq!(
+                c.to_array()[l],
+                (x * y + 2.0) / (1.0 - y) - x.sqrt() * 3.0 + -x
+            );
+        }
+        assert_eq!(a.sum(), (1.0 + 2.0) + (3.0 + 0.1));
+    }
+}
