@@ -72,6 +72,16 @@ struct Cache {
     m: Vec<f64>,
     /// Periodic lengths to fold pair separations with (a leaf wide against the box).
     fold: Option<[f64; 3]>,
+    /// The candidates held: the arrays are only ever grown (no refill of memory per leaf), so
+    /// entries from `len` on are stale.
+    len: usize,
+}
+
+/// Grow `v` to at least `n` entries (never shrink: the callers keep their own length).
+fn grow<T: Copy + Default>(v: &mut Vec<T>, n: usize) {
+    if v.len() < n {
+        v.resize(n, T::default());
+    }
 }
 
 impl Cache {
@@ -100,11 +110,11 @@ impl Cache {
         // branch): accreted particles take no part, and of the whole leaves the walk returns
         // only particles that can be inside a kernel are kept
         let n = self.idx.len();
-        self.x.resize(n, 0.0);
-        self.y.resize(n, 0.0);
-        self.z.resize(n, 0.0);
-        self.v.resize(n, [0.0; 3]);
-        self.m.resize(n, 0.0);
+        grow(&mut self.x, n);
+        grow(&mut self.y, n);
+        grow(&mut self.z, n);
+        grow(&mut self.v, n);
+        grow(&mut self.m, n);
         let mut kept = 0;
         for &b in &self.idx {
             let b = b as usize;
@@ -112,7 +122,7 @@ impl Cache {
             let d = [d[0], d[1], d[2]];
             let keep = (p.h[b] > 0.0) & (point_box_gap2(&d, hw) < radius * radius);
             let vb = &p.vel[b];
-            // SAFETY: kept ≤ the candidates seen so far < n
+            // SAFETY: kept ≤ the candidates seen so far < n ≤ every array's length
             unsafe {
                 *self.x.get_unchecked_mut(kept) = d[0];
                 *self.y.get_unchecked_mut(kept) = d[1];
@@ -122,48 +132,86 @@ impl Cache {
             }
             kept += keep as usize;
         }
-        self.x.truncate(kept);
-        self.y.truncate(kept);
-        self.z.truncate(kept);
-        self.v.truncate(kept);
-        self.m.truncate(kept);
+        self.len = kept;
     }
 }
 
 /// One particle's candidates within `radius` of it, picked from a leaf's (or its own) cache:
-/// separations x_a − x_b (folded), velocities and masses, in the cache's order.
+/// separations x_a − x_b (folded), velocities and masses, in the cache's order, as
+/// structure-of-arrays padded to a multiple of [`LANES`] with massless partners far outside
+/// any kernel.
 #[derive(Default)]
 struct Near {
     /// The radius gathered for (0: nothing yet).
     radius: f64,
     r2: Vec<f64>,
     sel: Vec<u32>,
-    d: Vec<[f64; 3]>,
-    v: Vec<[f64; 3]>,
+    dx: Vec<f64>,
+    dy: Vec<f64>,
+    dz: Vec<f64>,
+    vx: Vec<f64>,
+    vy: Vec<f64>,
+    vz: Vec<f64>,
     m: Vec<f64>,
+    /// Entries held, padding included (the arrays are only grown).
+    len: usize,
 }
+
+/// Partners summed side by side in [`sums`] (one 256-bit register of f64).
+const LANES: usize = 4;
+/// The separation of a padding partner: r² = 10³⁰⁰, outside every kernel, still finite.
+const FAR_PAD: f64 = 1e150;
 
 impl Near {
     fn gather(&mut self, xi: &[f64; 3], c: &Cache, radius: f64) {
-        select::distances2(xi, (&c.x, &c.y, &c.z), c.fold.as_ref(), &mut self.r2);
+        let n = c.len;
+        select::distances2(
+            xi,
+            (&c.x[..n], &c.y[..n], &c.z[..n]),
+            c.fold.as_ref(),
+            &mut self.r2,
+        );
         let m = select::within(&self.r2, radius * radius, &mut self.sel);
-        self.d.resize(m, [0.0; 3]);
-        self.v.resize(m, [0.0; 3]);
-        self.m.resize(m, 0.0);
-        for ((d, v), (mb, &k)) in self
-            .d
-            .iter_mut()
-            .zip(self.v.iter_mut())
-            .zip(self.m.iter_mut().zip(&self.sel[..m]))
-        {
-            let k = k as usize;
-            *d = [xi[0] - c.x[k], xi[1] - c.y[k], xi[2] - c.z[k]];
-            if let Some(l) = &c.fold {
-                crate::boundary::fold(d, l);
-            }
-            *v = c.v[k];
-            *mb = c.m[k];
+        let padded = m.div_ceil(LANES) * LANES;
+        for a in [
+            &mut self.dx,
+            &mut self.dy,
+            &mut self.dz,
+            &mut self.vx,
+            &mut self.vy,
+            &mut self.vz,
+            &mut self.m,
+        ] {
+            grow(a, padded);
         }
+        for (j, &k) in self.sel[..m].iter().enumerate() {
+            let k = k as usize;
+            // SAFETY: k < n = c.len ≤ the cache arrays' lengths (select::within returns
+            // indices of its input, of length n), and j < m ≤ padded ≤ ours
+            unsafe {
+                let mut d = [
+                    xi[0] - c.x.get_unchecked(k),
+                    xi[1] - c.y.get_unchecked(k),
+                    xi[2] - c.z.get_unchecked(k),
+                ];
+                if let Some(l) = &c.fold {
+                    crate::boundary::fold(&mut d, l);
+                }
+                let v = c.v.get_unchecked(k);
+                *self.dx.get_unchecked_mut(j) = d[0];
+                *self.dy.get_unchecked_mut(j) = d[1];
+                *self.dz.get_unchecked_mut(j) = d[2];
+                *self.vx.get_unchecked_mut(j) = v[0];
+                *self.vy.get_unchecked_mut(j) = v[1];
+                *self.vz.get_unchecked_mut(j) = v[2];
+                *self.m.get_unchecked_mut(j) = *c.m.get_unchecked(k);
+            }
+        }
+        for j in m..padded {
+            (self.dx[j], self.dy[j], self.dz[j]) = (FAR_PAD, 0.0, 0.0);
+            (self.vx[j], self.vy[j], self.vz[j], self.m[j]) = (0.0, 0.0, 0.0, 0.0);
+        }
+        self.len = padded;
         self.radius = radius;
     }
 }
@@ -182,50 +230,75 @@ struct Sums {
     n: u32,
 }
 
+/// The kernel sums over the gathered partners, [`LANES`] at a time: partner j goes to lane
+/// j mod LANES, every lane computes the same terms (a partner outside the kernel or a padding
+/// one adds zeros), and the lanes are added in a fixed order at the end — so the loop
+/// vectorises, and the result is the same for any thread count.
 #[inline]
 fn sums<K: Kernel>(vi: &[f64; 3], h: f64, c: &Near, grav: bool) -> Sums {
     let hi1 = 1.0 / h;
     let hi21 = hi1 * hi1;
     let h4 = K::RADKERN2 * h * h;
-    let mut s = Sums::default();
-    for k in 0..c.d.len() {
-        let d = c.d[k];
-        let [dx, dy, dz] = d;
-        let r2 = dx * dx + dy * dy + dz * dz;
-        if r2 >= h4 {
-            continue;
-        }
-        let q2 = r2 * hi21;
-        let q = q2.sqrt();
-        let (f, df) = K::f_and_df(q);
-        let m = c.m[k];
-        s.rho += m * f;
-        s.drhodh -= m * (3.0 * f + q * df);
-        s.n += 1;
-        if grav {
-            // ∂φ/∂h = −[ψ(q) + q ψ'(q)]/h²; the 1/h² is applied below
-            s.dphidh -= m * (softening::psi_plus_q_dpsi(q));
-        }
-        if r2 > 0.0 {
-            // (v_ab · r̂) F with r̂ = dx/r and F = df/h⁴: fold 1/r = 1/(q h)
-            let fr = m * df / q; // × 1/h⁵ later
-            let dvx = vi[0] - c.v[k][0];
-            let dvy = vi[1] - c.v[k][1];
-            let dvz = vi[2] - c.v[k][2];
-            s.divsum += fr * (dvx * dx + dvy * dy + dvz * dz);
-            s.curlsum[0] += fr * (dvy * dz - dvz * dy);
-            s.curlsum[1] += fr * (dvz * dx - dvx * dz);
-            s.curlsum[2] += fr * (dvx * dy - dvy * dx);
+    type Acc = [f64; LANES];
+    let (mut rho, mut drhodh, mut dphidh, mut div): (Acc, Acc, Acc, Acc) = Default::default();
+    let mut curl: [Acc; 3] = Default::default();
+    let mut nn = [0u32; LANES];
+    fn chunks(a: &[f64]) -> std::slice::ChunksExact<'_, f64> {
+        a.chunks_exact(LANES)
+    }
+    let n = c.len;
+    for (((dx, dy), (dz, vx)), ((vy, vz), m)) in chunks(&c.dx[..n])
+        .zip(chunks(&c.dy[..n]))
+        .zip(chunks(&c.dz[..n]).zip(chunks(&c.vx[..n])))
+        .zip(
+            chunks(&c.vy[..n])
+                .zip(chunks(&c.vz[..n]))
+                .zip(chunks(&c.m[..n])),
+        )
+    {
+        for l in 0..LANES {
+            let (dx, dy, dz) = (dx[l], dy[l], dz[l]);
+            let r2 = dx * dx + dy * dy + dz * dz;
+            let inside = r2 < h4;
+            // q is 0 outside (whatever r², e.g. a padding partner's, the products stay finite)
+            let q = if inside { (r2 * hi21).sqrt() } else { 0.0 };
+            let (f, df) = if inside { K::f_and_df(q) } else { (0.0, 0.0) };
+            let m = m[l];
+            rho[l] += m * f;
+            drhodh[l] -= m * (3.0 * f + q * df);
+            nn[l] += inside as u32;
+            if grav {
+                // ∂φ/∂h = −[ψ(q) + q ψ'(q)]/h² (0 beyond q = 2); the 1/h² is applied below
+                let g = if inside {
+                    softening::psi_plus_q_dpsi(q)
+                } else {
+                    0.0
+                };
+                dphidh[l] -= m * g;
+            }
+            // (v_ab · r̂) F with r̂ = dx/r and F = df/h⁴: fold 1/r = 1/(q h); × 1/h⁵ later
+            // (the particle itself, at q = 0, has no direction and adds nothing)
+            let fr = if inside && r2 > 0.0 { m * df / q } else { 0.0 };
+            let dvx = vi[0] - vx[l];
+            let dvy = vi[1] - vy[l];
+            let dvz = vi[2] - vz[l];
+            div[l] += fr * (dvx * dx + dvy * dy + dvz * dz);
+            curl[0][l] += fr * (dvy * dz - dvz * dy);
+            curl[1][l] += fr * (dvz * dx - dvx * dz);
+            curl[2][l] += fr * (dvx * dy - dvy * dx);
         }
     }
+    let total = |a: Acc| (a[0] + a[1]) + (a[2] + a[3]);
     let h3 = h * h * h;
-    s.rho *= K::CNORM / h3;
-    s.drhodh *= K::CNORM / (h3 * h);
     let g = K::CNORM / (h3 * h * h);
-    s.divsum *= g;
-    s.curlsum = [s.curlsum[0] * g, s.curlsum[1] * g, s.curlsum[2] * g];
-    s.dphidh /= h * h;
-    s
+    Sums {
+        rho: total(rho) * (K::CNORM / h3),
+        drhodh: total(drhodh) * (K::CNORM / (h3 * h)),
+        divsum: total(div) * g,
+        curlsum: [total(curl[0]) * g, total(curl[1]) * g, total(curl[2]) * g],
+        dphidh: total(dphidh) / (h * h),
+        n: nn.iter().sum(),
+    }
 }
 
 /// Solve h–ρ for every live particle; `p.h` is the starting guess. Results go to `out`.
