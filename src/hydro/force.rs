@@ -80,28 +80,26 @@ struct Cache {
 }
 
 impl Cache {
-    fn resize(&mut self, n: usize, gravity: bool) {
-        self.x.resize(n, 0.0);
-        self.y.resize(n, 0.0);
-        self.z.resize(n, 0.0);
-        self.h.resize(n, 0.0);
-        self.h2x4.resize(n, 0.0);
-        self.h1.resize(n, 0.0);
-        self.orho2.resize(n, 0.0);
-        self.orho.resize(n, 0.0);
-        self.zom.resize(if gravity { n } else { 0 }, 0.0);
-    }
-    fn truncate(&mut self, n: usize) {
-        self.idx.truncate(n);
-        self.x.truncate(n);
-        self.y.truncate(n);
-        self.z.truncate(n);
-        self.h.truncate(n);
-        self.h2x4.truncate(n);
-        self.h1.truncate(n);
-        self.orho2.truncate(n);
-        self.orho.truncate(n);
-        self.zom.truncate(n);
+    /// Make room for n candidates. The arrays are only ever grown (refilling them per leaf
+    /// would cost a memset each time); entries beyond the kept count are stale.
+    fn reserve(&mut self, n: usize, gravity: bool) {
+        for v in [
+            &mut self.x,
+            &mut self.y,
+            &mut self.z,
+            &mut self.h,
+            &mut self.h2x4,
+            &mut self.h1,
+            &mut self.orho2,
+            &mut self.orho,
+        ] {
+            if v.len() < n {
+                v.resize(n, 0.0);
+            }
+        }
+        if gravity && self.zom.len() < n {
+            self.zom.resize(n, 0.0);
+        }
     }
 }
 
@@ -166,7 +164,7 @@ fn force_k<K: Kernel>(
             // largest kernel, can reach into the leaf box. Every candidate is written at the
             // cursor, which advances only for those kept (no branch to mispredict).
             let n = cache.idx.len();
-            cache.resize(n, opts.gravity_g.is_some());
+            cache.reserve(n, opts.gravity_g.is_some());
             let mut kept = 0;
             for k in 0..n {
                 let b = cache.idx[k] as usize;
@@ -193,8 +191,8 @@ fn force_k<K: Kernel>(
                 }
                 kept += keep as usize;
             }
-            cache.truncate(kept);
-            let reach = K::RADKERN * cache.h.iter().cloned().fold(nd.hmax, f64::max);
+            cache.idx.truncate(kept);
+            let reach = K::RADKERN * cache.h[..kept].iter().cloned().fold(nd.hmax, f64::max);
             let fold = dom.fold_lengths(&hw, reach);
             for i in nd.start as usize..(nd.start + nd.count) as usize {
                 let hi = p.h[i];
@@ -239,11 +237,12 @@ fn force_k<K: Kernel>(
                 // (select.rs); the pair loop then runs over these alone, in the candidates' order
                 select::distances2(
                     &xi,
-                    (&cache.x, &cache.y, &cache.z),
+                    (&cache.x[..kept], &cache.y[..kept], &cache.z[..kept]),
                     fold.as_ref(),
                     &mut cache.r2,
                 );
-                let nsel = select::within_either(&cache.r2, hi2x4, &cache.h2x4, &mut cache.sel);
+                let nsel =
+                    select::within_either(&cache.r2, hi2x4, &cache.h2x4[..kept], &mut cache.sel);
                 // the nearest-image fold only where a leaf is wide against a periodic box: two
                 // copies of the pair loop, so that the usual one tests nothing per pair
                 macro_rules! pairs {
