@@ -6,6 +6,7 @@
 //! ∂W/∂h = −C [3 f(q) + q f'(q)] / h⁴. The loops are generic over [`Kernel`], so each kernel gets
 //! its own compiled inner loops with no per-pair branch on the kind.
 
+use crate::lanes::{F4, LANES};
 use std::f64::consts::PI;
 
 pub trait Kernel: Copy + Send + Sync + 'static {
@@ -18,6 +19,12 @@ pub trait Kernel: Copy + Send + Sync + 'static {
     fn f_and_df(q: f64) -> (f64, f64);
     fn df(q: f64) -> f64 {
         Self::f_and_df(q).1
+    }
+    /// f'(q) in four lanes (lane by lane unless a kernel writes it branch-free).
+    #[inline(always)]
+    fn df4(q: F4) -> F4 {
+        let a = q.to_array();
+        F4::new(std::array::from_fn::<f64, LANES, _>(|l| Self::df(a[l])))
     }
     fn w(r: f64, h: f64) -> f64 {
         Self::CNORM * Self::f_and_df(r / h).0 / (h * h * h)
@@ -61,6 +68,17 @@ impl Kernel for Cubic {
         } else {
             0.0
         }
+    }
+    /// [`Cubic::df`] branch-free: both pieces computed, the one that applies selected (each
+    /// lane's value is the scalar one's, bit for bit).
+    #[inline(always)]
+    fn df4(q: F4) -> F4 {
+        let inner = -3.0 * q + 2.25 * q * q;
+        let t = 2.0 - q;
+        let outer = -0.75 * t * t;
+        let two = F4::splat(2.0);
+        q.lt(F4::splat(1.0))
+            .select(inner, q.lt(two).select(outer, F4::default()))
     }
 }
 
@@ -132,6 +150,17 @@ pub fn w(r: f64, h: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn four_lane_cubic_derivative_is_the_scalar_one() {
+        for i in 0..50 {
+            let q = [0.0, 0.999, 0.04 * i as f64, 1.0 + 0.03 * i as f64];
+            let d4 = Cubic::df4(F4::new(q)).to_array();
+            for l in 0..4 {
+                assert_eq!(d4[l], Cubic::df(q[l]), "q = {}", q[l]);
+            }
+        }
+    }
+
     use super::*;
 
     fn check<K: Kernel>() {

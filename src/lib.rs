@@ -14,6 +14,7 @@ pub mod hydro;
 pub mod info;
 pub mod io;
 pub mod kernel;
+pub mod lanes;
 pub mod parallel;
 pub mod params;
 pub mod particles;

@@ -22,10 +22,10 @@
 //! P0 = −M_B g − ½ Q_B:D2 + ⅙ O_B:D3. The D4:O terms cancel between A and B, and the rest is odd
 //! in R, which is what makes the pair force antisymmetric.
 
-use super::lanes::{F4, LANES};
 use super::moments::{self, Moments};
 use super::poly::{INV_FACT, Local};
 use super::softening;
+use crate::lanes::{F4, LANES};
 use crate::parallel::DisjointSlice;
 use crate::particles::{Particles, V3};
 use crate::tree::Tree;

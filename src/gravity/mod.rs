@@ -3,7 +3,6 @@
 
 pub mod direct;
 pub mod fmm;
-pub mod lanes;
 pub mod moments;
 pub mod poly;
 pub mod softening;

@@ -3,6 +3,8 @@
 //! kernel. φ'(r, h) = ψ'(q)/h², φ(r, h) = ψ(q)/h, ∂φ/∂h = −[ψ(q) + q ψ'(q)]/h²; beyond 2h they
 //! are exactly 1/r² and −1/r.
 
+use crate::lanes::F4;
+
 /// ψ'(q): the softened force kernel (enclosed-mass fraction / q²).
 #[inline]
 pub fn dpsi(q: f64) -> f64 {
@@ -133,6 +135,47 @@ pub fn pair_correction_recip(
     )
 }
 
+/// [`pair_correction_recip`] for four pairs at once, branch-free: every piece computed and
+/// the one that applies selected, so each lane's value is the scalar function's, bit for bit.
+/// A lane with r = 0 (and 1/r passed as 0) gets the coincident pair's terms.
+#[inline(always)]
+pub fn pair_correction4(r: F4, rinv: F4, ha: f64, ha1: f64, hb: F4, hb1: F4) -> (F4, F4) {
+    let (qa, qainv) = (r * ha1, ha * rinv);
+    let fa = dpsi4(qa, qainv) * ha1 * ha1;
+    let fb = dpsi4(r * hb1, hb * rinv) * hb1 * hb1;
+    let e = COINCIDENT * F4::splat(ha).min(hb);
+    let coincident = (r * r).le(e * e);
+    let soft = 0.5 * (fa + fb);
+    let pot = psi4(qa, qainv) * ha1;
+    (
+        coincident.select(soft, soft - rinv * rinv),
+        coincident.select(pot, pot + rinv),
+    )
+}
+
+/// [`dpsi_recip`] in four lanes.
+#[inline(always)]
+fn dpsi4(q: F4, qinv: F4) -> F4 {
+    let q2 = q * q;
+    let inner = q * (4.0 / 3.0 - 1.2 * q2 + 0.5 * q2 * q);
+    let mid = 8.0 / 3.0 * q - 3.0 * q2 + 1.2 * q2 * q - q2 * q2 / 6.0 - qinv * qinv * (1.0 / 15.0);
+    let outer = qinv * qinv;
+    q.lt(F4::splat(1.0))
+        .select(inner, q.lt(F4::splat(2.0)).select(mid, outer))
+}
+
+/// [`psi_recip`] in four lanes.
+#[inline(always)]
+fn psi4(q: F4, qinv: F4) -> F4 {
+    let q2 = q * q;
+    let inner = 2.0 / 3.0 * q2 - 0.3 * q2 * q2 + 0.1 * q2 * q2 * q - 1.4;
+    let mid =
+        4.0 / 3.0 * q2 - q2 * q + 0.3 * q2 * q2 - q2 * q2 * q / 30.0 - 1.6 + qinv * (1.0 / 15.0);
+    let outer = -qinv;
+    q.lt(F4::splat(1.0))
+        .select(inner, q.lt(F4::splat(2.0)).select(mid, outer))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -168,6 +211,25 @@ mod tests {
             let want = (0.5 * (fa + fb) - 1.0 / (r * r), potential(r, 0.7) + 1.0 / r);
             assert!((a - want.0).abs() < 1e-12 * (1.0 + want.0.abs()), "r = {r}");
             assert!((b - want.1).abs() < 1e-12 * (1.0 + want.1.abs()), "r = {r}");
+        }
+        // the four-lane form is the scalar one, lane by lane, coincident pairs included
+        for i in 0..40 {
+            let r = [0.0, 1e-5, 0.031 * i as f64, 0.07 * i as f64];
+            let hb = [0.9, 0.3, 0.5, 1.1];
+            let rinv = r.map(|r| if r > 0.0 { 1.0 / r } else { 0.0 });
+            let (f4, p4) = pair_correction4(
+                F4::new(r),
+                F4::new(rinv),
+                0.7,
+                1.0 / 0.7,
+                F4::new(hb),
+                F4::new(hb.map(|h| 1.0 / h)),
+            );
+            for l in 0..4 {
+                let (f, p) =
+                    pair_correction_recip(r[l], rinv[l], 0.7, 1.0 / 0.7, hb[l], 1.0 / hb[l]);
+                assert_eq!((f4.to_array()[l], p4.to_array()[l]), (f, p), "r = {}", r[l]);
+            }
         }
         let q = 1.5;
         let n = 10000;

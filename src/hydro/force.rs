@@ -12,6 +12,7 @@ use super::select;
 use crate::boundary::Domain;
 use crate::gravity::softening;
 use crate::kernel::{Cubic, Kernel, KernelKind, Quintic};
+use crate::lanes::{F4, LANES};
 use crate::parallel::DisjointSlice;
 use crate::particles::{Particles, V3};
 use crate::tree::{Tree, candidates, point_box_gap2};
@@ -227,12 +228,6 @@ fn force_k<K: Kernel>(
                 let hi1 = 1.0 / hi;
                 let hi4 = K::CNORM * hi1 * hi1 * hi1 * hi1;
                 let hi2x4 = K::RADKERN2 * hi * hi;
-                let mut a = [0.0f64; 3];
-                let mut du_pdv = 0.0;
-                let mut du_visc = 0.0;
-                let mut du_cond = 0.0;
-                let mut vsigmax = csi;
-                let mut dpot = 0.0;
                 // the candidates within either kernel, picked in two branch-free sweeps
                 // (select.rs); the pair loop then runs over these alone, in the candidates' order
                 select::distances2(
@@ -243,105 +238,124 @@ fn force_k<K: Kernel>(
                 );
                 let nsel =
                     select::within_either(&cache.r2, hi2x4, &cache.h2x4[..kept], &mut cache.sel);
-                // the nearest-image fold only where a leaf is wide against a periodic box: two
-                // copies of the pair loop, so that the usual one tests nothing per pair
-                macro_rules! pairs {
-                ($fold:expr) => {
-                for &k in &cache.sel[..nsel] {
-                    let k = k as usize;
-                    let b = cache.idx[k] as usize;
-                    if b == i {
-                        continue;
-                    }
-                    let hj = cache.h[k];
-                    let mut d = [
-                        xi[0] - cache.x[k],
-                        xi[1] - cache.y[k],
-                        xi[2] - cache.z[k],
-                    ];
-                    if let Some(l) = $fold {
-                        crate::boundary::fold(&mut d, l);
-                    }
-                    let [dx, dy, dz] = d;
-                    let r2 = dx * dx + dy * dy + dz * dz;
-                    let hj2x4 = cache.h2x4[k];
-                    if r2 == 0.0 {
-                        // a partner at the very same position: no force (no direction), but
-                        // its softened potential φ(0, h) (the tree leaves it out)
-                        if let Some(g) = opts.gravity_g {
-                            dpot += g * p.mass(b) * softening::potential(0.0, hi);
+                // The pair terms four partners at a time, in AVX lanes (crate::lanes): every
+                // lane computes every term — a pair outside one kernel gets zero from it, the
+                // particle itself and the padding of the last four (a repeat of the last
+                // partner) have zero mass — and the lanes are added in a fixed order at the end,
+                // so the sums are the same for any thread count. A partner at the very same
+                // position gets no force (1/r taken as 0: no direction) but its softened
+                // potential φ(0, h), which the tree leaves out.
+                let zero = F4::default();
+                let (mut ax, mut ay, mut az) = (zero, zero, zero);
+                let (mut du_pdv, mut du_visc, mut du_cond, mut dpot) = (zero, zero, zero, zero);
+                let mut vsmax = F4::splat(csi);
+                for ch in cache.sel[..nsel].chunks(LANES) {
+                    let mut lane = [[0.0f64; LANES]; 18];
+                    for l in 0..LANES {
+                        let k = ch[l.min(ch.len() - 1)] as usize;
+                        let b = cache.idx[k] as usize;
+                        let mut d = [xi[0] - cache.x[k], xi[1] - cache.y[k], xi[2] - cache.z[k]];
+                        if let Some(fl) = &fold {
+                            crate::boundary::fold(&mut d, fl);
                         }
-                        continue;
-                    }
-                        let r = r2.sqrt();
-                        let rinv = 1.0 / r;
-                        let (rx, ry, rz) = (dx * rinv, dy * rinv, dz * rinv);
-                        let fa = if r2 < hi2x4 {
-                            hi4 * K::df(r * hi1)
-                        } else {
-                            0.0
-                        };
-                        let hj1 = cache.h1[k];
-                        let fb = if r2 < hj2x4 {
-                            K::CNORM * hj1 * hj1 * hj1 * hj1 * K::df(r * hj1)
-                        } else {
-                            0.0
-                        };
                         let vj = &p.vel[b];
-                        let dvx = vi[0] - vj[0];
-                        let dvy = vi[1] - vj[1];
-                        let dvz = vi[2] - vj[2];
-                        let projv = dvx * rx + dvy * ry + dvz * rz;
-                        let mb = p.mass(b);
-                        let rhoj = fin.rho[b];
-                        let prj = fin.pressure[b];
-                        let csj = fin.cs[b];
-                        let (mut qa, mut qb) = (0.0, 0.0);
-                        if projv < 0.0 {
-                            let vsiga = alphai * csi - beta * projv;
-                            let vsigb = p.alpha[b] * csj - beta * projv;
-                            qa = -0.5 * rhoi * vsiga * projv;
-                            qb = -0.5 * rhoj * vsigb * projv;
-                            du_visc -= mb * 0.5 * vsiga * projv * projv * fa;
-                        }
-                        let termi = (pri + qa) * orho2i * fa;
-                        let termj = (prj + qb) * cache.orho2[k] * fb;
-                        let mut f = mb * (termi + termj);
-                        if let Some(g) = opts.gravity_g {
-                            // kernel softening of the pair (the tree gives plain 1/r²) and the
-                            // energy-conserving softening gradient terms (Price & Monaghan 2007 eq. 35)
-                            let (dfs, dph) =
-                                softening::pair_correction_recip(r, rinv, hi, hi1, hj, hj1);
-                            f += g * mb * (dfs + 0.5 * (zomi * fa + cache.zom[k] * fb));
-                            dpot += g * mb * dph;
-                        }
-                        a[0] -= f * rx;
-                        a[1] -= f * ry;
-                        a[2] -= f * rz;
-                        let vsig_dt = csi.max(csj) + beta * (-projv).max(0.0);
-                        vsigmax = vsigmax.max(vsig_dt);
-                        if opts.energy {
-                            du_pdv += mb * projv * fa;
-                            if opts.alphau > 0.0 {
-                                let vsigu = if opts.cond_vsig_velocity {
-                                    projv.abs()
-                                } else {
-                                    ((pri - prj).abs() * 2.0 / (rhoi + rhoj)).sqrt()
-                                };
-                                du_cond += mb
-                                    * vsigu
-                                    * (ui - p.u[b])
-                                    * 0.5
-                                    * (fa * orhoi + fb * cache.orho[k]);
-                            }
+                        let live = l < ch.len() && b != i;
+                        let v = [
+                            d[0],
+                            d[1],
+                            d[2],
+                            vi[0] - vj[0],
+                            vi[1] - vj[1],
+                            vi[2] - vj[2],
+                            if live { p.mass(b) } else { 0.0 },
+                            fin.rho[b],
+                            fin.pressure[b],
+                            fin.cs[b],
+                            p.alpha[b],
+                            cache.h[k],
+                            cache.h1[k],
+                            cache.h2x4[k],
+                            cache.orho2[k],
+                            cache.orho[k],
+                            if opts.gravity_g.is_some() {
+                                cache.zom[k]
+                            } else {
+                                0.0
+                            },
+                            if opts.energy { ui - p.u[b] } else { 0.0 },
+                        ];
+                        for (q, x) in v.into_iter().enumerate() {
+                            lane[q][l] = x;
                         }
                     }
-                    };
+                    let [
+                        dx,
+                        dy,
+                        dz,
+                        dvx,
+                        dvy,
+                        dvz,
+                        mb,
+                        rhoj,
+                        prj,
+                        csj,
+                        alphaj,
+                        hj,
+                        hj1,
+                        hj2x4,
+                        orho2j,
+                        orhoj,
+                        zomj,
+                        duj,
+                    ] = lane.map(F4::new);
+                    let r2 = dx * dx + dy * dy + dz * dz;
+                    let r = r2.sqrt();
+                    let rinv = zero.lt(r2).select(1.0 / r, zero);
+                    let (rx, ry, rz) = (dx * rinv, dy * rinv, dz * rinv);
+                    let fa = r2.lt(F4::splat(hi2x4)).select(hi4 * K::df4(r * hi1), zero);
+                    let fb = r2
+                        .lt(hj2x4)
+                        .select(K::CNORM * hj1 * hj1 * hj1 * hj1 * K::df4(r * hj1), zero);
+                    let projv = dvx * rx + dvy * ry + dvz * rz;
+                    // viscosity for approaching pairs only
+                    let appr = projv.lt(zero);
+                    let vsiga = alphai * csi - beta * projv;
+                    let vsigb = alphaj * csj - beta * projv;
+                    let qa = appr.select(-0.5 * rhoi * vsiga * projv, zero);
+                    let qb = appr.select(-0.5 * rhoj * vsigb * projv, zero);
+                    du_visc -= appr.select(mb * 0.5 * vsiga * projv * projv * fa, zero);
+                    let termi = (pri + qa) * orho2i * fa;
+                    let termj = (prj + qb) * orho2j * fb;
+                    let mut f = mb * (termi + termj);
+                    if let Some(g) = opts.gravity_g {
+                        // kernel softening of the pair (the tree gives plain 1/r²) and the
+                        // energy-conserving softening gradient terms (Price & Monaghan 2007 eq. 35)
+                        let (dfs, dph) = softening::pair_correction4(r, rinv, hi, hi1, hj, hj1);
+                        f += g * mb * (dfs + 0.5 * (zomi * fa + zomj * fb));
+                        dpot += g * mb * dph;
+                    }
+                    ax -= f * rx;
+                    ay -= f * ry;
+                    az -= f * rz;
+                    let vsig_dt = F4::splat(csi).max(csj) + beta * (-projv).max(zero);
+                    vsmax = vsmax.max(vsig_dt);
+                    if opts.energy {
+                        du_pdv += mb * projv * fa;
+                        if opts.alphau > 0.0 {
+                            let vsigu = if opts.cond_vsig_velocity {
+                                projv.max(-projv)
+                            } else {
+                                let dp = pri - prj;
+                                (dp.max(-dp) * 2.0 / (rhoi + rhoj)).sqrt()
+                            };
+                            du_cond += mb * vsigu * duj * 0.5 * (fa * orhoi + fb * orhoj);
+                        }
+                    }
                 }
-                match &fold {
-                    Some(l) => pairs!(Some(l)),
-                    None => pairs!(None::<&[f64; 3]>),
-                }
+                let a = [ax.sum(), ay.sum(), az.sum()];
+                let (du_pdv, du_visc, du_cond, dpot) =
+                    (du_pdv.sum(), du_visc.sum(), du_cond.sum(), dpot.sum());
+                let vsigmax = vsmax.to_array().iter().fold(csi, |m, &v| m.max(v));
                 unsafe {
                     oacc.set(i, V3::new(a[0], a[1], a[2]));
                     if opts.energy {

@@ -17,9 +17,18 @@ pub struct F4(std::arch::x86_64::__m256d);
 #[derive(Clone, Copy, Debug)]
 pub struct F4([f64; LANES]);
 
+/// A lane mask (the result of a comparison).
+#[cfg(all(target_arch = "x86_64", target_feature = "avx"))]
+#[derive(Clone, Copy, Debug)]
+pub struct M4(std::arch::x86_64::__m256d);
+
+#[cfg(not(all(target_arch = "x86_64", target_feature = "avx")))]
+#[derive(Clone, Copy, Debug)]
+pub struct M4([bool; LANES]);
+
 #[cfg(all(target_arch = "x86_64", target_feature = "avx"))]
 mod imp {
-    use super::{F4, LANES};
+    use super::{F4, LANES, M4};
     use std::arch::x86_64::*;
     // SAFETY (every block below): the build enables AVX, checked by the cfg above
     impl F4 {
@@ -57,12 +66,39 @@ mod imp {
         pub(super) fn div_(self, o: F4) -> F4 {
             F4(unsafe { _mm256_div_pd(self.0, o.0) })
         }
+        /// Lane-wise self < o.
+        #[inline(always)]
+        pub fn lt(self, o: F4) -> M4 {
+            M4(unsafe { _mm256_cmp_pd::<_CMP_LT_OQ>(self.0, o.0) })
+        }
+        /// Lane-wise self ≤ o.
+        #[inline(always)]
+        pub fn le(self, o: F4) -> M4 {
+            M4(unsafe { _mm256_cmp_pd::<_CMP_LE_OQ>(self.0, o.0) })
+        }
+        /// Lane-wise maximum (of two numbers; as f64::max where neither is NaN).
+        #[inline(always)]
+        pub fn max(self, o: F4) -> F4 {
+            F4(unsafe { _mm256_max_pd(self.0, o.0) })
+        }
+        /// Lane-wise minimum (of two numbers; as f64::min where neither is NaN).
+        #[inline(always)]
+        pub fn min(self, o: F4) -> F4 {
+            F4(unsafe { _mm256_min_pd(self.0, o.0) })
+        }
+    }
+    impl M4 {
+        /// `a` where the mask is set, `b` elsewhere.
+        #[inline(always)]
+        pub fn select(self, a: F4, b: F4) -> F4 {
+            F4(unsafe { _mm256_blendv_pd(b.0, a.0, self.0) })
+        }
     }
 }
 
 #[cfg(not(all(target_arch = "x86_64", target_feature = "avx")))]
 mod imp {
-    use super::{F4, LANES};
+    use super::{F4, LANES, M4};
     impl F4 {
         #[inline(always)]
         pub fn splat(x: f64) -> F4 {
@@ -95,6 +131,47 @@ mod imp {
         #[inline(always)]
         pub(super) fn div_(self, o: F4) -> F4 {
             F4(std::array::from_fn(|l| self.0[l] / o.0[l]))
+        }
+        /// Lane-wise self < o.
+        #[inline(always)]
+        pub fn lt(self, o: F4) -> M4 {
+            M4(std::array::from_fn(|l| self.0[l] < o.0[l]))
+        }
+        /// Lane-wise self ≤ o.
+        #[inline(always)]
+        pub fn le(self, o: F4) -> M4 {
+            M4(std::array::from_fn(|l| self.0[l] <= o.0[l]))
+        }
+        /// Lane-wise maximum (of two numbers; as f64::max where neither is NaN).
+        #[inline(always)]
+        pub fn max(self, o: F4) -> F4 {
+            F4(std::array::from_fn(|l| {
+                if self.0[l] > o.0[l] {
+                    self.0[l]
+                } else {
+                    o.0[l]
+                }
+            }))
+        }
+        /// Lane-wise minimum (of two numbers; as f64::min where neither is NaN).
+        #[inline(always)]
+        pub fn min(self, o: F4) -> F4 {
+            F4(std::array::from_fn(|l| {
+                if self.0[l] < o.0[l] {
+                    self.0[l]
+                } else {
+                    o.0[l]
+                }
+            }))
+        }
+    }
+    impl M4 {
+        /// `a` where the mask is set, `b` elsewhere.
+        #[inline(always)]
+        pub fn select(self, a: F4, b: F4) -> F4 {
+            F4(std::array::from_fn(
+                |l| if self.0[l] { a.0[l] } else { b.0[l] },
+            ))
         }
     }
 }
@@ -189,5 +266,12 @@ mod tests {
             );
         }
         assert_eq!(a.sum(), (1.0 + 2.0) + (3.0 + 0.1));
+        let sel = a.lt(b).select(a, F4::splat(-1.0)).to_array();
+        assert_eq!(sel, [1.0, -1.0, -1.0, 0.1]);
+        assert_eq!(a.max(b).to_array(), [3.0, 2.0, 3.0, 0.2]);
+        assert_eq!(
+            a.le(F4::splat(2.0)).select(a, b).to_array(),
+            [1.0, 2.0, -1.0, 0.1]
+        );
     }
 }
