@@ -250,64 +250,50 @@ fn force_k<K: Kernel>(
                 let (mut du_pdv, mut du_visc, mut du_cond, mut dpot) = (zero, zero, zero, zero);
                 let mut vsmax = F4::splat(csi);
                 for ch in cache.sel[..nsel].chunks(LANES) {
-                    let mut lane = [[0.0f64; LANES]; 18];
-                    for l in 0..LANES {
-                        let k = ch[l.min(ch.len() - 1)] as usize;
-                        let b = cache.idx[k] as usize;
+                    // the lanes' partners (the last repeated as padding), then each quantity
+                    // loaded lane by lane straight into a register
+                    let ks: [usize; LANES] =
+                        std::array::from_fn(|l| ch[l.min(ch.len() - 1)] as usize);
+                    let bs: [usize; LANES] = std::array::from_fn(|l| cache.idx[ks[l]] as usize);
+                    let ds: [[f64; 3]; LANES] = std::array::from_fn(|l| {
+                        let k = ks[l];
                         let mut d = [xi[0] - cache.x[k], xi[1] - cache.y[k], xi[2] - cache.z[k]];
                         if let Some(fl) = &fold {
                             crate::boundary::fold(&mut d, fl);
                         }
-                        let vj = &p.vel[b];
-                        let live = l < ch.len() && b != i;
-                        let v = [
-                            d[0],
-                            d[1],
-                            d[2],
-                            vi[0] - vj[0],
-                            vi[1] - vj[1],
-                            vi[2] - vj[2],
-                            if live { p.mass(b) } else { 0.0 },
-                            fin.rho[b],
-                            fin.pressure[b],
-                            fin.cs[b],
-                            p.alpha[b],
-                            cache.h[k],
-                            cache.h1[k],
-                            cache.h2x4[k],
-                            cache.orho2[k],
-                            cache.orho[k],
-                            if opts.gravity_g.is_some() {
-                                cache.zom[k]
-                            } else {
-                                0.0
-                            },
-                            if opts.energy { ui - p.u[b] } else { 0.0 },
-                        ];
-                        for (q, x) in v.into_iter().enumerate() {
-                            lane[q][l] = x;
+                        d
+                    });
+                    let by_k = |v: &[f64]| F4::from_fn(|l| v[ks[l]]);
+                    let by_b = |v: &[f64]| F4::from_fn(|l| v[bs[l]]);
+                    let (dx, dy, dz) = (
+                        F4::from_fn(|l| ds[l][0]),
+                        F4::from_fn(|l| ds[l][1]),
+                        F4::from_fn(|l| ds[l][2]),
+                    );
+                    let dvx = F4::from_fn(|l| vi[0] - p.vel[bs[l]][0]);
+                    let dvy = F4::from_fn(|l| vi[1] - p.vel[bs[l]][1]);
+                    let dvz = F4::from_fn(|l| vi[2] - p.vel[bs[l]][2]);
+                    let mb = F4::from_fn(|l| {
+                        if l < ch.len() && bs[l] != i {
+                            p.mass(bs[l])
+                        } else {
+                            0.0
                         }
-                    }
-                    let [
-                        dx,
-                        dy,
-                        dz,
-                        dvx,
-                        dvy,
-                        dvz,
-                        mb,
-                        rhoj,
-                        prj,
-                        csj,
-                        alphaj,
-                        hj,
-                        hj1,
-                        hj2x4,
-                        orho2j,
-                        orhoj,
-                        zomj,
-                        duj,
-                    ] = lane.map(F4::new);
+                    });
+                    let (rhoj, prj, csj, alphaj) = (
+                        by_b(fin.rho),
+                        by_b(fin.pressure),
+                        by_b(fin.cs),
+                        by_b(&p.alpha),
+                    );
+                    let (hj, hj1, hj2x4) = (by_k(&cache.h), by_k(&cache.h1), by_k(&cache.h2x4));
+                    let (orho2j, orhoj) = (by_k(&cache.orho2), by_k(&cache.orho));
+                    let zomj = if opts.gravity_g.is_some() {
+                        by_k(&cache.zom)
+                    } else {
+                        zero
+                    };
+                    let duj = if opts.energy { ui - by_b(&p.u) } else { zero };
                     let r2 = dx * dx + dy * dy + dz * dz;
                     let r = r2.sqrt();
                     let rinv = zero.lt(r2).select(1.0 / r, zero);
