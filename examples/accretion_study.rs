@@ -49,6 +49,8 @@ fn run_one(dir: &Path, scene: &str, over: &[(&str, &str)], n: usize) -> (u64, f6
         format!("{} {} {npart}\n", s.steps, s.wall),
     )
     .unwrap();
+    // the split per pass, for the README's table
+    std::fs::write(dir.join("timing.txt"), &s.timing).unwrap();
     (s.steps, s.wall, npart)
 }
 

@@ -24,6 +24,8 @@ pub struct RunSummary {
     pub npart: usize,
     pub dumps: Vec<PathBuf>,
     pub final_time: f64,
+    /// The wall time per pass, as the table printed at the end of a run.
+    pub timing: String,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -135,7 +137,7 @@ fn crash(
         true,
         &snapshot::fileid(true, st.gravity, &timestamp()),
     );
-    let wrote = match atomic::write(&path, &d.to_bytes()) {
+    let wrote = match atomic::write_with(&path, |f| d.write_to(f)) {
         Ok(()) => format!("state written to {}", path.display()),
         Err(e) => format!("crash dump not written ({e})"),
     };
@@ -200,6 +202,7 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
         npart: st.parts.len(),
         dumps: Vec::new(),
         final_time: st.time,
+        timing: String::new(),
     };
     if fresh || prm.nmax == 0 {
         write_dump(
@@ -331,6 +334,7 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
     summary.steps = nsteps;
     summary.wall = wall0.elapsed().as_secs_f64();
     summary.final_time = st.time;
+    summary.timing = eng.timers.table(summary.wall);
     if !opts.quiet {
         if ph.sinks {
             let msink: f64 = st.sinks.iter().map(|s| s.mass.max(0.0)).sum::<f64>() + 0.0;
@@ -421,7 +425,7 @@ fn write_dump(
         full,
         &snapshot::fileid(full, st.gravity, &timestamp()),
     );
-    atomic::write(&path, &d.to_bytes())?;
+    atomic::write_with(&path, |f| d.write_to(f))?;
     summary.dumps.push(path);
     out.next_dump += 1;
     if full {

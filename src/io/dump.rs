@@ -198,8 +198,17 @@ impl Dump {
 
     /// The file's bytes (phantom-formats.md §1.13).
     pub fn to_bytes(&self) -> Vec<u8> {
+        let mut v = Vec::new();
+        self.write_to(&mut v)
+            .expect("writing to memory does not fail");
+        v
+    }
+
+    /// The file, record by record, to `sink` (a dump is written without its bytes ever being
+    /// held whole in memory: at 2×10⁵ particles they would be ~90 bytes per particle more).
+    pub fn write_to(&self, sink: &mut dyn std::io::Write) -> std::io::Result<()> {
         let single = self.single;
-        let mut w = RecordWriter::new();
+        let mut w = RecordWriter::new(sink);
         let mut magic = Vec::with_capacity(24);
         magic.extend_from_slice(&60769i32.to_le_bytes());
         if single {
@@ -269,7 +278,7 @@ impl Dump {
                 }
             }
         }
-        w.buf
+        w.finish()
     }
 
     /// Parse a dump from its bytes. Errors are one-line messages without the file name.

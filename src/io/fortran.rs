@@ -4,15 +4,44 @@
 
 use byteorder::{ByteOrder, LittleEndian as LE};
 
-/// Builds a file record by record in memory.
-#[derive(Default)]
-pub struct RecordWriter {
-    pub buf: Vec<u8>,
+/// Writes a file record by record to a sink, through a buffer of about [`SPILL`] bytes, so a
+/// dump never exists twice in memory (its arrays and its bytes).
+pub struct RecordWriter<'a> {
+    buf: Vec<u8>,
+    sink: &'a mut dyn std::io::Write,
+    /// The first write error; later records are dropped and [`finish`](Self::finish) reports it.
+    err: Option<std::io::Error>,
 }
 
-impl RecordWriter {
-    pub fn new() -> Self {
-        Self::default()
+/// Bytes the writer holds before handing them to its sink.
+const SPILL: usize = 1 << 20;
+
+impl<'a> RecordWriter<'a> {
+    pub fn new(sink: &'a mut dyn std::io::Write) -> Self {
+        RecordWriter {
+            buf: Vec::new(),
+            sink,
+            err: None,
+        }
+    }
+    /// Hand the buffer to the sink once it is large (after a whole record or a large part).
+    fn spill(&mut self, at_least: usize) {
+        if self.buf.len() >= at_least {
+            if self.err.is_none()
+                && let Err(e) = self.sink.write_all(&self.buf)
+            {
+                self.err = Some(e);
+            }
+            self.buf.clear();
+        }
+    }
+    /// Write what is left; the first error of the whole file, if any.
+    pub fn finish(mut self) -> std::io::Result<()> {
+        self.spill(0);
+        match self.err.take() {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
     }
     /// Start a record whose payload is `len` bytes; the caller must then push exactly `len` bytes
     /// and call [`end`](Self::end).
@@ -21,6 +50,7 @@ impl RecordWriter {
     }
     fn end(&mut self, len: usize) {
         self.buf.extend_from_slice(&(len as u32).to_le_bytes());
+        self.spill(SPILL);
     }
     pub fn record(&mut self, payload: &[u8]) {
         self.begin(payload.len());

@@ -151,7 +151,7 @@ pub fn run_setup(scene_name: &str, prefix: &Path) -> Result<SetupFiles> {
         true,
         &snapshot::fileid(true, out.state.gravity, &timestamp()),
     );
-    atomic::write(&dump_path, &d.to_bytes())?;
+    atomic::write_with(&dump_path, |f| d.write_to(f))?;
     atomic::write(&setup_path, sp.render(&out.report).as_bytes())?;
     let in_path = with_ext(prefix, "in");
     let in_written = !in_path.exists();
