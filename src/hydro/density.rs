@@ -6,8 +6,10 @@
 //! Ω_a = 1 + h_a/(3ρ_a) Σ_b m_b ∂W_ab/∂h_a, ∇·v_a and ∇×v_a (Price 2012 eqs. 28–29).
 //!
 //! Work is per tree leaf: one candidate search with a radius enlarged by [`ENLARGE`] over the
-//! leaf's largest h, so that h may grow during the iteration without a second walk. The loops
-//! are generic over the kernel.
+//! leaf's largest h, so that h may grow during the iteration without a second walk. Each
+//! particle then gathers the candidates within [`NEAR_ENLARGE`] × its 2h (select.rs) and
+//! iterates on those, summing four partners at a time in lanes. The loops are generic over the
+//! kernel.
 
 use super::select;
 use crate::boundary::Domain;

@@ -5,8 +5,13 @@
 //! dv_a/dt = −Σ_b m_b [(P_a + q^a_ab)/(Ω_a ρ_a²) F_a + (P_b + q^b_ab)/(Ω_b ρ_b²) F_b] r̂,
 //! q^a_ab = −½ ρ_a v_sig,a (v_ab·r̂) for approaching pairs, v_sig,a = α_a c_s,a + β |v_ab·r̂|;
 //! du_a/dt = P_a/(Ω_a ρ_a²) Σ_b m_b (v_ab·r̂) F_a + Λ_shock + Λ_cond (adiabatic only).
-//! Pairs are all (a, b) within the kernel support of either h_a or h_b; the sum is symmetric, so momentum and energy
-//! are conserved to round-off.
+//! Pairs are all (a, b) within the kernel support of either h_a or h_b; the sum is symmetric,
+//! so momentum and energy are conserved to round-off.
+//!
+//! Work is per tree leaf: the leaf's candidates (whole leaves within reach) are cached with
+//! what the pair terms read of them; each particle picks its partners from them (select.rs)
+//! and sums the pair terms four partners at a time in AVX lanes (crate::lanes), with selects
+//! where the scalar form had branches.
 
 use super::select;
 use crate::boundary::Domain;

@@ -4,9 +4,10 @@
 //! ~12% (density) to ~20% (force) of the candidates are within reach of a given particle.
 //! Testing them one by one inside the pair loop costs a mispredicted branch every few pairs.
 //! Instead the squared distances of all candidates are computed in one loop the compiler
-//! vectorises, and the indices that pass are written out without a branch; the pair loops then
-//! run over the survivors only, in the candidates' order, so every sum adds the same terms in
-//! the same order as a loop over all candidates would.
+//! vectorises, and the indices that pass are written out without a branch, in the candidates'
+//! order; the pair loops then run over the survivors only (four at a time, in lanes: see
+//! density.rs and force.rs), so the candidates they leave out are exactly those that would have
+//! added nothing.
 
 use crate::boundary;
 
