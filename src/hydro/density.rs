@@ -7,7 +7,7 @@
 //!
 //! Work is per tree leaf: one candidate search with a radius enlarged by [`ENLARGE`] over the
 //! leaf's largest h, so that h may grow during the iteration without a second walk. Each
-//! particle then gathers the candidates within [`NEAR_ENLARGE`] × its 2h (select.rs) and
+//! particle then gathers the candidates within `NEAR_ENLARGE` × its 2h (select.rs) and
 //! iterates on those, summing four partners at a time in lanes. The loops are generic over the
 //! kernel.
 

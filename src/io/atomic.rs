@@ -8,7 +8,7 @@ pub fn write(path: &Path, bytes: &[u8]) -> Result<()> {
     write_with(path, |f| f.write_all(bytes))
 }
 
-/// As [`write`], with the contents produced by `fill` into a buffered writer on the temporary
+/// As [`write()`], with the contents produced by `fill` into a buffered writer on the temporary
 /// file (for files too large to build in memory first).
 pub fn write_with(
     path: &Path,

@@ -4,7 +4,7 @@
 
 use byteorder::{ByteOrder, LittleEndian as LE};
 
-/// Writes a file record by record to a sink, through a buffer of about [`SPILL`] bytes, so a
+/// Writes a file record by record to a sink, through a buffer of about `SPILL` bytes, so a
 /// dump never exists twice in memory (its arrays and its bytes).
 pub struct RecordWriter<'a> {
     buf: Vec<u8>,
