@@ -11,11 +11,12 @@
 //! iterates on those, summing four partners at a time in lanes. The loops are generic over the
 //! kernel.
 
-use super::select;
+use super::select::{self, grow};
 use crate::boundary::Domain;
 use crate::error::{Error, Result};
 use crate::gravity::softening;
 use crate::kernel::{Cubic, Kernel, KernelKind, Quintic};
+use crate::lanes::{F4, LANES};
 use crate::parallel::DisjointSlice;
 use crate::particles::{Particles, V3};
 use crate::tree::{Tree, candidates, point_box_gap2};
@@ -77,13 +78,6 @@ struct Cache {
     /// The candidates held: the arrays are only ever grown (no refill of memory per leaf), so
     /// entries from `len` on are stale.
     len: usize,
-}
-
-/// Grow `v` to at least `n` entries (never shrink: the callers keep their own length).
-fn grow<T: Copy + Default>(v: &mut Vec<T>, n: usize) {
-    if v.len() < n {
-        v.resize(n, T::default());
-    }
 }
 
 impl Cache {
@@ -159,8 +153,6 @@ struct Near {
     len: usize,
 }
 
-/// Partners summed side by side in [`sums`] (one 256-bit register of f64).
-const LANES: usize = 4;
 /// The separation of a padding partner: r² = 10³⁰⁰, outside every kernel, still finite.
 const FAR_PAD: f64 = 1e150;
 
@@ -290,7 +282,7 @@ fn sums<K: Kernel>(vi: &[f64; 3], h: f64, c: &Near, grav: bool) -> Sums {
             curl[2][l] += fr * (dvx * dy - dvy * dx);
         }
     }
-    let total = |a: Acc| (a[0] + a[1]) + (a[2] + a[3]);
+    let total = |a: Acc| F4::new(a).sum();
     let h3 = h * h * h;
     let g = K::CNORM / (h3 * h * h);
     Sums {

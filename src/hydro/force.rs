@@ -99,12 +99,10 @@ impl Cache {
             &mut self.orho2,
             &mut self.orho,
         ] {
-            if v.len() < n {
-                v.resize(n, 0.0);
-            }
+            select::grow(v, n);
         }
-        if gravity && self.zom.len() < n {
-            self.zom.resize(n, 0.0);
+        if gravity {
+            select::grow(&mut self.zom, n);
         }
     }
 }

@@ -73,6 +73,14 @@ pub fn within_either(r2: &[f64], lim: f64, lim_b: &[f64], sel: &mut Vec<u32>) ->
     m
 }
 
+/// Grow a scratch array to at least `n` entries, never shrinking it: the pair loops' caches
+/// keep their own length, so memory is not refilled for every leaf and particle.
+pub fn grow<T: Copy + Default>(v: &mut Vec<T>, n: usize) {
+    if v.len() < n {
+        v.resize(n, T::default());
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
