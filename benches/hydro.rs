@@ -78,6 +78,7 @@ fn benches(c: &mut Criterion) {
         pressure: &pressure,
         cs: &cs,
         zeta: &[],
+        gradv: &[],
     };
     let opts = ForceOpts {
         beta: 2.0,
@@ -86,6 +87,7 @@ fn benches(c: &mut Criterion) {
         cond_vsig_velocity: false,
         kernel: KernelKind::Cubic,
         gravity_g: None,
+        reconstruct: None,
     };
     let mut fo = ForceOut::default();
     g.bench_function("force", |b| {

@@ -3,6 +3,8 @@
 //! gravity_bench: the minimum over repetitions is the figure that survives a noisy machine,
 //! and running the passes alone (under callgrind too) shows what a change to one of them buys.
 //! The force pass reads the density pass's ρ, Ω, ζ with an isothermal c_s = 1, P = ρ.
+//! With RECON=1 in the environment both passes do the viscosity's velocity reconstruction
+//! (`av_reconstruct`): the gradient in the density pass, the reconstructed jump in the force.
 use sph::hydro::density::{DensityOut, density};
 use sph::hydro::force::{ForceIn, ForceOpts, ForceOut, force};
 use sph::io::snapshot::read_state;
@@ -22,8 +24,12 @@ fn main() {
     let run_density = |st: &sph::state::State, tree: &Tree, out: &mut DensityOut| {
         density(&st.parts, tree, &st.domain, kernel, hfact, tolh, true, out).unwrap()
     };
+    let recon = std::env::var("RECON").is_ok_and(|v| v == "1");
     // converge h once, so that every timed pass does the work of a step
-    let mut d = DensityOut::default();
+    let mut d = DensityOut {
+        want_gradv: recon,
+        ..Default::default()
+    };
     run_density(&st, &tree, &mut d);
     st.parts.h.copy_from_slice(&d.h);
     tree.refit(&st.parts.pos, &st.parts.h);
@@ -45,6 +51,7 @@ fn main() {
         cond_vsig_velocity: true,
         kernel,
         gravity_g: Some(1.0),
+        reconstruct: recon.then_some(1.0 / hfact),
     };
     let fin = ForceIn {
         rho: &d.rho,
@@ -52,6 +59,7 @@ fn main() {
         pressure: &d.rho,
         cs: &cs,
         zeta: &d.zeta,
+        gradv: &d.gradv,
     };
     let mut one = (0.0, 0.0);
     for nt in [1usize, 2] {
@@ -59,7 +67,10 @@ fn main() {
             .num_threads(nt)
             .build()
             .unwrap();
-        let mut d2 = DensityOut::default();
+        let mut d2 = DensityOut {
+            want_gradv: recon,
+            ..Default::default()
+        };
         let td = best(&mut || pool.install(|| run_density(&st, &tree, &mut d2)));
         let mut fo = ForceOut::default();
         let tf =

@@ -93,6 +93,16 @@ mod imp {
         pub fn select(self, a: F4, b: F4) -> F4 {
             F4(unsafe { _mm256_blendv_pd(b.0, a.0, self.0) })
         }
+        /// Set where both masks are.
+        #[inline(always)]
+        pub fn and(self, o: M4) -> M4 {
+            M4(unsafe { _mm256_and_pd(self.0, o.0) })
+        }
+        /// Set in any lane.
+        #[inline(always)]
+        pub fn any(self) -> bool {
+            unsafe { _mm256_movemask_pd(self.0) != 0 }
+        }
     }
 }
 
@@ -172,6 +182,16 @@ mod imp {
             F4(std::array::from_fn(
                 |l| if self.0[l] { a.0[l] } else { b.0[l] },
             ))
+        }
+        /// Set where both masks are.
+        #[inline(always)]
+        pub fn and(self, o: M4) -> M4 {
+            M4(std::array::from_fn(|l| self.0[l] && o.0[l]))
+        }
+        /// Set in any lane.
+        #[inline(always)]
+        pub fn any(self) -> bool {
+            self.0.iter().any(|&b| b)
         }
     }
 }

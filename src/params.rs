@@ -72,6 +72,9 @@ pub struct Params {
     /// than `tol_momentum` of Σ m|v|.
     pub tol_energy: f64,
     pub tol_momentum: f64,
+    /// The viscosity acts on velocities reconstructed to each pair's midpoint (sph's own key
+    /// `av_reconstruct`; off = Phantom's form): no viscous heating in smooth converging flow.
+    pub av_reconstruct: bool,
 }
 
 /// The default timestep floor as a fraction of dtmax: far below any physical step of the
@@ -147,6 +150,7 @@ impl Default for Params {
             dtmin: 0.0,
             tol_energy: TOL_ENERGY,
             tol_momentum: TOL_MOMENTUM,
+            av_reconstruct: false,
         }
     }
 }
@@ -256,6 +260,7 @@ impl Params {
             "dtmin" => self.dtmin = real(v)?,
             "tol_energy" => self.tol_energy = real(v)?,
             "tol_momentum" => self.tol_momentum = real(v)?,
+            "av_reconstruct" => self.av_reconstruct = logical(v)?,
             "kernel" => {
                 self.kernel = crate::kernel::KernelKind::parse(v)
                     .ok_or_else(|| format!("'kernel' expects cubic or quintic, found '{v}'"))?
@@ -497,6 +502,13 @@ impl Params {
             "MAXIMUM shock viscosity parameter",
         );
         s += &real_line("beta", self.beta, "non-linear shock viscosity parameter");
+        if self.av_reconstruct {
+            s += &logical_line(
+                "av_reconstruct",
+                self.av_reconstruct,
+                "viscosity on velocities reconstructed to pair midpoints (sph only)",
+            );
+        }
         if self.ieos == 2 {
             s += &real_line("alphau", self.alphau, "shock conductivity parameter");
         }

@@ -108,6 +108,7 @@ impl Engine {
         dens.omega = std::mem::take(&mut d.omega);
         dens.divv = std::mem::take(&mut d.divv);
         dens.curlv = std::mem::take(&mut d.curlv);
+        dens.want_gradv = prm.av_reconstruct;
         let res = density(
             &st.parts, &self.tree, &st.domain, prm.kernel, st.hfact, prm.tolh, ph.gravity, dens,
         );
@@ -159,6 +160,7 @@ impl Engine {
             pressure: &d.pressure,
             cs: &d.cs,
             zeta: &self.dens.zeta,
+            gradv: &self.dens.gradv,
         };
         let g = st.units.g_code();
         let opts = ForceOpts {
@@ -168,6 +170,7 @@ impl Engine {
             cond_vsig_velocity: ph.gravity,
             kernel: prm.kernel,
             gravity_g: ph.gravity.then_some(g),
+            reconstruct: prm.av_reconstruct.then_some(1.0 / st.hfact),
         };
         // as the density pass, the force pass writes into the state's arrays lent to it
         let fout = &mut self.fout;

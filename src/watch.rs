@@ -3,6 +3,8 @@
 //! initial value, or the linear momentum by more than `tol_momentum` of Σ m|v| (the scale on
 //! which a momentum error matters). The initial values are the header's `etot_in` and
 //! `totmom_in` (Phantom's conserv_in), so a restarted run is measured from the same start.
+//! Fixed boundary particles (a shock tube's walls) hold the gas with their pressure and so
+//! change its momentum physically: with them the momentum is not watched.
 
 use crate::energies::Totals;
 use crate::params::Params;
@@ -34,8 +36,9 @@ impl Watch {
                 ));
             }
         }
-        if !self.warned_momentum {
-            let p = &st.parts;
+        let p = &st.parts;
+        let walls = (0..p.len()).any(|i| p.h[i] > 0.0 && !p.is_active(i));
+        if !self.warned_momentum && !walls {
             let scale: f64 = (0..p.len())
                 .filter(|&i| p.h[i] > 0.0)
                 .map(|i| p.mass(i) * p.vel[i].norm())

@@ -123,3 +123,62 @@ fn h_rho_converges_on_a_lattice() {
         );
     }
 }
+
+/// The velocity gradient the viscosity's reconstruction uses is exact for a linear field, on
+/// a disordered set too (the kernel moment τ is inverted, Price 2012 eq. 81): v = A x with a
+/// non-symmetric A gives sym(A) at every particle whose kernel lies inside the set.
+#[test]
+fn velocity_gradient_exact_for_a_linear_field() {
+    let mut r = XorShift(2463534242);
+    let mut p = Particles::default();
+    p.massoftype[0] = 1.0 / 8000.0;
+    let a = [[0.3, -1.1, 0.4], [0.7, -0.2, 1.3], [-0.5, 0.9, 0.6]];
+    while p.len() < 8000 {
+        let x = V3::new(r.next_f64(), r.next_f64(), r.next_f64());
+        let v = V3::from_fn(|i, _| (0..3).map(|j| a[i][j] * x[j]).sum());
+        p.push(x, v, 0.06, IGAS);
+    }
+    let dom = Domain::open();
+    let (mut tree, order) = Tree::build(&p.pos);
+    p.permute(&order);
+    tree.refit(&p.pos, &p.h);
+    let mut out = DensityOut {
+        want_gradv: true,
+        ..Default::default()
+    };
+    density(
+        &p,
+        &tree,
+        &dom,
+        sph::kernel::KernelKind::Cubic,
+        1.2,
+        1e-6,
+        false,
+        &mut out,
+    )
+    .unwrap();
+    let want = [
+        a[0][0],
+        a[1][1],
+        a[2][2],
+        0.5 * (a[0][1] + a[1][0]),
+        0.5 * (a[0][2] + a[2][0]),
+        0.5 * (a[1][2] + a[2][1]),
+    ];
+    let mut checked = 0;
+    for i in 0..p.len() {
+        let x = p.pos[i];
+        let reach = 2.0 * out.h[i];
+        if (0..3).all(|k| x[k] > reach && x[k] < 1.0 - reach) {
+            for k in 0..6 {
+                assert!(
+                    (out.gradv[i][k] - want[k]).abs() < 1e-9,
+                    "particle {i}: gradv {:?} against {want:?}",
+                    out.gradv[i]
+                );
+            }
+            checked += 1;
+        }
+    }
+    assert!(checked > 1000, "{checked} interior particles");
+}

@@ -240,4 +240,18 @@ fn the_conservation_watch_warns_once_past_its_tolerance() {
         !String::from_utf8_lossy(&o.stderr).contains("warning"),
         "{o:?}"
     );
+    // a shock tube's walls push on the gas (P_L − P_R per area): no momentum warning there
+    let dir = common::scratch("watch-walls");
+    let inp = common::setup_scene(
+        &dir,
+        "sod",
+        "w",
+        &[("nx", "16"), ("tmax", "0.02"), ("dtmax", "0.01")],
+    );
+    let o = sph().arg("run").arg("-q").arg(&inp).output().unwrap();
+    assert!(o.status.success(), "{o:?}");
+    assert!(
+        !String::from_utf8_lossy(&o.stderr).contains("warning"),
+        "{o:?}"
+    );
 }

@@ -139,49 +139,89 @@ fn collapse_far_past_rho_crit_with_sinks_off() {
     );
 }
 
-/// One Noh run: (shock radius over t/3, post-shock density over 64, centre density, centre u)
-/// by exact::noh::errors.
-fn noh(n: &str) -> (f64, f64, f64, f64) {
-    let dir = common::scratch(&format!("noh{n}"));
-    let inp = common::setup_scene(&dir, "noh", "n", &[("n_particles", n)]);
+/// One Noh run with the given viscosity form ("reconstructed" or "phantom"), measured by
+/// exact::noh::errors.
+fn noh(n: &str, form: &str) -> sph::exact::noh::Errors {
+    let dir = common::scratch(&format!("noh{n}{form}"));
+    let viscosity = format!("\"{form}\"");
+    let inp = common::setup_scene(
+        &dir,
+        "noh",
+        "n",
+        &[("n_particles", n), ("viscosity", &viscosity)],
+    );
     let s = run(&inp, &common::quiet()).unwrap();
     let st = read_state(s.dumps.last().unwrap()).unwrap();
     assert!(st.parts.u.iter().all(|u| u.is_finite() && *u > 0.0));
     let e = sph::exact::noh::errors(&st);
     eprintln!(
-        "Noh N = {}: t = {}, shock at {:+.1}% of t/3, post-shock rho {:+.1}% of 64, centre rho = {:.1}, u = {:.3} vs 0.5 (wall heating), {} steps {:.1} s",
+        "Noh N = {} ({form} viscosity): t = {}, shock at {:+.1}% of t/3, post-shock rho {:+.1}% of 64, centre rho = {:.1}, u = {:.3} vs 0.5 (wall heating), pre-shock u {:.2e}, {} steps {:.1} s",
         st.parts.len(),
         st.time,
         100.0 * (e.shock - 1.0),
         100.0 * (e.plateau - 1.0),
         e.rho_centre,
         e.u_centre,
+        e.u_preshock,
         s.steps,
         s.wall
     );
-    (e.shock, e.plateau, e.rho_centre, e.u_centre)
+    e
 }
 
-/// Noh's implosion (3D, γ = 5/3, Mach ~10³ infall) at two resolutions: the shock position
-/// against v_s = 1/3, and the post-shock density converging toward 64 ρ₀. SPH's artificial
-/// viscosity also heats the converging pre-shock flow, which lowers the compression: the
-/// plateau is well below 64 and the shock ahead of t/3 at these resolutions (README's table),
-/// so the test asserts that both errors fall with resolution, and reports them.
+/// Noh's implosion (3D, γ = 5/3, Mach ~10³ infall) against the exact solution: shock at t/3,
+/// 64 ρ₀ behind it. With the scene's default viscosity (reconstructed to pair midpoints) the
+/// smooth converging inflow stays cold, so at 3×10⁴ particles the shock is within 13% of t/3
+/// and the plateau within 27% of 64 (measured +9.7% and −21%), both errors falling from 8 000
+/// particles; Phantom's form heats the inflow a hundredfold more and is far worse at the
+/// same N (README's table).
 #[test]
-fn noh_implosion_shock_and_convergence_toward_64() {
-    let (rs8, rho8, _, _) = noh("8000");
-    let (rs30, rho30, _, u_c) = noh("30000");
-    // both errors fall with resolution (the shock leads because the pre-heated gas is stiffer)
+fn noh_implosion_shock_and_post_shock_density() {
+    let r8 = noh("8000", "reconstructed");
+    let r30 = noh("30000", "reconstructed");
+    let p8 = noh("8000", "phantom");
     assert!(
-        (rs30 - 1.0).abs() < 0.9 * (rs8 - 1.0).abs(),
-        "shock position does not converge: {rs8} -> {rs30} of t/3"
+        (r30.shock - 1.0).abs() < 0.13,
+        "shock at {} of t/3 (N = 3e4)",
+        r30.shock
     );
     assert!(
-        (1.0 - rho30) < 0.9 * (1.0 - rho8),
-        "post-shock density does not converge: {rho8} -> {rho30} of 64"
+        (1.0 - r30.plateau).abs() < 0.27,
+        "post-shock density {} of 64 (N = 3e4)",
+        r30.plateau
+    );
+    // both errors fall with resolution
+    assert!(
+        (r30.shock - 1.0).abs() < 0.9 * (r8.shock - 1.0).abs(),
+        "shock position does not converge: {} -> {} of t/3",
+        r8.shock,
+        r30.shock
     );
     assert!(
-        u_c.is_finite() && u_c > 0.5,
+        (1.0 - r30.plateau) < 0.9 * (1.0 - r8.plateau),
+        "post-shock density does not converge: {} -> {} of 64",
+        r8.plateau,
+        r30.plateau
+    );
+    // the inflow ahead of the shock stays cold (adiabatic: ≈ 5e-6); Phantom's form heats it
+    assert!(
+        r30.u_preshock < 1e-3,
+        "pre-shock u = {} (viscous heating of the smooth inflow)",
+        r30.u_preshock
+    );
+    assert!(
+        p8.u_preshock > 10.0 * r8.u_preshock,
+        "Phantom's viscosity form: pre-shock u {} against {} reconstructed",
+        p8.u_preshock,
+        r8.u_preshock
+    );
+    assert!(
+        (p8.shock - 1.0).abs() > (r8.shock - 1.0).abs() && p8.plateau < r8.plateau,
+        "Phantom's form is expected further from the exact solution at N = 8000"
+    );
+    // wall heating remains at the centre
+    assert!(
+        r30.u_centre.is_finite() && r30.u_centre > 0.5,
         "wall heating expected at the centre"
     );
 }

@@ -45,6 +45,9 @@ pub struct Errors {
     /// Density and u of the innermost shell (wall heating: u above ½, ρ below 64).
     pub rho_centre: f64,
     pub u_centre: f64,
+    /// Mean u of the inflow ahead of the shock (1.4 r_s to 0.9 of the ball's edge), against
+    /// the adiabatic u₀ (ρ/ρ₀)^{2/3} ≈ 10⁻⁵ v₀²: the viscosity's heating of a smooth flow.
+    pub u_preshock: f64,
 }
 
 pub fn errors(st: &crate::state::State) -> Errors {
@@ -85,7 +88,13 @@ pub fn errors(st: &crate::state::State) -> Errors {
         .map(|x| x.1)
         .collect();
     let (rho_centre, u_centre) = prof.first().map_or((f64::NAN, f64::NAN), |x| (x.1, x.2));
+    let pre: Vec<f64> = prof
+        .iter()
+        .filter(|x| x.0 > 1.4 * rs_exact && x.0 < 0.9 * (1.0 - v0 * t))
+        .map(|x| x.2)
+        .collect();
     Errors {
+        u_preshock: pre.iter().sum::<f64>() / pre.len() as f64,
         shock: rs / rs_exact,
         plateau: plateau.iter().sum::<f64>() / plateau.len().max(1) as f64 / rho2,
         rho_centre,

@@ -42,6 +42,11 @@ pub struct DensityOut {
     /// Gravity's grad-h term ζ = (∂h/∂ρ) Σ_b m_b ∂φ_ab/∂h (Price & Monaghan 2007 eq. 26);
     /// empty without self-gravity.
     pub zeta: Vec<f64>,
+    /// Ask for [`DensityOut::gradv`] (the viscosity's velocity reconstruction needs it).
+    pub want_gradv: bool,
+    /// Symmetric part of the velocity gradient, linearly exact (xx, yy, zz, xy, xz, yz);
+    /// empty unless `want_gradv`.
+    pub gradv: Vec<[f64; 6]>,
 }
 
 impl DensityOut {
@@ -58,6 +63,11 @@ impl DensityOut {
             self.zeta.resize(n, 0.0);
         } else {
             self.zeta.clear();
+        }
+        if self.want_gradv {
+            self.gradv.resize(n, [0.0; 6]);
+        } else {
+            self.gradv.clear();
         }
     }
 }
@@ -295,6 +305,85 @@ fn sums<K: Kernel>(vi: &[f64; 3], h: f64, c: &Near, grav: bool) -> Sums {
     }
 }
 
+/// The symmetric part of the velocity gradient ∂v_i/∂x_j at h, made exact for a linear
+/// field by the inverse of the kernel's position moment (Price 2012 eq. 81; Rosswog 2020,
+/// MAGMA2, eq. 18): G = V τ⁻¹ with V_ij = Σ_b m_b (v_a − v_b)_i (x_a − x_b)_j F_ab / r and
+/// τ_ij = Σ_b m_b (x_a − x_b)_i (x_a − x_b)_j F_ab / r (common factors cancel). A singular τ
+/// (too few partners off one plane) gives zero: no reconstruction there.
+fn gradv_sym<K: Kernel>(vi: &[f64; 3], h: f64, c: &Near) -> [f64; 6] {
+    let hi21 = F4::splat(1.0 / (h * h));
+    let h4 = F4::splat(K::RADKERN2 * h * h);
+    let zero = F4::default();
+    // V (9 entries) and the symmetric τ (6) summed LANES partners at a time in lanes (a
+    // padding partner is outside every kernel, the particle itself has no direction)
+    let mut vs = [zero; 9];
+    let mut ts = [zero; 6];
+    let load = |a: &[f64], j: usize| F4::from_fn(|l| a[j + l]);
+    for j in (0..c.len).step_by(LANES) {
+        let d = [load(&c.dx, j), load(&c.dy, j), load(&c.dz, j)];
+        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        let q = (r2 * hi21).sqrt();
+        let w = r2
+            .lt(h4)
+            .and(zero.lt(r2))
+            .select(load(&c.m, j) * K::df4(q) / q, zero);
+        let dv = [
+            F4::splat(vi[0]) - load(&c.vx, j),
+            F4::splat(vi[1]) - load(&c.vy, j),
+            F4::splat(vi[2]) - load(&c.vz, j),
+        ];
+        for a in 0..3 {
+            let wd = w * d[a];
+            for b in 0..3 {
+                vs[3 * b + a] += wd * dv[b];
+            }
+        }
+        ts[0] += w * d[0] * d[0];
+        ts[1] += w * d[1] * d[1];
+        ts[2] += w * d[2] * d[2];
+        ts[3] += w * d[0] * d[1];
+        ts[4] += w * d[0] * d[2];
+        ts[5] += w * d[1] * d[2];
+    }
+    let v: [[f64; 3]; 3] = std::array::from_fn(|a| std::array::from_fn(|b| vs[3 * a + b].sum()));
+    let tt = ts.map(F4::sum);
+    let t = [
+        [tt[0], tt[3], tt[4]],
+        [tt[3], tt[1], tt[5]],
+        [tt[4], tt[5], tt[2]],
+    ];
+    let det = t[0][0] * (t[1][1] * t[2][2] - t[1][2] * t[2][1])
+        - t[0][1] * (t[1][0] * t[2][2] - t[1][2] * t[2][0])
+        + t[0][2] * (t[1][0] * t[2][1] - t[1][1] * t[2][0]);
+    let scale = (t[0][0] + t[1][1] + t[2][2]).abs();
+    if !(det.abs() > 1e-6 * scale * scale * scale) {
+        return [0.0; 6];
+    }
+    // τ⁻¹ by cofactors (τ is symmetric)
+    let mut ti = [[0.0f64; 3]; 3];
+    for a in 0..3 {
+        for b in 0..3 {
+            let (a1, a2) = ((b + 1) % 3, (b + 2) % 3);
+            let (b1, b2) = ((a + 1) % 3, (a + 2) % 3);
+            ti[a][b] = (t[a1][b1] * t[a2][b2] - t[a1][b2] * t[a2][b1]) / det;
+        }
+    }
+    let mut g = [[0.0f64; 3]; 3];
+    for a in 0..3 {
+        for b in 0..3 {
+            g[a][b] = (0..3).map(|k| v[a][k] * ti[k][b]).sum();
+        }
+    }
+    [
+        g[0][0],
+        g[1][1],
+        g[2][2],
+        0.5 * (g[0][1] + g[1][0]),
+        0.5 * (g[0][2] + g[2][0]),
+        0.5 * (g[1][2] + g[2][1]),
+    ]
+}
+
 /// Solve h–ρ for every live particle; `p.h` is the starting guess. Results go to `out`.
 #[allow(clippy::too_many_arguments)]
 pub fn density(
@@ -332,6 +421,8 @@ fn density_k<K: Kernel>(
     let ocurl = DisjointSlice::new(&mut out.curlv);
     let onn = DisjointSlice::new(&mut out.nneigh);
     let ozeta = DisjointSlice::new(&mut out.zeta);
+    let want_gradv = out.want_gradv;
+    let ogradv = DisjointSlice::new(&mut out.gradv);
     let failed: Option<usize> = tree
         .leaves
         .par_iter()
@@ -359,6 +450,9 @@ fn density_k<K: Kernel>(
                             onn.set(i, 0);
                             if grav {
                                 ozeta.set(i, 0.0);
+                            }
+                            if want_gradv {
+                                ogradv.set(i, [0.0; 6]);
                             }
                         }
                         continue;
@@ -389,6 +483,10 @@ fn density_k<K: Kernel>(
                         if grav {
                             // ∂h/∂ρ = −h/(3ρ)
                             ozeta.set(i, -h / (3.0 * rho) * s.dphidh);
+                        }
+                        if want_gradv {
+                            // `near` holds every partner within the kernel at the accepted h
+                            ogradv.set(i, gradv_sym::<K>(&vi, h, near));
                         }
                     }
                 }

@@ -32,6 +32,9 @@ pub struct ForceIn<'a> {
     pub cs: &'a [f64],
     /// Gravity's grad-h term ζ per particle (empty without self-gravity).
     pub zeta: &'a [f64],
+    /// Symmetric velocity gradient per particle (xx, yy, zz, xy, xz, yz), for the
+    /// reconstruction in the viscosity (empty when it is off).
+    pub gradv: &'a [[f64; 6]],
 }
 
 /// Options of the force pass.
@@ -47,6 +50,10 @@ pub struct ForceOpts {
     pub kernel: KernelKind,
     /// G in code units when self-gravity is on (adds the ζ/Ω softening-gradient terms).
     pub gravity_g: Option<f64>,
+    /// The viscosity sees velocities reconstructed to the pair's midpoint (`av_reconstruct`):
+    /// Some(η_crit), the pair separation in units of h below which the reconstruction is faded
+    /// out (1/h_fact, the mean spacing). Needs `ForceIn::gradv`.
+    pub reconstruct: Option<f64>,
 }
 
 #[derive(Default, Clone)]
@@ -80,6 +87,8 @@ struct Cache {
     orho: Vec<f64>,
     /// ζ/Ω (self-gravity).
     zom: Vec<f64>,
+    /// The symmetric velocity gradient (with the reconstruction).
+    gradv: Vec<[f64; 6]>,
     /// One particle's squared distances to the candidates, and the candidates within reach.
     r2: Vec<f64>,
     sel: Vec<u32>,
@@ -88,7 +97,7 @@ struct Cache {
 impl Cache {
     /// Make room for n candidates. The arrays are only ever grown (refilling them per leaf
     /// would cost a memset each time); entries beyond the kept count are stale.
-    fn reserve(&mut self, n: usize, gravity: bool) {
+    fn reserve(&mut self, n: usize, gravity: bool, recon: bool) {
         for v in [
             &mut self.x,
             &mut self.y,
@@ -104,6 +113,9 @@ impl Cache {
         if gravity {
             select::grow(&mut self.zom, n);
         }
+        if recon {
+            select::grow(&mut self.gradv, n);
+        }
     }
 }
 
@@ -115,13 +127,50 @@ pub fn force(
     opts: ForceOpts,
     out: &mut ForceOut,
 ) {
-    match opts.kernel {
-        KernelKind::Cubic => force_k::<Cubic>(p, tree, dom, fin, opts, out),
-        KernelKind::Quintic => force_k::<Quintic>(p, tree, dom, fin, opts, out),
+    match (opts.kernel, opts.reconstruct.is_some()) {
+        (KernelKind::Cubic, false) => force_k::<Cubic, false>(p, tree, dom, fin, opts, out),
+        (KernelKind::Quintic, false) => force_k::<Quintic, false>(p, tree, dom, fin, opts, out),
+        (KernelKind::Cubic, true) => force_k::<Cubic, true>(p, tree, dom, fin, opts, out),
+        (KernelKind::Quintic, true) => force_k::<Quintic, true>(p, tree, dom, fin, opts, out),
     }
 }
 
-fn force_k<K: Kernel>(
+/// The velocity jump the viscosity sees, reconstructed to the pair's midpoint (Frontiere,
+/// Raskin & Owen 2017 §2.3; Rosswog 2020 eqs. 24–27): v̂_ab = v_ab − ½Φ (G_a + G_b) r_ab, so
+/// that a smooth (locally linear) flow — a homologous collapse, Noh's converging inflow — has
+/// no jump and no viscous heating, while at a shock the slopes disagree and the limiter
+/// Φ = 4 p_a p_b / (p_a + p_b)² (van Leer's, on p = r_ab·G r_ab; 0 when the signs differ)
+/// restores the full jump. Φ fades out for pairs closer than η_crit h (particles about to
+/// interpenetrate get the full viscosity). Returns v̂_ab·r̂ from v_ab·r̂.
+#[inline(always)]
+fn reconstructed_projv(projv: F4, pa: F4, pb: F4, rinv: F4, eta: F4, eta_crit: f64) -> F4 {
+    let zero = F4::default();
+    let prod = pa * pb;
+    let sum = pa + pb;
+    let phi = zero
+        .lt(prod)
+        .select(F4::splat(4.0) * prod / (sum * sum), zero);
+    // × exp(−((η − η_c)/0.2)²) below η_c (Rosswog 2020 eq. 27), as (1 − y/256)^256 (eight
+    // squarings in lanes; within 0.2% of exp(−y) for y ≤ 1, monotone, 0 beyond y = 256)
+    let x = (eta - F4::splat(eta_crit)) * F4::splat(5.0);
+    let mut e = (F4::splat(1.0) - x * x * F4::splat(1.0 / 256.0)).max(zero);
+    for _ in 0..8 {
+        e = e * e;
+    }
+    let phi = eta.lt(F4::splat(eta_crit)).select(phi * e, phi);
+    projv - F4::splat(0.5) * phi * sum * rinv
+}
+
+/// r_ab·G r_ab for a symmetric G stored as (xx, yy, zz, xy, xz, yz).
+#[inline(always)]
+fn quad(g: &[f64; 6], d: &[f64; 3]) -> f64 {
+    g[0] * d[0] * d[0]
+        + g[1] * d[1] * d[1]
+        + g[2] * d[2] * d[2]
+        + 2.0 * (g[3] * d[0] * d[1] + g[4] * d[0] * d[2] + g[5] * d[1] * d[2])
+}
+
+fn force_k<K: Kernel, const RECON: bool>(
     p: &Particles,
     tree: &Tree,
     dom: &Domain,
@@ -147,6 +196,7 @@ fn force_k<K: Kernel>(
     let ovs = DisjointSlice::new(&mut out.vsigmax);
     let odpot = DisjointSlice::new(&mut out.dpot);
     let beta = opts.beta;
+    let eta_crit = opts.reconstruct.unwrap_or(0.0);
     tree.leaves
         .par_iter()
         .for_each_init(Cache::default, |cache, &leaf| {
@@ -168,7 +218,7 @@ fn force_k<K: Kernel>(
             // largest kernel, can reach into the leaf box. Every candidate is written at the
             // cursor, which advances only for those kept (no branch to mispredict).
             let n = cache.idx.len();
-            cache.reserve(n, opts.gravity_g.is_some());
+            cache.reserve(n, opts.gravity_g.is_some(), RECON);
             let mut kept = 0;
             for k in 0..n {
                 let b = cache.idx[k] as usize;
@@ -191,6 +241,9 @@ fn force_k<K: Kernel>(
                     *cache.orho2.get_unchecked_mut(kept) = orho / fin.rho[b];
                     if opts.gravity_g.is_some() {
                         *cache.zom.get_unchecked_mut(kept) = fin.zeta[b] / fin.omega[b];
+                    }
+                    if RECON {
+                        *cache.gradv.get_unchecked_mut(kept) = fin.gradv[b];
                     }
                 }
                 kept += keep as usize;
@@ -228,6 +281,7 @@ fn force_k<K: Kernel>(
                     0.0
                 };
                 let ui = if opts.energy { p.u[i] } else { 0.0 };
+                let gai = if RECON { &fin.gradv[i] } else { &[0.0; 6] };
                 let hi1 = 1.0 / hi;
                 let hi4 = K::CNORM * hi1 * hi1 * hi1 * hi1;
                 let hi2x4 = K::RADKERN2 * hi * hi;
@@ -306,13 +360,29 @@ fn force_k<K: Kernel>(
                         .lt(hj2x4)
                         .select(K::CNORM * hj1 * hj1 * hj1 * hj1 * K::df4(r * hj1), zero);
                     let projv = dvx * rx + dvy * ry + dvz * rz;
-                    // viscosity for approaching pairs only
-                    let appr = projv.lt(zero);
-                    let vsiga = alphai * csi - beta * projv;
-                    let vsigb = alphaj * csj - beta * projv;
-                    let qa = appr.select(-0.5 * rhoi * vsiga * projv, zero);
-                    let qb = appr.select(-0.5 * rhoj * vsigb * projv, zero);
-                    du_visc -= appr.select(mb * 0.5 * vsiga * projv * projv * fa, zero);
+                    // the jump the viscosity acts on: v_ab·r̂ itself, or reconstructed
+                    let pv = if RECON {
+                        // the quadratic forms lane by lane from the partners' contiguous
+                        // gradients (six gathers into lanes would spill)
+                        let pa = F4::from_fn(|l| quad(gai, &ds[l]));
+                        let pb = F4::from_fn(|l| quad(&cache.gradv[ks[l]], &ds[l]));
+                        let eta = r * F4::splat(hi1).min(hj1);
+                        reconstructed_projv(projv, pa, pb, rinv, eta, eta_crit)
+                    } else {
+                        projv
+                    };
+                    // viscosity for approaching pairs only (with the reconstruction, when both
+                    // jumps approach, so that the heating ½ v_sig v̂_ab·r̂ v_ab·r̂ stays ≥ 0)
+                    let appr = if RECON {
+                        projv.lt(zero).and(pv.lt(zero))
+                    } else {
+                        projv.lt(zero)
+                    };
+                    let vsiga = alphai * csi - beta * pv;
+                    let vsigb = alphaj * csj - beta * pv;
+                    let qa = appr.select(-0.5 * rhoi * vsiga * pv, zero);
+                    let qb = appr.select(-0.5 * rhoj * vsigb * pv, zero);
+                    du_visc -= appr.select(mb * 0.5 * vsiga * pv * projv * fa, zero);
                     let termi = (pri + qa) * orho2i * fa;
                     let termj = (prj + qb) * orho2j * fb;
                     let mut f = mb * (termi + termj);

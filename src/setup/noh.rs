@@ -41,7 +41,8 @@ pub fn build(sp: &SceneParams) -> Result<SetupOut> {
         HFACT,
     );
     st.rhozero = rho0;
-    let prm = sp.run_params(2, HFACT)?;
+    let mut prm = sp.run_params(2, HFACT)?;
+    prm.av_reconstruct = sp.choice("viscosity", &["reconstructed", "phantom"])? == "reconstructed";
     let t = prm.tmax;
     let (rs, rho2) = crate::exact::noh::shock(v0, gamma, t);
     let report = vec![
