@@ -345,42 +345,23 @@ fn gradv_sym<K: Kernel>(vi: &[f64; 3], h: f64, c: &Near) -> [f64; 6] {
         ts[4] += w * d[0] * d[2];
         ts[5] += w * d[1] * d[2];
     }
-    let v: [[f64; 3]; 3] = std::array::from_fn(|a| std::array::from_fn(|b| vs[3 * a + b].sum()));
-    let tt = ts.map(F4::sum);
-    let t = [
-        [tt[0], tt[3], tt[4]],
-        [tt[3], tt[1], tt[5]],
-        [tt[4], tt[5], tt[2]],
-    ];
-    let det = t[0][0] * (t[1][1] * t[2][2] - t[1][2] * t[2][1])
-        - t[0][1] * (t[1][0] * t[2][2] - t[1][2] * t[2][0])
-        + t[0][2] * (t[1][0] * t[2][1] - t[1][1] * t[2][0]);
-    let scale = (t[0][0] + t[1][1] + t[2][2]).abs();
-    if !(det.abs() > 1e-6 * scale * scale * scale) {
+    let v = nalgebra::Matrix3::from_fn(|a, b| vs[3 * a + b].sum());
+    let [txx, tyy, tzz, txy, txz, tyz] = ts.map(F4::sum);
+    let t = nalgebra::Matrix3::new(txx, txy, txz, txy, tyy, tyz, txz, tyz, tzz);
+    let scale = t.trace().abs();
+    // a nearly singular τ (partners close to one plane or line) gives no reconstruction
+    let det_ok = t.determinant().abs() > 1e-6 * scale * scale * scale;
+    let Some(ti) = t.try_inverse().filter(|_| det_ok) else {
         return [0.0; 6];
-    }
-    // τ⁻¹ by cofactors (τ is symmetric)
-    let mut ti = [[0.0f64; 3]; 3];
-    for a in 0..3 {
-        for b in 0..3 {
-            let (a1, a2) = ((b + 1) % 3, (b + 2) % 3);
-            let (b1, b2) = ((a + 1) % 3, (a + 2) % 3);
-            ti[a][b] = (t[a1][b1] * t[a2][b2] - t[a1][b2] * t[a2][b1]) / det;
-        }
-    }
-    let mut g = [[0.0f64; 3]; 3];
-    for a in 0..3 {
-        for b in 0..3 {
-            g[a][b] = (0..3).map(|k| v[a][k] * ti[k][b]).sum();
-        }
-    }
+    };
+    let g = v * ti;
     [
-        g[0][0],
-        g[1][1],
-        g[2][2],
-        0.5 * (g[0][1] + g[1][0]),
-        0.5 * (g[0][2] + g[2][0]),
-        0.5 * (g[1][2] + g[2][1]),
+        g[(0, 0)],
+        g[(1, 1)],
+        g[(2, 2)],
+        0.5 * (g[(0, 1)] + g[(1, 0)]),
+        0.5 * (g[(0, 2)] + g[(2, 0)]),
+        0.5 * (g[(1, 2)] + g[(2, 1)]),
     ]
 }
 
