@@ -245,7 +245,6 @@ fn colliding(name: &str, mach: f64, nx: &str, ny: &str, tmax: &str) -> (f64, f64
     );
     let s = run(&inp, &common::quiet()).unwrap();
     let st = read_state(s.dumps.last().unwrap()).unwrap();
-    let (ratio, vs) = sph::setup::colliding_flows::jump(mach, 1.0);
     let p = &st.parts;
     let n = p.len();
     // linear momentum conserved to round-off
@@ -256,43 +255,20 @@ fn colliding(name: &str, mach: f64, nx: &str, ny: &str, tmax: &str) -> (f64, f64
     let sum_mv: f64 = (0..n).map(|i| p.mass(i) * mach).sum();
     let dp = ((m1[0] - m0[0]).powi(2) + (m1[1] - m0[1]).powi(2) + (m1[2] - m0[2]).powi(2)).sqrt();
     assert!(dp < 1e-10 * sum_mv, "momentum changed by {dp}");
-    // the layer at x = 0: particles stopped to below a tenth of the stream speed
-    let layer: Vec<usize> = (0..n)
-        .filter(|&i| p.vel[i][0].abs() < 0.1 * mach && p.pos[i][0].abs() < 0.25)
-        .collect();
-    // its inner half (the outer parts are the shocks, smoothed over a few h)
-    let inner = 0.5 * vs * st.time;
-    let mut rho: Vec<f64> = layer
-        .iter()
-        .filter(|&&i| p.pos[i][0].abs() < inner.max(1e-300))
-        .map(|&i| st.rho_from_h(i))
-        .collect();
-    if rho.is_empty() {
-        rho = layer.iter().map(|&i| st.rho_from_h(i)).collect();
-    }
-    rho.sort_by(f64::total_cmp);
-    let median = rho[rho.len() / 2];
-    // the streams apart: the left one (iorig ≤ n/2) against the right one inside the layer
-    let edge = |left: bool| {
-        layer
-            .iter()
-            .filter(|&&i| (p.iorig[i] as usize <= n / 2) == left)
-            .map(|&i| if left { p.pos[i][0] } else { -p.pos[i][0] })
-            .fold(f64::MIN, f64::max)
-    };
-    let overlap = edge(true) + edge(false);
-    let h_layer = layer.iter().map(|&i| p.h[i]).sum::<f64>() / layer.len() as f64;
+    let l = sph::setup::colliding_flows::layer(&st, mach);
     eprintln!(
-        "colliding flows Mach {mach}, N = {n}, t = {:.2e}: {} particles in the layer, median rho = {median:.3e} vs jump {ratio:.4e} ({:+.0}%); streams overlap by {:.2} h_layer; shocks at +-{:.2e}; {} steps {:.1} s",
+        "colliding flows Mach {mach}, N = {n}, t = {:.2e}: {} particles in the layer, median rho = {:.3e} vs jump {:.4e} ({:+.0}%); streams overlap by {:.2} h_layer; shocks at +-{:.2e}; {} steps {:.1} s",
         st.time,
-        layer.len(),
-        100.0 * (median / ratio - 1.0),
-        overlap / h_layer,
-        vs * st.time,
+        l.count,
+        l.median_rho,
+        l.ratio,
+        100.0 * (l.median_rho / l.ratio - 1.0),
+        l.overlap_h,
+        l.vs * st.time,
         s.steps,
         s.wall
     );
-    (median, ratio, overlap / h_layer)
+    (l.median_rho, l.ratio, l.overlap_h)
 }
 
 /// Isothermal streams colliding at Mach 5, where the layer (1/M² of the swept length thick)

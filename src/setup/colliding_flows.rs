@@ -78,3 +78,64 @@ pub fn build(sp: &SceneParams) -> Result<SetupOut> {
         report,
     })
 }
+
+/// The dense layer of a colliding-flows state, measured as the tests and the layer study do.
+#[derive(Clone, Copy, Debug)]
+pub struct Layer {
+    /// Particles stopped in the layer (|v_x| < a tenth of the stream speed, |x| < ¼).
+    pub count: usize,
+    /// Median SPH density of the layer's inner half (the outer parts are the shocks, smoothed
+    /// over a few h), in units of the streams' ρ₀.
+    pub median_rho: f64,
+    /// Largest density in the layer.
+    pub max_rho: f64,
+    /// The jump condition ρ₂/ρ₁ and the shocks' speed.
+    pub ratio: f64,
+    pub vs: f64,
+    /// How far the two streams reach into each other, in units of the layer's mean h (< 0:
+    /// a gap).
+    pub overlap_h: f64,
+}
+
+/// Measure the layer (streams at ±`mach` c_s, c_s = 1, ρ₀ = 1; the left stream is the
+/// first half of the particles by `iorig`, as [`build`] numbers them).
+pub fn layer(st: &State, mach: f64) -> Layer {
+    let (ratio, vs) = jump(mach, 1.0);
+    let p = &st.parts;
+    let n = p.len();
+    let layer: Vec<usize> = (0..n)
+        .filter(|&i| p.h[i] > 0.0 && p.vel[i][0].abs() < 0.1 * mach && p.pos[i][0].abs() < 0.25)
+        .collect();
+    let inner = 0.5 * vs * st.time;
+    let mut rho: Vec<f64> = layer
+        .iter()
+        .filter(|&&i| p.pos[i][0].abs() < inner.max(1e-300))
+        .map(|&i| st.rho_from_h(i))
+        .collect();
+    if rho.is_empty() {
+        rho = layer.iter().map(|&i| st.rho_from_h(i)).collect();
+    }
+    rho.sort_by(f64::total_cmp);
+    let median_rho = rho.get(rho.len() / 2).copied().unwrap_or(f64::NAN);
+    let max_rho = layer
+        .iter()
+        .map(|&i| st.rho_from_h(i))
+        .fold(f64::NAN, f64::max);
+    // the streams apart: the left one (iorig ≤ n/2) against the right one inside the layer
+    let edge = |left: bool| {
+        layer
+            .iter()
+            .filter(|&&i| (p.iorig[i] as usize <= n / 2) == left)
+            .map(|&i| if left { p.pos[i][0] } else { -p.pos[i][0] })
+            .fold(f64::MIN, f64::max)
+    };
+    let h_layer = layer.iter().map(|&i| p.h[i]).sum::<f64>() / layer.len().max(1) as f64;
+    Layer {
+        count: layer.len(),
+        median_rho,
+        max_rho,
+        ratio,
+        vs,
+        overlap_h: (edge(true) + edge(false)) / h_layer,
+    }
+}

@@ -1,0 +1,111 @@
+//! The colliding-flows layer against the isothermal jump condition as it accumulates
+//! (issue 7): one run of the `colliding-flows` scene in a narrow periodic tube, the layer
+//! measured at every dump (`sph::setup::colliding_flows::layer`) against the number of stream
+//! planes it has swept up. At Mach M the layer is M² denser than the streams and 1/M² of the
+//! swept length thick, so its SPH density can only reach M² once it holds enough planes to be
+//! several of its own smoothing lengths thick; the study shows how the density climbs toward
+//! M² with the planes swept and what a resolved layer would cost. Writes
+//! examples/output/colliding_layer_M{mach}.{csv,png}. By hand, not in CI:
+//!
+//!     cargo run --release --example colliding_layer -- MACH NX NY TMAX NDUMPS
+//!     cargo run --release --example colliding_layer -- 100 512 8 0.004 10
+//!     cargo run --release --example colliding_layer -- 5 256 8 0.15 10
+
+use sph::plot::{PALETTE, Series, loglog};
+use std::path::Path;
+
+fn main() {
+    let a: Vec<String> = std::env::args().skip(1).collect();
+    let arg = |k: usize, d: &str| a.get(k).cloned().unwrap_or_else(|| d.to_string());
+    let (mach, nx, ny, tmax, ndumps) = (
+        arg(0, "100"),
+        arg(1, "512"),
+        arg(2, "8"),
+        arg(3, "0.004"),
+        arg(4, "10"),
+    );
+    let m: f64 = mach.parse().expect("MACH");
+    let nyv: usize = ny.parse().expect("NY");
+    let tm: f64 = tmax.parse().expect("TMAX");
+    let nd: f64 = ndumps.parse().expect("NDUMPS");
+    let out = Path::new("examples/output");
+    let dir = out.join(format!("colliding_M{mach}_N{nx}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let sc = sph::setup::find("colliding-flows").unwrap();
+    let dtmax = format!("{}", tm / nd);
+    let text = sph::setup::scene::with_overrides(
+        sc.template,
+        &[
+            ("mach", &format!("{m:.1}")),
+            ("nx", &nx),
+            ("ny", &ny),
+            ("tmax", &tmax),
+            ("dtmax", &dtmax),
+        ],
+    );
+    std::fs::write(dir.join("c.setup"), text).unwrap();
+    sph::setup::run_setup("colliding-flows", &dir.join("c")).unwrap();
+    let s = sph::simulation::run(
+        &dir.join("c.in"),
+        &sph::simulation::RunOptions { quiet: true },
+    )
+    .unwrap();
+    let per_plane = (nyv + nyv % 2).pow(2) as f64;
+    let mut csv =
+        String::from("time,planes_per_side,layer_particles,median_rho,max_rho,jump,overlap_h\n");
+    let (mut med, mut max) = (Vec::new(), Vec::new());
+    let mut ratio = f64::NAN;
+    println!("Mach {m}: {} steps, {:.1} s wall", s.steps, s.wall);
+    for d in &s.dumps[1..] {
+        let st = sph::io::snapshot::read_state(d).unwrap();
+        let l = sph::setup::colliding_flows::layer(&st, m);
+        ratio = l.ratio;
+        let planes = l.count as f64 / (2.0 * per_plane);
+        println!(
+            "t = {:.3e}: {:6.1} planes per side in the layer, median rho {:9.3} max {:9.3} (jump {:.4e}), streams overlap {:+.2} h",
+            st.time, planes, l.median_rho, l.max_rho, l.ratio, l.overlap_h
+        );
+        csv += &format!(
+            "{:.6e},{planes:.2},{},{:.5e},{:.5e},{:.5e},{:.3}\n",
+            st.time, l.count, l.median_rho, l.max_rho, l.ratio, l.overlap_h
+        );
+        if planes > 0.0 {
+            med.push((planes, l.median_rho));
+            max.push((planes, l.max_rho));
+        }
+    }
+    let name = format!("colliding_layer_M{mach}");
+    std::fs::write(out.join(format!("{name}.csv")), csv).unwrap();
+    let x1 = med.last().map_or(1.0, |p| p.0);
+    let x0 = med.first().map_or(1.0, |p| p.0);
+    let series = [
+        Series {
+            label: "median density of the inner layer".into(),
+            points: med,
+            color: PALETTE[0],
+            line: true,
+        },
+        Series {
+            label: "largest density in the layer".into(),
+            points: max,
+            color: PALETTE[1],
+            line: true,
+        },
+        Series {
+            label: format!("jump condition ((v+v_s)/c_s)^2 = {ratio:.4e}"),
+            points: vec![(x0, ratio), (x1, ratio)],
+            color: PALETTE[2],
+            line: true,
+        },
+    ];
+    loglog(
+        &out.join(format!("{name}.png")),
+        &format!("colliding flows, Mach {m}: layer density as it sweeps up the streams"),
+        "stream planes swept per side",
+        "density / stream density",
+        &series,
+    )
+    .unwrap();
+    println!("wrote examples/output/{name}.csv and .png");
+}
