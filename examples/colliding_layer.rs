@@ -10,9 +10,11 @@
 //!     cargo run --release --example colliding_layer -- MACH NX NY TMAX NDUMPS
 //!     cargo run --release --example colliding_layer -- 100 512 8 0.004 10
 //!     cargo run --release --example colliding_layer -- 5 256 8 0.15 10
+//!
+//! With ANALYSE_ONLY=1 the dumps of an earlier run with the same MACH and NX are measured again.
 
 use sph::plot::{PALETTE, Series, loglog};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 fn main() {
     let a: Vec<String> = std::env::args().skip(1).collect();
@@ -30,66 +32,88 @@ fn main() {
     let nd: f64 = ndumps.parse().expect("NDUMPS");
     let out = Path::new("examples/output");
     let dir = out.join(format!("colliding_M{mach}_N{nx}"));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    let sc = sph::setup::find("colliding-flows").unwrap();
-    let dtmax = format!("{}", tm / nd);
-    let text = sph::setup::scene::with_overrides(
-        sc.template,
-        &[
-            ("mach", &format!("{m:.1}")),
-            ("nx", &nx),
-            ("ny", &ny),
-            ("tmax", &tmax),
-            ("dtmax", &dtmax),
-        ],
-    );
-    std::fs::write(dir.join("c.setup"), text).unwrap();
-    sph::setup::run_setup("colliding-flows", &dir.join("c")).unwrap();
-    let s = sph::simulation::run(
-        &dir.join("c.in"),
-        &sph::simulation::RunOptions { quiet: true },
-    )
-    .unwrap();
+    let dumps: Vec<PathBuf> = if std::env::var("ANALYSE_ONLY").is_ok_and(|v| v == "1") {
+        let mut d: Vec<PathBuf> = std::fs::read_dir(&dir)
+            .expect("no earlier run to analyse")
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| {
+                let n = p.file_name().unwrap().to_string_lossy().to_string();
+                n.starts_with("c_") && !n.ends_with(".tmp")
+            })
+            .collect();
+        d.sort();
+        d
+    } else {
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let sc = sph::setup::find("colliding-flows").unwrap();
+        let dtmax = format!("{}", tm / nd);
+        let text = sph::setup::scene::with_overrides(
+            sc.template,
+            &[
+                ("mach", &format!("{m:.1}")),
+                ("nx", &nx),
+                ("ny", &ny),
+                ("tmax", &tmax),
+                ("dtmax", &dtmax),
+            ],
+        );
+        std::fs::write(dir.join("c.setup"), text).unwrap();
+        sph::setup::run_setup("colliding-flows", &dir.join("c")).unwrap();
+        let s = sph::simulation::run(
+            &dir.join("c.in"),
+            &sph::simulation::RunOptions { quiet: true },
+        )
+        .unwrap();
+        println!("Mach {m}: {} steps, {:.1} s wall", s.steps, s.wall);
+        s.dumps
+    };
     let per_plane = (nyv + nyv % 2).pow(2) as f64;
-    let mut csv =
-        String::from("time,planes_per_side,layer_particles,median_rho,max_rho,jump,overlap_h\n");
-    let (mut med, mut max) = (Vec::new(), Vec::new());
+    let mut csv = String::from(
+        "time,planes_per_side,layer_particles,median_rho,max_rho,geometric_rho,jump,overlap_h\n",
+    );
+    let (mut med, mut max, mut geo) = (Vec::new(), Vec::new(), Vec::new());
     let mut ratio = f64::NAN;
-    println!("Mach {m}: {} steps, {:.1} s wall", s.steps, s.wall);
-    for d in &s.dumps[1..] {
+    for d in &dumps[1..] {
         let st = sph::io::snapshot::read_state(d).unwrap();
         let l = sph::setup::colliding_flows::layer(&st, m);
         ratio = l.ratio;
         let planes = l.count as f64 / (2.0 * per_plane);
         println!(
-            "t = {:.3e}: {:6.1} planes per side in the layer, median rho {:9.3} max {:9.3} (jump {:.4e}), streams overlap {:+.2} h",
-            st.time, planes, l.median_rho, l.max_rho, l.ratio, l.overlap_h
+            "t = {:.3e}: {:6.1} planes per side in the layer, SPH rho median {:10.3} max {:10.3}, mass/volume {:8.3} (jump {:.4e}), streams overlap {:+.2} h",
+            st.time, planes, l.median_rho, l.max_rho, l.geometric_rho, l.ratio, l.overlap_h
         );
         csv += &format!(
-            "{:.6e},{planes:.2},{},{:.5e},{:.5e},{:.5e},{:.3}\n",
-            st.time, l.count, l.median_rho, l.max_rho, l.ratio, l.overlap_h
+            "{:.6e},{planes:.2},{},{:.5e},{:.5e},{:.5e},{:.5e},{:.3}\n",
+            st.time, l.count, l.median_rho, l.max_rho, l.geometric_rho, l.ratio, l.overlap_h
         );
         if planes > 0.0 {
             med.push((planes, l.median_rho));
             max.push((planes, l.max_rho));
+            geo.push((planes, l.geometric_rho));
         }
     }
     let name = format!("colliding_layer_M{mach}");
     std::fs::write(out.join(format!("{name}.csv")), csv).unwrap();
     let x1 = med.last().map_or(1.0, |p| p.0);
     let x0 = med.first().map_or(1.0, |p| p.0);
-    let series = [
+    let series = vec![
         Series {
-            label: "median density of the inner layer".into(),
+            label: "SPH density, median of the inner layer".into(),
             points: med,
             color: PALETTE[0],
             line: true,
         },
         Series {
-            label: "largest density in the layer".into(),
+            label: "SPH density, largest in the layer".into(),
             points: max,
             color: PALETTE[1],
+            line: true,
+        },
+        Series {
+            label: "layer mass / the volume its particles span".into(),
+            points: geo,
+            color: PALETTE[3],
             line: true,
         },
         Series {

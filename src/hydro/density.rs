@@ -3,7 +3,8 @@
 //!
 //! ρ_a = Σ_b m_b W(r_ab, h_a) with h_a = h_fact (m_a/ρ_a)^{1/3}: Newton–Raphson on
 //! g(h) = ρ_sum(h) − m (h_fact/h)³ to |Δh|/h < tolh, bisection when Newton fails. Then
-//! Ω_a = 1 + h_a/(3ρ_a) Σ_b m_b ∂W_ab/∂h_a, ∇·v_a and ∇×v_a (Price 2012 eqs. 28–29).
+//! Ω_a = 1 + h_a/(3ρ_a) Σ_b m_b ∂W_ab/∂h_a, ∇·v_a and ∇×v_a (Price 2012 eqs. 28–29), and
+//! when asked the linearly exact velocity gradient the viscosity's reconstruction uses.
 //!
 //! Work is per tree leaf: one candidate search with a radius enlarged by [`ENLARGE`] over the
 //! leaf's largest h, so that h may grow during the iteration without a second walk. Each

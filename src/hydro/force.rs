@@ -6,7 +6,9 @@
 //! q^a_ab = −½ ρ_a v_sig,a (v_ab·r̂) for approaching pairs, v_sig,a = α_a c_s,a + β |v_ab·r̂|;
 //! du_a/dt = P_a/(Ω_a ρ_a²) Σ_b m_b (v_ab·r̂) F_a + Λ_shock + Λ_cond (adiabatic only).
 //! Pairs are all (a, b) within the kernel support of either h_a or h_b; the sum is symmetric,
-//! so momentum and energy are conserved to round-off.
+//! so momentum and energy are conserved to round-off. With `av_reconstruct` the viscosity's
+//! v_ab·r̂ is replaced by the jump of velocities reconstructed to the pair's midpoint
+//! ([`reconstructed_projv`]); the work it does is still q v_ab·r̂, so energy stays conserved.
 //!
 //! Work is per tree leaf: the leaf's candidates (whole leaves within reach) are cached with
 //! what the pair terms read of them; each particle picks its partners from them (select.rs)

@@ -95,6 +95,9 @@ pub struct Layer {
     /// How far the two streams reach into each other, in units of the layer's mean h (< 0:
     /// a gap).
     pub overlap_h: f64,
+    /// The layer's mass over the volume its particles span (cross-section × x extent): the
+    /// density as the particles' positions have it, whatever the kernel estimates.
+    pub geometric_rho: f64,
 }
 
 /// Measure the layer (streams at ±`mach` c_s, c_s = 1, ρ₀ = 1; the left stream is the
@@ -130,7 +133,14 @@ pub fn layer(st: &State, mach: f64) -> Layer {
             .fold(f64::MIN, f64::max)
     };
     let h_layer = layer.iter().map(|&i| p.h[i]).sum::<f64>() / layer.len().max(1) as f64;
+    let (x0, x1) = layer.iter().fold((f64::MAX, f64::MIN), |(a, b), &i| {
+        (a.min(p.pos[i][0]), b.max(p.pos[i][0]))
+    });
+    let d = &st.domain;
+    let area = (d.max[1] - d.min[1]) * (d.max[2] - d.min[2]);
+    let mass: f64 = layer.iter().map(|&i| p.mass(i)).sum();
     Layer {
+        geometric_rho: mass / (area * (x1 - x0)),
         count: layer.len(),
         median_rho,
         max_rho,

@@ -52,6 +52,14 @@ pub fn build(sp: &SceneParams) -> Result<SetupOut> {
             v0 / (gamma * (gamma - 1.0) * u0).sqrt()
         ),
         format!(
+            "viscosity: {}",
+            if prm.av_reconstruct {
+                "reconstructed to pair midpoints (av_reconstruct = T in the .in)"
+            } else {
+                "Phantom's form"
+            }
+        ),
+        format!(
             "exact at tmax = {t}: shock at r = {rs:.4}, post-shock rho = {:.2}, u = {:.3}",
             rho2 * rho0,
             0.5 * v0 * v0
