@@ -153,9 +153,23 @@ fn noh(n: &str, form: &str) -> sph::exact::noh::Errors {
     let s = run(&inp, &common::quiet()).unwrap();
     let st = read_state(s.dumps.last().unwrap()).unwrap();
     assert!(st.parts.u.iter().all(|u| u.is_finite() && *u > 0.0));
+    // energy conserved to the integrator's error, momentum to round-off, with either form
+    let (t0, t1) = (totals(&read_state(&s.dumps[0]).unwrap()), totals(&st));
+    let de = (t1.etot - t0.etot) / t0.etot;
+    assert!(de.abs() < 1e-3, "Noh ({form}): energy changed by {de:e}");
+    let p = &st.parts;
+    let sum_mv: f64 = (0..p.len()).map(|i| p.mass(i) * p.vel[i].norm()).sum();
+    let dp: f64 = (0..3)
+        .map(|k| (t1.mom[k] - t0.mom[k]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    assert!(
+        dp < 1e-12 * sum_mv,
+        "Noh ({form}): momentum changed by {dp:e}"
+    );
     let e = sph::exact::noh::errors(&st);
     eprintln!(
-        "Noh N = {} ({form} viscosity): t = {}, shock at {:+.1}% of t/3, post-shock rho {:+.1}% of 64, centre rho = {:.1}, u = {:.3} vs 0.5 (wall heating), pre-shock u {:.2e}, {} steps {:.1} s",
+        "Noh N = {} ({form} viscosity), dE/E = {de:.2e}: t = {}, shock at {:+.1}% of t/3, post-shock rho {:+.1}% of 64, centre rho = {:.1}, u = {:.3} vs 0.5 (wall heating), pre-shock u {:.2e}, {} steps {:.1} s",
         st.parts.len(),
         st.time,
         100.0 * (e.shock - 1.0),
