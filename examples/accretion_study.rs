@@ -34,13 +34,10 @@ fn median(mut v: Vec<f64>) -> f64 {
 fn run_one(dir: &Path, scene: &str, over: &[(&str, &str)], n: usize) -> (u64, f64, usize) {
     let _ = std::fs::remove_dir_all(dir);
     std::fs::create_dir_all(dir).unwrap();
-    let sc = sph::setup::find(scene).unwrap();
     let nstr = n.to_string();
     let mut o = over.to_vec();
     o.push(("n_particles", &nstr));
-    let text = sph::setup::scene::with_overrides(sc.template, &o);
-    std::fs::write(dir.join("c.setup"), text).unwrap();
-    let f = sph::setup::run_setup(scene, &dir.join("c")).unwrap();
+    let f = sph::setup::setup_with_overrides(scene, &dir.join("c"), &o).unwrap();
     let npart = sph::io::snapshot::read_state(&f.dump).unwrap().parts.len();
     let opts = sph::simulation::RunOptions { quiet: true };
     let s = sph::simulation::run(&f.infile, &opts).unwrap();

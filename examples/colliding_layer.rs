@@ -7,7 +7,7 @@
 //! M² with the planes swept and what a resolved layer would cost. Writes
 //! examples/output/colliding_layer_M{mach}.{csv,png}. By hand, not in CI:
 //!
-//!     cargo run --release --example colliding_layer -- MACH NX NY TMAX NDUMPS
+//!     cargo run --release --example colliding_layer -- MACH NX NY TMAX NDUMPS [JITTER]
 //!     cargo run --release --example colliding_layer -- 100 512 8 0.004 10
 //!     cargo run --release --example colliding_layer -- 5 256 8 0.15 10
 //!
@@ -19,19 +19,25 @@ use std::path::{Path, PathBuf};
 fn main() {
     let a: Vec<String> = std::env::args().skip(1).collect();
     let arg = |k: usize, d: &str| a.get(k).cloned().unwrap_or_else(|| d.to_string());
-    let (mach, nx, ny, tmax, ndumps) = (
+    let (mach, nx, ny, tmax, ndumps, jitter) = (
         arg(0, "100"),
         arg(1, "512"),
         arg(2, "8"),
         arg(3, "0.004"),
         arg(4, "10"),
+        arg(5, "0"),
     );
     let m: f64 = mach.parse().expect("MACH");
     let nyv: usize = ny.parse().expect("NY");
     let tm: f64 = tmax.parse().expect("TMAX");
     let nd: f64 = ndumps.parse().expect("NDUMPS");
     let out = Path::new("examples/output");
-    let dir = out.join(format!("colliding_M{mach}_N{nx}"));
+    let tag = if jitter.parse::<f64>().unwrap_or(0.0) > 0.0 {
+        format!("M{mach}_j{jitter}")
+    } else {
+        format!("M{mach}")
+    };
+    let dir = out.join(format!("colliding_{tag}_N{nx}"));
     let dumps: Vec<PathBuf> = if std::env::var("ANALYSE_ONLY").is_ok_and(|v| v == "1") {
         let mut d: Vec<PathBuf> = std::fs::read_dir(&dir)
             .expect("no earlier run to analyse")
@@ -46,25 +52,19 @@ fn main() {
     } else {
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
-        let sc = sph::setup::find("colliding-flows").unwrap();
         let dtmax = format!("{}", tm / nd);
-        let text = sph::setup::scene::with_overrides(
-            sc.template,
-            &[
-                ("mach", &format!("{m:.1}")),
-                ("nx", &nx),
-                ("ny", &ny),
-                ("tmax", &tmax),
-                ("dtmax", &dtmax),
-            ],
-        );
-        std::fs::write(dir.join("c.setup"), text).unwrap();
-        sph::setup::run_setup("colliding-flows", &dir.join("c")).unwrap();
-        let s = sph::simulation::run(
-            &dir.join("c.in"),
-            &sph::simulation::RunOptions { quiet: true },
-        )
-        .unwrap();
+        let over = [
+            ("mach", format!("{m:.1}")),
+            ("nx", nx.clone()),
+            ("ny", ny.clone()),
+            ("tmax", tmax.clone()),
+            ("dtmax", dtmax),
+            ("jitter", jitter.clone()),
+        ];
+        let over: Vec<(&str, &str)> = over.iter().map(|(k, v)| (*k, v.as_str())).collect();
+        let f = sph::setup::setup_with_overrides("colliding-flows", &dir.join("c"), &over).unwrap();
+        let opts = sph::simulation::RunOptions { quiet: true };
+        let s = sph::simulation::run(&f.infile, &opts).unwrap();
         println!("Mach {m}: {} steps, {:.1} s wall", s.steps, s.wall);
         s.dumps
     };
@@ -93,7 +93,7 @@ fn main() {
             geo.push((planes, l.geometric_rho));
         }
     }
-    let name = format!("colliding_layer_M{mach}");
+    let name = format!("colliding_layer_{tag}");
     std::fs::write(out.join(format!("{name}.csv")), csv).unwrap();
     let x1 = med.last().map_or(1.0, |p| p.0);
     let x0 = med.first().map_or(1.0, |p| p.0);

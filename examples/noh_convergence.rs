@@ -30,21 +30,11 @@ fn main() {
             let dir = out.join(format!("noh_{form}_N{n}"));
             let _ = std::fs::remove_dir_all(&dir);
             std::fs::create_dir_all(&dir).unwrap();
-            let sc = sph::setup::find("noh").unwrap();
-            let text = sph::setup::scene::with_overrides(
-                sc.template,
-                &[
-                    ("n_particles", n.as_str()),
-                    ("viscosity", &format!("\"{form}\"")),
-                ],
-            );
-            std::fs::write(dir.join("n.setup"), text).unwrap();
-            sph::setup::run_setup("noh", &dir.join("n")).unwrap();
-            let s = sph::simulation::run(
-                &dir.join("n.in"),
-                &sph::simulation::RunOptions { quiet: true },
-            )
-            .unwrap();
+            let viscosity = format!("\"{form}\"");
+            let over = [("n_particles", n.as_str()), ("viscosity", &viscosity)];
+            let f = sph::setup::setup_with_overrides("noh", &dir.join("n"), &over).unwrap();
+            let opts = sph::simulation::RunOptions { quiet: true };
+            let s = sph::simulation::run(&f.infile, &opts).unwrap();
             let st = sph::io::snapshot::read_state(s.dumps.last().unwrap()).unwrap();
             let e = sph::exact::noh::errors(&st);
             println!(

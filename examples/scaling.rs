@@ -14,11 +14,9 @@ const STEPS: i64 = 3;
 fn run(dir: &Path, n: usize, nmax: i64) -> (f64, usize) {
     let _ = std::fs::remove_dir_all(dir);
     std::fs::create_dir_all(dir).unwrap();
-    let sc = sph::setup::find("r2sphere").unwrap();
     let nstr = n.to_string();
-    let text = sph::setup::scene::with_overrides(sc.template, &[("n_particles", &nstr)]);
-    std::fs::write(dir.join("s.setup"), text).unwrap();
-    let f = sph::setup::run_setup("r2sphere", &dir.join("s")).unwrap();
+    let f = sph::setup::setup_with_overrides("r2sphere", &dir.join("s"), &[("n_particles", &nstr)])
+        .unwrap();
     let inp = std::fs::read_to_string(&f.infile).unwrap();
     let inp = inp.replace("nmax =          -1", &format!("nmax = {nmax:>11}"));
     std::fs::write(&f.infile, inp).unwrap();

@@ -29,11 +29,22 @@ pub fn build(sp: &SceneParams) -> Result<SetupOut> {
     let ny = sp.int_in("ny", 2, 1024)? as usize;
     let rho0 = sp.positive("rho0")?;
     let mach = sp.positive("mach")?;
+    let jitter = sp.real_in("jitter", 0.0, 0.5)?;
     let dx = 1.0 / nx as f64;
     let ny = ny + ny % 2;
     let (ly, lz) = (ny as f64 * dy_of(dx), ny as f64 * dz_of(dx));
     let min = V3::new(-0.5, -0.5 * ly, -0.5 * lz);
-    let pts = close_packed(min, nx, ny, ny, dx);
+    let mut pts = close_packed(min, nx, ny, ny, dx);
+    // optional random displacements (a fraction of dx, each axis) so that the streams'
+    // particles are not lined up in columns along the flow
+    if jitter > 0.0 {
+        let mut r = super::sphere::XorShift(0x9E37_79B9_7F4A_7C15);
+        for x in &mut pts {
+            for k in 0..3 {
+                x[k] += jitter * dx * (2.0 * r.next_f64() - 1.0);
+            }
+        }
+    }
     let m = rho0 * ly * lz / pts.len() as f64 / close_packed_density_bias::<Cubic>(HFACT);
     let h = HFACT * (m / rho0).cbrt();
     let cs = 1.0;

@@ -113,6 +113,21 @@ pub struct SetupFiles {
     pub report: Vec<String>,
 }
 
+/// Write `<prefix>.setup` as the scene's defaults with `overrides` (key, value as written in
+/// the .setup: strings quoted) substituted, then run the setup on it — for studies and tests
+/// that vary a scene's keys.
+pub fn setup_with_overrides(
+    scene_name: &str,
+    prefix: &Path,
+    overrides: &[(&str, &str)],
+) -> Result<SetupFiles> {
+    let scene = find(scene_name)?;
+    let path = with_ext(prefix, "setup");
+    let text = scene::with_overrides(scene.template, overrides);
+    std::fs::write(&path, text).map_err(|e| Error::io(&path, e))?;
+    run_setup(scene_name, prefix)
+}
+
 /// Run a scene: read `<prefix>.setup` if it exists (else the defaults), build the particles,
 /// write the three files. The `.in` is written only when absent, as phantomsetup does.
 pub fn run_setup(scene_name: &str, prefix: &Path) -> Result<SetupFiles> {

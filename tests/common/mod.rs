@@ -31,12 +31,9 @@ pub fn scratch(name: &str) -> PathBuf {
 
 /// Write a scene's .setup with some keys changed, run `sph setup`, return the .in path.
 pub fn setup_scene(dir: &Path, scene: &str, prefix: &str, overrides: &[(&str, &str)]) -> PathBuf {
-    let sc = sph::setup::find(scene).unwrap();
-    let text = sph::setup::scene::with_overrides(sc.template, overrides);
-    let pre = dir.join(prefix);
-    std::fs::write(dir.join(format!("{prefix}.setup")), text).unwrap();
-    sph::setup::run_setup(scene, &pre).unwrap();
-    dir.join(format!("{prefix}.in"))
+    sph::setup::setup_with_overrides(scene, &dir.join(prefix), overrides)
+        .unwrap()
+        .infile
 }
 
 pub fn quiet() -> sph::simulation::RunOptions {
