@@ -139,8 +139,5 @@ fn selfgravity_key_overrides_the_dump() {
 #[test]
 fn gravity_runs_identical_with_one_and_two_threads() {
     let over = [("n_particles", "2000"), ("tmax", "0.05"), ("dtmax", "0.05")];
-    let (d1, ev1) = common::run_on_threads(1, "evrard", "g", &over);
-    let (d2, ev2) = common::run_on_threads(2, "evrard", "g", &over);
-    assert!(d1 == d2, "gravity dumps differ between 1 and 2 threads");
-    assert_eq!(ev1, ev2, "gravity .ev files differ between 1 and 2 threads");
+    common::assert_thread_independent("evrard", "g", &over);
 }

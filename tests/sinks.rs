@@ -25,10 +25,7 @@ fn small_r2sphere_forms_a_growing_sink_on_any_thread_count() {
         ("tmax_tff", "0.05"),
         ("dtmax_tff", "0.025"),
     ];
-    let (d2, ev2) = common::run_on_threads(2, "r2sphere", "cl", &over);
-    let (d1, ev1) = common::run_on_threads(1, "r2sphere", "cl", &over);
-    assert_eq!(ev1, ev2, ".ev differs between 1 and 2 threads");
-    assert!(d1 == d2, "final dump differs between 1 and 2 threads");
+    common::assert_thread_independent("r2sphere", "cl", &over);
 
     let dir =
         std::env::temp_dir().join(format!("sph-test-r2sphere-threads2-{}", std::process::id()));

@@ -42,8 +42,5 @@ fn results_identical_with_one_and_two_threads() {
         ("tmax", "0.05"),
         ("dtmax", "0.05"),
     ];
-    let (d1, ev1) = common::run_on_threads(1, "sod", "t", &over);
-    let (d2, ev2) = common::run_on_threads(2, "sod", "t", &over);
-    assert!(d1 == d2, "dumps differ between 1 and 2 threads");
-    assert_eq!(ev1, ev2, ".ev files differ between 1 and 2 threads");
+    common::assert_thread_independent("sod", "t", &over);
 }

@@ -314,13 +314,6 @@ fn colliding_flows_mach_100_stay_apart() {
 /// dumps and `.ev` of a short Noh run are identical on 1 and 2 threads.
 #[test]
 fn noh_reconstructed_viscosity_identical_on_one_and_two_threads() {
-    let over = [
-        ("n_particles", "3000"),
-        ("tmax", "0.2"),
-        ("dtmax", "0.2"),
-    ];
-    let (d1, ev1) = common::run_on_threads(1, "noh", "t", &over);
-    let (d2, ev2) = common::run_on_threads(2, "noh", "t", &over);
-    assert!(d1 == d2, "dumps differ between 1 and 2 threads");
-    assert_eq!(ev1, ev2, ".ev files differ between 1 and 2 threads");
+    let over = [("n_particles", "3000"), ("tmax", "0.2"), ("dtmax", "0.2")];
+    common::assert_thread_independent("noh", "t", &over);
 }

@@ -40,6 +40,18 @@ pub fn quiet() -> sph::simulation::RunOptions {
     sph::simulation::RunOptions { quiet: true }
 }
 
+/// Run a scene on 1 and on 2 threads and assert that the last dumps and the `.ev` files are
+/// identical (the fixed-order sums).
+pub fn assert_thread_independent(scene: &str, prefix: &str, overrides: &[(&str, &str)]) {
+    let (d1, ev1) = run_on_threads(1, scene, prefix, overrides);
+    let (d2, ev2) = run_on_threads(2, scene, prefix, overrides);
+    assert!(d1 == d2, "{scene}: dumps differ between 1 and 2 threads");
+    assert_eq!(
+        ev1, ev2,
+        "{scene}: .ev files differ between 1 and 2 threads"
+    );
+}
+
 /// Set up a scene and run it on a pool of `threads` threads; returns the last dump (file id
 /// cleared: it holds the wall-clock date) and the `.ev` text, for thread-independence checks.
 pub fn run_on_threads(
