@@ -5,7 +5,7 @@
 //! examples/output/noh_convergence.csv and .png (errors against wall time). By hand, not in CI
 //! (minutes):
 //!
-//!     cargo run --release --example noh_convergence -- 8000 30000 100000
+//!     cargo run --release --example noh_convergence -- 8000 30000 100000 250000
 
 use sph::plot::{PALETTE, Series, loglog};
 use std::path::Path;
