@@ -8,6 +8,21 @@ use sph::particles::{IGAS, Particles, V3};
 use sph::setup::sphere::XorShift;
 use sph::tree::{Tree, candidates};
 
+/// Reorder `p` along a new tree and solve h–ρ (cubic kernel, h_fact 1.2) at tolerance `tolh`,
+/// with the velocity gradient when `gradv`.
+fn solve_density(p: &mut Particles, dom: &Domain, tolh: f64, gradv: bool) -> DensityOut {
+    let (mut tree, order) = Tree::build(&p.pos);
+    p.permute(&order);
+    tree.refit(&p.pos, &p.h);
+    let mut out = DensityOut {
+        want_gradv: gradv,
+        ..Default::default()
+    };
+    let cubic = sph::kernel::KernelKind::Cubic;
+    density(p, &tree, dom, cubic, 1.2, tolh, false, &mut out).unwrap();
+    out
+}
+
 fn check(pos: Vec<V3>, dom: Domain, radius: f64) {
     let (tree, order) = Tree::build(&pos);
     let pos: Vec<V3> = order.iter().map(|&k| pos[k as usize]).collect();
@@ -97,21 +112,7 @@ fn h_rho_converges_on_a_lattice() {
         max: V3::new(1.0, 1.0, 1.0),
         periodic: [true; 3],
     };
-    let (mut tree, order) = Tree::build(&p.pos);
-    p.permute(&order);
-    tree.refit(&p.pos, &p.h);
-    let mut out = DensityOut::default();
-    density(
-        &p,
-        &tree,
-        &dom,
-        sph::kernel::KernelKind::Cubic,
-        1.2,
-        1e-4,
-        false,
-        &mut out,
-    )
-    .unwrap();
+    let out = solve_density(&mut p, &dom, 1e-4, false);
     for i in 0..p.len() {
         assert!((out.rho[i] - 1.0).abs() < 1e-3, "rho = {}", out.rho[i]);
         assert!((out.h[i] - 1.2 * dx).abs() / (1.2 * dx) < 1e-3);
@@ -138,25 +139,7 @@ fn velocity_gradient_exact_for_a_linear_field() {
         let v = V3::from_fn(|i, _| (0..3).map(|j| a[i][j] * x[j]).sum());
         p.push(x, v, 0.06, IGAS);
     }
-    let dom = Domain::open();
-    let (mut tree, order) = Tree::build(&p.pos);
-    p.permute(&order);
-    tree.refit(&p.pos, &p.h);
-    let mut out = DensityOut {
-        want_gradv: true,
-        ..Default::default()
-    };
-    density(
-        &p,
-        &tree,
-        &dom,
-        sph::kernel::KernelKind::Cubic,
-        1.2,
-        1e-6,
-        false,
-        &mut out,
-    )
-    .unwrap();
+    let out = solve_density(&mut p, &Domain::open(), 1e-6, true);
     let want = [
         a[0][0],
         a[1][1],

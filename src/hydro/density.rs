@@ -59,8 +59,9 @@ impl DensityOut {
         self.curlv.resize(n, V3::zeros());
         self.nneigh.resize(n, 0);
     }
-    fn resize_zeta(&mut self, n: usize, on: bool) {
-        if on {
+    /// The arrays only some runs fill: ζ with self-gravity, the velocity gradient when asked.
+    fn resize_optional(&mut self, n: usize, gravity: bool) {
+        if gravity {
             self.zeta.resize(n, 0.0);
         } else {
             self.zeta.clear();
@@ -395,7 +396,7 @@ fn density_k<K: Kernel>(
 ) -> Result<()> {
     let n = p.len();
     out.resize(n);
-    out.resize_zeta(n, grav);
+    out.resize_optional(n, grav);
     let oh = DisjointSlice::new(&mut out.h);
     let orho = DisjointSlice::new(&mut out.rho);
     let oom = DisjointSlice::new(&mut out.omega);
