@@ -3,7 +3,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use sph::boundary::Domain;
-use sph::hydro::density::{DensityOut, density};
+use sph::hydro::density::{DensityIn, DensityOut, density};
 use sph::hydro::force::{ForceIn, ForceOpts, ForceOut, force};
 use sph::kernel::KernelKind;
 use sph::particles::{IGAS, Particles, V3};
@@ -64,11 +64,11 @@ fn benches(c: &mut Criterion) {
         })
     });
     let mut d = DensityOut::default();
-    density(&p, &tree, &dom, KernelKind::Cubic, 1.2, 1e-4, false, &mut d).unwrap();
+    density(&p, &tree, &dom, &DensityIn::plain(1.2, 1e-4), &mut d).unwrap();
     p.h.copy_from_slice(&d.h);
     tree.refit(&p.pos, &p.h);
     g.bench_function("density", |b| {
-        b.iter(|| density(&p, &tree, &dom, KernelKind::Cubic, 1.2, 1e-4, false, &mut d).unwrap())
+        b.iter(|| density(&p, &tree, &dom, &DensityIn::plain(1.2, 1e-4), &mut d).unwrap())
     });
     let pressure: Vec<f64> = (0..n).map(|i| 2.0 / 3.0 * d.rho[i] * p.u[i]).collect();
     let cs: Vec<f64> = (0..n).map(|i| (10.0 / 9.0 * p.u[i]).sqrt()).collect();

@@ -14,7 +14,7 @@ fn main() {
     let ph = Physics::decide(&st, &prm).unwrap();
     let mut eng = Engine::default();
     eng.rebuild(&mut st);
-    eng.derivs(&mut st, &prm, &ph, 0.0).unwrap();
+    eng.initial_derivs(&mut st, &prm, &ph).unwrap();
     let e0 = sph::energies::totals(&st).etot;
     for k in 0..n {
         let (dt, i, why) = eng.timestep(&st, &prm);
@@ -37,7 +37,7 @@ fn main() {
         let mut st2 = st.clone();
         let mut e2 = Engine::default();
         e2.rebuild(&mut st2);
-        e2.derivs(&mut st2, &prm, &ph, 0.0).unwrap();
+        e2.initial_derivs(&mut st2, &prm, &ph).unwrap();
         let pp = &st2.parts;
         let d = &st2.derived;
         let mut sva = 0.0;

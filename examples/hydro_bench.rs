@@ -5,10 +5,13 @@
 //! The force pass reads the density pass's ρ, Ω, ζ with an isothermal c_s = 1, P = ρ.
 //! With RECON=1 in the environment both passes do the viscosity's velocity reconstruction
 //! (`av_reconstruct`): the gradient in the density pass, the reconstructed jump in the force.
-use sph::hydro::density::{DensityOut, density};
+//! The density pass computes the viscosity switch's source, as in a run, unless NOSWITCH=1
+//! (with a made-up acceleration field a = −x, so that ∇·a has work to do).
+use sph::hydro::density::{DensityIn, DensityOut, SwitchIn, density};
 use sph::hydro::force::{ForceIn, ForceOpts, ForceOut, force};
 use sph::io::snapshot::read_state;
 use sph::kernel::KernelKind;
+use sph::particles::V3;
 use sph::tree::Tree;
 use std::time::Instant;
 
@@ -21,15 +24,25 @@ fn main() {
     st.parts.permute(&order);
     tree.refit(&st.parts.pos, &st.parts.h);
     let (kernel, hfact, tolh) = (KernelKind::Cubic, 1.2, 1e-4);
-    let run_density = |st: &sph::state::State, tree: &Tree, out: &mut DensityOut| {
-        density(&st.parts, tree, &st.domain, kernel, hfact, tolh, true, out).unwrap()
-    };
     let recon = std::env::var("RECON").is_ok_and(|v| v == "1");
-    // converge h once, so that every timed pass does the work of a step
-    let mut d = DensityOut {
-        want_gradv: recon,
-        ..Default::default()
+    let switch = !std::env::var("NOSWITCH").is_ok_and(|v| v == "1");
+    let acc: Vec<V3> = st.parts.pos.iter().map(|x| -x).collect();
+    let run_density = |st: &sph::state::State, tree: &Tree, out: &mut DensityOut| {
+        let din = DensityIn {
+            kernel,
+            hfact,
+            tolh,
+            gravity: true,
+            gradv: recon,
+            switch: switch.then_some(SwitchIn {
+                acc: &acc,
+                ext: &[],
+            }),
+        };
+        density(&st.parts, tree, &st.domain, &din, out).unwrap()
     };
+    // converge h once, so that every timed pass does the work of a step
+    let mut d = DensityOut::default();
     run_density(&st, &tree, &mut d);
     st.parts.h.copy_from_slice(&d.h);
     tree.refit(&st.parts.pos, &st.parts.h);
@@ -67,10 +80,7 @@ fn main() {
             .num_threads(nt)
             .build()
             .unwrap();
-        let mut d2 = DensityOut {
-            want_gradv: recon,
-            ..Default::default()
-        };
+        let mut d2 = DensityOut::default();
         let td = best(&mut || pool.install(|| run_density(&st, &tree, &mut d2)));
         let mut fo = ForceOut::default();
         let tf =

@@ -15,10 +15,14 @@ pub struct Params {
     /// Stop when the densest particle reaches this density [g cm⁻³] (0 = never).
     pub rhofinal_cgs: f64,
     pub nout: i64,
-    /// Wall-time limit [s] (0 = none).
+    /// Stop after this many full dumps in one run (≤ 0 = no limit).
+    pub nmaxdumps: i64,
+    /// Wall-time limit [s] (0 = none): the run stops at the last full dump that fits.
     pub twallmax: f64,
     pub nfulldump: i64,
     pub iverbose: i64,
+    /// Most wall time between two dumps [s] (0 = no limit): a longer stretch ends with a
+    /// restart dump.
     pub dtwallmax: f64,
     pub c_cour: f64,
     pub c_force: f64,
@@ -29,6 +33,9 @@ pub struct Params {
     pub alpha: f64,
     pub alphamax: f64,
     pub beta: f64,
+    /// Decay constant of the switch's α (τ = h / (avdecayconst c_s)); Phantom's fixed 0.1,
+    /// read from older Phantom `.in` files.
+    pub avdecayconst: f64,
     pub alphau: f64,
     pub ieos: i64,
     pub mu: f64,
@@ -104,6 +111,7 @@ impl Default for Params {
             nmax: -1,
             rhofinal_cgs: 0.0,
             nout: -1,
+            nmaxdumps: -1,
             twallmax: 0.0,
             nfulldump: 10,
             iverbose: 0,
@@ -117,6 +125,7 @@ impl Default for Params {
             alpha: 0.0,
             alphamax: 1.0,
             beta: 2.0,
+            avdecayconst: crate::hydro::switch::AVDECAY,
             alphau: 1.0,
             ieos: 2,
             mu: 2.381,
@@ -163,27 +172,29 @@ pub struct InLayout {
     pub sinks_section: bool,
 }
 
-/// Keys Phantom knows and `sph` accepts without acting on them, with the value at which they
-/// are harmless; any other value is refused rather than silently ignored.
-const ACCEPTED_INERT: &[&str] = &[
-    "tolv",
-    "dtwallmax",
-    "track_lum",
-    "gw",
-    "calc_erot",
-    "isink_potential",
-    "r_merge_uncond",
-    "r_merge_cond",
-    "shearparam",
-    "bulkvisc",
-    "avdecayconst",
-    "nmaxdumps",
-    "dtmax_dratio",
-    "dtmax_max",
-    "dtmax_min",
-    "C_cool",
-    "Tfloor",
-];
+/// Keys Phantom knows that `sph` reads but need not act on at the value given: each with the
+/// test of its value (Err: what it would need that sph does not do). A key that would change
+/// the run is refused with the line it is on, never silently ignored.
+fn inert_key(key: &str, v: &str) -> Option<std::result::Result<(), String>> {
+    let at_most = |lim: f64| infile::real(v).is_some_and(|x| x <= lim);
+    let unsupported = |what: &str, harmless: &str| {
+        Err(format!(
+            "'{key}' = {v}: {what} is not supported by sph (only {harmless})"
+        ))
+    };
+    Some(match key {
+        // physical viscosity's parameters: irealvisc = 0 is enforced, which makes them inert
+        // cooling's: icooling = 0 is enforced
+        "C_cool" => Ok(()),
+        // dynamic dtmax's bounds, inert while dtmax_dratio = 0
+        "dtmax_max" | "dtmax_min" => Ok(()),
+        "dtmax_dratio" if at_most(0.0) => Ok(()),
+        "dtmax_dratio" => unsupported("changing dtmax with the density", "0"),
+        "Tfloor" if at_most(0.0) => Ok(()),
+        "Tfloor" => unsupported("a temperature floor", "0"),
+        _ => return None,
+    })
+}
 
 impl Params {
     /// Set one key from its text value. `Ok(false)` means the key is unknown.
@@ -220,6 +231,7 @@ impl Params {
             "alpha" => self.alpha = real(v)?,
             "alphamax" => self.alphamax = real(v)?,
             "beta" => self.beta = real(v)?,
+            "avdecayconst" => self.avdecayconst = real(v)?,
             "alphau" => self.alphau = real(v)?,
             "ieos" => self.ieos = int(v)?,
             "mu" => self.mu = real(v)?,
@@ -236,25 +248,26 @@ impl Params {
             "ipdv_heating" => self.ipdv_heating = int(v)?,
             "ishock_heating" => self.ishock_heating = int(v)?,
             "icooling" => self.icooling = int(v)?,
-            "isink_potential" => self.isink_potential = int(v)?,
             "icreate_sinks" => self.icreate_sinks = int(v)?,
+            "isink_potential" => self.isink_potential = int(v)?,
+            "r_merge_uncond" => self.r_merge_uncond = real(v)?,
+            "r_merge_cond" => self.r_merge_cond = real(v)?,
+            "track_lum" => self.track_lum = logical(v)?,
+            "gw" => self.gw = logical(v)?,
+            "shearparam" => self.shearparam = real(v)?,
+            "bulkvisc" => self.bulkvisc = real(v)?,
+            "nmaxdumps" => self.nmaxdumps = int(v)?,
             "rho_crit_cgs" => self.rho_crit_cgs = real(v)?,
             "r_crit" => self.r_crit = real(v)?,
             "h_acc" => self.h_acc = real(v)?,
             "h_soft_sinkgas" => self.h_soft_sinkgas = real(v)?,
             "h_soft_sinksink" => self.h_soft_sinksink = real(v)?,
             "f_acc" => self.f_acc = real(v)?,
-            "r_merge_uncond" => self.r_merge_uncond = real(v)?,
-            "r_merge_cond" => self.r_merge_cond = real(v)?,
             "iexternalforce" => self.iexternalforce = int(v)?,
             "irealvisc" => self.irealvisc = int(v)?,
-            "shearparam" => self.shearparam = real(v)?,
-            "bulkvisc" => self.bulkvisc = real(v)?,
             "rkill" => self.rkill = real(v)?,
             "curlv" => self.curlv = logical(v)?,
-            "track_lum" => self.track_lum = logical(v)?,
             "calc_erot" => self.calc_erot = logical(v)?,
-            "gw" => self.gw = logical(v)?,
             "selfgravity" => self.selfgravity = Some(logical(v)?),
             "rhofinal_cgs" => self.rhofinal_cgs = real(v)?,
             "dtmin" => self.dtmin = real(v)?,
@@ -265,8 +278,10 @@ impl Params {
                 self.kernel = crate::kernel::KernelKind::parse(v)
                     .ok_or_else(|| format!("'kernel' expects cubic or quintic, found '{v}'"))?
             }
-            k if ACCEPTED_INERT.contains(&k) => {}
-            _ => return Ok(false),
+            k => match inert_key(k, v) {
+                Some(ok) => ok?,
+                None => return Ok(false),
+            },
         }
         Ok(true)
     }
@@ -327,6 +342,7 @@ impl Params {
         pos("C_cour", self.c_cour)?;
         pos("C_force", self.c_force)?;
         pos("tolh", self.tolh)?;
+        pos("avdecayconst", self.avdecayconst)?;
         for (k, x) in [
             ("dtmin", self.dtmin),
             ("tol_energy", self.tol_energy),
@@ -384,6 +400,36 @@ impl Params {
         if self.ipdv_heating != 1 || self.ishock_heating != 1 {
             return Err("'ipdv_heating' and 'ishock_heating' must be 1".into());
         }
+        for (k, v, what) in [
+            ("r_merge_uncond", self.r_merge_uncond, "merging sinks"),
+            ("r_merge_cond", self.r_merge_cond, "merging sinks"),
+            (
+                "isink_potential",
+                self.isink_potential as f64,
+                "a sink potential other than 1/r",
+            ),
+        ] {
+            if v != 0.0 {
+                return Err(format!(
+                    "'{k}' = {v}: {what} is not supported by sph (only 0)"
+                ));
+            }
+        }
+        for (k, v, what) in [
+            ("track_lum", self.track_lum, "writing du/dt to dumps"),
+            ("gw", self.gw, "gravitational-wave strain"),
+        ] {
+            if v {
+                return Err(format!(
+                    "'{k}' = T: {what} is not supported by sph (only F)"
+                ));
+            }
+        }
+        for (k, v) in [("twallmax", self.twallmax), ("dtwallmax", self.dtwallmax)] {
+            if v.is_nan() || v < 0.0 {
+                return Err(format!("'{k}' must be >= 0, found {v}"));
+            }
+        }
         if self.rkill > 0.0 {
             return Err(format!(
                 "'rkill' = {} is not supported by sph (only -1)",
@@ -428,6 +474,13 @@ impl Params {
             "maximum wall time (hhh:mm, 000:00=ignore)",
         );
         s += &int_line("nfulldump", self.nfulldump, "full dump every n dumps");
+        if self.nmaxdumps > 0 {
+            s += &int_line(
+                "nmaxdumps",
+                self.nmaxdumps,
+                "stop after n full dumps (-ve=ignore)",
+            );
+        }
         s += &int_line(
             "iverbose",
             self.iverbose,
@@ -502,6 +555,13 @@ impl Params {
             "MAXIMUM shock viscosity parameter",
         );
         s += &real_line("beta", self.beta, "non-linear shock viscosity parameter");
+        if self.avdecayconst != crate::hydro::switch::AVDECAY {
+            s += &real_line(
+                "avdecayconst",
+                self.avdecayconst,
+                "decay time constant for viscosity switches",
+            );
+        }
         if self.av_reconstruct {
             s += &logical_line(
                 "av_reconstruct",

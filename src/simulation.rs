@@ -110,7 +110,7 @@ fn start(dump_path: &Path, prm: &Params, eng: &mut Engine) -> Result<(State, Phy
     let (mut st, ph) = load(dump_path, prm)?;
     eng.forget_history();
     eng.rebuild(&mut st);
-    eng.derivs(&mut st, prm, &ph, 0.0)?;
+    eng.initial_derivs(&mut st, prm, &ph)?;
     if st.get_conserv > 0.0 {
         let t = energies::totals(&st);
         st.conserv_in = [t.mass, t.etot, t.angtot(), t.totmom()];
@@ -234,6 +234,11 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
     let mut nsteps = 0u64;
     let tstart_steps = Instant::now();
     let mut watch = crate::watch::Watch::default();
+    // for the wall-time limits: the last dump's wall clock, the wall time between the last two
+    // dumps (0 until there are two), and the full dumps of this run
+    let mut wall_last_dump = Instant::now();
+    let mut twall_per_dump = 0.0;
+    let mut full_dumps = 0i64;
     // how often each criterion set the step (reported at the end)
     let mut limits: std::collections::BTreeMap<&'static str, u64> = Default::default();
     while st.time < prm.tmax - eps {
@@ -260,14 +265,14 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
         }
         if ph.sinks && !st.sinks.is_empty() {
             // every step is a full step's worth of particle updates (global timestep)
-            let t = eng.timers.start();
+            eng.timers.start();
             sink_out.write(
                 st.time,
                 &st.sinks,
                 &st.derived.sink_acc,
                 &st.derived.sink_fss,
             )?;
-            eng.timers.stop(Pass::Output, t);
+            eng.timers.stop(Pass::Output);
         }
         nsteps += 1;
         steps_since_ev += 1;
@@ -283,16 +288,41 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
         let finished =
             st.time >= prm.tmax - eps || (prm.nmax > 0 && nsteps as i64 >= prm.nmax) || dense;
         if steps_since_ev >= 2 || at_dump || finished {
-            let t = eng.timers.start();
+            eng.timers.start();
             let totals = energies::totals(&st);
             ev.write(&energies::row(&st, &totals, dt, prm.mu, prm.calc_erot))?;
             watch.check(&st, &totals, &ph, &prm);
-            eng.timers.stop(Pass::Output, t);
+            eng.timers.stop(Pass::Output);
             steps_since_ev = 0;
         }
-        if at_dump || finished {
+        let used = wall0.elapsed().as_secs_f64();
+        // the wall-time limits: past twallmax between dumps, or longer than dtwallmax since
+        // the last dump, the state goes to a full (restart) dump now
+        let wall_over = prm.twallmax > 0.0 && used > prm.twallmax;
+        let interval_over =
+            prm.dtwallmax > 0.0 && wall_last_dump.elapsed().as_secs_f64() > prm.dtwallmax;
+        let mut stop_now = false;
+        if at_dump || finished || wall_over || interval_over {
             // full dumps by dump number, so that a restart keeps the same ones
-            let full = finished || out.next_dump % prm.nfulldump == 0;
+            let mut full =
+                finished || out.next_dump % prm.nfulldump == 0 || wall_over || interval_over;
+            stop_now = wall_over;
+            // Phantom's rule (io_control's check_for_full_dump): stop at the last full dump
+            // that fits into twallmax, judged by the wall time between the last two dumps; a
+            // small dump after which the next might not fit becomes full, and so do all after
+            if prm.twallmax > 1.0 && at_dump && !finished && twall_per_dump > 0.0 {
+                if full {
+                    stop_now |= used + prm.nfulldump as f64 * twall_per_dump > prm.twallmax;
+                } else if used + 3.0 * twall_per_dump > prm.twallmax {
+                    full = true;
+                    prm.nfulldump = 1;
+                    stop_now |= used + twall_per_dump > prm.twallmax;
+                }
+            }
+            if full {
+                full_dumps += 1;
+                stop_now |= prm.nmaxdumps > 0 && full_dumps >= prm.nmaxdumps;
+            }
             write_dump(
                 &mut st,
                 &mut prm,
@@ -302,7 +332,9 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
                 &mut summary,
                 &mut eng,
             )?;
-            if full && !finished {
+            twall_per_dump = wall_last_dump.elapsed().as_secs_f64();
+            wall_last_dump = Instant::now();
+            if full && !finished && !stop_now {
                 (st, ph, hp) = resume(&mut st, &mut prm, &out, &summary, &mut eng)?;
             }
             if at_dump {
@@ -324,9 +356,22 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
         if finished {
             break;
         }
-        if prm.twallmax > 0.0 && wall0.elapsed().as_secs_f64() > prm.twallmax {
+        if stop_now {
             if !opts.quiet {
-                println!("wall-time limit twallmax reached; stopping");
+                let why = if prm.nmaxdumps > 0 && full_dumps >= prm.nmaxdumps {
+                    format!("nmaxdumps = {} full dumps written", prm.nmaxdumps)
+                } else {
+                    format!(
+                        "wall-time limit twallmax = {:.0} s: the next dump would not fit",
+                        prm.twallmax
+                    )
+                };
+                println!(
+                    "{why}; stopping at t = {:.6e} (sph run {} continues from {})",
+                    st.time,
+                    out.in_path.display(),
+                    prm.dumpfile
+                );
             }
             break;
         }
@@ -415,7 +460,7 @@ fn write_dump(
     summary: &mut RunSummary,
     eng: &mut Engine,
 ) -> Result<()> {
-    let t = eng.timers.start();
+    eng.timers.start();
     let name = dump_name(&out.prefix, out.next_dump);
     st.idumpfile = out.next_dump;
     let path = out.dir.join(&name);
@@ -444,7 +489,7 @@ fn write_dump(
             prm.to_in_string(layout, &timestamp()).as_bytes(),
         )?;
     }
-    eng.timers.stop(Pass::Output, t);
+    eng.timers.stop(Pass::Output);
     Ok(())
 }
 

@@ -34,8 +34,10 @@ pub struct Derived {
     pub rho: Vec<f64>,
     pub omega: Vec<f64>,
     pub divv: Vec<f64>,
-    pub divv_prev: Vec<f64>,
     pub curlv: Vec<V3>,
+    /// The viscosity switch's target α_loc from the last density pass (hydro::switch); empty
+    /// when the switch is off.
+    pub alphaloc: Vec<f64>,
     pub pressure: Vec<f64>,
     pub cs: Vec<f64>,
     /// Hydrodynamic plus self-gravity acceleration (the SPH forces, as Phantom's fxyzu).
@@ -65,7 +67,7 @@ impl Derived {
         perm(&mut self.rho, order);
         perm(&mut self.omega, order);
         perm(&mut self.divv, order);
-        perm(&mut self.divv_prev, order);
+        perm(&mut self.alphaloc, order);
         perm(&mut self.curlv, order);
         perm(&mut self.pressure, order);
         perm(&mut self.cs, order);

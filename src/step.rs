@@ -6,9 +6,9 @@
 
 use crate::error::Result;
 use crate::gravity::fmm::gravity_add;
-use crate::hydro::density::{DensityOut, density};
+use crate::hydro::density::{DensityIn, DensityOut, SwitchIn, density};
 use crate::hydro::force::{ForceIn, ForceOpts, ForceOut, force};
-use crate::hydro::switch::update_alpha;
+use crate::hydro::switch::{alpha_loc, relax_alpha};
 use crate::params::Params;
 use crate::particles::V3;
 use crate::physics::Physics;
@@ -44,6 +44,14 @@ pub struct Engine {
     /// was made with (for the energy-error timestep control).
     pub last_energy_err: f64,
     pub last_dt: f64,
+    /// The velocity error of the last step's first corrector (Phantom's measure, see
+    /// [`Engine::timestep`]) and that step's dt, for the `tolv` criterion.
+    pub tolv_err: f64,
+    pub tolv_dt: f64,
+    /// Corrector iterations on `tolv` beyond the first, so far in this run.
+    pub tolv_iterations: u64,
+    /// The predicted velocities the last forces were computed with (the corrector's v*).
+    vpred: Vec<V3>,
 }
 
 /// Largest leading-order energy error allowed per step, relative to the total energy (adiabatic
@@ -71,57 +79,100 @@ impl Engine {
     pub fn forget_history(&mut self) {
         self.last_energy_err = 0.0;
         self.last_dt = 0.0;
+        self.tolv_err = 0.0;
+        self.tolv_dt = 0.0;
+    }
+
+    /// The derivatives a run starts from, as Phantom's get_derivs_initial: with the switch on,
+    /// twice — the first with zero accelerations (nothing is known of them yet), the second
+    /// with the first's, for ∇·a — and then α = max(α, α_loc).
+    pub fn initial_derivs(&mut self, st: &mut State, prm: &Params, ph: &Physics) -> Result<()> {
+        st.derived.acc.clear();
+        st.derived.ext_acc.clear();
+        self.derivs(st, prm, ph)?;
+        if ph.switch {
+            self.derivs(st, prm, ph)?;
+            let d = &st.derived;
+            for (a, &al) in st.parts.alpha.iter_mut().zip(&d.alphaloc) {
+                *a = a.max(al);
+            }
+        }
+        Ok(())
+    }
+
+    /// Before the derivatives of a step dt (Phantom's predict_sph): α of every live particle
+    /// toward the α_loc of the last density pass, and h predicted from ∇·v
+    /// (dh/dt = −(h/3ρ) dρ/dt = (h/3) ∇·v), the starting guess of the h–ρ iteration.
+    fn predict(&mut self, st: &mut State, prm: &Params, ph: &Physics, dt: f64) {
+        self.timers.start();
+        if ph.switch {
+            relax_alpha(
+                &mut st.parts,
+                &st.derived.alphaloc,
+                &st.derived.cs,
+                dt,
+                prm.avdecayconst,
+            );
+        }
+        let p = &mut st.parts;
+        let divv = &st.derived.divv;
+        if divv.len() == p.len() {
+            let itype = &p.itype;
+            p.h.par_iter_mut().enumerate().for_each(|(i, h)| {
+                if *h > 0.0 && itype[i] == crate::particles::IGAS {
+                    *h *= 1.0 + dt * divv[i] / 3.0;
+                }
+            });
+        }
+        self.timers.stop(Pass::Integrate);
     }
 
     /// Rebuild the tree and reorder the particles (and every derived array) along it.
     pub fn rebuild(&mut self, st: &mut State) {
-        let t = self.timers.start();
+        self.timers.start();
         let (tree, order) = Tree::build(&st.parts.pos);
         st.parts.permute(&order);
         st.derived.permute(&order);
         self.tree = tree;
-        self.timers.stop(Pass::Tree, t);
+        self.timers.stop(Pass::Tree);
     }
 
-    /// All derivatives at the current positions and velocities: h–ρ, EOS, switch, forces.
-    /// `dt_prev` is the step that led here (0 at start-up), for the switch's d(∇·v)/dt.
-    pub fn derivs(
-        &mut self,
-        st: &mut State,
-        prm: &Params,
-        ph: &Physics,
-        dt_prev: f64,
-    ) -> Result<()> {
+    /// All derivatives at the current positions and velocities: h–ρ, EOS, the switch's α_loc,
+    /// forces. α itself is not changed here (see [`Engine::predict`]).
+    pub fn derivs(&mut self, st: &mut State, prm: &Params, ph: &Physics) -> Result<()> {
         let n = st.parts.len();
-        let t = self.timers.start();
+        self.timers.start();
         self.tree.refit(&st.parts.pos, &st.parts.h);
-        self.timers.stop(Pass::Tree, t);
+        self.timers.stop(Pass::Tree);
 
-        let t = self.timers.start();
+        self.timers.start();
         // the density pass rewrites every entry, so it writes into the state's own arrays
-        // (lent to its output for the call) rather than into a second copy of them; the old
-        // ∇·v is kept for the switch and its stale buffer becomes the new one
+        // (lent to its output for the call) rather than into a second copy of them
         let d = &mut st.derived;
-        std::mem::swap(&mut d.divv_prev, &mut d.divv);
         let dens = &mut self.dens;
         dens.rho = std::mem::take(&mut d.rho);
         dens.omega = std::mem::take(&mut d.omega);
         dens.divv = std::mem::take(&mut d.divv);
         dens.curlv = std::mem::take(&mut d.curlv);
-        dens.want_gradv = prm.av_reconstruct;
-        let res = density(
-            &st.parts, &self.tree, &st.domain, prm.kernel, st.hfact, prm.tolh, ph.gravity, dens,
-        );
-        let d = &mut st.derived;
+        let din = DensityIn {
+            kernel: prm.kernel,
+            hfact: st.hfact,
+            tolh: prm.tolh,
+            gravity: ph.gravity,
+            gradv: prm.av_reconstruct,
+            // ∇·a of the last force pass's accelerations (Phantom's fxyzu + fext)
+            switch: ph.switch.then_some(SwitchIn {
+                acc: &d.acc,
+                ext: &d.ext_acc,
+            }),
+        };
+        let res = density(&st.parts, &self.tree, &st.domain, &din, dens);
         d.rho = std::mem::take(&mut dens.rho);
         d.omega = std::mem::take(&mut dens.omega);
         d.divv = std::mem::take(&mut dens.divv);
         d.curlv = std::mem::take(&mut dens.curlv);
         res?;
         st.parts.h.copy_from_slice(&dens.h);
-        if d.divv_prev.len() != n {
-            d.divv_prev = d.divv.clone();
-        }
         // equation of state
         let eos = &st.eos;
         let u = &st.parts.u;
@@ -136,23 +187,30 @@ impl Engine {
                 (*pr, *cs) = eos.pressure_cs(rho[i], if ph.energy { u[i] } else { 0.0 });
             });
         if ph.switch {
-            update_alpha(
-                &mut st.parts,
-                &d.divv,
-                &d.divv_prev,
-                &d.curlv,
+            alpha_loc(
+                &dens.switch_src,
+                &st.parts.h,
                 &d.cs,
-                dt_prev,
                 prm.alpha,
                 prm.alphamax,
+                &mut d.alphaloc,
             );
+        } else {
+            d.alphaloc.clear();
         }
-        self.timers.stop(Pass::Density, t);
+        self.timers.stop(Pass::Density);
         guard::check(st, Stage::Density)?;
         guard::check_periodic_support(st, prm.kernel.radkern())?;
-        let d = &mut st.derived;
+        self.forces(st, prm, ph)
+    }
 
-        let t = self.timers.start();
+    /// The forces at the current positions and velocities from the density pass's results
+    /// (hydro, self-gravity, the sinks' field): all of [`Engine::derivs`] after the EOS, and
+    /// what the corrector's iterations on `tolv` redo with new velocities (Phantom's derivs
+    /// with icall = 2).
+    fn forces(&mut self, st: &mut State, prm: &Params, ph: &Physics) -> Result<()> {
+        let d = &mut st.derived;
+        self.timers.start();
         self.tree.refit(&st.parts.pos, &st.parts.h);
         let fin = ForceIn {
             rho: &d.rho,
@@ -181,9 +239,9 @@ impl Engine {
         d.acc = std::mem::take(&mut fout.acc);
         d.dudt = std::mem::take(&mut fout.dudt);
         d.vsigmax = std::mem::take(&mut fout.vsigmax);
-        self.timers.stop(Pass::Force, t);
+        self.timers.stop(Pass::Force);
         if ph.gravity {
-            let t = self.timers.start();
+            self.timers.start();
             gravity_add(
                 &st.parts,
                 &self.tree,
@@ -203,12 +261,12 @@ impl Engine {
             d.poten.clear();
             d.poten
                 .extend((0..p.len()).map(|i| 0.5 * p.mass(i) * d.phi[i]));
-            self.timers.stop(Pass::Gravity, t);
+            self.timers.stop(Pass::Gravity);
         }
         if ph.sinks {
-            let t = self.timers.start();
+            self.timers.start();
             self.sink_forces(st, prm, g);
-            self.timers.stop(Pass::Sinks, t);
+            self.timers.stop(Pass::Sinks);
         }
         guard::check(st, Stage::Force)
     }
@@ -249,14 +307,26 @@ impl Engine {
         d.epot_ss = self.sinkfield.epot_ss;
     }
 
-    /// The next timestep: min over moving particles of the Courant and force criteria (the
-    /// force criterion on the SPH forces alone: the sinks' pull is integrated in substeps, see
-    /// [`Engine::step`])
-    /// (Price et al. 2018 eqs. 72–74). Returns (dt, particle index, which criterion).
+    /// The next timestep (Price et al. 2018 §2.3.2; Phantom's evolve): the minimum over moving
+    /// particles of the Courant condition C_cour h / v_sig,max, the force condition
+    /// C_force √(h/|a|) on the SPH forces alone (the sinks' pull is integrated in substeps,
+    /// see [`Engine::step`]) and, adiabatic, du/dt's C_cour u / |du/dt|; then the step limits
+    /// from the last step's errors: the energy error's and the velocity iterations'
+    /// (`tolv`, Phantom's dterr). With no moving gas left, the sinks' own criterion. Returns
+    /// (dt, particle index, which criterion).
     pub fn timestep(&self, st: &State, prm: &Params) -> (f64, usize, &'static str) {
         let p = &st.parts;
         let d = &st.derived;
-        (0..p.len())
+        let min = |a: (f64, usize, &'static str), b: (f64, usize, &'static str)| {
+            if b.0.total_cmp(&a.0).then(b.1.cmp(&a.1)).is_lt() {
+                b
+            } else {
+                a
+            }
+        };
+        let none = (f64::INFINITY, usize::MAX, "none");
+        // (the smallest of all criteria, the smallest of Courant and force alone)
+        let (best, dtcf) = (0..p.len())
             .into_par_iter()
             .filter(|&i| p.is_active(i))
             .map(|i| {
@@ -280,33 +350,36 @@ impl Engine {
                 } else {
                     f64::INFINITY
                 };
-                let mut best = (dtc, i, "Courant");
-                if dtf < best.0 {
-                    best = (dtf, i, "force");
-                }
-                if dtu < best.0 {
-                    best = (dtu, i, "energy");
-                }
-                best
+                let cf = min((dtc, i, "Courant"), (dtf, i, "force"));
+                (min(cf, (dtu, i, "energy")), cf)
             })
-            .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
-            .map(|best| {
-                // energy-error control: the error per step scales as dt³
-                if self.last_energy_err > ENERGY_TOL_PER_STEP && self.last_dt > 0.0 {
-                    let dte = self.last_dt * (ENERGY_TOL_PER_STEP / self.last_energy_err).cbrt();
-                    if dte < best.0 {
-                        return (dte, best.1, "energy error");
-                    }
-                }
-                best
-            })
-            .unwrap_or((f64::INFINITY, 0, "none"))
-            // no gas left to set it: the sinks' own criterion
-            .min_by_sink(if st.sinks.is_empty() || !p.is_empty() {
-                f64::INFINITY
+            .reduce(|| (none, none), |a, b| (min(a.0, b.0), min(a.1, b.1)));
+        if best.1 == usize::MAX {
+            // no moving gas left to set it: the sinks' own criterion
+            return if st.sinks.is_empty() {
+                (f64::INFINITY, 0, "none")
             } else {
-                self.ext_timestep(st, prm)
-            })
+                (self.ext_timestep(st, prm), 0, "sink")
+            };
+        }
+        let mut best = best;
+        // energy-error control: the error per step scales as dt³
+        if self.last_energy_err > ENERGY_TOL_PER_STEP && self.last_dt > 0.0 {
+            let dte = self.last_dt * (ENERGY_TOL_PER_STEP / self.last_energy_err).cbrt();
+            best = min(best, (dte, best.1, "energy error"));
+        }
+        // Phantom's dterr (step_leapfrog's check_velocity_error): the velocity error of the
+        // last corrector, err = max|v − v*|² / √⟨v²⟩, against tolv, scaled by (dt/dt_cf)² when
+        // Courant and force would allow more than the step taken; the error goes as dt²
+        if self.tolv_err > f64::EPSILON && self.tolv_dt > 0.0 {
+            let mut errtol = prm.tolv;
+            if dtcf.0 > self.tolv_dt && dtcf.0.is_finite() {
+                errtol *= (self.tolv_dt / dtcf.0).powi(2);
+            }
+            let dterr = self.tolv_dt * (errtol / self.tolv_err).sqrt();
+            best = min(best, (dterr, best.1, "tolv"));
+        }
+        best
     }
 
     /// The substep for the sinks' pull: C_force / √(max G M / r³) over gas and sink pairs
@@ -328,7 +401,7 @@ impl Engine {
             return self.step_with_sinks(st, prm, ph, dt);
         }
         self.rebuild(st);
-        let t = self.timers.start();
+        self.timers.start();
         let ma2_old = if ph.energy { sum_ma2(st) } else { 0.0 };
         let hdt = 0.5 * dt;
         let n = st.parts.len();
@@ -368,25 +441,76 @@ impl Engine {
                 });
         }
         st.time += dt;
-        self.timers.stop(Pass::Integrate, t);
+        self.timers.stop(Pass::Integrate);
         // no tree is built over positions that are not numbers
         guard::check(st, Stage::Integrate)?;
-        self.derivs(st, prm, ph, dt)?;
+        self.predict(st, prm, ph, dt);
+        self.derivs(st, prm, ph)?;
         // correct with the new accelerations
-        let t = self.timers.start();
-        self.closing_kick(st, ph, &active, hdt);
+        self.timers.start();
+        self.corrector(st, prm, ph, &active, dt)?;
         if ph.energy {
             let e = crate::energies::totals(st);
             let scale = (e.ekin + e.etherm + e.epot.abs()).max(1e-300);
             self.last_energy_err = 0.125 * dt * dt * (sum_ma2(st) - ma2_old).abs() / scale;
             self.last_dt = dt;
         }
-        self.timers.stop(Pass::Integrate, t);
+        self.timers.stop(Pass::Integrate);
         guard::check(st, Stage::Integrate)
     }
 }
 
+/// Phantom's maxits: corrector iterations before a run is stopped as not converging.
+const MAX_TOLV_ITERATIONS: usize = 30;
+
 impl Engine {
+    /// Phantom's leapfrog corrector (step_leapfrog): the closing ½ kick; then, while the new
+    /// velocities differ from the predicted v* the forces were computed with by more than
+    /// `tolv` (err = max|v − v*|² / √⟨v²⟩, Phantom's measure; viscosity is velocity-dependent),
+    /// the forces again with the new velocities as v* (no density pass: Phantom's derivs with
+    /// icall = 2) and the kick again, at most [`MAX_TOLV_ITERATIONS`] times. `tolv` ≥ 100
+    /// turns the check off, as in Phantom. The first error sets the `tolv` step limit.
+    fn corrector(
+        &mut self,
+        st: &mut State,
+        prm: &Params,
+        ph: &Physics,
+        active: &[bool],
+        dt: f64,
+    ) -> Result<()> {
+        let hdt = 0.5 * dt;
+        let check = prm.tolv < 1e2;
+        if check {
+            self.vpred.clone_from(&st.parts.vel);
+        }
+        self.closing_kick(st, ph, active, hdt);
+        if !check {
+            return Ok(());
+        }
+        for its in 1..=MAX_TOLV_ITERATIONS {
+            let err = velocity_error(&st.parts.vel, &self.vpred, active);
+            if its == 1 {
+                (self.tolv_err, self.tolv_dt) = (err, dt);
+            }
+            if err < prm.tolv {
+                return Ok(());
+            }
+            if its == MAX_TOLV_ITERATIONS {
+                break;
+            }
+            self.vpred.clone_from(&st.parts.vel);
+            self.forces(st, prm, ph)?;
+            self.closing_kick(st, ph, active, hdt);
+            self.tolv_iterations += 1;
+        }
+        Err(crate::error::Error::Run(format!(
+            "velocity iterations not converged: error {:.3e} above tolv = {} after {MAX_TOLV_ITERATIONS} iterations at t = {:.6e}",
+            velocity_error(&st.parts.vel, &self.vpred, active),
+            prm.tolv,
+            st.time
+        )))
+    }
+
     /// The closing ½ kick of KDK: v = v½ + a hdt (and u likewise) for the moving particles,
     /// from the new SPH accelerations.
     fn closing_kick(&self, st: &mut State, ph: &Physics, active: &[bool], hdt: f64) {
@@ -445,14 +569,22 @@ impl Engine {
     }
 }
 
-trait MinBySink {
-    fn min_by_sink(self, dts: f64) -> Self;
-}
-
-impl MinBySink for (f64, usize, &'static str) {
-    /// The sink criterion, when it is the smaller (index 0: it is not a gas particle's).
-    fn min_by_sink(self, dts: f64) -> Self {
-        if dts < self.0 { (dts, 0, "sink") } else { self }
+/// Phantom's velocity error of a corrector: max over moving particles of |v − v*|², over the
+/// root mean square of |v| (0 when nothing moves); fixed-order sums.
+fn velocity_error(v: &[V3], vpred: &[V3], active: &[bool]) -> f64 {
+    let n = v.len();
+    let errmax = (0..n)
+        .into_par_iter()
+        .filter(|&i| active[i])
+        .map(|i| (v[i] - vpred[i]).norm_squared())
+        .reduce(|| 0.0, f64::max);
+    let np = active.iter().filter(|&&a| a).count();
+    let v2 = crate::parallel::det_sum(n, |i| if active[i] { v[i].norm_squared() } else { 0.0 });
+    let v2mean = if np > 0 { v2 / np as f64 } else { 0.0 };
+    if v2mean > f64::MIN_POSITIVE {
+        errmax / v2mean.sqrt()
+    } else {
+        0.0
     }
 }
 

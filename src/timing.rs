@@ -23,17 +23,39 @@ pub const PASSES: [(Pass, &str); 7] = [
     (Pass::Output, "output"),
 ];
 
+/// Exclusive wall time per pass: a pass timed inside another (the derivatives inside a step,
+/// accretion inside the integration) pauses the outer one, so every second is counted once
+/// and the shares add up to the wall time of what was timed.
 #[derive(Clone, Debug, Default)]
 pub struct Timers {
     secs: [f64; 7],
+    /// The open timings, innermost last: seconds already counted to each, and since when it
+    /// has been running.
+    open: Vec<(f64, Option<Instant>)>,
 }
 
 impl Timers {
-    pub fn start(&self) -> Instant {
-        Instant::now()
+    /// Start timing a stretch of work; the pass it counts to is named at [`Timers::stop`].
+    pub fn start(&mut self) {
+        let now = Instant::now();
+        if let Some((acc, since)) = self.open.last_mut()
+            && let Some(t) = since.take()
+        {
+            *acc += now.duration_since(t).as_secs_f64();
+        }
+        self.open.push((0.0, Some(now)));
     }
-    pub fn stop(&mut self, p: Pass, t: Instant) {
-        self.secs[p as usize] += t.elapsed().as_secs_f64();
+    /// End the innermost open timing and count its own seconds (not those of timings nested
+    /// in it) to pass `p`; the enclosing one runs on.
+    pub fn stop(&mut self, p: Pass) {
+        let now = Instant::now();
+        if let Some((acc, since)) = self.open.pop() {
+            let run = since.map_or(0.0, |t| now.duration_since(t).as_secs_f64());
+            self.secs[p as usize] += acc + run;
+        }
+        if let Some((_, since)) = self.open.last_mut() {
+            *since = Some(now);
+        }
     }
     pub fn get(&self, p: Pass) -> f64 {
         self.secs[p as usize]
@@ -56,5 +78,29 @@ impl Timers {
         );
         s += &format!("{:<12} {total:>9.3}  100.0%", "total");
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::Duration;
+
+    #[test]
+    fn nested_timings_are_counted_once() {
+        let mut t = Timers::default();
+        let wall = Instant::now();
+        t.start();
+        std::thread::sleep(Duration::from_millis(30));
+        t.start();
+        std::thread::sleep(Duration::from_millis(60));
+        t.stop(Pass::Density);
+        std::thread::sleep(Duration::from_millis(30));
+        t.stop(Pass::Integrate);
+        let wall = wall.elapsed().as_secs_f64();
+        let (d, i) = (t.get(Pass::Density), t.get(Pass::Integrate));
+        assert!((0.06..0.085).contains(&d), "inner {d}");
+        assert!((0.06..0.085).contains(&i), "outer without the inner {i}");
+        assert!(d + i <= wall + 1e-9, "{d} + {i} > {wall}");
     }
 }

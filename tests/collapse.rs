@@ -45,7 +45,7 @@ fn cold_uniform_sphere_collapses_at_the_free_fall_time() {
     let ph = Physics::decide(&st, &prm).unwrap();
     let mut eng = Engine::default();
     eng.rebuild(&mut st);
-    eng.derivs(&mut st, &prm, &ph, 0.0).unwrap();
+    eng.initial_derivs(&mut st, &prm, &ph).unwrap();
     let tff = (3.0 * std::f64::consts::PI / (32.0 * rho0)).sqrt();
     let r0 = lagrangian_radius(&st, 0.5);
     // a shell's radius falls to 10% of its start at t = (β + sinβ cosβ)(2/π) t_ff, cos²β = 0.1
@@ -140,4 +140,78 @@ fn selfgravity_key_overrides_the_dump() {
 fn gravity_runs_identical_with_one_and_two_threads() {
     let over = [("n_particles", "2000"), ("tmax", "0.05"), ("dtmax", "0.05")];
     common::assert_thread_independent("evrard", "g", &over);
+}
+
+/// A particle's `poten` is its own (review item 1): after some particles are accreted and the
+/// tree reorders the rest, the accreted ones hold 0 — not the softening correction that another
+/// particle left at their index in the force pass's output — and every live particle's
+/// potential is unchanged by the reordering.
+#[test]
+fn accreted_particles_hold_no_other_particles_potential() {
+    let pts = lattice_ball(2000);
+    let mut p = Particles::default();
+    p.massoftype[0] = 1.0 / pts.len() as f64;
+    let rho0 = 3.0 / (4.0 * std::f64::consts::PI);
+    let h = 1.2 * (p.massoftype[0] / rho0).cbrt();
+    for x in &pts {
+        p.push(*x, V3::zeros(), h, IGAS);
+    }
+    let mut st = State::new(
+        p,
+        Domain::open(),
+        Units::with_g_one(1.0, 1.0),
+        Eos::Isothermal { cs2: 1e-3 },
+        1.2,
+    );
+    st.gravity = true;
+    let prm = Params {
+        ieos: 1,
+        ..Params::default()
+    };
+    let ph = Physics::decide(&st, &prm).unwrap();
+    let mut eng = Engine::default();
+    eng.rebuild(&mut st);
+    eng.initial_derivs(&mut st, &prm, &ph).unwrap();
+    // accrete every seventh particle (by original index), then move everything so that the
+    // rebuilt tree orders the particles differently
+    for i in 0..st.parts.len() {
+        if st.parts.iorig[i] % 7 == 0 {
+            st.parts.h[i] = -st.parts.h[i].abs();
+        }
+    }
+    for x in st.parts.pos.iter_mut() {
+        *x = V3::new(x[1], x[2], x[0]) * 0.999;
+    }
+    eng.rebuild(&mut st);
+    eng.derivs(&mut st, &prm, &ph).unwrap();
+    let d = &st.derived;
+    let mut live_before = vec![0.0; st.parts.len()];
+    let mut accreted = 0;
+    for i in 0..st.parts.len() {
+        if st.parts.h[i] <= 0.0 {
+            assert_eq!(d.poten[i], 0.0, "accreted particle {i} holds a potential");
+            accreted += 1;
+        } else {
+            assert!(d.poten[i] < 0.0);
+            live_before[st.parts.iorig[i] as usize - 1] = d.poten[i];
+        }
+    }
+    assert!(accreted > 250, "{accreted}");
+    // the same positions again, in another order: each live particle's own potential
+    for x in st.parts.pos.iter_mut() {
+        *x += V3::new(1e-12, 0.0, 0.0);
+    }
+    eng.rebuild(&mut st);
+    eng.derivs(&mut st, &prm, &ph).unwrap();
+    for i in 0..st.parts.len() {
+        if st.parts.h[i] > 0.0 {
+            let before = live_before[st.parts.iorig[i] as usize - 1];
+            assert!(
+                (st.derived.poten[i] - before).abs() < 1e-6 * before.abs(),
+                "particle {}: {} against {before}",
+                st.parts.iorig[i],
+                st.derived.poten[i]
+            );
+        }
+    }
 }

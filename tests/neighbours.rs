@@ -3,7 +3,7 @@
 
 mod common;
 use sph::boundary::Domain;
-use sph::hydro::density::{DensityOut, density};
+use sph::hydro::density::{DensityIn, DensityOut, density};
 use sph::particles::{IGAS, Particles, V3};
 use sph::setup::sphere::XorShift;
 use sph::tree::{Tree, candidates};
@@ -14,12 +14,12 @@ fn solve_density(p: &mut Particles, dom: &Domain, tolh: f64, gradv: bool) -> Den
     let (mut tree, order) = Tree::build(&p.pos);
     p.permute(&order);
     tree.refit(&p.pos, &p.h);
-    let mut out = DensityOut {
-        want_gradv: gradv,
-        ..Default::default()
+    let mut out = DensityOut::default();
+    let din = DensityIn {
+        gradv,
+        ..DensityIn::plain(1.2, tolh)
     };
-    let cubic = sph::kernel::KernelKind::Cubic;
-    density(p, &tree, dom, cubic, 1.2, tolh, false, &mut out).unwrap();
+    density(p, &tree, dom, &din, &mut out).unwrap();
     out
 }
 

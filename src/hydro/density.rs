@@ -4,11 +4,14 @@
 //! ρ_a = Σ_b m_b W(r_ab, h_a) with h_a = h_fact (m_a/ρ_a)^{1/3}: Newton–Raphson on
 //! g(h) = ρ_sum(h) − m (h_fact/h)³ to |Δh|/h < tolh, bisection when Newton fails. Then
 //! Ω_a = 1 + h_a/(3ρ_a) Σ_b m_b ∂W_ab/∂h_a, ∇·v_a and ∇×v_a (Price 2012 eqs. 28–29), and
-//! when asked the linearly exact velocity gradient the viscosity's reconstruction uses.
+//! when asked the linearly exact velocity gradient the viscosity's reconstruction uses and
+//! the viscosity switch's source ξ max(−d(∇·v)/dt, 0), with d(∇·v)/dt from ∇·a and the
+//! velocity gradient as Phantom computes it (physics.md "Artificial viscosity and the switch").
 //!
 //! Work is per tree leaf: one candidate search with a radius enlarged by [`ENLARGE`] over the
 //! leaf's largest h, so that h may grow during the iteration without a second walk. Each
-//! particle then gathers the candidates within `NEAR_ENLARGE` × its 2h (select.rs) and
+//! particle then gathers the candidates within `NEAR_ENLARGE` × its kernel support R h (R = 2
+//! for the cubic kernel, 3 for the quintic; select.rs) and
 //! iterates on those, summing four partners at a time in lanes. The loops are generic over the
 //! kernel.
 
@@ -21,6 +24,7 @@ use crate::lanes::{F4, LANES};
 use crate::parallel::DisjointSlice;
 use crate::particles::{Particles, V3};
 use crate::tree::{Tree, candidates, point_box_gap2};
+use nalgebra::Matrix3;
 use rayon::prelude::*;
 
 /// Search radius of a leaf's candidate list, in units of 2 h_max of the leaf.
@@ -29,6 +33,58 @@ pub const ENLARGE: f64 = 1.2;
 /// during the iteration before they are gathered again).
 const NEAR_ENLARGE: f64 = 1.1;
 const MAX_NEWTON: usize = 30;
+
+/// What the density pass is asked to do.
+#[derive(Clone, Copy)]
+pub struct DensityIn<'a> {
+    pub kernel: KernelKind,
+    pub hfact: f64,
+    pub tolh: f64,
+    /// Self-gravity: compute ζ.
+    pub gravity: bool,
+    /// Compute [`DensityOut::gradv`] (the viscosity's velocity reconstruction needs it).
+    pub gradv: bool,
+    /// The viscosity switch's source, from the accelerations of the last force pass (None:
+    /// the switch is off).
+    pub switch: Option<SwitchIn<'a>>,
+}
+
+/// The accelerations the switch's ∇·a is taken of: the SPH forces with self-gravity (Phantom's
+/// fxyzu) plus the sinks' pull (fext). An empty slice counts as zero (the first call of a run,
+/// as Phantom's, which zeroes fxyzu before it).
+#[derive(Clone, Copy)]
+pub struct SwitchIn<'a> {
+    pub acc: &'a [V3],
+    pub ext: &'a [V3],
+}
+
+impl SwitchIn<'_> {
+    /// Particle b's total acceleration.
+    #[inline(always)]
+    fn at(&self, b: usize) -> [f64; 3] {
+        let mut a = [0.0; 3];
+        for src in [self.acc, self.ext] {
+            if let Some(x) = src.get(b) {
+                a = [a[0] + x[0], a[1] + x[1], a[2] + x[2]];
+            }
+        }
+        a
+    }
+}
+
+impl<'a> DensityIn<'a> {
+    /// The pass with the cubic kernel and nothing optional (tests, benches).
+    pub fn plain(hfact: f64, tolh: f64) -> DensityIn<'a> {
+        DensityIn {
+            kernel: KernelKind::Cubic,
+            hfact,
+            tolh,
+            gravity: false,
+            gradv: false,
+            switch: None,
+        }
+    }
+}
 
 /// What the density pass computes per particle.
 #[derive(Default, Clone)]
@@ -43,11 +99,12 @@ pub struct DensityOut {
     /// Gravity's grad-h term ζ = (∂h/∂ρ) Σ_b m_b ∂φ_ab/∂h (Price & Monaghan 2007 eq. 26);
     /// empty without self-gravity.
     pub zeta: Vec<f64>,
-    /// Ask for [`DensityOut::gradv`] (the viscosity's velocity reconstruction needs it).
-    pub want_gradv: bool,
     /// Symmetric part of the velocity gradient, linearly exact (xx, yy, zz, xy, xz, yz);
-    /// empty unless `want_gradv`.
+    /// empty unless [`DensityIn::gradv`].
     pub gradv: Vec<[f64; 6]>,
+    /// The switch's source A = ξ max(−d(∇·v)/dt, 0) (Cullen & Dehnen 2010 eq. 13; Price et
+    /// al. 2018 eq. 46); empty unless [`DensityIn::switch`].
+    pub switch_src: Vec<f64>,
 }
 
 impl DensityOut {
@@ -59,23 +116,25 @@ impl DensityOut {
         self.curlv.resize(n, V3::zeros());
         self.nneigh.resize(n, 0);
     }
-    /// The arrays only some runs fill: ζ with self-gravity, the velocity gradient when asked.
-    fn resize_optional(&mut self, n: usize, gravity: bool) {
-        if gravity {
-            self.zeta.resize(n, 0.0);
-        } else {
-            self.zeta.clear();
+    /// The arrays only some runs fill: ζ with self-gravity, the velocity gradient and the
+    /// switch's source when asked.
+    fn resize_optional(&mut self, n: usize, din: &DensityIn<'_>) {
+        fn keep<T: Clone>(v: &mut Vec<T>, on: bool, n: usize, zero: T) {
+            if on {
+                v.resize(n, zero);
+            } else {
+                v.clear();
+            }
         }
-        if self.want_gradv {
-            self.gradv.resize(n, [0.0; 6]);
-        } else {
-            self.gradv.clear();
-        }
+        keep(&mut self.zeta, din.gravity, n, 0.0);
+        keep(&mut self.gradv, din.gradv, n, [0.0; 6]);
+        keep(&mut self.switch_src, din.switch.is_some(), n, 0.0);
     }
 }
 
 /// Candidate data cached for one leaf: positions relative to the leaf centre (minimum image
-/// already applied; structure-of-arrays, for the distance sweep), velocities and masses.
+/// already applied; structure-of-arrays, for the distance sweep), velocities and masses, and
+/// the accelerations for the switch.
 #[derive(Default)]
 struct Cache {
     stack: Vec<u32>,
@@ -85,6 +144,8 @@ struct Cache {
     z: Vec<f64>,
     v: Vec<[f64; 3]>,
     m: Vec<f64>,
+    /// Accelerations (filled only for the switch).
+    a: Vec<[f64; 3]>,
     /// Periodic lengths to fold pair separations with (a leaf wide against the box).
     fold: Option<[f64; 3]>,
     /// The candidates held: the arrays are only ever grown (no refill of memory per leaf), so
@@ -93,6 +154,7 @@ struct Cache {
 }
 
 impl Cache {
+    #[allow(clippy::too_many_arguments)]
     fn fill(
         &mut self,
         p: &Particles,
@@ -101,6 +163,7 @@ impl Cache {
         c: &[f64; 3],
         hw: &[f64; 3],
         radius: f64,
+        acc: Option<&SwitchIn<'_>>,
     ) {
         candidates(
             tree,
@@ -123,6 +186,9 @@ impl Cache {
         grow(&mut self.z, n);
         grow(&mut self.v, n);
         grow(&mut self.m, n);
+        if acc.is_some() {
+            grow(&mut self.a, n);
+        }
         let mut kept = 0;
         for &b in &self.idx {
             let b = b as usize;
@@ -137,6 +203,9 @@ impl Cache {
                 *self.z.get_unchecked_mut(kept) = d[2];
                 *self.v.get_unchecked_mut(kept) = [vb[0], vb[1], vb[2]];
                 *self.m.get_unchecked_mut(kept) = p.mass(b);
+                if let Some(a) = acc {
+                    *self.a.get_unchecked_mut(kept) = a.at(b);
+                }
             }
             kept += keep as usize;
         }
@@ -161,6 +230,13 @@ struct Near {
     vy: Vec<f64>,
     vz: Vec<f64>,
     m: Vec<f64>,
+    /// Accelerations (the switch only; a padding partner's are 0).
+    ax: Vec<f64>,
+    ay: Vec<f64>,
+    az: Vec<f64>,
+    /// m_b f'(q)/q at the accepted h (0 outside the kernel), from [`tau_sums`] for
+    /// [`grad_sums`].
+    w: Vec<f64>,
     /// Entries held, padding included (the arrays are only grown).
     len: usize,
 }
@@ -169,7 +245,7 @@ struct Near {
 const FAR_PAD: f64 = 1e150;
 
 impl Near {
-    fn gather(&mut self, xi: &[f64; 3], c: &Cache, radius: f64) {
+    fn gather(&mut self, xi: &[f64; 3], c: &Cache, radius: f64, acc: bool) {
         let n = c.len;
         select::distances2(
             xi,
@@ -216,6 +292,18 @@ impl Near {
         for j in m..padded {
             (self.dx[j], self.dy[j], self.dz[j]) = (FAR_PAD, 0.0, 0.0);
             (self.vx[j], self.vy[j], self.vz[j], self.m[j]) = (0.0, 0.0, 0.0, 0.0);
+        }
+        if acc {
+            for a in [&mut self.ax, &mut self.ay, &mut self.az] {
+                grow(a, padded);
+            }
+            for (j, &k) in self.sel[..m].iter().enumerate() {
+                let a = c.a[k as usize];
+                (self.ax[j], self.ay[j], self.az[j]) = (a[0], a[1], a[2]);
+            }
+            for j in m..padded {
+                (self.ax[j], self.ay[j], self.az[j]) = (0.0, 0.0, 0.0);
+            }
         }
         self.len = padded;
         self.radius = radius;
@@ -307,20 +395,18 @@ fn sums<K: Kernel>(vi: &[f64; 3], h: f64, c: &Near, grav: bool) -> Sums {
     }
 }
 
-/// The symmetric part of the velocity gradient ∂v_i/∂x_j at h, made exact for a linear
-/// field by the inverse of the kernel's position moment (Price 2012 eq. 81; Rosswog 2020,
-/// MAGMA2, eq. 18): G = V τ⁻¹ with V_ij = Σ_b m_b (v_a − v_b)_i (x_a − x_b)_j F_ab / r and
-/// τ_ij = Σ_b m_b (x_a − x_b)_i (x_a − x_b)_j F_ab / r (common factors cancel). A singular τ
-/// (too few partners off one plane) gives zero: no reconstruction there.
-fn gradv_sym<K: Kernel>(vi: &[f64; 3], h: f64, c: &Near) -> [f64; 6] {
+/// The kernel's position moment at h, τ_ij = Σ_b m_b (x_a − x_b)_i (x_a − x_b)_j f'(q)/q over
+/// the gathered partners, LANES at a time in lanes (a padding partner is outside every
+/// kernel, the particle itself has no direction). Its inverse makes gradients exact for
+/// linear fields (Price 2012 eq. 81; Rosswog 2020, MAGMA2, eq. 18).
+/// The weights m_b f'(q)/q go to `c.w` for [`grad_sums`].
+fn tau_sums<K: Kernel>(h: f64, c: &mut Near) -> Matrix3<f64> {
     let hi21 = F4::splat(1.0 / (h * h));
     let h4 = F4::splat(K::RADKERN2 * h * h);
     let zero = F4::default();
-    // V (9 entries) and the symmetric τ (6) summed LANES partners at a time in lanes (a
-    // padding partner is outside every kernel, the particle itself has no direction)
-    let mut vs = [zero; 9];
     let mut ts = [zero; 6];
     let load = |a: &[f64], j: usize| F4::from_fn(|l| a[j + l]);
+    grow(&mut c.w, c.len);
     for j in (0..c.len).step_by(LANES) {
         let d = [load(&c.dx, j), load(&c.dy, j), load(&c.dz, j)];
         let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
@@ -329,17 +415,8 @@ fn gradv_sym<K: Kernel>(vi: &[f64; 3], h: f64, c: &Near) -> [f64; 6] {
             .lt(h4)
             .and(zero.lt(r2))
             .select(load(&c.m, j) * K::df4(q) / q, zero);
-        let dv = [
-            F4::splat(vi[0]) - load(&c.vx, j),
-            F4::splat(vi[1]) - load(&c.vy, j),
-            F4::splat(vi[2]) - load(&c.vz, j),
-        ];
-        for a in 0..3 {
-            let wd = w * d[a];
-            for b in 0..3 {
-                vs[3 * b + a] += wd * dv[b];
-            }
-        }
+        let wa = w.to_array();
+        c.w[j..j + LANES].copy_from_slice(&wa);
         ts[0] += w * d[0] * d[0];
         ts[1] += w * d[1] * d[1];
         ts[2] += w * d[2] * d[2];
@@ -347,16 +424,59 @@ fn gradv_sym<K: Kernel>(vi: &[f64; 3], h: f64, c: &Near) -> [f64; 6] {
         ts[4] += w * d[0] * d[2];
         ts[5] += w * d[1] * d[2];
     }
-    let v = nalgebra::Matrix3::from_fn(|a, b| vs[3 * a + b].sum());
     let [txx, tyy, tzz, txy, txz, tyz] = ts.map(F4::sum);
-    let t = nalgebra::Matrix3::new(txx, txy, txz, txy, tyy, tyz, txz, tyz, tzz);
+    Matrix3::new(txx, txy, txz, txy, tyy, tyz, txz, tyz, tzz)
+}
+
+/// τ⁻¹, unless τ is nearly singular (partners close to one plane or line).
+fn tau_inverse(t: &Matrix3<f64>) -> Option<Matrix3<f64>> {
     let scale = t.trace().abs();
-    // a nearly singular τ (partners close to one plane or line) gives no reconstruction
     let det_ok = t.determinant().abs() > 1e-6 * scale * scale * scale;
-    let Some(ti) = t.try_inverse().filter(|_| det_ok) else {
-        return [0.0; 6];
-    };
-    let g = v * ti;
+    t.try_inverse().filter(|_| det_ok)
+}
+
+/// With the symmetric M = τ⁻¹ (or the identity): the velocity gradient
+/// G_ij = Σ_b m_b (v_a − v_b)_i (M (x_a − x_b))_j f'(q)/q and, when `ACC`, the trace of the
+/// acceleration's, Σ_b m_b (a_a − a_b)·M(x_a − x_b) f'(q)/q. With M = τ⁻¹ these are V τ⁻¹ and
+/// tr(A τ⁻¹), exact for linear fields; with the identity, the raw sums of the standard SPH
+/// estimates. Folding M into the separation first keeps the sums at ten lanes (no spills).
+fn grad_sums<const ACC: bool>(
+    vi: &[f64; 3],
+    ai: &[f64; 3],
+    c: &Near,
+    mm: &Matrix3<f64>,
+) -> (Matrix3<f64>, f64) {
+    let zero = F4::default();
+    let mut gs = [zero; 9];
+    let mut da_sum = zero;
+    let load = |a: &[f64], j: usize| F4::from_fn(|l| a[j + l]);
+    let m = |a: usize, b: usize| F4::splat(mm[(a, b)]);
+    for j in (0..c.len).step_by(LANES) {
+        let d = [load(&c.dx, j), load(&c.dy, j), load(&c.dz, j)];
+        let w = load(&c.w, j);
+        let md: [F4; 3] =
+            std::array::from_fn(|a| w * (m(a, 0) * d[0] + m(a, 1) * d[1] + m(a, 2) * d[2]));
+        let dv = [
+            F4::splat(vi[0]) - load(&c.vx, j),
+            F4::splat(vi[1]) - load(&c.vy, j),
+            F4::splat(vi[2]) - load(&c.vz, j),
+        ];
+        for a in 0..3 {
+            for b in 0..3 {
+                gs[3 * a + b] += dv[a] * md[b];
+            }
+        }
+        if ACC {
+            da_sum += (F4::splat(ai[0]) - load(&c.ax, j)) * md[0]
+                + (F4::splat(ai[1]) - load(&c.ay, j)) * md[1]
+                + (F4::splat(ai[2]) - load(&c.az, j)) * md[2];
+        }
+    }
+    (Matrix3::from_fn(|a, b| gs[3 * a + b].sum()), da_sum.sum())
+}
+
+/// The symmetric part of a gradient G as (xx, yy, zz, xy, xz, yz).
+fn sym(g: &Matrix3<f64>) -> [f64; 6] {
     [
         g[(0, 0)],
         g[(1, 1)],
@@ -367,36 +487,66 @@ fn gradv_sym<K: Kernel>(vi: &[f64; 3], h: f64, c: &Near) -> [f64; 6] {
     ]
 }
 
+/// The switch's source ξ max(−d(∇·v)/dt, 0) as Phantom computes it (physics.md "Artificial
+/// viscosity and the switch"; Price et al. 2018 eqs. 45–47) from the velocity gradient G and
+/// ∇·a: d(∇·v)/dt = ∇·a − Σ_ij (∂_i v_j)(∂_j v_i), and
+/// ξ = max(−∇·v, 0)² / (max(−∇·v, 0)² + |∇×v|²) from the same G (1 where both vanish).
+fn switch_source(g: &Matrix3<f64>, diva: f64) -> f64 {
+    let ddivvdt = diva - (g * g).trace();
+    let conv = (-g.trace()).max(0.0);
+    let curl2 = (g[(2, 1)] - g[(1, 2)]).powi(2)
+        + (g[(0, 2)] - g[(2, 0)]).powi(2)
+        + (g[(1, 0)] - g[(0, 1)]).powi(2);
+    let fac = conv * conv;
+    let xi = if fac + curl2 > f64::EPSILON {
+        fac / (fac + curl2)
+    } else {
+        1.0
+    };
+    xi * (-ddivvdt).max(0.0)
+}
+
 /// Solve h–ρ for every live particle; `p.h` is the starting guess. Results go to `out`.
-#[allow(clippy::too_many_arguments)]
 pub fn density(
     p: &Particles,
     tree: &Tree,
     dom: &Domain,
-    kernel: KernelKind,
-    hfact: f64,
-    tolh: f64,
-    gravity: bool,
+    din: &DensityIn<'_>,
     out: &mut DensityOut,
 ) -> Result<()> {
-    match kernel {
-        KernelKind::Cubic => density_k::<Cubic>(p, tree, dom, hfact, tolh, gravity, out),
-        KernelKind::Quintic => density_k::<Quintic>(p, tree, dom, hfact, tolh, gravity, out),
+    match (
+        din.kernel,
+        din.gradv || din.switch.is_some(),
+        din.switch.is_some(),
+    ) {
+        (KernelKind::Cubic, false, _) => density_k::<Cubic, false, false>(p, tree, dom, din, out),
+        (KernelKind::Cubic, true, false) => density_k::<Cubic, true, false>(p, tree, dom, din, out),
+        (KernelKind::Cubic, true, true) => density_k::<Cubic, true, true>(p, tree, dom, din, out),
+        (KernelKind::Quintic, false, _) => {
+            density_k::<Quintic, false, false>(p, tree, dom, din, out)
+        }
+        (KernelKind::Quintic, true, false) => {
+            density_k::<Quintic, true, false>(p, tree, dom, din, out)
+        }
+        (KernelKind::Quintic, true, true) => {
+            density_k::<Quintic, true, true>(p, tree, dom, din, out)
+        }
     }
 }
 
-fn density_k<K: Kernel>(
+/// The pass for one kernel; `GRAD`: the gradient sums are wanted (for the reconstruction or
+/// the switch), `ACC`: with the accelerations (the switch).
+fn density_k<K: Kernel, const GRAD: bool, const ACC: bool>(
     p: &Particles,
     tree: &Tree,
     dom: &Domain,
-    hfact: f64,
-    tolh: f64,
-    grav: bool,
+    din: &DensityIn<'_>,
     out: &mut DensityOut,
 ) -> Result<()> {
+    let (hfact, tolh, grav) = (din.hfact, din.tolh, din.gravity);
     let n = p.len();
     out.resize(n);
-    out.resize_optional(n, grav);
+    out.resize_optional(n, din);
     let oh = DisjointSlice::new(&mut out.h);
     let orho = DisjointSlice::new(&mut out.rho);
     let oom = DisjointSlice::new(&mut out.omega);
@@ -404,8 +554,10 @@ fn density_k<K: Kernel>(
     let ocurl = DisjointSlice::new(&mut out.curlv);
     let onn = DisjointSlice::new(&mut out.nneigh);
     let ozeta = DisjointSlice::new(&mut out.zeta);
-    let want_gradv = out.want_gradv;
+    let want_gradv = din.gradv;
     let ogradv = DisjointSlice::new(&mut out.gradv);
+    let osrc = DisjointSlice::new(&mut out.switch_src);
+    let acc = din.switch.as_ref();
     let failed: Option<usize> = tree
         .leaves
         .par_iter()
@@ -416,7 +568,7 @@ fn density_k<K: Kernel>(
                 let c = nd.centre();
                 let hw = nd.half();
                 let radius = K::RADKERN * nd.hmax * ENLARGE;
-                cache.fill(p, dom, tree, &c, &hw, radius);
+                cache.fill(p, dom, tree, &c, &hw, radius, acc);
                 let cv = V3::new(c[0], c[1], c[2]);
                 for i in nd.start as usize..(nd.start + nd.count) as usize {
                     if p.h[i] <= 0.0 {
@@ -437,6 +589,9 @@ fn density_k<K: Kernel>(
                             if want_gradv {
                                 ogradv.set(i, [0.0; 6]);
                             }
+                            if ACC {
+                                osrc.set(i, 0.0);
+                            }
                         }
                         continue;
                     }
@@ -444,14 +599,31 @@ fn density_k<K: Kernel>(
                     let xi = [d[0], d[1], d[2]];
                     let vi = [p.vel[i][0], p.vel[i][1], p.vel[i][2]];
                     let m = p.mass(i);
-                    let Some((h, s)) = solve_h::<K>(
+                    let Some((h, s)) = solve_h::<K, ACC>(
                         p, dom, tree, i, &xi, &vi, m, hfact, tolh, radius, grav, cache, own, near,
+                        acc,
                     ) else {
                         return Some(i);
                     };
                     let rho = m * (hfact / h).powi(3);
                     let omega = 1.0 + h / (3.0 * rho) * s.drhodh;
                     let f = -1.0 / (omega * rho);
+                    // `near` holds every partner within the kernel at the accepted h: the
+                    // gradients exact for linear fields (τ⁻¹), or where τ is singular the
+                    // standard estimates, −1/(Ωρ) × the kernel's normalisation C/h⁵ of f'/q
+                    // (no reconstruction there)
+                    let grads = GRAD.then(|| {
+                        let ai = acc.map_or([0.0; 3], |a| a.at(i));
+                        match tau_inverse(&tau_sums::<K>(h, near)) {
+                            Some(ti) => (grad_sums::<ACC>(&vi, &ai, near, &ti), true),
+                            None => {
+                                let norm = f * K::CNORM / h.powi(5);
+                                let (g, da) =
+                                    grad_sums::<ACC>(&vi, &ai, near, &Matrix3::identity());
+                                ((g * norm, da * norm), false)
+                            }
+                        }
+                    });
                     // SAFETY: particle i belongs to this leaf only
                     unsafe {
                         oh.set(i, h);
@@ -467,9 +639,13 @@ fn density_k<K: Kernel>(
                             // ∂h/∂ρ = −h/(3ρ)
                             ozeta.set(i, -h / (3.0 * rho) * s.dphidh);
                         }
-                        if want_gradv {
-                            // `near` holds every partner within the kernel at the accepted h
-                            ogradv.set(i, gradv_sym::<K>(&vi, h, near));
+                        if let Some(((g, diva), exact)) = &grads {
+                            if want_gradv {
+                                ogradv.set(i, if *exact { sym(g) } else { [0.0; 6] });
+                            }
+                            if ACC {
+                                osrc.set(i, switch_source(g, *diva));
+                            }
                         }
                     }
                 }
@@ -489,7 +665,7 @@ fn density_k<K: Kernel>(
 
 /// Newton–Raphson on g(h) with a bisection fallback; returns the accepted h and the sums at it.
 #[allow(clippy::too_many_arguments)]
-fn solve_h<K: Kernel>(
+fn solve_h<K: Kernel, const ACC: bool>(
     p: &Particles,
     dom: &Domain,
     tree: &Tree,
@@ -504,6 +680,7 @@ fn solve_h<K: Kernel>(
     cache: &Cache,
     own: &mut Cache,
     near: &mut Near,
+    acc: Option<&SwitchIn<'_>>,
 ) -> Option<(f64, Sums)> {
     let hf3 = m * hfact * hfact * hfact;
     // the leaf cache serves while 2h fits in its radius; beyond, a search of our own
@@ -514,15 +691,15 @@ fn solve_h<K: Kernel>(
         let need = K::RADKERN * h;
         if need > near.radius {
             if need <= radius {
-                near.gather(xi, cache, (need * NEAR_ENLARGE).min(radius));
+                near.gather(xi, cache, (need * NEAR_ENLARGE).min(radius), ACC);
             } else {
                 if need > *own_radius {
                     *own_radius = need * ENLARGE;
                     let c = [centre[0], centre[1], centre[2]];
-                    own.fill(p, dom, tree, &c, &[0.0; 3], *own_radius);
+                    own.fill(p, dom, tree, &c, &[0.0; 3], *own_radius, acc);
                 }
                 // own cache positions are relative to the particle itself
-                near.gather(&[0.0; 3], own, *own_radius);
+                near.gather(&[0.0; 3], own, *own_radius, ACC);
             }
         }
         sums::<K>(vi, h, near, grav)

@@ -64,7 +64,8 @@ pub struct ForceOut {
     pub dudt: Vec<f64>,
     /// Largest signal speed over each particle's neighbours (for the Courant condition).
     pub vsigmax: Vec<f64>,
-    /// Softening correction to the gravitational potential (self-gravity only).
+    /// Softening correction to the gravitational potential (self-gravity only; 0 for particles
+    /// that do not move).
     pub dpot: Vec<f64>,
 }
 
@@ -256,13 +257,18 @@ fn force_k<K: Kernel, const RECON: bool>(
             for i in nd.start as usize..(nd.start + nd.count) as usize {
                 let hi = p.h[i];
                 if hi <= 0.0 || !p.is_active(i) {
-                    // fixed boundary and accreted particles feel nothing
+                    // fixed boundary and accreted particles feel nothing; every output is
+                    // written each pass, so none keeps another particle's value from before
+                    // the tree reordered them
                     unsafe {
                         oacc.set(i, V3::zeros());
                         if opts.energy {
                             odu.set(i, 0.0);
                         }
                         ovs.set(i, 0.0);
+                        if opts.gravity_g.is_some() {
+                            odpot.set(i, 0.0);
+                        }
                     }
                     continue;
                 }

@@ -26,7 +26,7 @@ impl Engine {
         dt: f64,
     ) -> Result<()> {
         self.rebuild(st);
-        let t = self.timers.start();
+        self.timers.start();
         let hdt = 0.5 * dt;
         let n = st.parts.len();
         let g = st.units.g_code();
@@ -90,7 +90,7 @@ impl Engine {
             // field there is computed: a particle does not swing unaccreted through a sink
             // during a long step; the merge conserves the momentum of the current velocities
             if !st.sinks.is_empty() {
-                let ta = self.timers.start();
+                self.timers.start();
                 self.tree.refit(&st.parts.pos, &st.parts.h);
                 self.vhalf.clear();
                 self.vhalf.extend_from_slice(&st.parts.vel);
@@ -111,8 +111,9 @@ impl Engine {
                 for (k, s) in st.sinks.iter_mut().enumerate() {
                     s.vel = self.sink_vhalf[k];
                 }
-                self.timers.stop(Pass::Sinks, ta);
+                self.timers.stop(Pass::Sinks);
             }
+            self.timers.start();
             sink_field(
                 &st.parts,
                 &st.sinks,
@@ -123,6 +124,7 @@ impl Engine {
                 &mut self.sinkfield,
             );
             st.derived.sink_acc.clone_from(&self.sinkfield.acc);
+            self.timers.stop(Pass::Sinks);
             self.kick_ext(st, hs);
             done += ds;
             self.substeps += 1;
@@ -143,25 +145,26 @@ impl Engine {
                 }
             });
         }
-        self.timers.stop(Pass::Integrate, t);
+        self.timers.stop(Pass::Integrate);
         // no tree is built over positions that are not numbers
         guard::check(st, Stage::Integrate)?;
-        self.derivs(st, prm, ph, dt)?;
+        self.predict(st, prm, ph, dt);
+        self.derivs(st, prm, ph)?;
         // the closing ½ kick by the new SPH forces (the sinks feel no SPH force)
-        let t = self.timers.start();
-        self.closing_kick(st, ph, &active, hdt);
+        self.timers.start();
+        self.corrector(st, prm, ph, &active, dt)?;
         for (k, s) in st.sinks.iter_mut().enumerate() {
             s.vel = self.sink_vhalf[k];
         }
         if ph.sink.create && st.gravity {
-            let t = self.timers.start();
+            self.timers.start();
             let made = self.try_create(st, ph);
-            self.timers.stop(Pass::Sinks, t);
+            self.timers.stop(Pass::Sinks);
             if made {
-                self.derivs(st, prm, ph, dt)?;
+                self.derivs(st, prm, ph)?;
             }
         }
-        self.timers.stop(Pass::Integrate, t);
+        self.timers.stop(Pass::Integrate);
         guard::check(st, Stage::Integrate)
     }
 
