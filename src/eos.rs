@@ -2,7 +2,8 @@
 //! physics.md "Equation of state"; Phantom's eos.f90 / eos_barotropic.f90.
 
 /// The barotropic piecewise polytrope: P/ρ = c_s² below ρ₁, then γ₁, γ₂, γ₃, γ₄ above the
-/// thresholds ρ₁..ρ₄ (code units), with P/ρ continuous at every threshold.
+/// thresholds ρ₁..ρ₄ (code units), with P/ρ continuous at every threshold; optionally a warm
+/// medium below ρ₀ ([`WarmMedium`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Barotropic {
     pub cs2: f64,
@@ -10,6 +11,17 @@ pub struct Barotropic {
     pub gamma: [f64; 4],
     /// P/ρ / c_s² at each threshold (fac₁ = 1, fac₂ = (ρ₂/ρ₁)^(γ₁−1), …): continuity.
     fac: [f64; 4],
+    pub warm: Option<WarmMedium>,
+}
+
+/// Phantom's warm medium (eos_barotropic.f90, rhocrit0 > 0 with polyk2 > 0): P/ρ = polyk2
+/// below ρ_T = ρ₀ (1 − drhocrit), log-linear in ρ from polyk2 at ρ_T to c_s² at ρ₀ (so P/ρ is
+/// continuous at both), γ = 1 throughout; c_s² from ρ₀ to ρ₁ as without it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WarmMedium {
+    pub polyk2: f64,
+    pub rho0: f64,
+    pub rho_t: f64,
 }
 
 impl Barotropic {
@@ -23,12 +35,34 @@ impl Barotropic {
             rhocrit,
             gamma,
             fac,
+            warm: None,
         }
+    }
+
+    /// With Phantom's warm medium below `rho0` (code units), P/ρ = `polyk2` below
+    /// ρ₀ (1 − `drhocrit`). `drhocrit` = 0 puts the step at ρ₀ itself.
+    pub fn with_warm_medium(mut self, polyk2: f64, rho0: f64, drhocrit: f64) -> Self {
+        self.warm = Some(WarmMedium {
+            polyk2,
+            rho0,
+            rho_t: rho0 * (1.0 - drhocrit),
+        });
+        self
     }
 
     /// (P/ρ, γ of the range) at density ρ.
     #[inline]
     pub fn ponrho_gamma(&self, rho: f64) -> (f64, f64) {
+        if let Some(w) = &self.warm
+            && rho < w.rho0
+        {
+            if rho < w.rho_t {
+                return (w.polyk2, 1.0);
+            }
+            // log10(P/ρ) linear in log10 ρ between (ρ_T, polyk2) and (ρ₀, c_s²)
+            let slope = (self.cs2 / w.polyk2).ln() / (w.rho0 / w.rho_t).ln();
+            return (w.polyk2 * (rho / w.rho_t).powf(slope), 1.0);
+        }
         if rho < self.rhocrit[0] {
             return (self.cs2, 1.0);
         }
@@ -109,6 +143,42 @@ mod tests {
 
     fn lab() -> Barotropic {
         Barotropic::new(2.0, [1e-13, 1e-10, 1e-3, 1e-1], [1.4, 1.1, 5.0 / 3.0, 1.1])
+    }
+
+    /// Phantom's warm medium (eos_barotropic.f90): each branch against its formula, P/ρ
+    /// continuous at ρ_T and ρ₀, and the rest of the polytrope unchanged.
+    #[test]
+    fn barotropic_warm_medium_branches_and_joins() {
+        let (polyk2, rho0, drho) = (50.0, 1e-18, 0.5);
+        let w = lab().with_warm_medium(polyk2, rho0, drho);
+        let rho_t = rho0 * (1.0 - drho);
+        // below ρ_T: P/ρ = polyk2, isothermal
+        for rho in [1e-25, 1e-20, 0.999 * rho_t] {
+            assert_eq!(w.ponrho_gamma(rho), (polyk2, 1.0));
+        }
+        // between: Phantom's 10^(log polyk2 + slope (log ρ_T − log ρ)),
+        // slope = (log polyk − log polyk2) / (log ρ_T − log ρ₀)
+        let slope = (2.0f64.log10() - polyk2.log10()) / (rho_t.log10() - rho0.log10());
+        for f in [0.55, 0.7, 0.9, 0.99] {
+            let rho = f * rho0;
+            let want = 10f64.powf(polyk2.log10() + slope * (rho_t.log10() - rho.log10()));
+            let (got, g) = w.ponrho_gamma(rho);
+            assert!(
+                ((got - want) / want).abs() < 1e-12,
+                "{rho}: {got} against {want}"
+            );
+            assert_eq!(g, 1.0);
+        }
+        // the joins
+        for (at, want) in [(rho_t, polyk2), (rho0, 2.0)] {
+            let lo = w.ponrho_gamma(at * (1.0 - 1e-12)).0;
+            let hi = w.ponrho_gamma(at * (1.0 + 1e-12)).0;
+            assert!(((lo - want) / want).abs() < 1e-9 && ((hi - want) / want).abs() < 1e-9);
+        }
+        // from ρ₀ on, the polytrope without the warm medium
+        for rho in [2e-18, 1e-14, 1e-12, 1e-6, 1.0] {
+            assert_eq!(w.ponrho_gamma(rho), lab().ponrho_gamma(rho));
+        }
     }
 
     #[test]

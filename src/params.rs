@@ -312,19 +312,24 @@ impl Params {
         }
         for req in ["dumpfile", "tmax", "dtmax"] {
             if !seen.contains(req) {
-                return Err(Error::parse(
-                    path,
-                    0,
-                    format!("missing required key '{req}'"),
-                ));
+                return Err(Error::Input(format!(
+                    "{}: missing required key '{req}'",
+                    path.display()
+                )));
             }
         }
         p.validate().map_err(|m| {
-            let line = entries
+            match entries
                 .iter()
                 .find(|e| m.starts_with(&format!("'{}'", e.key)))
-                .map_or(0, |e| e.line);
-            Error::parse(path, line, m)
+            {
+                Some(e) => Error::parse(path, e.line, m),
+                // the value is a default: say so instead of pointing at a line
+                None => Error::Input(format!(
+                    "{}: {m} (the key is not in the file: Phantom's default)",
+                    path.display()
+                )),
+            }
         })?;
         Ok(p)
     }
@@ -383,10 +388,19 @@ impl Params {
                 self.ieos
             ));
         }
-        if self.ieos == 8 && self.rhocrit[0] > 0.0 {
-            return Err(
-                "'rhocrit0' > 0 (warm-medium transition) is not supported; set rhocrit0 = 0".into(),
-            );
+        if self.ieos == 8 {
+            let r = &self.rhocrit;
+            if !(r[0] < r[1] && r[1] < r[2] && r[2] < r[3] && r[3] < r[4]) || r[0] < 0.0 {
+                return Err(format!(
+                    "'rhocrit0'..'rhocrit4' must rise (0 <= rhocrit0 < rhocrit1 < ... < rhocrit4), found {r:?}"
+                ));
+            }
+            if !(0.0..1.0).contains(&self.drhocrit) {
+                return Err(format!(
+                    "'drhocrit' must be in 0..1, found {}",
+                    self.drhocrit
+                ));
+            }
         }
         for (k, v) in [
             ("icooling", self.icooling),

@@ -26,6 +26,8 @@ pub struct RunSummary {
     pub final_time: f64,
     /// The wall time per pass, as the table printed at the end of a run.
     pub timing: String,
+    /// Corrector iterations on `tolv` beyond the first, over the run.
+    pub tolv_iterations: u64,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -73,9 +75,27 @@ pub fn eos_from_params(st: &State, p: &Params, header_gamma: f64) -> Result<Eos>
                 p.rhocrit[3] / ud,
                 p.rhocrit[4] / ud,
             ];
-            Eos::Barotropic(Barotropic::new(polyk, rc, p.gammas))
+            let b = Barotropic::new(polyk, rc, p.gammas);
+            // Phantom's warm medium below rhocrit0 needs its P/ρ, polyk2 (from the dump);
+            // without one, rhocrit0 is reset to 0 (with a warning: [`warm_medium_note`])
+            Eos::Barotropic(if p.rhocrit[0] > 0.0 && st.polyk2 > 0.0 {
+                b.with_warm_medium(st.polyk2, p.rhocrit[0] / ud, p.drhocrit)
+            } else {
+                b
+            })
         }
         k => return Err(Error::Input(format!("ieos = {k} is not supported"))),
+    })
+}
+
+/// What Phantom warns of for ieos = 8 with rhocrit0 > 0 but no warm medium in the dump
+/// (polyk2 = 0): the transition is dropped, as Phantom's init_eos_barotropic does.
+pub fn warm_medium_note(st: &State, p: &Params) -> Option<String> {
+    (p.ieos == 8 && p.rhocrit[0] > 0.0 && st.polyk2 <= 0.0).then(|| {
+        format!(
+            "warning: rhocrit0 = {:.3e} g/cm^3 defines a warm medium but the dump has none (polyk2 = 0); as Phantom, rhocrit0 is reset to 0 (isothermal below rhocrit1)",
+            p.rhocrit[0]
+        )
     })
 }
 
@@ -172,6 +192,11 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
     })?;
     let mut eng = Engine::default();
     let (mut st, mut ph) = start(&dump_path, &prm, &mut eng)?;
+    if let Some(note) = warm_medium_note(&st, &prm)
+        && !opts.quiet
+    {
+        println!("{note}");
+    }
     let ev_path = dir.join(prm.logfile.replace(".log", ".ev"));
     let mut sink_out = crate::sinks::output::SinkOutput::new(
         &dir,
@@ -203,6 +228,7 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
         dumps: Vec::new(),
         final_time: st.time,
         timing: String::new(),
+        tolv_iterations: 0,
     };
     if fresh || prm.nmax == 0 {
         write_dump(
@@ -380,6 +406,7 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
     summary.wall = wall0.elapsed().as_secs_f64();
     summary.final_time = st.time;
     summary.timing = eng.timers.table(summary.wall);
+    summary.tolv_iterations = eng.tolv_iterations;
     if !opts.quiet {
         if ph.sinks {
             let msink: f64 = st.sinks.iter().map(|s| s.mass.max(0.0)).sum::<f64>() + 0.0;
@@ -404,6 +431,12 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
                 .map(|(k, v)| format!("{k} {:.1}%", 100.0 * *v as f64 / nsteps as f64))
                 .collect();
             println!("timestep set by: {}", by.join(", "));
+            if eng.tolv_iterations > 0 {
+                println!(
+                    "velocity iterations on tolv: {} beyond the first",
+                    eng.tolv_iterations
+                );
+            }
             if eng.substeps > 0 {
                 println!(
                     "sink substeps: {} ({:.2} per step)",

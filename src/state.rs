@@ -17,6 +17,8 @@ pub struct State {
     pub hfact: f64,
     /// Reference (mean) density of the setup, code units (Phantom's `rhozero`).
     pub rhozero: f64,
+    /// P/ρ of the barotropic EOS's warm medium (the header's `polyk2`; 0 = none).
+    pub polyk2: f64,
     /// Self-gravity on (from the scene, or `+grav` in a Phantom file id).
     pub gravity: bool,
     /// 1 before the first step, −1 after (Phantom's `get_conserv`).
@@ -91,6 +93,7 @@ impl State {
             eos,
             hfact,
             rhozero: 0.0,
+            polyk2: 0.0,
             gravity: false,
             get_conserv: 1.0,
             conserv_in: [0.0; 4],

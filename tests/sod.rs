@@ -26,12 +26,14 @@ fn sod_nx64_l1_norms() {
     assert!(e[0] <= 1.2e-2, "L1(rho) = {}", e[0]);
     assert!(e[1] <= 2.5e-2, "L1(vx) = {}", e[1]);
     assert!(e[2] <= 1.0e-2, "L1(P) = {}", e[2]);
-    // mass: every particle is still there with its mass
+    // energy: the walls are fixed and the waves have not reached them by t = 0.2, so no work
+    // is done on the gas and E_kin + E_therm is conserved (mass is, trivially: equal masses)
     let st0 = read_state(&s.dumps[0]).unwrap();
-    assert_eq!(st0.parts.len(), st.parts.len());
-    let m0: f64 = (0..st0.parts.len()).map(|i| st0.parts.mass(i)).sum();
-    let m1: f64 = (0..st.parts.len()).map(|i| st.parts.mass(i)).sum();
-    assert_eq!(m0, m1);
+    let e0 = sph::energies::totals(&st0);
+    let e1 = sph::energies::totals(&st);
+    let (t0, t1) = (e0.ekin + e0.etherm, e1.ekin + e1.etherm);
+    eprintln!("Sod nx=64: E {t0:.8e} -> {t1:.8e} ({:.2e})", (t1 - t0) / t0);
+    assert!(((t1 - t0) / t0).abs() < 1e-4, "energy {t0} -> {t1}");
 }
 
 #[test]

@@ -104,7 +104,7 @@ pub fn to_dump(st: &State, hp: &HeaderParams, full: bool, fileid: &str) -> Dump 
     let r = |d: &mut Dump, tag: &str, v: f64| d.push_real(DType::Real, tag, v);
     r(&mut d, "gamma", st.eos.gamma());
     r(&mut d, "RK2", 1.5 * polyk);
-    r(&mut d, "polyk2", 0.0);
+    r(&mut d, "polyk2", st.polyk2);
     r(&mut d, "qfacdisc", 0.75);
     r(&mut d, "qfacdisc2", 0.75);
     r(&mut d, "cs_min", 0.0);
@@ -420,6 +420,7 @@ pub fn from_dump(d: &Dump, path: &Path) -> Result<State> {
     let mut st = State::new(p, domain, units, eos, hfact);
     st.time = d.real("time").unwrap_or(0.0);
     st.rhozero = d.real("rhozero").unwrap_or(0.0);
+    st.polyk2 = d.real("polyk2").unwrap_or(0.0).max(0.0);
     st.gravity = d.fileid.contains("+grav");
     st.get_conserv = d.real("get_conserv").unwrap_or(1.0);
     for (k, tag) in ["mtot_in", "etot_in", "angtot_in", "totmom_in"]
