@@ -365,14 +365,18 @@ fn plot(p: Plot) -> Result<()> {
             let baro = match &infile {
                 Some(f) => {
                     let prm = crate::params::Params::read(f)?;
-                    if prm.ieos != 8 {
-                        return Err(Error::Input(format!(
-                            "{}: ieos = {}, not 8 (barotropic): no thresholds to draw",
+                    if prm.ieos == 8 {
+                        Some(prm)
+                    } else {
+                        // the lab's first task on its default (isothermal) .in: the
+                        // isothermal curve, and how to get the other
+                        println!(
+                            "{}: ieos = {} (not barotropic): drawing the isothermal curve; the barotropic one needs ieos = 8 in the .in (or --barotropic for Phantom's thresholds)",
                             f.display(),
                             prm.ieos
-                        )));
+                        );
+                        None
                     }
-                    Some(prm)
                 }
                 None => barotropic.then(crate::params::Params::default),
             }

@@ -256,6 +256,8 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
     // dumps fall every dtmax (× nout) from the start and from each dump on
     let mut tnext = st.time + every(&prm);
     let mut last_print = Instant::now();
+    let t_start = st.time;
+    let mut last_print_time = st.time;
     let mut steps_since_ev = 0u64;
     let mut nsteps = 0u64;
     let tstart_steps = Instant::now();
@@ -369,15 +371,25 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
         }
         if !opts.quiet && (last_print.elapsed().as_secs_f64() > 2.0 || at_dump || finished) {
             let w = tstart_steps.elapsed().as_secs_f64();
+            // the estimate to finish from the pace of the last stretch (simulated time per
+            // wall second), which follows a collapse's shrinking steps better than the mean
+            let pace = (st.time - last_print_time) / last_print.elapsed().as_secs_f64();
+            let togo = if pace > 0.0 {
+                crate::timing::hms((prm.tmax - st.time).max(0.0) / pace)
+            } else {
+                "?".to_string()
+            };
             println!(
-                "t = {:<12.6e} step {:>7}  dt = {:.3e} ({why})  wall {:>8.1} s  {:.3e} particle-updates/s",
+                "t = {:<12.6e} {:>5.1}% of tmax  step {:>7}  dt = {:.3e} ({why})  wall {:>8.1} s  ~{togo} to go  {:.3e} particle-updates/s",
                 st.time,
+                100.0 * progress(&st, &prm, t_start),
                 nsteps,
                 dt,
                 wall0.elapsed().as_secs_f64(),
                 npart as f64 * nsteps as f64 / w.max(1e-9)
             );
             last_print = Instant::now();
+            last_print_time = st.time;
         }
         if finished {
             break;
@@ -448,6 +460,15 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
         println!("{}", eng.timers.table(summary.wall));
     }
     Ok(summary)
+}
+
+/// The share of the run from its start to tmax done.
+fn progress(st: &State, prm: &Params, t_start: f64) -> f64 {
+    if prm.tmax > t_start {
+        ((st.time - t_start) / (prm.tmax - t_start)).clamp(0.0, 1.0)
+    } else {
+        1.0
+    }
 }
 
 /// The largest density of a moving gas particle, g cm⁻³.

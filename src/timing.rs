@@ -81,10 +81,30 @@ impl Timers {
     }
 }
 
+/// Seconds as `1h02m03s`, `4m05s` or `6s`.
+pub fn hms(secs: f64) -> String {
+    let s = secs.round() as u64;
+    let (h, m, s) = (s / 3600, (s / 60) % 60, s % 60);
+    if h > 0 {
+        format!("{h}h{m:02}m{s:02}s")
+    } else if m > 0 {
+        format!("{m}m{s:02}s")
+    } else {
+        format!("{s}s")
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use std::time::Duration;
+
+    #[test]
+    fn hms_format() {
+        assert_eq!(hms(6.2), "6s");
+        assert_eq!(hms(245.0), "4m05s");
+        assert_eq!(hms(3723.0), "1h02m03s");
+    }
 
     #[test]
     fn nested_timings_are_counted_once() {

@@ -220,3 +220,21 @@ fn plots_of_our_files() {
         .args(["--y", "ekin,epot"]));
     common::assert_figure(&dir.join("s01_ev.png"), 900, 650);
 }
+
+/// The lab's first task on the default (isothermal) `.in`: `sph plot jeans --in iso.in` draws
+/// the isothermal curve, says the barotropic one needs ieos = 8, and exits 0.
+#[test]
+fn jeans_mass_from_an_isothermal_in() {
+    let dir = common::scratch("plot-jeans-iso");
+    let inp = common::setup_scene(&dir, "r2sphere", "iso", &[("n_particles", "500")]);
+    let so = ok(sph()
+        .args(["plot", "jeans", "--in"])
+        .arg(&inp)
+        .arg("--out")
+        .arg(dir.join("j")));
+    assert!(so.contains("ieos = 1") && so.contains("ieos = 8"), "{so}");
+    let csv = std::fs::read_to_string(dir.join("j.csv")).unwrap();
+    let row: Vec<f64> = csv.lines().nth(1).unwrap().split(',').map(|x| x.parse().unwrap()).collect();
+    assert!(row[1] > 0.0 && row[2].is_nan(), "{row:?}");
+    common::assert_figure(&dir.join("j.png"), 900, 650);
+}

@@ -1,16 +1,24 @@
-//! Sink creation (Bate et al. 1995 §2.2.2; Phantom's `ptmass_create`, Price et al. 2018 §2.8.4).
-//! A gas particle becomes a sink when all of these hold, checked cheapest first:
-//! ρ > ρ_crit; h < h_acc/2; ∇·v ≤ 0; no sink within r_crit; every particle within h_acc is live
-//! gas; it is at a local minimum of the potential (among its kernel neighbours); and the clump of
-//! particles within h_acc has α = E_therm/|E_grav| ≤ ½, α + β ≤ 1 (β = E_rot/|E_grav|) and
-//! negative total energy. The sink takes the clump's mass, momentum and angular momentum (the
-//! internal part as spin); its particles are marked accreted.
+//! Sink creation as Phantom's `ptmass_create` does it (Bate et al. 1995 §2.2.2; Price et al.
+//! 2018 §2.8.4; src/main/ptmass.F90 at the reference commit). One candidate per step: the
+//! densest live gas particle with ρ > ρ_crit that is not within r_crit of a sink. It becomes a
+//! sink when: ∇·v ≤ 0; h ≤ h_acc/2; and the clump of live gas within its kernel support R h
+//! (Phantom's `hcheck = radkern*h`, not h_acc as in older versions) has α = E_therm/|E_grav| ≤ ½
+//! and α + β ≤ 1 (β = E_rot/|E_grav|), the candidate is at the minimum of the potential among
+//! them, and the clump's total energy is negative. Energies are those Phantom computes: kinetic
+//! and rotational relative to the candidate, the rotational one as |(E_rot,x, E_rot,y,
+//! E_rot,z)| of the rotation about each axis; thermal m u, or for the barotropic EOS
+//! m (P/ρ)/(γ − 1) with γ of the particle's density range (1.5 P/ρ isothermal); the
+//! gravitational energy of the softened pairs with each particle's self-energy. The sink takes
+//! the clump (every particle within R h is inside f_acc h_acc or R h, so all are accreted): its
+//! mass, centre of mass, momentum, and its internal angular momentum as spin.
 
 use super::SinkParams;
+use crate::eos::Eos;
 use crate::gravity::softening;
 use crate::particles::{Particles, Sink, V3};
 use crate::tree::Tree;
 use crate::tree::query::candidates;
+use rayon::prelude::*;
 
 /// What the creation test needs from the last derivative evaluation.
 pub struct CreateIn<'a> {
@@ -19,18 +27,32 @@ pub struct CreateIn<'a> {
     /// Gravitational potential per unit mass (self-gravity plus sinks).
     pub phi: &'a [f64],
     pub pressure: &'a [f64],
-    /// Specific internal energy when the run evolves it (adiabatic), else thermal energy per
-    /// unit mass is 3/2 P/ρ.
+    /// Specific internal energy when the run evolves it (adiabatic).
     pub u: Option<&'a [f64]>,
+    /// The EOS, for the barotropic thermal energy.
+    pub eos: &'a Eos,
 }
 
 impl CreateIn<'_> {
-    /// Thermal energy per unit mass of particle j.
+    /// Thermal energy per unit mass of particle j, as Phantom's creation test takes it: u
+    /// when evolved; (P/ρ)/(γ − 1) with the barotropic γ of ρ_j (infinite where γ = 1, which
+    /// fails the test, as in Phantom); 1.5 P/ρ isothermal.
     #[inline]
     pub fn utherm(&self, j: usize) -> f64 {
-        match self.u {
-            Some(u) => u[j],
-            None => 1.5 * self.pressure[j] / self.rho[j],
+        if let Some(u) = self.u {
+            return u[j];
+        }
+        let ponrho = self.pressure[j] / self.rho[j];
+        match self.eos {
+            Eos::Barotropic(b) => {
+                let g = b.ponrho_gamma(self.rho[j]).1;
+                if g > 1.0 {
+                    ponrho / (g - 1.0)
+                } else {
+                    f64::INFINITY
+                }
+            }
+            _ => 1.5 * ponrho,
         }
     }
 }
@@ -38,11 +60,8 @@ impl CreateIn<'_> {
 /// The check a candidate failed, for the debug log.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Fail {
-    Density,
-    SmoothingLength,
     Divergence,
-    NearSink,
-    Neighbours,
+    SmoothingLength,
     NotPotentialMinimum,
     Thermal,
     ThermalPlusRotation,
@@ -52,20 +71,17 @@ pub enum Fail {
 impl Fail {
     pub fn describe(self) -> &'static str {
         match self {
-            Fail::Density => "rho <= rho_crit",
-            Fail::SmoothingLength => "h >= h_acc/2",
+            Fail::SmoothingLength => "h > h_acc/2",
             Fail::Divergence => "div v > 0",
-            Fail::NearSink => "an existing sink is within r_crit",
-            Fail::Neighbours => "a particle within h_acc is not live gas",
-            Fail::NotPotentialMinimum => "not at a local potential minimum",
+            Fail::NotPotentialMinimum => "not at the potential minimum of its kernel neighbours",
             Fail::Thermal => "alpha = E_therm/|E_grav| > 1/2",
             Fail::ThermalPlusRotation => "alpha + beta > 1",
-            Fail::Unbound => "clump total energy >= 0",
+            Fail::Unbound => "clump total energy > 0",
         }
     }
 }
 
-/// Energies of a clump about its centre of mass.
+/// Energies of a clump, as Phantom's creation test computes them.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct ClumpEnergies {
     pub ekin: f64,
@@ -74,33 +90,41 @@ pub struct ClumpEnergies {
     pub egrav: f64,
 }
 
-/// Kinetic (about the centre of mass), rotational (tangential part of it), thermal and
-/// softened gravitational energy of the particles `idx`.
-pub fn clump_energies(p: &Particles, idx: &[u32], d: &CreateIn<'_>, g: f64) -> ClumpEnergies {
-    let mut m = 0.0;
-    let mut xc = V3::zeros();
-    let mut vc = V3::zeros();
-    for &j in idx {
-        let j = j as usize;
-        let mj = p.mass(j);
-        m += mj;
-        xc += p.pos[j] * mj;
-        vc += p.vel[j] * mj;
-    }
-    xc /= m;
-    vc /= m;
+/// The energies of the particles `idx` (candidate `i` among them) as in Phantom's
+/// ptmass_create: kinetic ½ Σ m |v_i − v_j|²; rotational |(E_x, E_y, E_z)| with
+/// E_x = ½ Σ m ((r_ij × v_ij)_x)² / (y_ij² + z_ij²) and likewise; thermal Σ m u_j
+/// ([`CreateIn::utherm`]); gravitational G Σ_pairs m_j m_k ½ [φ(r_jk, h_j) + φ(r_jk, h_k)]
+/// over the softened kernel, each pair once, plus each particle's self-energy G m² φ(0, h).
+pub fn clump_energies(
+    p: &Particles,
+    i: usize,
+    idx: &[u32],
+    d: &CreateIn<'_>,
+    g: f64,
+) -> ClumpEnergies {
     let mut e = ClumpEnergies::default();
+    let mut erot = [0.0; 3];
     for (a, &j) in idx.iter().enumerate() {
         let j = j as usize;
         let mj = p.mass(j);
-        let dx = p.pos[j] - xc;
-        let dv = p.vel[j] - vc;
+        let dx = p.pos[i] - p.pos[j];
+        let dv = p.vel[i] - p.vel[j];
         e.ekin += 0.5 * mj * dv.norm_squared();
-        let r2 = dx.norm_squared();
-        if r2 > 0.0 {
-            e.erot += 0.5 * mj * dx.cross(&dv).norm_squared() / r2;
+        let c = dx.cross(&dv);
+        for (k, r2p) in [
+            dx[1] * dx[1] + dx[2] * dx[2],
+            dx[0] * dx[0] + dx[2] * dx[2],
+            dx[0] * dx[0] + dx[1] * dx[1],
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            if r2p > 0.0 {
+                erot[k] += 0.5 * mj * c[k] * c[k] / r2p;
+            }
         }
         e.etherm += mj * d.utherm(j);
+        e.egrav += g * mj * mj * softening::potential(0.0, p.h[j]);
         for &k in &idx[a + 1..] {
             let k = k as usize;
             let r = (p.pos[k] - p.pos[j]).norm();
@@ -108,75 +132,90 @@ pub fn clump_energies(p: &Particles, idx: &[u32], d: &CreateIn<'_>, g: f64) -> C
             e.egrav += g * mj * p.mass(k) * phi;
         }
     }
+    e.erot = (erot[0] * erot[0] + erot[1] * erot[1] + erot[2] * erot[2]).sqrt();
     e
 }
 
-/// Test particle `i`; on success return the clump (particles within h_acc, `i` included).
+/// Phantom's candidate (force.F90's ipart_rhomax): the densest live gas particle above
+/// ρ_crit not within r_crit of a sink with mass; the lower index on a tie.
+pub fn candidate(p: &Particles, d: &CreateIn<'_>, sinks: &[Sink], sp: &SinkParams) -> Option<usize> {
+    let rc2 = sp.r_crit * sp.r_crit;
+    (0..p.len())
+        .into_par_iter()
+        .filter(|&i| {
+            p.is_active(i)
+                && d.rho[i] > sp.rho_crit
+                && !sinks
+                    .iter()
+                    .any(|s| s.mass > 0.0 && (s.pos - p.pos[i]).norm_squared() < rc2)
+        })
+        .reduce_with(|a, b| match d.rho[b].total_cmp(&d.rho[a]) {
+            std::cmp::Ordering::Greater => b,
+            std::cmp::Ordering::Less => a,
+            std::cmp::Ordering::Equal => a.min(b),
+        })
+}
+
+/// Test candidate `i` (Phantom's checks, in its order); on success return the clump: the
+/// live gas within R h_i, `i` included, in the tree's order.
 #[allow(clippy::too_many_arguments)]
 pub fn test_candidate(
     p: &Particles,
     i: usize,
     d: &CreateIn<'_>,
-    sinks: &[Sink],
     tree: &Tree,
     dom: &crate::boundary::Domain,
     g: f64,
     sp: &SinkParams,
+    radkern: f64,
 ) -> Result<Vec<u32>, Fail> {
-    if d.rho[i] <= sp.rho_crit {
-        return Err(Fail::Density);
-    }
-    if p.h[i] >= 0.5 * sp.h_acc {
-        return Err(Fail::SmoothingLength);
-    }
     if d.divv[i] > 0.0 {
         return Err(Fail::Divergence);
     }
-    if sinks
-        .iter()
-        .any(|s| (s.pos - p.pos[i]).norm_squared() < sp.r_crit * sp.r_crit)
-    {
-        return Err(Fail::NearSink);
+    if p.h[i] > 0.5 * sp.h_acc {
+        return Err(Fail::SmoothingLength);
     }
+    let hcheck = radkern * p.h[i];
     let c = [p.pos[i][0], p.pos[i][1], p.pos[i][2]];
     let (mut stack, mut cand) = (Vec::new(), Vec::new());
-    candidates(
-        tree, dom, &c, &[0.0; 3], sp.h_acc, 0.0, &mut stack, &mut cand,
-    );
+    candidates(tree, dom, &c, &[0.0; 3], hcheck, 0.0, &mut stack, &mut cand);
     let mut clump = Vec::new();
-    let h2 = 4.0 * p.h[i] * p.h[i];
+    let mut phi_min = d.phi[i];
     for &j in &cand {
         let ju = j as usize;
-        let r2 = (p.pos[ju] - p.pos[i]).norm_squared();
-        if r2 >= sp.h_acc * sp.h_acc || p.h[ju] <= 0.0 {
-            continue; // outside, or already accreted
+        // accreted particles and fixed boundaries take no part (Phantom: not accretable)
+        if !p.is_active(ju) || (p.pos[ju] - p.pos[i]).norm_squared() >= hcheck * hcheck {
+            continue;
         }
-        if !p.is_active(ju) {
-            return Err(Fail::Neighbours);
-        }
-        if r2 < h2 && d.phi[ju] < d.phi[i] {
-            return Err(Fail::NotPotentialMinimum);
-        }
+        phi_min = phi_min.min(d.phi[ju]);
         clump.push(j);
     }
-    let e = clump_energies(p, &clump, d, g);
+    let e = clump_energies(p, i, &clump, d, g);
     let eg = e.egrav.abs();
     let alpha = e.etherm / eg;
     let beta = e.erot / eg;
+    // Phantom sets ifail at each check in turn, so the last one failed is reported
+    let mut fail = None;
     if alpha > 0.5 {
-        return Err(Fail::Thermal);
+        fail = Some(Fail::Thermal);
     }
     if alpha + beta > 1.0 {
-        return Err(Fail::ThermalPlusRotation);
+        fail = Some(Fail::ThermalPlusRotation);
     }
-    if e.ekin + e.etherm + e.egrav >= 0.0 {
-        return Err(Fail::Unbound);
+    if d.phi[i] > phi_min {
+        fail = Some(Fail::NotPotentialMinimum);
     }
-    Ok(clump)
+    if e.ekin + e.etherm + e.egrav > 0.0 {
+        fail = Some(Fail::Unbound);
+    }
+    match fail {
+        Some(f) => Err(f),
+        None => Ok(clump),
+    }
 }
 
-/// Try the live gas particles denser than ρ_crit, densest first, and turn the first that passes
-/// into a sink. Returns the new sink's index.
+/// Test Phantom's one candidate and, if it passes, turn its clump into a sink. Returns the new
+/// sink's index.
 #[allow(clippy::too_many_arguments)]
 pub fn create(
     p: &mut Particles,
@@ -187,58 +226,54 @@ pub fn create(
     g: f64,
     sp: &SinkParams,
     time: f64,
+    radkern: f64,
 ) -> Option<usize> {
-    let mut cand: Vec<usize> = (0..p.len())
-        .filter(|&i| p.is_active(i) && d.rho[i] > sp.rho_crit)
-        .collect();
-    cand.sort_by(|&a, &b| d.rho[b].total_cmp(&d.rho[a]).then(a.cmp(&b)));
-    for &i in &cand {
-        match test_candidate(p, i, d, sinks, tree, dom, g, sp) {
-            Ok(clump) => {
-                let mut s = Sink {
-                    h_acc: sp.h_acc,
-                    h_soft: sp.h_soft_sinkgas,
-                    tbirth: time,
-                    tlast: time,
-                    ..Default::default()
-                };
-                let mut l = V3::zeros();
-                for &j in &clump {
-                    let j = j as usize;
-                    let m = p.mass(j);
-                    s.mass += m;
-                    s.pos += p.pos[j] * m;
-                    s.vel += p.vel[j] * m;
-                    l += p.pos[j].cross(&p.vel[j]) * m;
-                    p.h[j] = -p.h[j].abs();
-                }
-                s.pos /= s.mass;
-                s.vel /= s.mass;
-                s.spin = l - s.pos.cross(&s.vel) * s.mass;
-                s.maccreted = s.mass;
-                if sp.debug {
-                    eprintln!(
-                        "sink {} created at t = {time:.6e} from particle {} and {} neighbours: mass {:.4e}",
-                        sinks.len() + 1,
-                        p.iorig[i],
-                        clump.len() - 1,
-                        s.mass
-                    );
-                }
-                sinks.push(s);
-                return Some(sinks.len() - 1);
+    let i = candidate(p, d, sinks, sp)?;
+    match test_candidate(p, i, d, tree, dom, g, sp, radkern) {
+        Ok(clump) => {
+            let mut s = Sink {
+                h_acc: sp.h_acc,
+                h_soft: sp.h_soft_sinkgas,
+                tbirth: time,
+                tlast: time,
+                ..Default::default()
+            };
+            let mut l = V3::zeros();
+            for &j in &clump {
+                let j = j as usize;
+                let m = p.mass(j);
+                s.mass += m;
+                s.pos += p.pos[j] * m;
+                s.vel += p.vel[j] * m;
+                l += p.pos[j].cross(&p.vel[j]) * m;
+                p.h[j] = -p.h[j].abs();
             }
-            Err(f) => {
-                if sp.debug {
-                    eprintln!(
-                        "sink candidate particle {} at t = {time:.6e} (rho = {:.3e}): fails '{}'",
-                        p.iorig[i],
-                        d.rho[i],
-                        f.describe()
-                    );
-                }
+            s.pos /= s.mass;
+            s.vel /= s.mass;
+            s.spin = l - s.pos.cross(&s.vel) * s.mass;
+            s.maccreted = s.mass;
+            if sp.debug {
+                eprintln!(
+                    "sink {} created at t = {time:.6e} from particle {} and {} neighbours: mass {:.4e}",
+                    sinks.len() + 1,
+                    p.iorig[i],
+                    clump.len() - 1,
+                    s.mass
+                );
             }
+            sinks.push(s);
+            Some(sinks.len() - 1)
+        }
+        Err(f) => {
+            if sp.debug {
+                eprintln!(
+                    "sink candidate particle {} at t = {time:.6e} (rho = {:.3e}): fails '{}'",
+                    p.iorig[i],
+                    d.rho[i],
+                    f.describe()
+                );
+            }
+            None
         }
     }
-    None
 }

@@ -25,6 +25,17 @@ impl Engine {
         ph: &Physics,
         dt: f64,
     ) -> Result<()> {
+        // sink creation first, from the derivatives of the last step, as Phantom's evolve
+        // loop does (ptmass_create_and_update_forces before the step): only the sinks' field
+        // is recomputed for a new sink, the SPH forces stay those of the last step; so the
+        // sink file's first line holds the sink after its first step of accretion, as Phantom's
+        if ph.sink.create && st.gravity {
+            self.timers.start();
+            if self.try_create(st, prm, ph) {
+                self.refresh_sink_forces(st, prm);
+            }
+            self.timers.stop(Pass::Sinks);
+        }
         self.rebuild(st);
         self.timers.start();
         let hdt = 0.5 * dt;
@@ -155,14 +166,6 @@ impl Engine {
         self.corrector(st, prm, ph, &active, dt)?;
         for (k, s) in st.sinks.iter_mut().enumerate() {
             s.vel = self.sink_vhalf[k];
-        }
-        if ph.sink.create && st.gravity {
-            self.timers.start();
-            let made = self.try_create(st, ph);
-            self.timers.stop(Pass::Sinks);
-            if made {
-                self.derivs(st, prm, ph)?;
-            }
         }
         self.timers.stop(Pass::Integrate);
         guard::check(st, Stage::Integrate)
