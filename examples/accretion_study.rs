@@ -76,7 +76,7 @@ fn main() {
     let yr = units.utime / YEAR;
     let kyr = 1e3 / yr; // code units per kyr
     // c_s for T = 10 K, μ = 2.381
-    let cs2 = sph::simulation::cs2_code(10.0, 2.381, &units);
+    let cs2 = sph::units::cs2_code(10.0, 2.381, &units);
     let shu = shu_rate(cs2.sqrt(), 1.0) / yr; // Msun/yr
     let out = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/output");
     std::fs::create_dir_all(&out).unwrap();
@@ -124,7 +124,7 @@ fn main() {
         } else {
             run_one(&dir, scene, &over, n)
         };
-        let rows = sph::sinks::output::read(&dir.join("c01.sink")).unwrap_or_default();
+        let rows = sph::io::sinkfile::read(&dir.join("c01.sink")).unwrap_or_default();
         let (t, m) = mass_history(&rows, 0);
         let t_form = t.first().copied().unwrap_or(f64::NAN);
         let m_end = m.last().copied().unwrap_or(0.0);

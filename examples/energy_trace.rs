@@ -9,7 +9,7 @@ fn main() {
     let prm = Params::read(inp).unwrap();
     let mut st = sph::io::snapshot::read_state(&inp.parent().unwrap().join(&prm.dumpfile)).unwrap();
     let g = st.eos.gamma();
-    st.eos = sph::simulation::eos_from_params(&st, &prm, g).unwrap();
+    st.eos = sph::eos::eos_from_params(&st, &prm, g).unwrap();
     st.parts.alpha.iter_mut().for_each(|x| *x = prm.alpha);
     let ph = Physics::decide(&st, &prm).unwrap();
     let mut eng = Engine::default();

@@ -1,4 +1,4 @@
-//! The command line: `sph setup`, `sph run`, `sph info`.
+//! The command line: `sph setup`, `sph run`, `sph info`, `sph analyse` and `sph plot`.
 
 use crate::error::{Error, Result};
 use clap::{Parser, Subcommand};

@@ -5,7 +5,6 @@ use crate::eos::Eos;
 use crate::parallel::{det_sum, det_sum3};
 use crate::particles::{IBOUNDARY, IGAS};
 use crate::state::State;
-use crate::units::{ATOMIC_MASS_UNIT, KBOLTZ};
 
 /// Column labels for this state (boundary particles and barotropic EOS add columns as in Phantom).
 pub fn labels(st: &State, calc_erot: bool) -> Vec<&'static str> {
@@ -112,7 +111,9 @@ impl Totals {
 pub fn totals(st: &State) -> Totals {
     let p = &st.parts;
     let n = p.len();
-    let live = |i: usize| p.h[i] > 0.0;
+    // what Phantom's energies count: every particle not accreted, fixed walls included (the
+    // cloud analysis, analysis::energies, takes the live gas alone)
+    let live = |i: usize| p.is_alive(i);
     let mass = det_sum(n, |i| if live(i) { p.mass(i) } else { 0.0 });
     let ekin = det_sum(n, |i| {
         if live(i) {
@@ -176,8 +177,7 @@ pub fn totals(st: &State) -> Totals {
     }
 }
 
-/// One `.ev` row matching [`labels`].
-/// One `.ev` row; `t` = [`totals`] of the same state (computed once by the caller, who also
+/// One `.ev` row matching [`labels`]; `t` = [`totals`] of the same state (computed once by the caller, who also
 /// hands it to the conservation watch).
 pub fn row(st: &State, t: &Totals, dt: f64, mu: f64, calc_erot: bool) -> Vec<f64> {
     let p = &st.parts;
@@ -281,7 +281,7 @@ pub fn row(st: &State, t: &Totals, dt: f64, mu: f64, calc_erot: bool) -> Vec<f64
     r.push(live.iter().map(|&i| p.alpha[i]).fold(0.0, f64::max));
     if let Eos::Barotropic(_) = st.eos {
         // T = μ m_u (P/ρ) / k_B in kelvin
-        let tfac = mu * ATOMIC_MASS_UNIT / KBOLTZ * st.units.unit_ergg();
+        let tfac = crate::units::temperature_of_cs2(1.0, mu, &st.units);
         let temps: Vec<f64> = live
             .iter()
             .map(|&i| tfac * st.eos.pressure_cs(rho(i), 0.0).0 / rho(i))

@@ -1,6 +1,10 @@
 //! Equations of state: isothermal (ieos = 1), adiabatic (ieos = 2) and barotropic (ieos = 8) —
 //! physics.md "Equation of state"; Phantom's eos.f90 / eos_barotropic.f90.
 
+use crate::error::{Error, Result};
+use crate::params::Params;
+use crate::state::State;
+
 /// The barotropic piecewise polytrope: P/ρ = c_s² below ρ₁, then γ₁, γ₂, γ₃, γ₄ above the
 /// thresholds ρ₁..ρ₄ (code units), with P/ρ continuous at every threshold; optionally a warm
 /// medium below ρ₀ ([`WarmMedium`]).
@@ -135,6 +139,53 @@ impl Eos {
             }
         }
     }
+}
+
+/// Replace the header EOS by the one the `.in` asks for (Phantom takes ieos from the `.in`).
+pub fn eos_from_params(st: &State, p: &Params, header_gamma: f64) -> Result<Eos> {
+    let polyk = st.eos.polyk();
+    Ok(match p.ieos {
+        1 => Eos::Isothermal { cs2: polyk },
+        2 => {
+            if st.parts.u.len() != st.parts.len() {
+                return Err(Error::Input(
+                    "ieos = 2 (adiabatic) but the dump has no 'u' array".into(),
+                ));
+            }
+            Eos::Adiabatic {
+                gamma: header_gamma,
+            }
+        }
+        8 => {
+            let ud = st.units.unit_density();
+            let rc = [
+                p.rhocrit[1] / ud,
+                p.rhocrit[2] / ud,
+                p.rhocrit[3] / ud,
+                p.rhocrit[4] / ud,
+            ];
+            let b = Barotropic::new(polyk, rc, p.gammas);
+            // Phantom's warm medium below rhocrit0 needs its P/ρ, polyk2 (from the dump);
+            // without one, rhocrit0 is reset to 0 (with a warning: [`warm_medium_note`])
+            Eos::Barotropic(if p.rhocrit[0] > 0.0 && st.polyk2 > 0.0 {
+                b.with_warm_medium(st.polyk2, p.rhocrit[0] / ud, p.drhocrit)
+            } else {
+                b
+            })
+        }
+        k => return Err(Error::Input(format!("ieos = {k} is not supported"))),
+    })
+}
+
+/// What Phantom warns of for ieos = 8 with rhocrit0 > 0 but no warm medium in the dump
+/// (polyk2 = 0): the transition is dropped, as Phantom's init_eos_barotropic does.
+pub fn warm_medium_note(st: &State, p: &Params) -> Option<String> {
+    (p.ieos == 8 && p.rhocrit[0] > 0.0 && st.polyk2 <= 0.0).then(|| {
+        format!(
+            "warning: rhocrit0 = {:.3e} g/cm^3 defines a warm medium but the dump has none (polyk2 = 0); as Phantom, rhocrit0 is reset to 0 (isothermal below rhocrit1)",
+            p.rhocrit[0]
+        )
+    })
 }
 
 #[cfg(test)]

@@ -1,7 +1,8 @@
-//! Four f64 lanes with element-wise arithmetic, for the multipole-to-local sums of four source
-//! nodes at once (fmm::add_sources). Plain arrays and inlined element-wise loops: the compiler
-//! turns each operation into one 256-bit instruction, and each lane rounds exactly as the
-//! scalar operation would.
+//! Four f64 lanes with element-wise arithmetic, compares and selects: the pair loops of the
+//! density and force passes (four partners at a time) and the gravity far field (four source
+//! nodes at a time, fmm::add_sources). An AVX register where the build targets it (each
+//! operation one 256-bit instruction), otherwise a plain array; either way each lane rounds
+//! exactly as the scalar operation would.
 
 use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub, SubAssign};
 

@@ -3,6 +3,7 @@
 //! design.
 
 pub mod analysis;
+pub mod astro;
 pub mod boundary;
 pub mod cli;
 pub mod energies;
@@ -21,6 +22,7 @@ pub mod particles;
 pub mod physics;
 pub mod plot;
 pub mod render;
+pub mod rng;
 pub mod setup;
 pub mod simulation;
 pub mod sinks;

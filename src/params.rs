@@ -724,6 +724,21 @@ impl Params {
     }
 }
 
+impl Params {
+    /// The run parameters a dump's header carries (Phantom writes them there too).
+    pub fn header_params(&self) -> crate::io::snapshot::HeaderParams {
+        crate::io::snapshot::HeaderParams {
+            dtmax: self.dtmax,
+            tolh: self.tolh,
+            c_cour: self.c_cour,
+            c_force: self.c_force,
+            alpha: self.alpha,
+            alphau: self.alphau,
+            curlv: self.curlv,
+        }
+    }
+}
+
 /// dd/mm/yyyy hh:mm:ss.s in UTC, as Phantom stamps its files.
 pub fn timestamp() -> String {
     let now = std::time::SystemTime::now()

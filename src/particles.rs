@@ -51,10 +51,16 @@ impl Particles {
     pub fn count_of_type(&self, t: u8) -> usize {
         self.itype.iter().filter(|&&x| x == t).count()
     }
-    /// True for particles that move (gas, not accreted); boundary particles are fixed.
+    /// Live gas: a gas particle not accreted, the particles that move (boundary particles are
+    /// fixed). Not "active", which with individual timesteps means "on this substep".
     #[inline]
-    pub fn is_active(&self, i: usize) -> bool {
+    pub fn is_live_gas(&self, i: usize) -> bool {
         self.itype[i] == IGAS && self.h[i] > 0.0
+    }
+    /// Not accreted (gas or a fixed boundary particle): what Phantom's `.ev` totals count.
+    #[inline]
+    pub fn is_alive(&self, i: usize) -> bool {
+        self.h[i] > 0.0
     }
     /// Apply a permutation: new index k holds old particle `order[k]`.
     pub fn permute(&mut self, order: &[u32]) {

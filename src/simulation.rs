@@ -2,17 +2,16 @@
 //! `dtmax`, the `.ev` file and the rewritten `.in` (Phantom's restart convention).
 
 use crate::energies;
-use crate::eos::{Barotropic, Eos};
 use crate::error::{Error, Result};
 use crate::io::atomic;
 use crate::io::ev::EvWriter;
+use crate::io::naming::{bump_logfile, dump_name, parse_dump_name, prefix_of};
 use crate::io::snapshot::{self, HeaderParams};
 use crate::params::{InLayout, Params, timestamp};
 use crate::physics::Physics;
 use crate::state::State;
 use crate::step::Engine;
 use crate::timing::Pass;
-use crate::units::{ATOMIC_MASS_UNIT, KBOLTZ};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -36,86 +35,18 @@ pub struct RunOptions {
     pub quiet: bool,
 }
 
-/// Dump naming: `<prefix>_NNNNN` (phantom-formats.md §1.11).
-pub fn dump_name(prefix: &str, n: i64) -> String {
-    format!("{prefix}_{n:05}")
-}
-
-/// Split a dump name into prefix, number and whether it is the setup's `.tmp` file.
-pub fn parse_dump_name(name: &str) -> Option<(String, i64, bool)> {
-    let (stem, tmp) = match name.strip_suffix(".tmp") {
-        Some(s) => (s, true),
-        None => (name, false),
-    };
-    let (prefix, num) = stem.rsplit_once('_')?;
-    let n: i64 = num.parse().ok()?;
-    Some((prefix.to_string(), n, tmp))
-}
-
-/// Replace the header EOS by the one the `.in` asks for (Phantom takes ieos from the `.in`).
-pub fn eos_from_params(st: &State, p: &Params, header_gamma: f64) -> Result<Eos> {
-    let polyk = st.eos.polyk();
-    Ok(match p.ieos {
-        1 => Eos::Isothermal { cs2: polyk },
-        2 => {
-            if st.parts.u.len() != st.parts.len() {
-                return Err(Error::Input(
-                    "ieos = 2 (adiabatic) but the dump has no 'u' array".into(),
-                ));
-            }
-            Eos::Adiabatic {
-                gamma: header_gamma,
-            }
-        }
-        8 => {
-            let ud = st.units.unit_density();
-            let rc = [
-                p.rhocrit[1] / ud,
-                p.rhocrit[2] / ud,
-                p.rhocrit[3] / ud,
-                p.rhocrit[4] / ud,
-            ];
-            let b = Barotropic::new(polyk, rc, p.gammas);
-            // Phantom's warm medium below rhocrit0 needs its P/ρ, polyk2 (from the dump);
-            // without one, rhocrit0 is reset to 0 (with a warning: [`warm_medium_note`])
-            Eos::Barotropic(if p.rhocrit[0] > 0.0 && st.polyk2 > 0.0 {
-                b.with_warm_medium(st.polyk2, p.rhocrit[0] / ud, p.drhocrit)
-            } else {
-                b
-            })
-        }
-        k => return Err(Error::Input(format!("ieos = {k} is not supported"))),
-    })
-}
-
-/// What Phantom warns of for ieos = 8 with rhocrit0 > 0 but no warm medium in the dump
-/// (polyk2 = 0): the transition is dropped, as Phantom's init_eos_barotropic does.
-pub fn warm_medium_note(st: &State, p: &Params) -> Option<String> {
-    (p.ieos == 8 && p.rhocrit[0] > 0.0 && st.polyk2 <= 0.0).then(|| {
-        format!(
-            "warning: rhocrit0 = {:.3e} g/cm^3 defines a warm medium but the dump has none (polyk2 = 0); as Phantom, rhocrit0 is reset to 0 (isothermal below rhocrit1)",
-            p.rhocrit[0]
-        )
-    })
-}
-
-/// Isothermal sound speed squared in code units for temperature T and mean molecular weight μ.
-pub fn cs2_code(t_kelvin: f64, mu: f64, units: &crate::units::Units) -> f64 {
-    KBOLTZ * t_kelvin / (mu * ATOMIC_MASS_UNIT) / units.unit_ergg()
-}
-
 /// The state and the physics of a run from a dump and the `.in`: the one way a run starts,
 /// whether from the setup's dump, on a restart, or on going on past a full dump of its own
 /// (which is what makes a continuation bit-identical to the uninterrupted run).
 fn load(dump_path: &Path, prm: &Params) -> Result<(State, Physics)> {
     let mut st = snapshot::read_state(dump_path)?;
     let header_gamma = st.eos.gamma();
-    st.eos = eos_from_params(&st, prm, header_gamma)?;
+    st.eos = crate::eos::eos_from_params(&st, prm, header_gamma)?;
     st.hfact = prm.hfact;
     if let Some(g) = prm.selfgravity {
         st.gravity = g;
     }
-    if prm.alphamax <= prm.alpha || st.get_conserv > 0.0 {
+    if prm.alphamax <= prm.alpha || st.fresh_start {
         // constant α, or a fresh start: every particle starts at α_min and the switch raises it
         st.parts.alpha.iter_mut().for_each(|a| *a = prm.alpha);
     }
@@ -131,7 +62,7 @@ fn start(dump_path: &Path, prm: &Params, eng: &mut Engine) -> Result<(State, Phy
     eng.forget_history();
     eng.rebuild(&mut st);
     eng.initial_derivs(&mut st, prm, &ph)?;
-    if st.get_conserv > 0.0 {
+    if st.fresh_start {
         let t = energies::totals(&st);
         st.conserv_in = [t.mass, t.etot, t.angtot(), t.totmom()];
     }
@@ -192,13 +123,13 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
     })?;
     let mut eng = Engine::default();
     let (mut st, mut ph) = start(&dump_path, &prm, &mut eng)?;
-    if let Some(note) = warm_medium_note(&st, &prm)
+    if let Some(note) = crate::eos::warm_medium_note(&st, &prm)
         && !opts.quiet
     {
         println!("{note}");
     }
     let ev_path = dir.join(prm.logfile.replace(".log", ".ev"));
-    let mut sink_out = crate::sinks::output::SinkOutput::new(
+    let mut sink_out = crate::io::sinkfile::SinkOutput::new(
         &dir,
         &prm.logfile,
         &prefix_of(&prm.dumpfile),
@@ -211,7 +142,7 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
         in_path: in_path.to_path_buf(),
         logfile_bumped: false,
     };
-    let mut hp = HeaderParams::from_params(&prm);
+    let mut hp = prm.header_params();
     let labels = energies::labels(&st, prm.calc_erot);
     let mut ev = EvWriter::create(&ev_path, &labels)?;
     ev.write(&energies::row(
@@ -249,7 +180,7 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
         // go on from what the dump just written holds, as a restart from it would
         (st, ph, hp) = resume(&mut st, &mut prm, &out, &summary, &mut eng)?;
     }
-    st.get_conserv = -1.0;
+    st.fresh_start = false;
     let npart = st.parts.len();
     let eps = 1e-12 * prm.dtmax;
     let every = |prm: &Params| prm.dtmax * if prm.nout > 0 { prm.nout as f64 } else { 1.0 };
@@ -257,7 +188,7 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
     let mut tnext = st.time + every(&prm);
     let mut last_print = Instant::now();
     let t_start = st.time;
-    let mut last_print_time = st.time;
+    let mut paces = std::collections::VecDeque::from([(Instant::now(), st.time)]);
     let mut steps_since_ev = 0u64;
     let mut nsteps = 0u64;
     let tstart_steps = Instant::now();
@@ -371,9 +302,16 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
         }
         if !opts.quiet && (last_print.elapsed().as_secs_f64() > 2.0 || at_dump || finished) {
             let w = tstart_steps.elapsed().as_secs_f64();
-            // the estimate to finish from the pace of the last stretch (simulated time per
-            // wall second), which follows a collapse's shrinking steps better than the mean
-            let pace = (st.time - last_print_time) / last_print.elapsed().as_secs_f64();
+            // the estimate to finish from the pace (simulated time per wall second) over the
+            // last half minute: it follows a collapse's shrinking steps better than the mean
+            // over the run, and one short spell of tiny steps does not dominate it
+            let now = Instant::now();
+            paces.push_back((now, st.time));
+            while paces.len() > 2 && now.duration_since(paces[1].0).as_secs_f64() > 30.0 {
+                paces.pop_front();
+            }
+            let (w0, t0) = paces[0];
+            let pace = (st.time - t0) / now.duration_since(w0).as_secs_f64().max(1e-9);
             let togo = if pace > 0.0 {
                 crate::timing::hms((prm.tmax - st.time).max(0.0) / pace)
             } else {
@@ -389,7 +327,6 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
                 npart as f64 * nsteps as f64 / w.max(1e-9)
             );
             last_print = Instant::now();
-            last_print_time = st.time;
         }
         if finished {
             break;
@@ -476,7 +413,7 @@ fn rho_max_cgs(st: &State) -> f64 {
     let p = &st.parts;
     let rho = &st.derived.rho;
     let m = (0..p.len())
-        .filter(|&i| p.is_active(i))
+        .filter(|&i| p.is_live_gas(i))
         .map(|i| rho[i])
         .fold(0.0, f64::max);
     m * st.units.unit_density()
@@ -502,7 +439,7 @@ fn resume(
         .last()
         .ok_or_else(|| Error::Run("no dump to resume from".into()))?;
     let (st, ph) = start(dump, prm, eng)?;
-    Ok((st, ph, HeaderParams::from_params(prm)))
+    Ok((st, ph, prm.header_params()))
 }
 
 fn write_dump(
@@ -545,29 +482,4 @@ fn write_dump(
     }
     eng.timers.stop(Pass::Output);
     Ok(())
-}
-
-/// The dump prefix of a dump file name (`iso_00003` → `iso`).
-fn prefix_of(dumpfile: &str) -> String {
-    parse_dump_name(dumpfile)
-        .map(|x| x.0)
-        .unwrap_or_else(|| dumpfile.to_string())
-}
-
-/// `iso01.log` → (`iso01`, `01`): the log file's stem and its trailing run number.
-pub fn log_number(logfile: &str) -> (&str, &str) {
-    let stem = logfile.strip_suffix(".log").unwrap_or(logfile);
-    let base = stem.trim_end_matches(|c: char| c.is_ascii_digit());
-    (stem, &stem[base.len()..])
-}
-
-/// `iso01.log` → `iso02.log`.
-fn bump_logfile(s: &str) -> String {
-    let (stem, digits) = log_number(s);
-    if digits.is_empty() {
-        return format!("{stem}02.log");
-    }
-    let base = &stem[..stem.len() - digits.len()];
-    let n: u64 = digits.parse().unwrap_or(1);
-    format!("{base}{:0width$}.log", n + 1, width = digits.len())
 }

@@ -21,8 +21,8 @@ pub struct State {
     pub polyk2: f64,
     /// Self-gravity on (from the scene, or `+grav` in a Phantom file id).
     pub gravity: bool,
-    /// 1 before the first step, −1 after (Phantom's `get_conserv`).
-    pub get_conserv: f64,
+    /// Before the first step of the run (the dump header's `get_conserv` = 1; −1 after).
+    pub fresh_start: bool,
     /// Initial totals: mtot_in, etot_in, angtot_in, totmom_in.
     pub conserv_in: [f64; 4],
     /// Number of the dump this state was read from (Phantom's `idumpfile`).
@@ -95,7 +95,7 @@ impl State {
             rhozero: 0.0,
             polyk2: 0.0,
             gravity: false,
-            get_conserv: 1.0,
+            fresh_start: true,
             conserv_in: [0.0; 4],
             idumpfile: 0,
             derived: Derived::default(),

@@ -65,7 +65,7 @@ fn sum_ma2(st: &State) -> f64 {
     let p = &st.parts;
     let a = &st.derived.acc;
     crate::parallel::det_sum(p.len(), |i| {
-        if p.is_active(i) {
+        if p.is_live_gas(i) {
             p.mass(i) * a[i].norm_squared()
         } else {
             0.0
@@ -344,7 +344,7 @@ impl Engine {
         // (the smallest of all criteria, the smallest of Courant and force alone)
         let (best, dtcf) = (0..p.len())
             .into_par_iter()
-            .filter(|&i| p.is_active(i))
+            .filter(|&i| p.is_live_gas(i))
             .map(|i| {
                 let h = p.h[i];
                 let vs = d.vsigmax[i];
@@ -425,7 +425,7 @@ impl Engine {
         let d = &st.derived;
         let dom = &st.domain;
         self.vhalf.resize(n, V3::zeros());
-        let active: Vec<bool> = (0..n).map(|i| p.is_active(i)).collect();
+        let active: Vec<bool> = (0..n).map(|i| p.is_live_gas(i)).collect();
         // kick ½, drift, predict v*
         p.vel
             .par_iter_mut()
@@ -554,7 +554,7 @@ impl Engine {
         let rc = ph.sink.rho_crit;
         if !(0..n)
             .into_par_iter()
-            .any(|i| d.rho[i] > rc && st.parts.is_active(i))
+            .any(|i| d.rho[i] > rc && st.parts.is_live_gas(i))
         {
             return false;
         }

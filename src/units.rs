@@ -61,6 +61,22 @@ impl Units {
     }
 }
 
+/// Isothermal sound speed squared in code units for temperature T and mean molecular weight μ.
+pub fn cs2_code(t_kelvin: f64, mu: f64, units: &Units) -> f64 {
+    KBOLTZ * t_kelvin / (mu * ATOMIC_MASS_UNIT) / units.unit_ergg()
+}
+
+/// The temperature [K] of an isothermal sound speed squared in code units (the inverse of
+/// [`cs2_code`]).
+pub fn temperature_of_cs2(cs2: f64, mu: f64, units: &Units) -> f64 {
+    cs2 * units.unit_ergg() * mu * ATOMIC_MASS_UNIT / KBOLTZ
+}
+
+/// The isothermal sound speed [cm/s] at temperature T [K] and mean molecular weight μ.
+pub fn sound_speed_cgs(t_kelvin: f64, mu: f64) -> f64 {
+    (KBOLTZ * t_kelvin / (mu * ATOMIC_MASS_UNIT)).sqrt()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

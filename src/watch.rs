@@ -37,7 +37,7 @@ impl Watch {
             }
         }
         let p = &st.parts;
-        let walls = (0..p.len()).any(|i| p.h[i] > 0.0 && !p.is_active(i));
+        let walls = (0..p.len()).any(|i| p.h[i] > 0.0 && !p.is_live_gas(i));
         if !self.warned_momentum && !walls {
             let scale: f64 = (0..p.len())
                 .filter(|&i| p.h[i] > 0.0)

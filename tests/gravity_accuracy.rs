@@ -4,7 +4,7 @@
 
 use sph::gravity::{direct::direct, fmm::softened};
 use sph::particles::{IGAS, Particles, V3};
-use sph::setup::sphere::XorShift;
+use sph::rng::XorShift;
 use sph::tree::Tree;
 
 /// Particles of total mass 1 at radii from `radius(u)`, with h from the density `rho(r)`.

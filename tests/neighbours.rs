@@ -5,7 +5,7 @@ mod common;
 use sph::boundary::Domain;
 use sph::hydro::density::{DensityIn, DensityOut, density};
 use sph::particles::{IGAS, Particles, V3};
-use sph::setup::sphere::XorShift;
+use sph::rng::XorShift;
 use sph::tree::{Tree, candidates};
 
 /// Reorder `p` along a new tree and solve h–ρ (cubic kernel, h_fact 1.2) at tolerance `tolh`,

@@ -23,7 +23,7 @@ fn density_and_potential_match_phantom() {
     // start our h–ρ solve 30% away from Phantom's h, so that matching its density is earned
     let mut start = read_state(&r.join("r2sphere_n30k_dump00000_t0")).unwrap();
     start.parts.h.iter_mut().for_each(|h| *h *= 1.3);
-    let hp = sph::io::snapshot::HeaderParams::from_params(&sph::params::Params::default());
+    let hp = sph::params::Params::default().header_params();
     let d = sph::io::snapshot::to_dump(
         &start,
         &hp,

@@ -234,7 +234,13 @@ fn jeans_mass_from_an_isothermal_in() {
         .arg(dir.join("j")));
     assert!(so.contains("ieos = 1") && so.contains("ieos = 8"), "{so}");
     let csv = std::fs::read_to_string(dir.join("j.csv")).unwrap();
-    let row: Vec<f64> = csv.lines().nth(1).unwrap().split(',').map(|x| x.parse().unwrap()).collect();
+    let row: Vec<f64> = csv
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .map(|x| x.parse().unwrap())
+        .collect();
     assert!(row[1] > 0.0 && row[2].is_nan(), "{row:?}");
     common::assert_figure(&dir.join("j.png"), 900, 650);
 }

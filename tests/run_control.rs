@@ -183,16 +183,15 @@ fn ieos_8_without_threshold_keys_runs_on_phantoms_defaults() {
     let prm = sph::params::Params::read(&inp).unwrap();
     assert_eq!(prm.rhocrit[0], 1e-18);
     let mut st = sph::io::snapshot::read_state(&dir.join(&prm.dumpfile)).unwrap();
-    assert!(sph::simulation::warm_medium_note(&st, &prm).is_some());
-    let eos = sph::simulation::eos_from_params(&st, &prm, 1.0).unwrap();
+    assert!(sph::eos::warm_medium_note(&st, &prm).is_some());
+    let eos = sph::eos::eos_from_params(&st, &prm, 1.0).unwrap();
     let sph::eos::Eos::Barotropic(b) = eos else {
         panic!("not barotropic")
     };
     assert!(b.warm.is_none());
     // a warm medium in the header: used below rhocrit0 (code units)
     st.polyk2 = 30.0 * st.eos.polyk();
-    let sph::eos::Eos::Barotropic(b) = sph::simulation::eos_from_params(&st, &prm, 1.0).unwrap()
-    else {
+    let sph::eos::Eos::Barotropic(b) = sph::eos::eos_from_params(&st, &prm, 1.0).unwrap() else {
         panic!("not barotropic")
     };
     let ud = st.units.unit_density();

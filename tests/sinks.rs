@@ -37,7 +37,7 @@ fn small_r2sphere_forms_a_growing_sink_on_any_thread_count() {
         std::fs::read_to_string(dir1.join("cl01.sink")).unwrap(),
         ".sink differs between 1 and 2 threads"
     );
-    let rows = sph::sinks::output::read(&dir.join("cl01.sink")).unwrap();
+    let rows = sph::io::sinkfile::read(&dir.join("cl01.sink")).unwrap();
     assert!(!rows.is_empty(), "no sink formed");
     let yr =
         sph::units::Units::with_g_one(sph::units::AU, sph::units::SOLARM).utime / sph::units::YEAR;
@@ -147,7 +147,7 @@ fn rotating_collapse_conserves_angular_momentum_through_sink_formation() {
         .iter()
         .map(|r| (r[col] / l0 - 1.0).abs())
         .fold(0.0, f64::max);
-    let rows = sph::sinks::output::read(&dir.join("rot01.sink")).unwrap();
+    let rows = sph::io::sinkfile::read(&dir.join("rot01.sink")).unwrap();
     eprintln!(
         "angular momentum: worst relative change {worst:.2e} over {} .ev lines; sink formed at t = {:.1}",
         ev.rows.len(),

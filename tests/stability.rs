@@ -3,7 +3,7 @@
 
 mod common;
 use common::{ok, sph};
-use sph::io::snapshot::{self, HeaderParams, read_state};
+use sph::io::snapshot::{self, read_state};
 use sph::params::Params;
 use std::path::Path;
 
@@ -123,7 +123,7 @@ fn edit_dump(dir: &Path, f: impl FnOnce(&mut sph::state::State)) -> std::path::P
     let dump = dir.join("c_00000.tmp");
     let mut st = read_state(&dump).unwrap();
     f(&mut st);
-    let hp = HeaderParams::from_params(&Params::read(&inp).unwrap());
+    let hp = Params::read(&inp).unwrap().header_params();
     let d = snapshot::to_dump(&st, &hp, true, &snapshot::fileid(true, st.gravity, "test"));
     std::fs::write(&dump, d.to_bytes()).unwrap();
     inp

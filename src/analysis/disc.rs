@@ -238,7 +238,7 @@ mod tests {
     fn ring_disc(f: f64) -> (Particles, Sink) {
         let mut p = Particles::default();
         p.massoftype[0] = 1e-9;
-        let mut rng = crate::setup::sphere::XorShift(5);
+        let mut rng = crate::rng::XorShift(5);
         for _ in 0..20000 {
             let r = 10.0 + 90.0 * rng.next_f64();
             let ph = std::f64::consts::TAU * rng.next_f64();

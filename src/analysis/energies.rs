@@ -36,7 +36,7 @@ fn live_gas(st: &State) -> Particles {
         ..Default::default()
     };
     for i in 0..p.len() {
-        if p.is_active(i) {
+        if p.is_live_gas(i) {
             q.push(p.pos[i], p.vel[i], p.h[i], p.itype[i]);
         }
     }
@@ -49,7 +49,7 @@ pub fn energies(st: &State) -> Energies {
     let mut ekin = 0.0;
     let mut etherm = 0.0;
     for i in 0..p.len() {
-        if !p.is_active(i) {
+        if !p.is_live_gas(i) {
             continue;
         }
         let m = p.mass(i);
@@ -81,7 +81,7 @@ pub fn energies(st: &State) -> Energies {
     let erot = if gas.is_empty() {
         0.0
     } else {
-        crate::setup::cloud::erot(&gas)
+        crate::astro::erot(&gas)
     };
     Energies {
         time: st.time,

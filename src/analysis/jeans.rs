@@ -6,13 +6,12 @@
 use crate::eos::Barotropic;
 use crate::error::Result;
 use crate::plot::{Series, loglog};
-use crate::units::{ATOMIC_MASS_UNIT, GG, KBOLTZ, SOLARM};
+use crate::units::SOLARM;
+#[cfg(test)]
+use crate::units::{ATOMIC_MASS_UNIT, GG, KBOLTZ};
 use std::path::Path;
 
-/// Jeans mass [g] at temperature `t` [K], mean molecular weight `mu` and density `rho` [g/cm³].
-pub fn jeans_mass(t: f64, mu: f64, rho: f64) -> f64 {
-    5.46 * (KBOLTZ * t / (GG * mu * ATOMIC_MASS_UNIT)).powf(1.5) / rho.sqrt()
-}
+pub use crate::astro::jeans_mass_cgs as jeans_mass;
 
 /// Densities [g/cm³] of the marked regimes: molecular clouds (n ~ 10²–10⁴ cm⁻³) and
 /// prestellar / protostellar cores (n ~ 10⁵–10⁷ cm⁻³), for μ = 2.381.

@@ -6,7 +6,7 @@
 use super::accretion::{mass_history, shu_rate, windowed_rates};
 use crate::error::{Error, Result};
 use crate::plot::{PALETTE, Series, linear};
-use crate::units::{ATOMIC_MASS_UNIT, AU, KBOLTZ, SOLARM, Units, YEAR};
+use crate::units::{AU, SOLARM, Units, YEAR};
 use std::path::{Path, PathBuf};
 
 /// One sink's samples: its index (from 1), times and masses in code units.
@@ -16,7 +16,7 @@ pub type History = (usize, Vec<f64>, Vec<f64>);
 pub fn histories(path: &Path) -> Result<Vec<History>> {
     let mut out = Vec::new();
     if path.is_file() {
-        let rows = crate::sinks::output::read(path)?;
+        let rows = crate::io::sinkfile::read(path)?;
         let mut ids: Vec<usize> = rows.iter().map(|r| r.0).collect();
         ids.sort_unstable();
         ids.dedup();
@@ -26,7 +26,7 @@ pub fn histories(path: &Path) -> Result<Vec<History>> {
         }
     } else {
         for (k, f) in per_sink_files(path)?.iter().enumerate() {
-            let rows = crate::sinks::output::read(f)?;
+            let rows = crate::io::sinkfile::read(f)?;
             let (t, m) = mass_history(&rows, 0);
             out.push((k + 1, t, m));
         }
@@ -100,7 +100,7 @@ pub fn run(path: &Path, o: &SinkOpts, out: &Path) -> Result<Vec<String>> {
             (st.units, cs)
         }
         None => {
-            let cs = (KBOLTZ * o.temperature / (o.mu * ATOMIC_MASS_UNIT)).sqrt();
+            let cs = crate::units::sound_speed_cgs(o.temperature, o.mu);
             lines.push(format!(
                 "no --dump: code units taken as au, Msun, G = 1; c_s = {cs:.4e} cm/s from T = {} K, mu = {}",
                 o.temperature, o.mu

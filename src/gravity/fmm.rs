@@ -443,7 +443,7 @@ pub fn gravity(
 }
 
 /// [`gravity`] with the accelerations added to those in `acc` (the hydro ones, in a run) of
-/// the particles that move (`Particles::is_active`), so that no separate gravity array is
+/// the particles that move (`Particles::is_live_gas`), so that no separate gravity array is
 /// held.
 pub fn gravity_add(
     p: &Particles,
@@ -589,7 +589,7 @@ fn evaluate(
                     unsafe {
                         if !add {
                             oacc.set(a, ga);
-                        } else if p.is_active(a) {
+                        } else if p.is_live_gas(a) {
                             oacc.set(a, *oacc.get(a) + ga);
                         }
                         opot.set(a, g * phi);
@@ -658,16 +658,15 @@ impl NearBuf {
     /// contribute nothing — their whole softened pair term comes from the correction
     /// (softening::coincident).
     ///
-    /// The sum runs in `LANES` independent partial sums (partner b goes to lane b mod LANES),
+    /// The sum runs in `SUMS` independent partial sums (partner b goes to sum b mod SUMS),
     /// added in a fixed order at the end: the compiler may not reorder one floating-point sum,
     /// but it vectorises independent lanes, and the result stays the same for any thread count.
     #[inline]
     fn sum(&self, xa: &V3, ea: f64) -> ([f64; 3], f64) {
-        const LANES: usize = 8;
+        const SUMS: usize = 8;
         let n = self.m.len();
-        let full = n - n % LANES;
-        let (mut ax, mut ay, mut az, mut ph) =
-            ([0.0; LANES], [0.0; LANES], [0.0; LANES], [0.0; LANES]);
+        let full = n - n % SUMS;
+        let (mut ax, mut ay, mut az, mut ph) = ([0.0; SUMS], [0.0; SUMS], [0.0; SUMS], [0.0; SUMS]);
         let mut one = |l: usize, bx: f64, by: f64, bz: f64, m: f64, eb: f64| {
             let dx = xa[0] - bx;
             let dy = xa[1] - by;
@@ -687,16 +686,16 @@ impl NearBuf {
             ph[l] -= mr;
         };
         for (((x, y), (z, m)), e) in self.x[..full]
-            .chunks_exact(LANES)
-            .zip(self.y[..full].chunks_exact(LANES))
+            .chunks_exact(SUMS)
+            .zip(self.y[..full].chunks_exact(SUMS))
             .zip(
                 self.z[..full]
-                    .chunks_exact(LANES)
-                    .zip(self.m[..full].chunks_exact(LANES)),
+                    .chunks_exact(SUMS)
+                    .zip(self.m[..full].chunks_exact(SUMS)),
             )
-            .zip(self.e[..full].chunks_exact(LANES))
+            .zip(self.e[..full].chunks_exact(SUMS))
         {
-            for l in 0..LANES {
+            for l in 0..SUMS {
                 one(l, x[l], y[l], z[l], m[l], e[l]);
             }
         }
@@ -710,7 +709,7 @@ impl NearBuf {
                 self.e[b],
             );
         }
-        let total = |v: [f64; LANES]| v.iter().sum::<f64>();
+        let total = |v: [f64; SUMS]| v.iter().sum::<f64>();
         ([total(ax), total(ay), total(az)], total(ph))
     }
 }

@@ -332,7 +332,7 @@ struct Sums {
 fn sums<K: Kernel>(vi: &[f64; 3], h: f64, c: &Near, grav: bool) -> Sums {
     let hi1 = 1.0 / h;
     let hi21 = hi1 * hi1;
-    let h4 = K::RADKERN2 * h * h;
+    let support2 = K::RADKERN2 * h * h;
     type Acc = [f64; LANES];
     let (mut rho, mut drhodh, mut dphidh, mut div): (Acc, Acc, Acc, Acc) = Default::default();
     let mut curl: [Acc; 3] = Default::default();
@@ -353,7 +353,7 @@ fn sums<K: Kernel>(vi: &[f64; 3], h: f64, c: &Near, grav: bool) -> Sums {
         for l in 0..LANES {
             let (dx, dy, dz) = (dx[l], dy[l], dz[l]);
             let r2 = dx * dx + dy * dy + dz * dz;
-            let inside = r2 < h4;
+            let inside = r2 < support2;
             // q is 0 outside (whatever r², e.g. a padding partner's, the products stay finite)
             let q = if inside { (r2 * hi21).sqrt() } else { 0.0 };
             let (f, df) = if inside { K::f_and_df(q) } else { (0.0, 0.0) };
@@ -402,7 +402,7 @@ fn sums<K: Kernel>(vi: &[f64; 3], h: f64, c: &Near, grav: bool) -> Sums {
 /// The weights m_b f'(q)/q go to `c.w` for [`grad_sums`].
 fn tau_sums<K: Kernel>(h: f64, c: &mut Near) -> Matrix3<f64> {
     let hi21 = F4::splat(1.0 / (h * h));
-    let h4 = F4::splat(K::RADKERN2 * h * h);
+    let support2 = F4::splat(K::RADKERN2 * h * h);
     let zero = F4::default();
     let mut ts = [zero; 6];
     let load = |a: &[f64], j: usize| F4::from_fn(|l| a[j + l]);
@@ -412,7 +412,7 @@ fn tau_sums<K: Kernel>(h: f64, c: &mut Near) -> Matrix3<f64> {
         let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
         let q = (r2 * hi21).sqrt();
         let w = r2
-            .lt(h4)
+            .lt(support2)
             .and(zero.lt(r2))
             .select(load(&c.m, j) * K::df4(q) / q, zero);
         let wa = w.to_array();

@@ -81,7 +81,7 @@ struct Cache {
     z: Vec<f64>,
     h: Vec<f64>,
     /// (R h)², the squared kernel support.
-    h2x4: Vec<f64>,
+    support2: Vec<f64>,
     /// 1/h.
     h1: Vec<f64>,
     /// 1/(Ω ρ²).
@@ -106,7 +106,7 @@ impl Cache {
             &mut self.y,
             &mut self.z,
             &mut self.h,
-            &mut self.h2x4,
+            &mut self.support2,
             &mut self.h1,
             &mut self.orho2,
             &mut self.orho,
@@ -238,7 +238,7 @@ fn force_k<K: Kernel, const RECON: bool>(
                     *cache.y.get_unchecked_mut(kept) = d[1];
                     *cache.z.get_unchecked_mut(kept) = d[2];
                     *cache.h.get_unchecked_mut(kept) = hb;
-                    *cache.h2x4.get_unchecked_mut(kept) = K::RADKERN2 * hb * hb;
+                    *cache.support2.get_unchecked_mut(kept) = K::RADKERN2 * hb * hb;
                     *cache.h1.get_unchecked_mut(kept) = 1.0 / hb;
                     *cache.orho.get_unchecked_mut(kept) = orho;
                     *cache.orho2.get_unchecked_mut(kept) = orho / fin.rho[b];
@@ -256,7 +256,7 @@ fn force_k<K: Kernel, const RECON: bool>(
             let fold = dom.fold_lengths(&hw, reach);
             for i in nd.start as usize..(nd.start + nd.count) as usize {
                 let hi = p.h[i];
-                if hi <= 0.0 || !p.is_active(i) {
+                if hi <= 0.0 || !p.is_live_gas(i) {
                     // fixed boundary and accreted particles feel nothing; every output is
                     // written each pass, so none keeps another particle's value from before
                     // the tree reordered them
@@ -291,8 +291,8 @@ fn force_k<K: Kernel, const RECON: bool>(
                 let ui = if opts.energy { p.u[i] } else { 0.0 };
                 let gai = if RECON { &fin.gradv[i] } else { &[0.0; 6] };
                 let hi1 = 1.0 / hi;
-                let hi4 = K::CNORM * hi1 * hi1 * hi1 * hi1;
-                let hi2x4 = K::RADKERN2 * hi * hi;
+                let cnorm_h4_i = K::CNORM * hi1 * hi1 * hi1 * hi1;
+                let support2_i = K::RADKERN2 * hi * hi;
                 // the candidates within either kernel, picked in two branch-free sweeps
                 // (select.rs); the pair loop then runs over these alone, in the candidates' order
                 select::distances2(
@@ -301,8 +301,12 @@ fn force_k<K: Kernel, const RECON: bool>(
                     fold.as_ref(),
                     &mut cache.r2,
                 );
-                let nsel =
-                    select::within_either(&cache.r2, hi2x4, &cache.h2x4[..kept], &mut cache.sel);
+                let nsel = select::within_either(
+                    &cache.r2,
+                    support2_i,
+                    &cache.support2[..kept],
+                    &mut cache.sel,
+                );
                 // The pair terms four partners at a time, in AVX lanes (crate::lanes): every
                 // lane computes every term — a pair outside one kernel gets zero from it, the
                 // particle itself and the padding of the last four (a repeat of the last
@@ -351,7 +355,8 @@ fn force_k<K: Kernel, const RECON: bool>(
                         by_b(fin.cs),
                         by_b(&p.alpha),
                     );
-                    let (hj, hj1, hj2x4) = (by_k(&cache.h), by_k(&cache.h1), by_k(&cache.h2x4));
+                    let (hj, hj1, support2_j) =
+                        (by_k(&cache.h), by_k(&cache.h1), by_k(&cache.support2));
                     let (orho2j, orhoj) = (by_k(&cache.orho2), by_k(&cache.orho));
                     let zomj = if opts.gravity_g.is_some() {
                         by_k(&cache.zom)
@@ -363,9 +368,11 @@ fn force_k<K: Kernel, const RECON: bool>(
                     let r = r2.sqrt();
                     let rinv = zero.lt(r2).select(1.0 / r, zero);
                     let (rx, ry, rz) = (dx * rinv, dy * rinv, dz * rinv);
-                    let fa = r2.lt(F4::splat(hi2x4)).select(hi4 * K::df4(r * hi1), zero);
+                    let fa = r2
+                        .lt(F4::splat(support2_i))
+                        .select(cnorm_h4_i * K::df4(r * hi1), zero);
                     let fb = r2
-                        .lt(hj2x4)
+                        .lt(support2_j)
                         .select(K::CNORM * hj1 * hj1 * hj1 * hj1 * K::df4(r * hj1), zero);
                     let projv = dvx * rx + dvy * ry + dvz * rz;
                     // the jump the viscosity acts on: v_ab·r̂ itself, or reconstructed

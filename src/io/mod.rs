@@ -7,4 +7,6 @@ pub mod fortran;
 pub mod fortran_fmt;
 pub mod fuzz;
 pub mod infile;
+pub mod naming;
+pub mod sinkfile;
 pub mod snapshot;

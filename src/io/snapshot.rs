@@ -25,20 +25,6 @@ pub struct HeaderParams {
     pub curlv: bool,
 }
 
-impl HeaderParams {
-    pub fn from_params(p: &crate::params::Params) -> Self {
-        HeaderParams {
-            dtmax: p.dtmax,
-            tolh: p.tolh,
-            c_cour: p.c_cour,
-            c_force: p.c_force,
-            alpha: p.alpha,
-            alphau: p.alphau,
-            curlv: p.curlv,
-        }
-    }
-}
-
 /// The file identifier: `FT:Phantom:sph-<version>:<sha> (hydro[+grav]): <date>`.
 pub fn fileid(full: bool, gravity: bool, when: &str) -> String {
     format!(
@@ -131,7 +117,11 @@ pub fn to_dump(st: &State, hp: &HeaderParams, full: bool, fileid: &str) -> Dump 
             r(&mut d, &format!("{ax}max"), st.domain.max[k]);
         }
     }
-    r(&mut d, "get_conserv", st.get_conserv);
+    r(
+        &mut d,
+        "get_conserv",
+        if st.fresh_start { 1.0 } else { -1.0 },
+    );
     for (tag, v) in ["mtot_in", "etot_in", "angtot_in", "totmom_in"]
         .iter()
         .zip(st.conserv_in)
@@ -422,7 +412,7 @@ pub fn from_dump(d: &Dump, path: &Path) -> Result<State> {
     st.rhozero = d.real("rhozero").unwrap_or(0.0);
     st.polyk2 = d.real("polyk2").unwrap_or(0.0).max(0.0);
     st.gravity = d.fileid.contains("+grav");
-    st.get_conserv = d.real("get_conserv").unwrap_or(1.0);
+    st.fresh_start = d.real("get_conserv").unwrap_or(1.0) > 0.0;
     for (k, tag) in ["mtot_in", "etot_in", "angtot_in", "totmom_in"]
         .iter()
         .enumerate()

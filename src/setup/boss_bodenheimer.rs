@@ -12,7 +12,7 @@ use crate::boundary::Domain;
 use crate::error::Result;
 use crate::particles::{IGAS, Particles, V3};
 use crate::state::State;
-use crate::units::{ATOMIC_MASS_UNIT, AU, KBOLTZ, SOLARM, Units};
+use crate::units::{AU, SOLARM, Units};
 
 /// φ with φ + (A/2) sin 2φ = φ0 (Newton; the map is monotonic for A < 1).
 fn perturbed_azimuth(phi0: f64, a: f64) -> f64 {
@@ -62,7 +62,7 @@ pub fn build(sp: &SceneParams) -> Result<SetupOut> {
     let egrav = -0.6 * g * mass * mass / radius;
     // the temperature that gives this c_s for μ = 2.381 (for the report)
     let mu = 2.381;
-    let t_k = cs2 * units.unit_ergg() * mu * ATOMIC_MASS_UNIT / KBOLTZ;
+    let t_k = crate::units::temperature_of_cs2(cs2, mu, &units);
     let (mut lines, tff) = report(&st.parts, &st.units, radius, t_k, mu, cs2, egrav, {
         (0..st.parts.len())
             .map(|i| 0.5 * m * st.parts.vel[i].norm_squared())

@@ -2,8 +2,9 @@
 //! scenes: mass, radius, mean density, free-fall time, sound speed, Jeans mass, the energy
 //! ratios α = E_therm/|E_grav| and β = E_rot/|E_grav|, and a suggested tmax.
 
-use crate::particles::{Particles, V3};
-use crate::units::{ATOMIC_MASS_UNIT, GG, KBOLTZ, PC, SOLARM, Units, YEAR};
+pub use crate::astro::{erot, free_fall_time, jeans_mass_cgs};
+use crate::particles::Particles;
+use crate::units::{PC, SOLARM, Units, YEAR};
 
 /// Gravitational energy (code units, G = 1) of a sphere of mass M and radius R whose enclosed
 /// mass fraction is `mfrac(r/R)`: E = −G M²/R ∫₀¹ f(x)/x df.
@@ -19,45 +20,6 @@ pub fn egrav_profile(mass: f64, radius: f64, g: f64, mfrac: impl Fn(f64) -> f64)
         f0 = f1;
     }
     -g * mass * mass / radius * e
-}
-
-/// Free-fall time √(3π / (32 G ρ)), in the units of G and ρ.
-pub fn free_fall_time(g: f64, rho: f64) -> f64 {
-    (3.0 * std::f64::consts::PI / (32.0 * g * rho)).sqrt()
-}
-
-/// Jeans mass M_J = 5.46 (k T/(G μ m_u))^{3/2} ρ^{-1/2} in grams for ρ in g cm⁻³.
-pub fn jeans_mass_cgs(t_kelvin: f64, mu: f64, rho_cgs: f64) -> f64 {
-    5.46 * (KBOLTZ * t_kelvin / (GG * mu * ATOMIC_MASS_UNIT)).powf(1.5) / rho_cgs.sqrt()
-}
-
-/// Rotational energy L²/(2I) of the net rotation: L the angular momentum about the centre of
-/// mass, I the moment of inertia about its axis (for solid-body rotation this is Σ ½ m v²; for
-/// turbulence it counts only the net spin, not the random motions).
-pub fn erot(p: &Particles) -> f64 {
-    let (mut m, mut xc, mut vc) = (0.0, V3::zeros(), V3::zeros());
-    for i in 0..p.len() {
-        m += p.mass(i);
-        xc += p.pos[i] * p.mass(i);
-        vc += p.vel[i] * p.mass(i);
-    }
-    xc /= m;
-    vc /= m;
-    let mut l = V3::zeros();
-    for i in 0..p.len() {
-        l += (p.pos[i] - xc).cross(&(p.vel[i] - vc)) * p.mass(i);
-    }
-    if l.norm() == 0.0 {
-        return 0.0;
-    }
-    let axis = l / l.norm();
-    let mut inertia = 0.0;
-    for i in 0..p.len() {
-        let dx = p.pos[i] - xc;
-        let rperp = dx - axis * dx.dot(&axis);
-        inertia += p.mass(i) * rperp.norm_squared();
-    }
-    l.norm_squared() / (2.0 * inertia)
 }
 
 /// The report lines. `egrav` and `ekin_turb` in code units; `cs2` code units.
@@ -179,7 +141,7 @@ pub fn tmax_line(prm: &crate::params::Params, units: &Units, tff: f64) -> String
 }
 
 /// A standard normal deviate (Box–Muller) from the scene's generator.
-pub fn gaussian(rng: &mut super::sphere::XorShift) -> f64 {
+pub fn gaussian(rng: &mut crate::rng::XorShift) -> f64 {
     let u1 = rng.next_f64().max(1e-300);
     let u2 = rng.next_f64();
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()

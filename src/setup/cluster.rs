@@ -10,8 +10,8 @@ use super::turbulence::velocity_field;
 use crate::boundary::Domain;
 use crate::error::Result;
 use crate::particles::{IGAS, Particles, V3};
-use crate::simulation::cs2_code;
 use crate::state::State;
+use crate::units::cs2_code;
 use crate::units::{AU, PC, SOLARM, Units};
 
 pub fn build(sp: &SceneParams) -> Result<SetupOut> {

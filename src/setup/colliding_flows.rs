@@ -38,7 +38,7 @@ pub fn build(sp: &SceneParams) -> Result<SetupOut> {
     // optional random displacements (a fraction of dx, each axis) so that the streams'
     // particles are not lined up in columns along the flow
     if jitter > 0.0 {
-        let mut r = super::sphere::XorShift(0x9E37_79B9_7F4A_7C15);
+        let mut r = crate::rng::XorShift(0x9E37_79B9_7F4A_7C15);
         for x in &mut pts {
             for k in 0..3 {
                 x[k] += jitter * dx * (2.0 * r.next_f64() - 1.0);

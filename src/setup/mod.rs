@@ -17,7 +17,7 @@ pub mod turbulence;
 
 use crate::error::{Error, Result};
 use crate::io::atomic;
-use crate::io::snapshot::{self, HeaderParams};
+use crate::io::snapshot;
 use crate::params::{InLayout, Params, timestamp};
 use crate::state::State;
 use scene::SceneParams;
@@ -159,7 +159,7 @@ pub fn run_setup(scene_name: &str, prefix: &Path) -> Result<SetupFiles> {
     check_initial(&out.state)?;
     let dir = prefix.parent().map(Path::to_path_buf).unwrap_or_default();
     let dump_path = dir.join(&dump_name);
-    let hp = HeaderParams::from_params(&out.params);
+    let hp = out.params.header_params();
     let d = snapshot::to_dump(
         &out.state,
         &hp,

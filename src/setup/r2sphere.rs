@@ -11,8 +11,8 @@ use super::sphere::{lattice_ball, stretch_map};
 use crate::boundary::Domain;
 use crate::error::{Error, Result};
 use crate::particles::{IGAS, Particles, Sink, V3};
-use crate::simulation::cs2_code;
 use crate::state::State;
+use crate::units::cs2_code;
 use crate::units::{AU, PC, SOLARM, Units, YEAR};
 
 pub const HFACT: f64 = 1.2;

@@ -4,6 +4,7 @@
 
 use super::lattice::{close_packed, dy_of, dz_of};
 use crate::particles::V3;
+use crate::rng::XorShift;
 
 /// About `n` points on a close-packed lattice inside the unit sphere.
 pub fn lattice_ball(n: usize) -> Vec<V3> {
@@ -43,27 +44,6 @@ pub fn stretch_map(points: &mut [V3], radius: f64, mfrac: impl Fn(f64) -> f64) {
             }
         }
         *p *= 0.5 * (lo + hi) * radius / s;
-    }
-}
-
-/// A small deterministic pseudo-random generator (xorshift64), for reproducible test and
-/// benchmark particle sets.
-pub struct XorShift(pub u64);
-
-impl XorShift {
-    /// Uniform in [0, 1).
-    pub fn next_f64(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    /// A uniformly distributed unit vector.
-    pub fn direction(&mut self) -> V3 {
-        let ct = 2.0 * self.next_f64() - 1.0;
-        let ph = std::f64::consts::TAU * self.next_f64();
-        let st = (1.0 - ct * ct).sqrt();
-        V3::new(st * ph.cos(), st * ph.sin(), ct)
     }
 }
 

@@ -5,8 +5,8 @@
 //! perpendicular to k, so that ∇·v = 0 exactly.
 
 use super::cloud::gaussian;
-use super::sphere::XorShift;
 use crate::particles::V3;
+use crate::rng::XorShift;
 use rayon::prelude::*;
 
 struct Mode {

@@ -83,7 +83,7 @@ pub fn accrete(
         .par_iter()
         .filter_map(|&i| {
             let i = i as usize;
-            if !pr.is_active(i) {
+            if !pr.is_live_gas(i) {
                 return None;
             }
             target(pr, i, sinks, g, sp.f_acc).map(|k| (i, k))
@@ -120,7 +120,7 @@ mod tests {
     fn accretion_conserves_mass_momentum_and_angular_momentum() {
         let mut p = Particles::default();
         p.massoftype[0] = 1e-3;
-        let mut rng = crate::setup::sphere::XorShift(7);
+        let mut rng = crate::rng::XorShift(7);
         for _ in 0..200 {
             let x = V3::new(rng.next_f64(), rng.next_f64(), rng.next_f64()) * 0.2
                 - V3::new(0.1, 0.1, 0.1)

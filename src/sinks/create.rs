@@ -138,12 +138,17 @@ pub fn clump_energies(
 
 /// Phantom's candidate (force.F90's ipart_rhomax): the densest live gas particle above
 /// ρ_crit not within r_crit of a sink with mass; the lower index on a tie.
-pub fn candidate(p: &Particles, d: &CreateIn<'_>, sinks: &[Sink], sp: &SinkParams) -> Option<usize> {
+pub fn candidate(
+    p: &Particles,
+    d: &CreateIn<'_>,
+    sinks: &[Sink],
+    sp: &SinkParams,
+) -> Option<usize> {
     let rc2 = sp.r_crit * sp.r_crit;
     (0..p.len())
         .into_par_iter()
         .filter(|&i| {
-            p.is_active(i)
+            p.is_live_gas(i)
                 && d.rho[i] > sp.rho_crit
                 && !sinks
                     .iter()
@@ -184,7 +189,7 @@ pub fn test_candidate(
     for &j in &cand {
         let ju = j as usize;
         // accreted particles and fixed boundaries take no part (Phantom: not accretable)
-        if !p.is_active(ju) || (p.pos[ju] - p.pos[i]).norm_squared() >= hcheck * hcheck {
+        if !p.is_live_gas(ju) || (p.pos[ju] - p.pos[i]).norm_squared() >= hcheck * hcheck {
             continue;
         }
         phi_min = phi_min.min(d.phi[ju]);

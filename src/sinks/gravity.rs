@@ -7,7 +7,8 @@ use crate::gravity::softening;
 use crate::particles::{Particles, Sink, V3};
 use rayon::prelude::*;
 
-/// Force per unit mass and G (|a| r / (G m) ... i.e. φ'(r)/r) and potential per unit mass and G.
+/// The pair kernel per unit G M of the source: (φ'(r)/r, φ(r)), so that the acceleration is
+/// −G M φ'(r)/r r_vec and the potential G M φ(r) (softened below 2 h_soft, else 1/r³ and −1/r).
 #[inline]
 fn kernel(r: f64, hsoft: f64) -> (f64, f64) {
     if hsoft > 0.0 && r < 2.0 * hsoft {
@@ -70,7 +71,7 @@ pub fn sink_gravity(
             let mut react = vec![V3::zeros(); ns];
             for (j, ((a, ph), fonr)) in ac.iter_mut().zip(pc).zip(fc).enumerate() {
                 let i = c * CHUNK + j;
-                if !p.is_active(i) {
+                if !p.is_live_gas(i) {
                     continue;
                 }
                 for (s, r) in sinks.iter().zip(react.iter_mut()) {

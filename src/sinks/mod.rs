@@ -5,7 +5,6 @@
 pub mod accrete;
 pub mod create;
 pub mod gravity;
-pub mod output;
 
 use crate::params::Params;
 use crate::units::Units;

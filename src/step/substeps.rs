@@ -41,7 +41,7 @@ impl Engine {
         let hdt = 0.5 * dt;
         let n = st.parts.len();
         let g = st.units.g_code();
-        let active: Vec<bool> = (0..n).map(|i| st.parts.is_active(i)).collect();
+        let active: Vec<bool> = (0..n).map(|i| st.parts.is_live_gas(i)).collect();
         // ½ kick of the gas by the SPH forces
         {
             let d = &st.derived;
@@ -147,7 +147,7 @@ impl Engine {
         self.vhalf.extend_from_slice(&st.parts.vel);
         self.sink_vhalf.clear();
         self.sink_vhalf.extend(st.sinks.iter().map(|s| s.vel));
-        let active: Vec<bool> = (0..n).map(|i| st.parts.is_active(i)).collect();
+        let active: Vec<bool> = (0..n).map(|i| st.parts.is_live_gas(i)).collect();
         {
             let d = &st.derived;
             st.parts.vel.par_iter_mut().enumerate().for_each(|(i, v)| {

@@ -1,5 +1,6 @@
 //! Neighbour-candidate queries: every particle whose node box lies within a radius of a query box
-//! (optionally widened by the node's own 2 h_max, for the symmetric force pass). Candidates are
+//! (optionally widened by the node's own R h_max, R the kernel's support radius: 2 for the
+//! cubic, 3 for the quintic; for the symmetric force pass). Candidates are
 //! then filtered by exact distance in the density and force loops.
 
 use super::{Node, Tree};

@@ -62,7 +62,7 @@ pub struct SinkOutput {
 impl SinkOutput {
     /// `logfile` is the `.in`'s (e.g. `iso01.log`); `prefix` the dump prefix.
     pub fn new(dir: &Path, logfile: &str, prefix: &str, create_sinks: bool) -> SinkOutput {
-        let (stem, lognum) = crate::simulation::log_number(logfile);
+        let (stem, lognum) = super::naming::log_number(logfile);
         SinkOutput {
             single: create_sinks,
             single_path: dir.join(format!("{stem}.sink")),
