@@ -74,6 +74,12 @@ fn sum_ma2(st: &State) -> f64 {
 }
 
 impl Engine {
+    /// Gravity's grad-h term ζ per particle from the last density pass (empty without
+    /// self-gravity).
+    pub fn zeta(&self) -> &[f64] {
+        &self.dens.zeta
+    }
+
     /// Drop what the engine remembers of earlier steps (the energy-error control), as on a
     /// fresh start.
     pub fn forget_history(&mut self) {

@@ -1,6 +1,8 @@
-//! Tree gravity against direct summation: force errors at θ = 0.5 for a uniform and a Plummer
-//! sphere of 10⁴ particles, errors falling with θ, momentum conserved to round-off, and the
-//! potential energy of a uniform sphere against −3GM²/5R.
+//! Tree gravity against direct summation: force and per-particle potential errors at θ = 0.5
+//! for a uniform and a Plummer sphere of 10⁴ particles, errors falling with θ, momentum
+//! conserved to round-off, and the potential energy of a uniform sphere against −3GM²/5R; and
+//! the gravity a run computes (the tree plus the force pass's softened pairs and grad-h terms)
+//! against direct summation of the same softened, grad-h-corrected pair forces.
 
 use sph::gravity::{direct::direct, fmm::softened};
 use sph::particles::{IGAS, Particles, V3};
@@ -40,14 +42,26 @@ fn plummer(n: usize) -> Particles {
     )
 }
 
-/// (rms relative force error, max error in Phantom's measure, |Σ m a| / Σ m |a|, total potential energy ½ Σ m Φ.
+/// (rms relative force error, max error in Phantom's measure, |Σ m a| / Σ m |a|, total potential
+/// energy ½ Σ m Φ); the per-particle potential against direct summation is asserted here.
 fn errors(p: &Particles, theta: f64) -> (f64, f64, f64, f64) {
     let (tree, _) = Tree::build(&p.pos);
     let mut tree = tree;
     tree.refit(&p.pos, &p.h);
     let (mut acc, mut pot) = (Vec::new(), Vec::new());
     softened(p, &tree, theta, 1.0, &mut acc, &mut pot);
-    let (ad, _) = direct(p, 1.0);
+    let (ad, phid) = direct(p, 1.0);
+    let dphi: Vec<f64> = (0..p.len())
+        .map(|i| (pot[i] / phid[i] - 1.0).abs())
+        .collect();
+    let rms_phi = (dphi.iter().map(|e| e * e).sum::<f64>() / p.len() as f64).sqrt();
+    let max_phi = dphi.iter().cloned().fold(0.0, f64::max);
+    eprintln!("  theta {theta}: potential rms {rms_phi:.3e} max {max_phi:.3e}");
+    // the potential converges faster than the force (it is one order smoother)
+    assert!(
+        rms_phi < 0.2 * theta.powi(4) && max_phi < theta.powi(4),
+        "potential at theta {theta}: rms {rms_phi}, max {max_phi}"
+    );
     let n = p.len();
     let mut s2 = 0.0;
     let mut mx: f64 = 0.0;
@@ -104,4 +118,68 @@ fn uniform_sphere_potential_energy() {
     let exact = -0.6;
     eprintln!("uniform sphere: E_pot {epot:.5} vs {exact}");
     assert!((epot / exact - 1.0).abs() < 0.01, "E_pot = {epot}");
+}
+
+/// The gravity of a run: a cold (P = 0) uniform sphere of 8 000 particles at rest through
+/// `Engine::derivs` — the density pass's h, Ω and ζ, the tree, and the force pass's softened
+/// pair correction with the grad-h terms (Price & Monaghan 2007 eq. 35) — against direct
+/// summation of a_a = −G Σ_b m_b {½[φ'(r, h_a) + φ'(r, h_b)] + ½[(ζ_a/Ω_a) F(r, h_a) +
+/// (ζ_b/Ω_b) F(r, h_b)]} r̂ with the same h, Ω, ζ; and the potential per particle.
+#[test]
+fn a_runs_gravity_matches_direct_summation_with_grad_h_terms() {
+    use sph::kernel::{Cubic, Kernel};
+    let p = uniform(8_000);
+    let mut st = sph::state::State::new(
+        p,
+        sph::boundary::Domain::open(),
+        sph::units::Units::with_g_one(1.0, 1.0),
+        sph::eos::Eos::Isothermal { cs2: 0.0 },
+        1.2,
+    );
+    st.gravity = true;
+    let prm = sph::params::Params {
+        ieos: 1,
+        ..Default::default()
+    };
+    let ph = sph::physics::Physics::decide(&st, &prm).unwrap();
+    let mut eng = sph::step::Engine::default();
+    eng.rebuild(&mut st);
+    eng.derivs(&mut st, &prm, &ph).unwrap();
+    let p = &st.parts;
+    let (om, zeta) = (&st.derived.omega, eng.zeta());
+    let (_, phid) = direct(p, 1.0);
+    let n = p.len();
+    let (mut e2, mut emax, mut p2) = (0.0, 0.0f64, 0.0);
+    let mut zsum = 0.0;
+    for a in 0..n {
+        let mut want = V3::zeros();
+        for b in 0..n {
+            if b == a {
+                continue;
+            }
+            let d = p.pos[a] - p.pos[b];
+            let r = d.norm();
+            let (ha, hb) = (p.h[a], p.h[b]);
+            let grad =
+                |h: f64| Cubic::CNORM * Cubic::df(r / h) / h.powi(4) * ((r / h) < 2.0) as u8 as f64;
+            let f = 0.5
+                * (sph::gravity::softening::force(r, ha) + sph::gravity::softening::force(r, hb))
+                + 0.5 * (zeta[a] / om[a] * grad(ha) + zeta[b] / om[b] * grad(hb));
+            want -= d * (p.mass(b) * f / r);
+        }
+        let got = st.derived.acc[a];
+        let e = (got - want).norm() / want.norm();
+        e2 += e * e;
+        emax = emax.max(e);
+        let ep = st.derived.phi[a] / phid[a] - 1.0;
+        p2 += ep * ep;
+        zsum += zeta[a].abs();
+    }
+    let (rms, rms_phi) = ((e2 / n as f64).sqrt(), (p2 / n as f64).sqrt());
+    eprintln!(
+        "run gravity vs direct with grad-h terms: rms {rms:.3e}, max {emax:.3e}; potential rms {rms_phi:.3e}"
+    );
+    assert!(zsum > 0.0, "no grad-h terms to test");
+    assert!(rms < 1e-3 && emax < 1e-2, "force: rms {rms}, max {emax}");
+    assert!(rms_phi < 1e-4, "potential: rms {rms_phi}");
 }

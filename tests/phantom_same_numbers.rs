@@ -3,8 +3,8 @@
 //!
 //! The per-particle potential Phantom stored differs from direct summation over the same
 //! particles by 5% (median), while its total E_grav agrees with direct summation to 2e-4; so the
-//! per-particle potential is checked against direct summation (ours agrees to ~3e-6) and the
-//! total against Phantom's.
+//! per-particle potential is checked against direct summation (ours agrees to 2.8e-6 in the
+//! median; asserted to 1e-5) and the total against Phantom's.
 
 mod common;
 use sph::io::snapshot::read_state;
@@ -67,9 +67,9 @@ fn density_and_potential_match_phantom() {
         "vs Phantom: median |drho/rho| {mr:.2e}, median |dpot/pot| {mp:.2e} (Phantom's stored values), \
          vs direct summation {md:.2e}; E_grav {e1:.6e} vs Phantom {e2:.6e}"
     );
-    assert!(mr <= 1e-3, "density: median relative difference {mr}");
+    assert!(mr <= 1e-5, "density: median relative difference {mr}");
     assert!(
-        md <= 2e-3,
+        md <= 1e-5,
         "potential vs direct summation: median relative difference {md}"
     );
     assert!((e1 / e2 - 1.0).abs() <= 1e-3, "E_grav {e1} vs Phantom {e2}");
@@ -108,7 +108,7 @@ fn first_steps_follow_phantoms_global_timestep_run() {
             dt, dr
         );
         assert!(
-            dt.abs() < 1e-2 && dr.abs() < 1e-2,
+            dt.abs() < 1e-3 && dr.abs() < 1e-3,
             "line {k}: time {dt}, rho max {dr}"
         );
     }

@@ -206,3 +206,118 @@ fn analyse_energies_of_a_rotating_uniform_sphere() {
         e.beta()
     );
 }
+
+/// The cluster's turbulence measured, not restated: the field the scene builds (its
+/// setups/cluster.toml defaults, P(k) ∝ k⁻⁴ up to k = 12 in units of 2π/L), sampled on a 32³
+/// grid of its periodic box and Fourier transformed: the power per mode falls as |k|^−4 (the
+/// least-squares slope of ln|v̂|² against ln|k| over the modes), there is none beyond
+/// k = 12, and every mode is transverse (k·v̂ = 0: ∇·v = 0).
+#[test]
+fn cluster_turbulence_spectrum_is_k_minus_4_to_k_12_and_divergence_free() {
+    use sph::particles::V3;
+    let (l, kmax, power) = (2.0, 12i64, -4.0);
+    let n = 32usize;
+    let pts: Vec<V3> = (0..n * n * n)
+        .map(|c| {
+            let (i, j, k) = (c / (n * n), (c / n) % n, c % n);
+            V3::new(i as f64, j as f64, k as f64) * (l / n as f64)
+        })
+        .collect();
+    let v = sph::setup::turbulence::velocity_field(&pts, l, kmax, power, 3);
+    // the discrete transform, one axis at a time: v̂(k) = (1/N³) Σ_x v(x) e^{−2πi k·x/L}
+    let kr = kmax + 2; // two shells beyond k_max, which must be empty
+    let nk = (2 * kr + 1) as usize;
+    let tw = |k: i64, i: usize| {
+        let a = -std::f64::consts::TAU * (k * i as i64) as f64 / n as f64;
+        (a.cos(), a.sin())
+    };
+    type C3 = [(f64, f64); 3];
+    let mul = |a: &C3, (c, s): (f64, f64)| -> C3 {
+        std::array::from_fn(|d| (a[d].0 * c - a[d].1 * s, a[d].0 * s + a[d].1 * c))
+    };
+    let add = |a: &mut C3, b: &C3| {
+        for d in 0..3 {
+            a[d].0 += b[d].0;
+            a[d].1 += b[d].1;
+        }
+    };
+    // along z (k_z ≥ 0 only: the field is real)
+    let mut fz = vec![[(0.0, 0.0); 3]; n * n * (kr as usize + 1)];
+    for i in 0..n * n {
+        for kz in 0..=kr {
+            let mut s: C3 = [(0.0, 0.0); 3];
+            for z in 0..n {
+                let x = v[i * n + z];
+                let t = mul(&[(x[0], 0.0), (x[1], 0.0), (x[2], 0.0)], tw(kz, z));
+                add(&mut s, &t);
+            }
+            fz[i * (kr as usize + 1) + kz as usize] = s;
+        }
+    }
+    let nz = kr as usize + 1;
+    let mut fy = vec![[(0.0, 0.0); 3]; n * nk * nz];
+    for x in 0..n {
+        for ky in -kr..=kr {
+            for kz in 0..nz {
+                let mut s: C3 = [(0.0, 0.0); 3];
+                for y in 0..n {
+                    add(&mut s, &mul(&fz[(x * n + y) * nz + kz], tw(ky, y)));
+                }
+                fy[(x * nk + (ky + kr) as usize) * nz + kz] = s;
+            }
+        }
+    }
+    let norm = 1.0 / (n * n * n) as f64;
+    let (mut sxx, mut sxy, mut sx, mut sy, mut cnt) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    let (mut p_in, mut p_out, mut worst_div) = (0.0f64, 0.0f64, 0.0f64);
+    for kx in -kr..=kr {
+        for ky in -kr..=kr {
+            for kz in 0..=kr {
+                if kz == 0 && (ky < 0 || (ky == 0 && kx <= 0)) {
+                    continue;
+                }
+                let mut s: C3 = [(0.0, 0.0); 3];
+                for x in 0..n {
+                    add(
+                        &mut s,
+                        &mul(
+                            &fy[(x * nk + (ky + kr) as usize) * nz + kz as usize],
+                            tw(kx, x),
+                        ),
+                    );
+                }
+                let p2: f64 = s
+                    .iter()
+                    .map(|c| (c.0 * c.0 + c.1 * c.1) * norm * norm)
+                    .sum();
+                let kn = ((kx * kx + ky * ky + kz * kz) as f64).sqrt();
+                if kn > kmax as f64 + 1e-9 {
+                    p_out = p_out.max(p2);
+                    continue;
+                }
+                p_in = p_in.max(p2);
+                // k·v̂ relative to |k||v̂|
+                let kd = [kx as f64, ky as f64, kz as f64];
+                let dot = (
+                    (0..3).map(|d| kd[d] * s[d].0).sum::<f64>(),
+                    (0..3).map(|d| kd[d] * s[d].1).sum::<f64>(),
+                );
+                let dn = (dot.0 * dot.0 + dot.1 * dot.1).sqrt() * norm / (kn * p2.sqrt());
+                worst_div = worst_div.max(dn);
+                let (x, y) = (kn.ln(), p2.ln());
+                (sxx, sxy, sx, sy, cnt) = (sxx + x * x, sxy + x * y, sx + x, sy + y, cnt + 1.0);
+            }
+        }
+    }
+    let slope = (cnt * sxy - sx * sy) / (cnt * sxx - sx * sx);
+    eprintln!(
+        "turbulence: {cnt} modes to k = {kmax}, slope of ln P against ln k {slope:.4}, largest |k.v|/(|k||v|) {worst_div:.2e}, power beyond k_max {:.2e} of the largest",
+        p_out / p_in
+    );
+    assert!((slope - power).abs() < 0.1, "spectral slope {slope}");
+    assert!(
+        p_out < 1e-24 * p_in,
+        "power beyond k_max: {p_out} against {p_in}"
+    );
+    assert!(worst_div < 1e-10, "a mode is not transverse: {worst_div}");
+}

@@ -114,7 +114,8 @@ fn phantom_dump_with_a_sink_runs_on() {
     let end = read_state(s.dumps.last().unwrap()).unwrap();
     let (m0, m1) = (total_mass(&start), total_mass(&end));
     assert!(((m1 - m0) / m0).abs() <= 1e-13, "total mass {m0} -> {m1}");
-    assert!(end.sinks[0].mass >= start.sinks[0].mass);
+    // the sink keeps accreting
+    assert!(end.sinks[0].mass > start.sinks[0].mass);
     eprintln!(
         "Phantom's sink: {:.6e} -> {:.6e} Msun in 10 steps (t {:.1} -> {:.1})",
         start.sinks[0].mass, end.sinks[0].mass, start.time, end.time

@@ -160,23 +160,51 @@ fn two_particles_at_one_position_run_on() {
     assert!(vmax < 10.0 * cs, "vmax {vmax} vs cs {cs}");
 }
 
+/// A particle a million cloud radii away: the tree, the h–ρ solve (its kernel must reach the
+/// whole cloud) and the step cope. Its kernel then spans the cloud, and SPH pushes it outward
+/// with its own pressure, c_s²/h ~ 10⁶ × the cloud's pull G M/d² here (an isolated particle in
+/// SPH): the push is balanced by the cloud's reaction, so total momentum stays zero to
+/// round-off; it stays slow (below c_s); and it does not set the timestep: five steps take the
+/// run as far as they take the same cloud without it.
 #[test]
-fn a_particle_a_million_cloud_radii_away_costs_no_more_than_the_cloud() {
-    let dir = common::scratch("far");
-    let mut r = 0.0;
-    let inp = edit_dump(&dir, |st| {
-        r = st.parts.pos.iter().map(|x| x.norm()).fold(0.0, f64::max);
-        st.parts.pos[7] = sph::particles::V3::new(1e6 * r, 0.0, 0.0);
-    });
-    set_nmax(&inp, 5);
-    let t0 = std::time::Instant::now();
-    let s = sph::simulation::run(&inp, &common::quiet()).unwrap();
-    assert!(t0.elapsed().as_secs() < 60, "took {:?}", t0.elapsed());
-    let st = read_state(s.dumps.last().unwrap()).unwrap();
+fn a_particle_a_million_cloud_radii_away_conserves_momentum_and_sets_no_step() {
+    let run_far = |name: &str, far: bool| {
+        let dir = common::scratch(name);
+        let mut d = 0.0;
+        let inp = edit_dump(&dir, |st| {
+            if far {
+                let r = st.parts.pos.iter().map(|x| x.norm()).fold(0.0, f64::max);
+                d = 1e6 * r;
+                st.parts.pos[7] = sph::particles::V3::new(d, 0.0, 0.0);
+                st.parts.vel[7] = sph::particles::V3::zeros();
+            }
+        });
+        set_nmax(&inp, 5);
+        let s = sph::simulation::run(&inp, &common::quiet()).unwrap();
+        (read_state(s.dumps.last().unwrap()).unwrap(), d)
+    };
+    let (st, d) = run_far("far", true);
+    let (near, _) = run_far("far-none", false);
     let i = st.parts.iorig.iter().position(|&k| k == 8).unwrap();
-    let x = st.parts.pos[i];
-    assert!(x.iter().all(|c| c.is_finite()));
-    assert!((x.norm() / (1e6 * r) - 1.0).abs() < 1e-3, "{x:?}");
+    let (x, v) = (st.parts.pos[i], st.parts.vel[i]);
+    assert!(x.iter().all(|c| c.is_finite()) && v.iter().all(|c| c.is_finite()));
+    assert!(d > 0.0);
+    let cs = st.eos.polyk().sqrt();
+    assert!(v.norm() < cs, "v = {v:?}, c_s = {cs}");
+    let t = sph::energies::totals(&st);
+    let p = &st.parts;
+    let sum_mv: f64 = (0..p.len()).map(|k| p.mass(k) * p.vel[k].norm()).sum();
+    assert!(
+        t.totmom() < 1e-10 * sum_mv,
+        "|P| = {} against sum m|v| = {sum_mv}",
+        t.totmom()
+    );
+    assert!(
+        (st.time / near.time - 1.0).abs() < 1e-3,
+        "5 steps reach t = {} with it, {} without",
+        st.time,
+        near.time
+    );
 }
 
 /// `sph run` on the edited dump: one line on stderr, `error: <file>: ...`, exit code 2.

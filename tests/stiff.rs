@@ -92,15 +92,15 @@ fn collapse_far_past_rho_crit_with_sinks_off() {
     let last = read_state(s.dumps.last().unwrap()).unwrap();
     assert!(last.sinks.is_empty());
     let ud = last.units.unit_density();
-    // (ρ_max [g/cm³], dt, T_max) along the run, from the .ev
-    let ev = std::fs::read_to_string(dir.join("c01.ev")).unwrap();
-    let rows: Vec<(f64, f64, f64)> = ev
-        .lines()
-        .filter(|l| !l.starts_with('#'))
-        .map(|l| {
-            let c: Vec<f64> = l.split_whitespace().map(|x| x.parse().unwrap()).collect();
-            (c[9] * ud, c[11], c[19])
-        })
+    // (ρ_max [g/cm³], dt, T_max) along the run, from the .ev columns of those labels
+    let ev = sph::io::ev::read(&dir.join("c01.ev")).unwrap();
+    let col = |label: &str| {
+        ev.column(label)
+            .unwrap_or_else(|| panic!("no '{label}' column in {:?}", ev.labels))
+    };
+    let (rho_max, dt, t_max) = (col("rho max"), col("dt"), col("temp max"));
+    let rows: Vec<(f64, f64, f64)> = (0..rho_max.len())
+        .map(|k| (rho_max[k] * ud, dt[k], t_max[k]))
         .filter(|r| r.1 > 0.0)
         .collect();
     let (rho_end, _, t_end) = *rows.last().unwrap();
@@ -243,7 +243,9 @@ fn noh_implosion_shock_and_post_shock_density() {
 /// What one colliding-flows run gives: (median density of the inner half of the stopped layer,
 /// jump ρ₂/ρ₁,
 /// overlap of the two streams in units of the layer's h).
-fn colliding(name: &str, mach: f64, nx: &str, ny: &str, tmax: &str) -> (f64, f64, f64) {
+/// (median layer density, jump ratio, stream overlap in h, layer mass / mass swept by the
+/// shocks 2 ρ₀ (v + v_s) t A).
+fn colliding(name: &str, mach: f64, nx: &str, ny: &str, tmax: &str) -> (f64, f64, f64, f64) {
     let dir = common::scratch(name);
     let inp = common::setup_scene(
         &dir,
@@ -270,6 +272,14 @@ fn colliding(name: &str, mach: f64, nx: &str, ny: &str, tmax: &str) -> (f64, f64
     let dp = ((m1[0] - m0[0]).powi(2) + (m1[1] - m0[1]).powi(2) + (m1[2] - m0[2]).powi(2)).sqrt();
     assert!(dp < 1e-10 * sum_mv, "momentum changed by {dp}");
     let l = sph::setup::colliding_flows::layer(&st, mach);
+    let d = &st.domain;
+    let area = (d.max[1] - d.min[1]) * (d.max[2] - d.min[2]);
+    let swept = 2.0 * (mach + l.vs) * st.time * area;
+    let mass_ratio = l.count as f64 * p.mass(0) / swept;
+    eprintln!(
+        "layer mass {:.4e} against swept {swept:.4e} ({mass_ratio:.3})",
+        l.count as f64 * p.mass(0)
+    );
     eprintln!(
         "colliding flows Mach {mach}, N = {n}, t = {:.2e}: {} particles in the layer, median rho = {:.3e} vs jump {:.4e} ({:+.0}%); streams overlap by {:.2} h_layer; shocks at +-{:.2e}; {} steps {:.1} s",
         st.time,
@@ -282,7 +292,7 @@ fn colliding(name: &str, mach: f64, nx: &str, ny: &str, tmax: &str) -> (f64, f64
         s.steps,
         s.wall
     );
-    (l.median_rho, l.ratio, l.overlap_h)
+    (l.median_rho, l.ratio, l.overlap_h, mass_ratio)
 }
 
 /// Isothermal streams colliding at Mach 5, where the layer (1/M² of the swept length thick)
@@ -290,7 +300,11 @@ fn colliding(name: &str, mach: f64, nx: &str, ny: &str, tmax: &str) -> (f64, f64
 /// streams kept apart.
 #[test]
 fn colliding_flows_mach_5_jump_condition() {
-    let (rho, ratio, overlap) = colliding("colliding5", 5.0, "64", "16", "0.075");
+    let (rho, ratio, overlap, mass) = colliding("colliding5", 5.0, "64", "16", "0.075");
+    assert!(
+        (0.85..1.05).contains(&mass),
+        "layer mass / swept mass = {mass}"
+    );
     assert!(
         (rho / ratio - 1.0).abs() < 0.2,
         "layer density {rho} vs {ratio}"
@@ -300,13 +314,21 @@ fn colliding_flows_mach_5_jump_condition() {
 
 /// At Mach 100 the layer should be 10⁴ times denser than the streams and 10⁻⁴ of the swept
 /// length thick: at any resolution a test can afford it is thinner than one smoothing length,
-/// so its SPH density stays far below M² (reported, not asserted). What must hold: the run goes
-/// through the 200 c_s velocity jump without a crash, momentum stays zero, and the streams do not
-/// pass through each other.
+/// so its SPH density stays far below M² (reported; issue 7). What must hold: the run goes
+/// through the 200 c_s velocity jump without a crash, momentum stays zero, the streams do not
+/// pass through each other, and the layer holds the mass the shocks swept, compressed.
 #[test]
 fn colliding_flows_mach_100_stay_apart() {
-    let (rho, ratio, overlap) = colliding("colliding100", 100.0, "32", "8", "0.0025");
-    assert!(rho > 1.0 && rho < 2.0 * ratio);
+    let (rho, ratio, overlap, mass) = colliding("colliding100", 100.0, "32", "8", "0.0025");
+    eprintln!("Mach 100: layer rho {rho:.3e} against the jump {ratio:.3e}");
+    // the layer holds the gas the shocks swept (less the few planes still being stopped at
+    // its faces: 0.75 at this resolution), and no more; it is compressed far above the
+    // streams (to the line density of the lattice's columns, ~50 here: see README)
+    assert!(
+        (0.6..1.05).contains(&mass),
+        "layer mass / swept mass = {mass}"
+    );
+    assert!(rho > 10.0, "layer density {rho}");
     assert!(overlap < 3.0, "streams interpenetrate by {overlap} h");
 }
 

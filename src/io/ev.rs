@@ -59,6 +59,14 @@ pub struct EvTable {
     pub rows: Vec<Vec<f64>>,
 }
 
+impl EvTable {
+    /// The column with this label (as in the header, e.g. "rho max"), if there is one.
+    pub fn column(&self, label: &str) -> Option<Vec<f64>> {
+        let k = self.labels.iter().position(|l| l == label)?;
+        Some(self.rows.iter().map(|r| r[k]).collect())
+    }
+}
+
 pub fn read(path: &Path) -> Result<EvTable> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let mut labels = Vec::new();
