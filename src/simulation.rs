@@ -25,8 +25,10 @@ pub struct RunSummary {
     pub final_time: f64,
     /// The wall time per pass, as the table printed at the end of a run.
     pub timing: String,
-    /// Corrector iterations on `tolv` beyond the first, over the run.
+    /// Corrector iterations on `tolv` beyond the first, over the run, and the steps where
+    /// they stopped above it.
     pub tolv_iterations: u64,
+    pub tolv_unconverged: u64,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -160,6 +162,7 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
         final_time: st.time,
         timing: String::new(),
         tolv_iterations: 0,
+        tolv_unconverged: 0,
     };
     if fresh || prm.nmax == 0 {
         write_dump(
@@ -356,6 +359,7 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
     summary.final_time = st.time;
     summary.timing = eng.timers.table(summary.wall);
     summary.tolv_iterations = eng.tolv_iterations;
+    summary.tolv_unconverged = eng.tolv_unconverged.0;
     if !opts.quiet {
         if ph.sinks {
             let msink: f64 = st.sinks.iter().map(|s| s.mass.max(0.0)).sum::<f64>() + 0.0;
@@ -384,6 +388,13 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
                 println!(
                     "velocity iterations on tolv: {} beyond the first",
                     eng.tolv_iterations
+                );
+            }
+            let (nu, (tu, eu)) = eng.tolv_unconverged;
+            if nu > 0 {
+                println!(
+                    "warning: in {nu} steps the velocity iterations stopped above tolv = {} (not contracting; the first at t = {tu:.6e}, error {eu:.3e}); the steps after were shortened by the tolv criterion",
+                    prm.tolv
                 );
             }
             if eng.substeps > 0 {

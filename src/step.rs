@@ -50,6 +50,9 @@ pub struct Engine {
     pub tolv_dt: f64,
     /// Corrector iterations on `tolv` beyond the first, so far in this run.
     pub tolv_iterations: u64,
+    /// Steps whose velocity iterations stopped short of `tolv` (not contracting), and the time
+    /// and error of the first.
+    pub tolv_unconverged: (u64, (f64, f64)),
     /// The predicted velocities the last forces were computed with (the corrector's v*).
     vpred: Vec<V3>,
 }
@@ -492,6 +495,12 @@ impl Engine {
     /// the forces again with the new velocities as v* (no density pass: Phantom's derivs with
     /// icall = 2) and the kick again, at most [`MAX_TOLV_ITERATIONS`] times. `tolv` ≥ 100
     /// turns the check off, as in Phantom. The first error sets the `tolv` step limit.
+    ///
+    /// Where Phantom stops the run when the iterations do not converge, the step is kept as it
+    /// is once the error stops falling (the fixed-point iteration is not contracting: ½dt
+    /// ∂a/∂v ≥ 1 somewhere, seen at sink formation at low N, where the next step, shortened by
+    /// the first error, recovers); such steps are counted
+    /// ([`Engine::tolv_unconverged`]) and reported at the end of the run.
     fn corrector(
         &mut self,
         st: &mut State,
@@ -509,6 +518,7 @@ impl Engine {
         if !check {
             return Ok(());
         }
+        let mut last = f64::INFINITY;
         for its in 1..=MAX_TOLV_ITERATIONS {
             let err = velocity_error(&st.parts.vel, &self.vpred, active);
             if its == 1 {
@@ -517,20 +527,20 @@ impl Engine {
             if err < prm.tolv {
                 return Ok(());
             }
-            if its == MAX_TOLV_ITERATIONS {
-                break;
+            if err >= last || its == MAX_TOLV_ITERATIONS {
+                if self.tolv_unconverged.0 == 0 {
+                    self.tolv_unconverged.1 = (st.time, err);
+                }
+                self.tolv_unconverged.0 += 1;
+                return Ok(());
             }
+            last = err;
             self.vpred.clone_from(&st.parts.vel);
             self.forces(st, prm, ph)?;
             self.closing_kick(st, ph, active, hdt);
             self.tolv_iterations += 1;
         }
-        Err(crate::error::Error::Run(format!(
-            "velocity iterations not converged: error {:.3e} above tolv = {} after {MAX_TOLV_ITERATIONS} iterations at t = {:.6e}",
-            velocity_error(&st.parts.vel, &self.vpred, active),
-            prm.tolv,
-            st.time
-        )))
+        Ok(())
     }
 
     /// The closing ½ kick of KDK: v = v½ + a hdt (and u likewise) for the moving particles,

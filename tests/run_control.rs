@@ -43,8 +43,8 @@ fn sod(name: &str) -> std::path::PathBuf {
 
 /// Phantom's corrector: with a tolerance far below the velocity-dependent (viscous) part of
 /// the force the step is iterated, and the answer stays that of the default tolerance; with
-/// `tolv` ≥ 100 it never is; a tolerance no iteration can meet stops the run with a one-line
-/// diagnosis instead of running on unconverged.
+/// `tolv` ≥ 100 it never is; with a tolerance no iteration can meet the iterations stop once
+/// the error no longer falls, and the step limit the error sets stops the run at the dt floor.
 #[test]
 fn tolv_iterates_the_corrector_and_stops_when_it_cannot_converge() {
     let base = sod("tolv-base");
@@ -74,11 +74,14 @@ fn tolv_iterates_the_corrector_and_stops_when_it_cannot_converge() {
             "L1 with tolv 1e-9 {eb:?} against the default's {ea:?}"
         );
     }
+    // a tolerance no iteration can meet: the iterations stop once the error no longer falls,
+    // and the tolv criterion then shrinks the step until the dt floor stops the run with a
+    // one-line diagnosis naming it
     let never = sod("tolv-never");
     set_key(&never, "tolv", "1e-300");
     let e = run(&never, &common::quiet()).unwrap_err().to_string();
     assert!(
-        e.contains("velocity iterations not converged") && !e.contains('\n'),
+        e.contains("fell below dtmin") && e.contains("tolv criterion") && !e.contains('\n'),
         "{e}"
     );
 }

@@ -116,6 +116,36 @@ fn phantom_dump_with_a_sink_runs_on() {
     assert!(((m1 - m0) / m0).abs() <= 1e-13, "total mass {m0} -> {m1}");
     // the sink keeps accreting
     assert!(end.sinks[0].mass > start.sinks[0].mass);
+    // the timing table of a sink run counts each second once: the passes (accretion and the
+    // sinks' field inside the integration, a derivative pass inside a step) add up to no more
+    // than the run's wall time, and the sinks' share is there
+    let secs: Vec<(String, f64)> = s
+        .timing
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let w: Vec<&str> = l.split_whitespace().collect();
+            (w[0].to_string(), w[1].parse().unwrap())
+        })
+        .collect();
+    let get = |k: &str| secs.iter().find(|x| x.0 == k).unwrap().1;
+    let passes: f64 = secs
+        .iter()
+        .filter(|x| x.0 != "other" && x.0 != "total")
+        .map(|x| x.1)
+        .sum();
+    assert!(
+        passes <= get("total") + 2e-3,
+        "passes {passes} s > wall {} s:\n{}",
+        get("total"),
+        s.timing
+    );
+    assert!(
+        (passes + get("other") - get("total")).abs() < 5e-3,
+        "{}",
+        s.timing
+    );
+    assert!(get("sinks") > 0.0 && get("integrate") > 0.0, "{}", s.timing);
     eprintln!(
         "Phantom's sink: {:.6e} -> {:.6e} Msun in 10 steps (t {:.1} -> {:.1})",
         start.sinks[0].mass, end.sinks[0].mass, start.time, end.time
