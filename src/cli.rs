@@ -382,13 +382,8 @@ fn plot(p: Plot) -> Result<()> {
             }
             .map(|prm| {
                 (
-                    [
-                        prm.rhocrit[1],
-                        prm.rhocrit[2],
-                        prm.rhocrit[3],
-                        prm.rhocrit[4],
-                    ],
-                    prm.gammas,
+                    [prm.rhocrit1, prm.rhocrit2, prm.rhocrit3, prm.rhocrit4],
+                    prm.gammas(),
                 )
             });
             let o = jeans::JeansOpts {

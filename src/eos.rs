@@ -159,16 +159,16 @@ pub fn eos_from_params(st: &State, p: &Params, header_gamma: f64) -> Result<Eos>
         8 => {
             let ud = st.units.unit_density();
             let rc = [
-                p.rhocrit[1] / ud,
-                p.rhocrit[2] / ud,
-                p.rhocrit[3] / ud,
-                p.rhocrit[4] / ud,
+                p.rhocrit1 / ud,
+                p.rhocrit2 / ud,
+                p.rhocrit3 / ud,
+                p.rhocrit4 / ud,
             ];
-            let b = Barotropic::new(polyk, rc, p.gammas);
+            let b = Barotropic::new(polyk, rc, p.gammas());
             // Phantom's warm medium below rhocrit0 needs its P/ρ, polyk2 (from the dump);
             // without one, rhocrit0 is reset to 0 (with a warning: [`warm_medium_note`])
-            Eos::Barotropic(if p.rhocrit[0] > 0.0 && st.polyk2 > 0.0 {
-                b.with_warm_medium(st.polyk2, p.rhocrit[0] / ud, p.drhocrit)
+            Eos::Barotropic(if p.rhocrit0 > 0.0 && st.polyk2 > 0.0 {
+                b.with_warm_medium(st.polyk2, p.rhocrit0 / ud, p.drhocrit)
             } else {
                 b
             })
@@ -180,10 +180,10 @@ pub fn eos_from_params(st: &State, p: &Params, header_gamma: f64) -> Result<Eos>
 /// What Phantom warns of for ieos = 8 with rhocrit0 > 0 but no warm medium in the dump
 /// (polyk2 = 0): the transition is dropped, as Phantom's init_eos_barotropic does.
 pub fn warm_medium_note(st: &State, p: &Params) -> Option<String> {
-    (p.ieos == 8 && p.rhocrit[0] > 0.0 && st.polyk2 <= 0.0).then(|| {
+    (p.ieos == 8 && p.rhocrit0 > 0.0 && st.polyk2 <= 0.0).then(|| {
         format!(
             "warning: rhocrit0 = {:.3e} g/cm^3 defines a warm medium but the dump has none (polyk2 = 0); as Phantom, rhocrit0 is reset to 0 (isothermal below rhocrit1)",
-            p.rhocrit[0]
+            p.rhocrit0
         )
     })
 }

@@ -184,7 +184,7 @@ fn ieos_8_without_threshold_keys_runs_on_phantoms_defaults() {
     let s = run(&inp, &common::quiet()).unwrap();
     assert_eq!(s.steps, 2);
     let prm = sph::params::Params::read(&inp).unwrap();
-    assert_eq!(prm.rhocrit[0], 1e-18);
+    assert_eq!(prm.rhocrit0, 1e-18);
     let mut st = sph::io::snapshot::read_state(&dir.join(&prm.dumpfile)).unwrap();
     assert!(sph::eos::warm_medium_note(&st, &prm).is_some());
     let eos = sph::eos::eos_from_params(&st, &prm, 1.0).unwrap();

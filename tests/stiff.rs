@@ -81,7 +81,7 @@ fn collapse_far_past_rho_crit_with_sinks_off() {
     let text = std::fs::read_to_string(&inp).unwrap();
     let mut prm = sph::params::Params::parse(&text, &inp).unwrap();
     prm.icreate_sinks = 0;
-    prm.rhocrit[3] = 1e-8;
+    prm.rhocrit3 = 1e-8;
     prm.rhofinal_cgs = 1e-7;
     let layout = sph::params::InLayout {
         gravity: true,
