@@ -113,6 +113,25 @@ impl Kernel for Quintic {
     }
 }
 
+/// The one place a run-time kernel choice becomes a type: `with_kernel!(kind, K => expr)`
+/// evaluates `expr` with the type alias `K` naming the [`Kernel`] of `kind`, so the passes'
+/// loops are compiled once per kernel (generic) and chosen here.
+#[macro_export]
+macro_rules! with_kernel {
+    ($kind:expr, $K:ident => $body:expr) => {
+        match $kind {
+            $crate::kernel::KernelKind::Cubic => {
+                type $K = $crate::kernel::Cubic;
+                $body
+            }
+            $crate::kernel::KernelKind::Quintic => {
+                type $K = $crate::kernel::Quintic;
+                $body
+            }
+        }
+    };
+}
+
 /// The run-time choice of kernel (`.in` key `kernel`, default cubic).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum KernelKind {
@@ -136,10 +155,7 @@ impl KernelKind {
         }
     }
     pub fn radkern(self) -> f64 {
-        match self {
-            KernelKind::Cubic => Cubic::RADKERN,
-            KernelKind::Quintic => Quintic::RADKERN,
-        }
+        crate::with_kernel!(self, K => K::RADKERN)
     }
 }
 

@@ -15,15 +15,16 @@
 //! iterates on those, summing four partners at a time in lanes. The loops are generic over the
 //! kernel.
 
+use super::leaf::{LeafCandidates, Payload};
 use super::select::{self, grow};
 use crate::boundary::Domain;
 use crate::error::{Error, Result};
 use crate::gravity::softening;
-use crate::kernel::{Cubic, Kernel, KernelKind, Quintic};
+use crate::kernel::{Kernel, KernelKind};
 use crate::lanes::{F4, LANES};
 use crate::parallel::DisjointSlice;
 use crate::particles::{Particles, V3};
-use crate::tree::{Tree, candidates, point_box_gap2};
+use crate::tree::Tree;
 use nalgebra::Matrix3;
 use rayon::prelude::*;
 
@@ -132,25 +133,15 @@ impl DensityOut {
     }
 }
 
-/// Candidate data cached for one leaf: positions relative to the leaf centre (minimum image
-/// already applied; structure-of-arrays, for the distance sweep), velocities and masses, and
-/// the accelerations for the switch.
+/// One leaf's (or one particle's own) candidates ([`LeafCandidates`]) with what the density
+/// sums read of them: velocities, masses and, for the switch, accelerations.
 #[derive(Default)]
 struct Cache {
-    stack: Vec<u32>,
-    idx: Vec<u32>,
-    x: Vec<f64>,
-    y: Vec<f64>,
-    z: Vec<f64>,
+    cand: LeafCandidates,
     v: Vec<[f64; 3]>,
     m: Vec<f64>,
     /// Accelerations (filled only for the switch).
     a: Vec<[f64; 3]>,
-    /// Periodic lengths to fold pair separations with (a leaf wide against the box).
-    fold: Option<[f64; 3]>,
-    /// The candidates held: the arrays are only ever grown (no refill of memory per leaf), so
-    /// entries from `len` on are stale.
-    len: usize,
 }
 
 impl Cache {
@@ -165,51 +156,47 @@ impl Cache {
         radius: f64,
         acc: Option<&SwitchIn<'_>>,
     ) {
-        candidates(
-            tree,
-            dom,
-            c,
-            hw,
-            radius,
-            0.0,
-            &mut self.stack,
-            &mut self.idx,
-        );
-        self.fold = dom.fold_lengths(hw, radius);
-        let cv = V3::new(c[0], c[1], c[2]);
-        // every candidate is written at the cursor, which advances only for those kept (no
-        // branch): accreted particles take no part, and of the whole leaves the walk returns
-        // only particles that can be inside a kernel are kept
-        let n = self.idx.len();
-        grow(&mut self.x, n);
-        grow(&mut self.y, n);
-        grow(&mut self.z, n);
-        grow(&mut self.v, n);
-        grow(&mut self.m, n);
-        if acc.is_some() {
-            grow(&mut self.a, n);
+        let mut pl = Gathered {
+            p,
+            acc,
+            v: &mut self.v,
+            m: &mut self.m,
+            a: &mut self.a,
+        };
+        self.cand
+            .fill_with::<false>(p, dom, tree, c, hw, radius, 0.0, &mut pl);
+    }
+}
+
+/// The density pass's [`Payload`]: velocity, mass and (the switch) acceleration.
+struct Gathered<'a, 'p> {
+    p: &'p Particles,
+    acc: Option<&'p SwitchIn<'p>>,
+    v: &'a mut Vec<[f64; 3]>,
+    m: &'a mut Vec<f64>,
+    a: &'a mut Vec<[f64; 3]>,
+}
+
+impl Payload for Gathered<'_, '_> {
+    #[inline(always)]
+    fn reserve(&mut self, n: usize) {
+        grow(self.v, n);
+        grow(self.m, n);
+        if self.acc.is_some() {
+            grow(self.a, n);
         }
-        let mut kept = 0;
-        for &b in &self.idx {
-            let b = b as usize;
-            let d = dom.sep(&p.pos[b], &cv);
-            let d = [d[0], d[1], d[2]];
-            let keep = (p.h[b] > 0.0) & (point_box_gap2(&d, hw) < radius * radius);
-            let vb = &p.vel[b];
-            // SAFETY: kept ≤ the candidates seen so far < n ≤ every array's length
-            unsafe {
-                *self.x.get_unchecked_mut(kept) = d[0];
-                *self.y.get_unchecked_mut(kept) = d[1];
-                *self.z.get_unchecked_mut(kept) = d[2];
-                *self.v.get_unchecked_mut(kept) = [vb[0], vb[1], vb[2]];
-                *self.m.get_unchecked_mut(kept) = p.mass(b);
-                if let Some(a) = acc {
-                    *self.a.get_unchecked_mut(kept) = a.at(b);
-                }
+    }
+    #[inline(always)]
+    fn write(&mut self, j: usize, b: usize) {
+        let vb = &self.p.vel[b];
+        // SAFETY: j < n, to which `reserve` grew every array
+        unsafe {
+            *self.v.get_unchecked_mut(j) = [vb[0], vb[1], vb[2]];
+            *self.m.get_unchecked_mut(j) = self.p.mass(b);
+            if let Some(acc) = self.acc {
+                *self.a.get_unchecked_mut(j) = acc.at(b);
             }
-            kept += keep as usize;
         }
-        self.len = kept;
     }
 }
 
@@ -245,7 +232,8 @@ struct Near {
 const FAR_PAD: f64 = 1e150;
 
 impl Near {
-    fn gather(&mut self, xi: &[f64; 3], c: &Cache, radius: f64, acc: bool) {
+    fn gather(&mut self, xi: &[f64; 3], cache: &Cache, radius: f64, acc: bool) {
+        let c = &cache.cand;
         let n = c.len;
         select::distances2(
             xi,
@@ -279,14 +267,14 @@ impl Near {
                 if let Some(l) = &c.fold {
                     crate::boundary::fold(&mut d, l);
                 }
-                let v = c.v.get_unchecked(k);
+                let v = cache.v.get_unchecked(k);
                 *self.dx.get_unchecked_mut(j) = d[0];
                 *self.dy.get_unchecked_mut(j) = d[1];
                 *self.dz.get_unchecked_mut(j) = d[2];
                 *self.vx.get_unchecked_mut(j) = v[0];
                 *self.vy.get_unchecked_mut(j) = v[1];
                 *self.vz.get_unchecked_mut(j) = v[2];
-                *self.m.get_unchecked_mut(j) = *c.m.get_unchecked(k);
+                *self.m.get_unchecked_mut(j) = *cache.m.get_unchecked(k);
             }
         }
         for j in m..padded {
@@ -298,7 +286,7 @@ impl Near {
                 grow(a, padded);
             }
             for (j, &k) in self.sel[..m].iter().enumerate() {
-                let a = c.a[k as usize];
+                let a = cache.a[k as usize];
                 (self.ax[j], self.ay[j], self.az[j]) = (a[0], a[1], a[2]);
             }
             for j in m..padded {
@@ -514,24 +502,12 @@ pub fn density(
     din: &DensityIn<'_>,
     out: &mut DensityOut,
 ) -> Result<()> {
-    match (
-        din.kernel,
-        din.gradv || din.switch.is_some(),
-        din.switch.is_some(),
-    ) {
-        (KernelKind::Cubic, false, _) => density_k::<Cubic, false, false>(p, tree, dom, din, out),
-        (KernelKind::Cubic, true, false) => density_k::<Cubic, true, false>(p, tree, dom, din, out),
-        (KernelKind::Cubic, true, true) => density_k::<Cubic, true, true>(p, tree, dom, din, out),
-        (KernelKind::Quintic, false, _) => {
-            density_k::<Quintic, false, false>(p, tree, dom, din, out)
-        }
-        (KernelKind::Quintic, true, false) => {
-            density_k::<Quintic, true, false>(p, tree, dom, din, out)
-        }
-        (KernelKind::Quintic, true, true) => {
-            density_k::<Quintic, true, true>(p, tree, dom, din, out)
-        }
-    }
+    let (grad, acc) = (din.gradv || din.switch.is_some(), din.switch.is_some());
+    crate::with_kernel!(din.kernel, K => match (grad, acc) {
+        (false, _) => density_k::<K, false, false>(p, tree, dom, din, out),
+        (true, false) => density_k::<K, true, false>(p, tree, dom, din, out),
+        (true, true) => density_k::<K, true, true>(p, tree, dom, din, out),
+    })
 }
 
 /// The pass for one kernel; `GRAD`: the gradient sums are wanted (for the reconstruction or

@@ -15,14 +15,15 @@
 //! and sums the pair terms four partners at a time in AVX lanes (crate::lanes), with selects
 //! where the scalar form had branches.
 
+use super::leaf::{LeafCandidates, Payload};
 use super::select;
 use crate::boundary::Domain;
 use crate::gravity::softening;
-use crate::kernel::{Cubic, Kernel, KernelKind, Quintic};
+use crate::kernel::{Kernel, KernelKind};
 use crate::lanes::{F4, LANES};
 use crate::parallel::DisjointSlice;
 use crate::particles::{Particles, V3};
-use crate::tree::{Tree, candidates, point_box_gap2};
+use crate::tree::Tree;
 use rayon::prelude::*;
 
 /// Per-particle quantities the force pass reads (from the density pass and the EOS), borrowed.
@@ -69,16 +70,12 @@ pub struct ForceOut {
     pub dpot: Vec<f64>,
 }
 
-/// One leaf's neighbour candidates with what the pair loop reads of them, gathered once per
-/// leaf (and the divisions done once per candidate rather than once per pair).
+/// One leaf's neighbour candidates ([`LeafCandidates`], pairs within either kernel) with what
+/// the pair loop reads of them, gathered once per leaf (and the divisions done once per
+/// candidate rather than once per pair).
 #[derive(Default)]
 struct Cache {
-    stack: Vec<u32>,
-    idx: Vec<u32>,
-    /// Positions relative to the leaf centre, structure-of-arrays for the distance sweep.
-    x: Vec<f64>,
-    y: Vec<f64>,
-    z: Vec<f64>,
+    cand: LeafCandidates,
     h: Vec<f64>,
     /// (R h)², the squared kernel support.
     support2: Vec<f64>,
@@ -97,27 +94,54 @@ struct Cache {
     sel: Vec<u32>,
 }
 
-impl Cache {
-    /// Make room for n candidates. The arrays are only ever grown (refilling them per leaf
-    /// would cost a memset each time); entries beyond the kept count are stale.
-    fn reserve(&mut self, n: usize, gravity: bool, recon: bool) {
+/// The force pass's [`Payload`]: h and its derived factors, 1/(Ωρ) and 1/(Ωρ²), and the
+/// optional ζ/Ω and velocity gradient.
+struct Gathered<'a, 'f, K, const RECON: bool> {
+    p: &'f Particles,
+    fin: &'f ForceIn<'f>,
+    gravity: bool,
+    c: &'a mut Cache,
+    kernel: std::marker::PhantomData<K>,
+}
+
+impl<K: Kernel, const RECON: bool> Payload for Gathered<'_, '_, K, RECON> {
+    #[inline(always)]
+    fn reserve(&mut self, n: usize) {
+        let c = &mut *self.c;
         for v in [
-            &mut self.x,
-            &mut self.y,
-            &mut self.z,
-            &mut self.h,
-            &mut self.support2,
-            &mut self.h1,
-            &mut self.orho2,
-            &mut self.orho,
+            &mut c.h,
+            &mut c.support2,
+            &mut c.h1,
+            &mut c.orho2,
+            &mut c.orho,
         ] {
             select::grow(v, n);
         }
-        if gravity {
-            select::grow(&mut self.zom, n);
+        if self.gravity {
+            select::grow(&mut c.zom, n);
         }
-        if recon {
-            select::grow(&mut self.gradv, n);
+        if RECON {
+            select::grow(&mut c.gradv, n);
+        }
+    }
+    #[inline(always)]
+    fn write(&mut self, kept: usize, b: usize) {
+        let (fin, c) = (self.fin, &mut *self.c);
+        let hb = self.p.h[b];
+        let orho = 1.0 / (fin.omega[b] * fin.rho[b]);
+        // SAFETY: kept < n, to which `reserve` grew every array
+        unsafe {
+            *c.h.get_unchecked_mut(kept) = hb;
+            *c.support2.get_unchecked_mut(kept) = K::RADKERN2 * hb * hb;
+            *c.h1.get_unchecked_mut(kept) = 1.0 / hb;
+            *c.orho.get_unchecked_mut(kept) = orho;
+            *c.orho2.get_unchecked_mut(kept) = orho / fin.rho[b];
+            if self.gravity {
+                *c.zom.get_unchecked_mut(kept) = fin.zeta[b] / fin.omega[b];
+            }
+            if RECON {
+                *c.gradv.get_unchecked_mut(kept) = fin.gradv[b];
+            }
         }
     }
 }
@@ -130,12 +154,11 @@ pub fn force(
     opts: ForceOpts,
     out: &mut ForceOut,
 ) {
-    match (opts.kernel, opts.reconstruct.is_some()) {
-        (KernelKind::Cubic, false) => force_k::<Cubic, false>(p, tree, dom, fin, opts, out),
-        (KernelKind::Quintic, false) => force_k::<Quintic, false>(p, tree, dom, fin, opts, out),
-        (KernelKind::Cubic, true) => force_k::<Cubic, true>(p, tree, dom, fin, opts, out),
-        (KernelKind::Quintic, true) => force_k::<Quintic, true>(p, tree, dom, fin, opts, out),
-    }
+    crate::with_kernel!(opts.kernel, K => if opts.reconstruct.is_some() {
+        force_k::<K, true>(p, tree, dom, fin, opts, out)
+    } else {
+        force_k::<K, false>(p, tree, dom, fin, opts, out)
+    })
 }
 
 /// The velocity jump the viscosity sees, reconstructed to the pair's midpoint (Frontiere,
@@ -206,54 +229,29 @@ fn force_k<K: Kernel, const RECON: bool>(
             let nd = &tree.nodes[leaf as usize];
             let c = nd.centre();
             let hw = nd.half();
-            candidates(
-                tree,
+            // the walk returns whole leaves: keep only particles whose kernel, or the leaf's
+            // largest kernel, can reach into the leaf box
+            let mut cand = std::mem::take(&mut cache.cand);
+            cand.fill_with::<true>(
+                p,
                 dom,
+                tree,
                 &c,
                 &hw,
                 K::RADKERN * nd.hmax,
                 K::RADKERN,
-                &mut cache.stack,
-                &mut cache.idx,
+                &mut Gathered::<K, RECON> {
+                    p,
+                    fin,
+                    gravity: opts.gravity_g.is_some(),
+                    c: cache,
+                    kernel: std::marker::PhantomData,
+                },
             );
+            cache.cand = cand;
             let cv = V3::new(c[0], c[1], c[2]);
-            // the walk returns whole leaves: keep only particles whose kernel, or the leaf's
-            // largest kernel, can reach into the leaf box. Every candidate is written at the
-            // cursor, which advances only for those kept (no branch to mispredict).
-            let n = cache.idx.len();
-            cache.reserve(n, opts.gravity_g.is_some(), RECON);
-            let mut kept = 0;
-            for k in 0..n {
-                let b = cache.idx[k] as usize;
-                let d = dom.sep(&p.pos[b], &cv);
-                let d = [d[0], d[1], d[2]];
-                let hb = p.h[b];
-                let reach = K::RADKERN * nd.hmax.max(hb);
-                let keep = (hb > 0.0) & (point_box_gap2(&d, &hw) < reach * reach);
-                let orho = 1.0 / (fin.omega[b] * fin.rho[b]);
-                // SAFETY: kept ≤ k < n, the length of every array
-                unsafe {
-                    *cache.idx.get_unchecked_mut(kept) = b as u32;
-                    *cache.x.get_unchecked_mut(kept) = d[0];
-                    *cache.y.get_unchecked_mut(kept) = d[1];
-                    *cache.z.get_unchecked_mut(kept) = d[2];
-                    *cache.h.get_unchecked_mut(kept) = hb;
-                    *cache.support2.get_unchecked_mut(kept) = K::RADKERN2 * hb * hb;
-                    *cache.h1.get_unchecked_mut(kept) = 1.0 / hb;
-                    *cache.orho.get_unchecked_mut(kept) = orho;
-                    *cache.orho2.get_unchecked_mut(kept) = orho / fin.rho[b];
-                    if opts.gravity_g.is_some() {
-                        *cache.zom.get_unchecked_mut(kept) = fin.zeta[b] / fin.omega[b];
-                    }
-                    if RECON {
-                        *cache.gradv.get_unchecked_mut(kept) = fin.gradv[b];
-                    }
-                }
-                kept += keep as usize;
-            }
-            cache.idx.truncate(kept);
-            let reach = K::RADKERN * cache.h[..kept].iter().cloned().fold(nd.hmax, f64::max);
-            let fold = dom.fold_lengths(&hw, reach);
+            let kept = cache.cand.len;
+            let fold = cache.cand.fold;
             for i in nd.start as usize..(nd.start + nd.count) as usize {
                 let hi = p.h[i];
                 if hi <= 0.0 || !p.is_live_gas(i) {
@@ -295,9 +293,10 @@ fn force_k<K: Kernel, const RECON: bool>(
                 let support2_i = K::RADKERN2 * hi * hi;
                 // the candidates within either kernel, picked in two branch-free sweeps
                 // (select.rs); the pair loop then runs over these alone, in the candidates' order
+                let cand = &cache.cand;
                 select::distances2(
                     &xi,
-                    (&cache.x[..kept], &cache.y[..kept], &cache.z[..kept]),
+                    (&cand.x[..kept], &cand.y[..kept], &cand.z[..kept]),
                     fold.as_ref(),
                     &mut cache.r2,
                 );
@@ -323,10 +322,11 @@ fn force_k<K: Kernel, const RECON: bool>(
                     // loaded lane by lane straight into a register
                     let ks: [usize; LANES] =
                         std::array::from_fn(|l| ch[l.min(ch.len() - 1)] as usize);
-                    let bs: [usize; LANES] = std::array::from_fn(|l| cache.idx[ks[l]] as usize);
+                    let cand = &cache.cand;
+                    let bs: [usize; LANES] = std::array::from_fn(|l| cand.idx[ks[l]] as usize);
                     let ds: [[f64; 3]; LANES] = std::array::from_fn(|l| {
                         let k = ks[l];
-                        let mut d = [xi[0] - cache.x[k], xi[1] - cache.y[k], xi[2] - cache.z[k]];
+                        let mut d = [xi[0] - cand.x[k], xi[1] - cand.y[k], xi[2] - cand.z[k]];
                         if let Some(fl) = &fold {
                             crate::boundary::fold(&mut d, fl);
                         }

@@ -3,5 +3,6 @@
 
 pub mod density;
 pub mod force;
+pub mod leaf;
 pub mod select;
 pub mod switch;

@@ -8,7 +8,7 @@ use super::scene::SceneParams;
 use crate::boundary::Domain;
 use crate::eos::Eos;
 use crate::error::{Error, Result};
-use crate::kernel::{Cubic, KernelKind, Quintic};
+use crate::kernel::KernelKind;
 use crate::params::Params;
 use crate::particles::{IBOUNDARY, IGAS, Particles, V3};
 use crate::state::State;
@@ -25,10 +25,7 @@ pub fn build(sp: &SceneParams) -> Result<SetupOut> {
     let kernel =
         KernelKind::parse(&sp.choice("kernel", &["cubic", "quintic"])?).unwrap_or_default();
     let hfact = sp.real_in("hfact", 1.0, 2.0)?;
-    let bias = match kernel {
-        KernelKind::Cubic => close_packed_density_bias::<Cubic>(hfact),
-        KernelKind::Quintic => close_packed_density_bias::<Quintic>(hfact),
-    };
+    let bias = crate::with_kernel!(kernel, K => close_packed_density_bias::<K>(hfact));
     let ratio = (rho_l / rho_r).cbrt();
     let iratio = ratio.round();
     if (ratio - iratio).abs() > 1e-9
