@@ -104,264 +104,386 @@ struct Outputs {
     next_dump: i64,
     in_path: PathBuf,
     logfile_bumped: bool,
+    /// The run started from the setup's `.tmp` dump.
+    fresh: bool,
 }
 
+/// `sph run`: open the run, write its first dump, step to tmax (each step: choose dt and
+/// advance, record the `.ev` line, dumps and the wall-time limits, the progress line), report.
 pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
-    let wall0 = Instant::now();
-    let mut prm = Params::read(in_path)?;
-    let dir = in_path.parent().map(Path::to_path_buf).unwrap_or_default();
-    let dir = if dir.as_os_str().is_empty() {
-        PathBuf::from(".")
-    } else {
-        dir
-    };
-    let dump_path = dir.join(&prm.dumpfile);
-    let (prefix, num, fresh) = parse_dump_name(&prm.dumpfile).ok_or_else(|| {
-        Error::Input(format!(
-            "{}: dumpfile '{}' is not named <prefix>_NNNNN or <prefix>_NNNNN.tmp",
-            in_path.display(),
-            prm.dumpfile
-        ))
-    })?;
-    let mut eng = Engine::default();
-    let (mut st, mut ph) = start(&dump_path, &prm, &mut eng)?;
-    if let Some(note) = crate::eos::warm_medium_note(&st, &prm)
-        && !opts.quiet
-    {
-        println!("{note}");
+    let mut r = Run::open(in_path, opts)?;
+    if r.first_dump()? {
+        return Ok(r.summary);
     }
-    let ev_path = dir.join(prm.logfile.replace(".log", ".ev"));
-    let mut sink_out = crate::io::sinkfile::SinkOutput::new(
-        &dir,
-        &prm.logfile,
-        &prefix_of(&prm.dumpfile),
-        prm.icreate_sinks > 0,
-    );
-    let mut out = Outputs {
-        dir: dir.clone(),
-        prefix,
-        next_dump: if fresh { num } else { num + 1 },
-        in_path: in_path.to_path_buf(),
-        logfile_bumped: false,
-    };
-    let mut hp = prm.header_params();
-    let labels = energies::labels(&st, prm.calc_erot);
-    let mut ev = EvWriter::create(&ev_path, &labels)?;
-    ev.write(&energies::row(
-        &st,
-        &energies::totals(&st),
-        0.0,
-        prm.mu,
-        prm.calc_erot,
-    ))?;
-    let mut summary = RunSummary {
-        steps: 0,
-        wall: 0.0,
-        npart: st.parts.len(),
-        dumps: Vec::new(),
-        final_time: st.time,
-        timing: String::new(),
-        tolv_iterations: 0,
-        tolv_unconverged: 0,
-    };
-    if fresh || prm.nmax == 0 {
-        write_dump(
-            &mut st,
-            &mut prm,
-            &hp,
-            &mut out,
-            true,
-            &mut summary,
-            &mut eng,
-        )?;
+    while r.st.time < r.prm.tmax - r.eps() {
+        let (dt, why) = r.advance()?;
+        let (at_dump, finished) = r.record(dt)?;
+        let stop = r.dumps(at_dump, finished)?;
+        r.progress_line(dt, why, at_dump || finished);
+        if finished {
+            break;
+        }
+        if stop {
+            r.say_stopped();
+            break;
+        }
     }
-    if prm.nmax == 0 {
-        summary.wall = wall0.elapsed().as_secs_f64();
-        return Ok(summary);
+    Ok(r.finish())
+}
+
+/// The wall clocks a run keeps: for the progress line, its estimate to finish, and the
+/// wall-time limits.
+struct Clock {
+    wall0: Instant,
+    steps0: Instant,
+    last_print: Instant,
+    /// (wall clock, simulated time) at the progress lines of the last half minute.
+    paces: std::collections::VecDeque<(Instant, f64)>,
+    /// The last dump's wall clock, the wall time between the last two dumps (0 until there
+    /// are two), and the full dumps written this run.
+    last_dump: Instant,
+    per_dump: f64,
+    full_dumps: i64,
+}
+
+/// A run in progress: what the stages of [`run`] carry from step to step.
+struct Run {
+    quiet: bool,
+    prm: Params,
+    st: State,
+    ph: Physics,
+    hp: HeaderParams,
+    eng: Engine,
+    out: Outputs,
+    ev: EvWriter,
+    sink_out: crate::io::sinkfile::SinkOutput,
+    summary: RunSummary,
+    clock: Clock,
+    /// The time of the next dump, and where the run started.
+    tnext: f64,
+    t_start: f64,
+    nsteps: u64,
+    steps_since_ev: u64,
+    /// How often each criterion set the step (reported at the end).
+    limits: std::collections::BTreeMap<&'static str, u64>,
+    watch: crate::watch::Watch,
+}
+
+impl Run {
+    /// Read the `.in` and the dump it names, start the engine, open the `.ev` and sink files.
+    fn open(in_path: &Path, opts: &RunOptions) -> Result<Run> {
+        let wall0 = Instant::now();
+        let prm = Params::read(in_path)?;
+        let dir = in_path.parent().map(Path::to_path_buf).unwrap_or_default();
+        let dir = if dir.as_os_str().is_empty() {
+            PathBuf::from(".")
+        } else {
+            dir
+        };
+        let dump_path = dir.join(&prm.dumpfile);
+        let (prefix, num, fresh) = parse_dump_name(&prm.dumpfile).ok_or_else(|| {
+            Error::Input(format!(
+                "{}: dumpfile '{}' is not named <prefix>_NNNNN or <prefix>_NNNNN.tmp",
+                in_path.display(),
+                prm.dumpfile
+            ))
+        })?;
+        let mut eng = Engine::default();
+        let (st, ph) = start(&dump_path, &prm, &mut eng)?;
+        if let Some(note) = crate::eos::warm_medium_note(&st, &prm)
+            && !opts.quiet
+        {
+            println!("{note}");
+        }
+        let ev_path = dir.join(prm.logfile.replace(".log", ".ev"));
+        let sink_out = crate::io::sinkfile::SinkOutput::new(
+            &dir,
+            &prm.logfile,
+            &prefix_of(&prm.dumpfile),
+            prm.icreate_sinks > 0,
+        );
+        let out = Outputs {
+            dir: dir.clone(),
+            prefix,
+            next_dump: if fresh { num } else { num + 1 },
+            in_path: in_path.to_path_buf(),
+            logfile_bumped: false,
+            fresh,
+        };
+        let mut ev = EvWriter::create(&ev_path, &energies::labels(&st, prm.calc_erot))?;
+        ev.write(&energies::row(
+            &st,
+            &energies::totals(&st),
+            0.0,
+            prm.mu,
+            prm.calc_erot,
+        ))?;
+        let summary = RunSummary {
+            steps: 0,
+            wall: 0.0,
+            npart: st.parts.len(),
+            dumps: Vec::new(),
+            final_time: st.time,
+            timing: String::new(),
+            tolv_iterations: 0,
+            tolv_unconverged: 0,
+        };
+        let now = Instant::now();
+        Ok(Run {
+            quiet: opts.quiet,
+            hp: prm.header_params(),
+            tnext: 0.0,
+            t_start: st.time,
+            clock: Clock {
+                wall0,
+                steps0: now,
+                last_print: now,
+                paces: std::collections::VecDeque::from([(now, st.time)]),
+                last_dump: now,
+                per_dump: 0.0,
+                full_dumps: 0,
+            },
+            prm,
+            st,
+            ph,
+            eng,
+            out,
+            ev,
+            sink_out,
+            summary,
+            nsteps: 0,
+            steps_since_ev: 0,
+            limits: Default::default(),
+            watch: Default::default(),
+        })
     }
-    if fresh {
-        // go on from what the dump just written holds, as a restart from it would
-        (st, ph, hp) = resume(&mut st, &mut prm, &out, &summary, &mut eng)?;
+
+    /// Below this the run is at a time.
+    fn eps(&self) -> f64 {
+        1e-12 * self.prm.dtmax
     }
-    st.fresh_start = false;
-    let npart = st.parts.len();
-    let eps = 1e-12 * prm.dtmax;
-    let every = |prm: &Params| prm.dtmax * if prm.nout > 0 { prm.nout as f64 } else { 1.0 };
-    // dumps fall every dtmax (× nout) from the start and from each dump on
-    let mut tnext = st.time + every(&prm);
-    let mut last_print = Instant::now();
-    let t_start = st.time;
-    let mut paces = std::collections::VecDeque::from([(Instant::now(), st.time)]);
-    let mut steps_since_ev = 0u64;
-    let mut nsteps = 0u64;
-    let tstart_steps = Instant::now();
-    let mut watch = crate::watch::Watch::default();
-    // for the wall-time limits: the last dump's wall clock, the wall time between the last two
-    // dumps (0 until there are two), and the full dumps of this run
-    let mut wall_last_dump = Instant::now();
-    let mut twall_per_dump = 0.0;
-    let mut full_dumps = 0i64;
-    // how often each criterion set the step (reported at the end)
-    let mut limits: std::collections::BTreeMap<&'static str, u64> = Default::default();
-    while st.time < prm.tmax - eps {
-        let (dtc, who, why) = eng.timestep(&st, &prm);
-        let mut dt = dtc.min(tnext - st.time).min(prm.tmax - st.time);
-        *limits
+
+    /// The dump interval: dtmax, × nout when set.
+    fn every(&self) -> f64 {
+        self.prm.dtmax
+            * if self.prm.nout > 0 {
+                self.prm.nout as f64
+            } else {
+                1.0
+            }
+    }
+
+    /// The setup's dump (or, with `nmax = 0`, the derivatives' full dump), and the run goes on
+    /// from it as a restart would. True if that is all (`nmax = 0`).
+    fn first_dump(&mut self) -> Result<bool> {
+        let fresh = self.out.fresh;
+        if fresh || self.prm.nmax == 0 {
+            self.write_dump(true)?;
+        }
+        if self.prm.nmax == 0 {
+            self.summary.wall = self.clock.wall0.elapsed().as_secs_f64();
+            return Ok(true);
+        }
+        if fresh {
+            self.resume()?;
+        }
+        self.st.fresh_start = false;
+        // dumps fall every dtmax (× nout) from the start and from each dump on
+        self.tnext = self.st.time + self.every();
+        self.clock.steps0 = Instant::now();
+        Ok(false)
+    }
+
+    /// Choose dt (stopping at the dt floor with a diagnosis), take the step, write the sinks'
+    /// line. Returns dt and the criterion that set it.
+    fn advance(&mut self) -> Result<(f64, &'static str)> {
+        let (st, prm) = (&mut self.st, &self.prm);
+        let (dtc, who, why) = self.eng.timestep(st, prm);
+        let mut dt = dtc.min(self.tnext - st.time).min(prm.tmax - st.time);
+        *self
+            .limits
             .entry(if dt < dtc { "output time" } else { why })
             .or_insert(0) += 1;
         if !(dt.is_finite()) || dt <= 0.0 {
-            dt = (tnext - st.time).min(prm.tmax - st.time);
+            dt = (self.tnext - st.time).min(prm.tmax - st.time);
         }
         if dtc < prm.dt_floor() {
             let e = Error::Run(crate::step::guard::dt_floor_message(
-                &st,
+                st,
                 dtc,
                 who,
                 why,
                 prm.dt_floor(),
             ));
-            return Err(crash(&mut st, &hp, &out, summary.dumps.last(), e));
+            return Err(crash(st, &self.hp, &self.out, self.summary.dumps.last(), e));
         }
-        if let Err(e) = eng.step(&mut st, &prm, &ph, dt) {
-            return Err(crash(&mut st, &hp, &out, summary.dumps.last(), e));
+        if let Err(e) = self.eng.step(st, prm, &self.ph, dt) {
+            return Err(crash(st, &self.hp, &self.out, self.summary.dumps.last(), e));
         }
-        if ph.sinks && !st.sinks.is_empty() {
+        if self.ph.sinks && !st.sinks.is_empty() {
             // every step is a full step's worth of particle updates (global timestep)
-            eng.timers.start();
-            sink_out.write(
+            self.eng.timers.start();
+            self.sink_out.write(
                 st.time,
                 &st.sinks,
                 &st.derived.sink_acc,
                 &st.derived.sink_fss,
             )?;
-            eng.timers.stop(Pass::Output);
+            self.eng.timers.stop(Pass::Output);
         }
-        nsteps += 1;
-        steps_since_ev += 1;
-        let at_dump = st.time >= tnext - eps;
-        let dense = prm.rhofinal_cgs > 0.0 && rho_max_cgs(&st) >= prm.rhofinal_cgs;
-        if dense && !opts.quiet {
+        self.nsteps += 1;
+        self.steps_since_ev += 1;
+        Ok((dt, why))
+    }
+
+    /// The `.ev` line (every second step, at dumps and at the end) and the conservation
+    /// watch. Returns (at a dump time, finished: tmax, nmax or rhofinal_cgs reached).
+    fn record(&mut self, dt: f64) -> Result<(bool, bool)> {
+        let (st, prm) = (&self.st, &self.prm);
+        let at_dump = st.time >= self.tnext - self.eps();
+        let dense = prm.rhofinal_cgs > 0.0 && rho_max_cgs(st) >= prm.rhofinal_cgs;
+        if dense && !self.quiet {
             println!(
                 "rho_max = {:.3e} g/cm^3 reached rhofinal_cgs = {:.3e}; stopping",
-                rho_max_cgs(&st),
+                rho_max_cgs(st),
                 prm.rhofinal_cgs
             );
         }
-        let finished =
-            st.time >= prm.tmax - eps || (prm.nmax > 0 && nsteps as i64 >= prm.nmax) || dense;
-        if steps_since_ev >= 2 || at_dump || finished {
-            eng.timers.start();
-            let totals = energies::totals(&st);
-            ev.write(&energies::row(&st, &totals, dt, prm.mu, prm.calc_erot))?;
-            watch.check(&st, &totals, &ph, &prm);
-            eng.timers.stop(Pass::Output);
-            steps_since_ev = 0;
+        let finished = st.time >= prm.tmax - self.eps()
+            || (prm.nmax > 0 && self.nsteps as i64 >= prm.nmax)
+            || dense;
+        if self.steps_since_ev >= 2 || at_dump || finished {
+            self.eng.timers.start();
+            let totals = energies::totals(st);
+            self.ev
+                .write(&energies::row(st, &totals, dt, prm.mu, prm.calc_erot))?;
+            self.watch.check(st, &totals, &self.ph, prm);
+            self.eng.timers.stop(Pass::Output);
+            self.steps_since_ev = 0;
         }
-        let used = wall0.elapsed().as_secs_f64();
-        // the wall-time limits: past twallmax between dumps, or longer than dtwallmax since
-        // the last dump, the state goes to a full (restart) dump now
+        Ok((at_dump, finished))
+    }
+
+    /// Dumps: at dump times and at the end, full by dump number (so a restart keeps the same
+    /// ones), the run going on from each full one as a restart would; and the wall-time limits.
+    /// Returns true if the run must stop now (twallmax, nmaxdumps).
+    fn dumps(&mut self, at_dump: bool, finished: bool) -> Result<bool> {
+        let prm = &mut self.prm;
+        let c = &mut self.clock;
+        let used = c.wall0.elapsed().as_secs_f64();
+        // past twallmax between dumps, or longer than dtwallmax since the last dump, the state
+        // goes to a full (restart) dump now
         let wall_over = prm.twallmax > 0.0 && used > prm.twallmax;
         let interval_over =
-            prm.dtwallmax > 0.0 && wall_last_dump.elapsed().as_secs_f64() > prm.dtwallmax;
-        let mut stop_now = false;
-        if at_dump || finished || wall_over || interval_over {
-            // full dumps by dump number, so that a restart keeps the same ones
-            let mut full =
-                finished || out.next_dump % prm.nfulldump == 0 || wall_over || interval_over;
-            stop_now = wall_over;
-            // Phantom's rule (io_control's check_for_full_dump): stop at the last full dump
-            // that fits into twallmax, judged by the wall time between the last two dumps; a
-            // small dump after which the next might not fit becomes full, and so do all after
-            if prm.twallmax > 1.0 && at_dump && !finished && twall_per_dump > 0.0 {
-                if full {
-                    stop_now |= used + prm.nfulldump as f64 * twall_per_dump > prm.twallmax;
-                } else if used + 3.0 * twall_per_dump > prm.twallmax {
-                    full = true;
-                    prm.nfulldump = 1;
-                    stop_now |= used + twall_per_dump > prm.twallmax;
-                }
-            }
+            prm.dtwallmax > 0.0 && c.last_dump.elapsed().as_secs_f64() > prm.dtwallmax;
+        if !(at_dump || finished || wall_over || interval_over) {
+            return Ok(false);
+        }
+        let mut full =
+            finished || self.out.next_dump % prm.nfulldump == 0 || wall_over || interval_over;
+        let mut stop = wall_over;
+        // Phantom's rule (io_control's check_for_full_dump): stop at the last full dump that
+        // fits into twallmax, judged by the wall time between the last two dumps; a small dump
+        // after which the next might not fit becomes full, and so do all after it
+        if prm.twallmax > 1.0 && at_dump && !finished && c.per_dump > 0.0 {
             if full {
-                full_dumps += 1;
-                stop_now |= prm.nmaxdumps > 0 && full_dumps >= prm.nmaxdumps;
-            }
-            write_dump(
-                &mut st,
-                &mut prm,
-                &hp,
-                &mut out,
-                full,
-                &mut summary,
-                &mut eng,
-            )?;
-            twall_per_dump = wall_last_dump.elapsed().as_secs_f64();
-            wall_last_dump = Instant::now();
-            if full && !finished && !stop_now {
-                (st, ph, hp) = resume(&mut st, &mut prm, &out, &summary, &mut eng)?;
-            }
-            if at_dump {
-                tnext = st.time + every(&prm);
+                stop |= used + prm.nfulldump as f64 * c.per_dump > prm.twallmax;
+            } else if used + 3.0 * c.per_dump > prm.twallmax {
+                full = true;
+                prm.nfulldump = 1;
+                stop |= used + c.per_dump > prm.twallmax;
             }
         }
-        if !opts.quiet && (last_print.elapsed().as_secs_f64() > 2.0 || at_dump || finished) {
-            let w = tstart_steps.elapsed().as_secs_f64();
-            // the estimate to finish from the pace (simulated time per wall second) over the
-            // last half minute: it follows a collapse's shrinking steps better than the mean
-            // over the run, and one short spell of tiny steps does not dominate it
-            let now = Instant::now();
-            paces.push_back((now, st.time));
-            while paces.len() > 2 && now.duration_since(paces[1].0).as_secs_f64() > 30.0 {
-                paces.pop_front();
-            }
-            let (w0, t0) = paces[0];
-            let pace = (st.time - t0) / now.duration_since(w0).as_secs_f64().max(1e-9);
-            let togo = if pace > 0.0 {
-                crate::timing::hms((prm.tmax - st.time).max(0.0) / pace)
-            } else {
-                "?".to_string()
-            };
-            println!(
-                "t = {:<12.6e} {:>5.1}% of tmax  step {:>7}  dt = {:.3e} ({why})  wall {:>8.1} s  ~{togo} to go  {:.3e} particle-updates/s",
-                st.time,
-                100.0 * progress(&st, &prm, t_start),
-                nsteps,
-                dt,
-                wall0.elapsed().as_secs_f64(),
-                npart as f64 * nsteps as f64 / w.max(1e-9)
-            );
-            last_print = Instant::now();
+        if full {
+            c.full_dumps += 1;
+            stop |= prm.nmaxdumps > 0 && c.full_dumps >= prm.nmaxdumps;
         }
-        if finished {
-            break;
+        self.write_dump(full)?;
+        let c = &mut self.clock;
+        c.per_dump = c.last_dump.elapsed().as_secs_f64();
+        c.last_dump = Instant::now();
+        if full && !finished && !stop {
+            self.resume()?;
         }
-        if stop_now {
-            if !opts.quiet {
-                let why = if prm.nmaxdumps > 0 && full_dumps >= prm.nmaxdumps {
-                    format!("nmaxdumps = {} full dumps written", prm.nmaxdumps)
-                } else {
-                    format!(
-                        "wall-time limit twallmax = {:.0} s: the next dump would not fit",
-                        prm.twallmax
-                    )
-                };
-                println!(
-                    "{why}; stopping at t = {:.6e} (sph run {} continues from {})",
-                    st.time,
-                    out.in_path.display(),
-                    prm.dumpfile
-                );
-            }
-            break;
+        if at_dump {
+            self.tnext = self.st.time + self.every();
         }
+        Ok(stop)
     }
-    summary.steps = nsteps;
-    summary.wall = wall0.elapsed().as_secs_f64();
-    summary.final_time = st.time;
-    summary.timing = eng.timers.table(summary.wall);
-    summary.tolv_iterations = eng.tolv_iterations;
-    summary.tolv_unconverged = eng.tolv_unconverged.0;
-    if !opts.quiet {
-        if ph.sinks {
+
+    /// The progress line (every 2 s of wall, at dumps and at the end): time and share of tmax,
+    /// step and what set it, wall, an estimate to finish, particle-updates per second.
+    fn progress_line(&mut self, dt: f64, why: &str, now_anyway: bool) {
+        let c = &mut self.clock;
+        if self.quiet || !(c.last_print.elapsed().as_secs_f64() > 2.0 || now_anyway) {
+            return;
+        }
+        let st = &self.st;
+        let w = c.steps0.elapsed().as_secs_f64();
+        // the estimate to finish from the pace (simulated time per wall second) over the last
+        // half minute: it follows a collapse's shrinking steps better than the mean over the
+        // run, and one short spell of tiny steps does not dominate it
+        let now = Instant::now();
+        c.paces.push_back((now, st.time));
+        while c.paces.len() > 2 && now.duration_since(c.paces[1].0).as_secs_f64() > 30.0 {
+            c.paces.pop_front();
+        }
+        let (w0, t0) = c.paces[0];
+        let pace = (st.time - t0) / now.duration_since(w0).as_secs_f64().max(1e-9);
+        let togo = if pace > 0.0 {
+            crate::timing::hms((self.prm.tmax - st.time).max(0.0) / pace)
+        } else {
+            "?".to_string()
+        };
+        println!(
+            "t = {:<12.6e} {:>5.1}% of tmax  step {:>7}  dt = {:.3e} ({why})  wall {:>8.1} s  ~{togo} to go  {:.3e} particle-updates/s",
+            st.time,
+            100.0 * progress(st, &self.prm, self.t_start),
+            self.nsteps,
+            dt,
+            c.wall0.elapsed().as_secs_f64(),
+            self.summary.npart as f64 * self.nsteps as f64 / w.max(1e-9)
+        );
+        c.last_print = Instant::now();
+    }
+
+    /// Why the run stopped before tmax, and how to go on.
+    fn say_stopped(&self) {
+        if self.quiet {
+            return;
+        }
+        let prm = &self.prm;
+        let why = if prm.nmaxdumps > 0 && self.clock.full_dumps >= prm.nmaxdumps {
+            format!("nmaxdumps = {} full dumps written", prm.nmaxdumps)
+        } else {
+            format!(
+                "wall-time limit twallmax = {:.0} s: the next dump would not fit",
+                prm.twallmax
+            )
+        };
+        println!(
+            "{why}; stopping at t = {:.6e} (sph run {} continues from {})",
+            self.st.time,
+            self.out.in_path.display(),
+            prm.dumpfile
+        );
+    }
+
+    /// The summary, and the report printed at the end of a run.
+    fn finish(mut self) -> RunSummary {
+        let (eng, nsteps) = (&self.eng, self.nsteps);
+        let s = &mut self.summary;
+        s.steps = nsteps;
+        s.wall = self.clock.wall0.elapsed().as_secs_f64();
+        s.final_time = self.st.time;
+        s.timing = eng.timers.table(s.wall);
+        s.tolv_iterations = eng.tolv_iterations;
+        s.tolv_unconverged = eng.tolv_unconverged.0;
+        if self.quiet {
+            return self.summary;
+        }
+        let st = &self.st;
+        if self.ph.sinks {
             let msink: f64 = st.sinks.iter().map(|s| s.mass.max(0.0)).sum::<f64>() + 0.0;
             println!(
                 "sinks: {} ({} formed this run), total mass {:.6e}, {} particles accreted this run",
@@ -374,12 +496,13 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
         println!(
             "finished: {} steps, {} particles, {:.2} s wall, {:.3e} particle-updates/s",
             nsteps,
-            npart,
-            summary.wall,
-            npart as f64 * nsteps as f64 / summary.wall.max(1e-9)
+            s.npart,
+            s.wall,
+            s.npart as f64 * nsteps as f64 / s.wall.max(1e-9)
         );
         if nsteps > 0 {
-            let by: Vec<String> = limits
+            let by: Vec<String> = self
+                .limits
                 .iter()
                 .map(|(k, v)| format!("{k} {:.1}%", 100.0 * *v as f64 / nsteps as f64))
                 .collect();
@@ -394,7 +517,7 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
             if nu > 0 {
                 println!(
                     "warning: in {nu} steps the velocity iterations stopped above tolv = {} (not contracting; the first at t = {tu:.6e}, error {eu:.3e}); the steps after were shortened by the tolv criterion",
-                    prm.tolv
+                    self.prm.tolv
                 );
             }
             if eng.substeps > 0 {
@@ -405,9 +528,32 @@ pub fn run(in_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
                 );
             }
         }
-        println!("{}", eng.timers.table(summary.wall));
+        println!("{}", eng.timers.table(s.wall));
+        self.summary
     }
-    Ok(summary)
+
+    fn write_dump(&mut self, full: bool) -> Result<()> {
+        write_dump(
+            &mut self.st,
+            &mut self.prm,
+            &self.hp,
+            &mut self.out,
+            full,
+            &mut self.summary,
+            &mut self.eng,
+        )
+    }
+
+    fn resume(&mut self) -> Result<()> {
+        (self.st, self.ph, self.hp) = resume(
+            &mut self.st,
+            &mut self.prm,
+            &self.out,
+            &self.summary,
+            &mut self.eng,
+        )?;
+        Ok(())
+    }
 }
 
 /// The share of the run from its start to tmax done.
