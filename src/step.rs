@@ -280,22 +280,6 @@ impl Engine {
         guard::check(st, Stage::Force)
     }
 
-    /// [`Engine::sink_forces`] again after the sinks changed between derivative evaluations (a
-    /// sink was made): the old sinks' potential is taken out of φ and `poten` first.
-    fn refresh_sink_forces(&mut self, st: &mut State, prm: &Params) {
-        let n = st.parts.len();
-        let d = &mut st.derived;
-        if self.sphi.len() == n && d.phi.len() == n && d.poten.len() == n {
-            let p = &st.parts;
-            for i in 0..n {
-                d.phi[i] -= self.sphi[i];
-                d.poten[i] -= p.mass(i) * self.sphi[i];
-            }
-        }
-        let g = st.units.g_code();
-        self.sink_forces(st, prm, g);
-    }
-
     /// Sink–gas and sink–sink gravity: the gas's acceleration by the sinks to
     /// `derived.ext_acc`, added to the potential and `poten`; the sinks' own accelerations go to
     /// `derived.sink_acc`.

@@ -26,15 +26,21 @@ impl Engine {
         dt: f64,
     ) -> Result<()> {
         // sink creation first, from the derivatives of the last step, as Phantom's evolve
-        // loop does (ptmass_create_and_update_forces before the step): only the sinks' field
-        // is recomputed for a new sink, the SPH forces stay those of the last step; so the
-        // sink file's first line holds the sink after its first step of accretion, as Phantom's
+        // loop does (ptmass_create before the step), so the sink file's first line holds the
+        // sink after its first step of accretion, as Phantom's. Phantom then recomputes only
+        // the sinks' field and kicks the gas with SPH forces that still hold the accreted
+        // particles' pushes, whose reactions are gone: a one-off momentum error (1.5e-4 of
+        // Σ m|v| measured at 16k particles). The derivatives are recomputed instead (one
+        // evaluation per sink made), so momentum stays conserved to round-off; α is not
+        // touched by it (hydro::switch).
         if ph.sink.create && st.gravity {
             self.timers.start();
-            if self.try_create(st, prm, ph) {
-                self.refresh_sink_forces(st, prm);
-            }
+            let made = self.try_create(st, prm, ph);
             self.timers.stop(Pass::Sinks);
+            if made {
+                self.rebuild(st);
+                self.derivs(st, prm, ph)?;
+            }
         }
         self.rebuild(st);
         self.timers.start();
