@@ -19,9 +19,10 @@ fn lagrangian_radius(st: &State, frac: f64) -> f64 {
     r[((r.len() as f64 * frac) as usize).min(r.len() - 1)]
 }
 
-#[test]
-fn cold_uniform_sphere_collapses_at_the_free_fall_time() {
-    let pts = lattice_ball(4000);
+/// A cold uniform ball of `n` lattice particles (mass 1, radius 1, G = 1), isothermal with
+/// c_s² = `cs2`, self-gravitating, with its first derivatives: (state, .in, physics, engine).
+fn cold_ball(n: usize, cs2: f64) -> (State, Params, Physics, Engine) {
+    let pts = lattice_ball(n);
     let mut p = Particles::default();
     p.massoftype[0] = 1.0 / pts.len() as f64;
     let rho0 = 3.0 / (4.0 * std::f64::consts::PI);
@@ -29,12 +30,11 @@ fn cold_uniform_sphere_collapses_at_the_free_fall_time() {
     for x in &pts {
         p.push(*x, V3::zeros(), h, IGAS);
     }
-    // c_s² = 1e-6: the sound-crossing time is 10³ free-fall times, so pressure is negligible
     let mut st = State::new(
         p,
         Domain::open(),
         Units::with_g_one(1.0, 1.0),
-        Eos::Isothermal { cs2: 1e-6 },
+        Eos::Isothermal { cs2 },
         1.2,
     );
     st.gravity = true;
@@ -46,6 +46,14 @@ fn cold_uniform_sphere_collapses_at_the_free_fall_time() {
     let mut eng = Engine::default();
     eng.rebuild(&mut st);
     eng.initial_derivs(&mut st, &prm, &ph).unwrap();
+    (st, prm, ph, eng)
+}
+
+#[test]
+fn cold_uniform_sphere_collapses_at_the_free_fall_time() {
+    // c_s² = 1e-6: the sound-crossing time is 10³ free-fall times, so pressure is negligible
+    let (mut st, prm, ph, mut eng) = cold_ball(4000, 1e-6);
+    let rho0 = 3.0 / (4.0 * std::f64::consts::PI);
     let tff = (3.0 * std::f64::consts::PI / (32.0 * rho0)).sqrt();
     let r0 = lagrangian_radius(&st, 0.5);
     // a shell's radius falls to 10% of its start at t = (β + sinβ cosβ)(2/π) t_ff, cos²β = 0.1
@@ -148,30 +156,7 @@ fn gravity_runs_identical_with_one_and_two_threads() {
 /// potential is unchanged by the reordering.
 #[test]
 fn accreted_particles_hold_no_other_particles_potential() {
-    let pts = lattice_ball(2000);
-    let mut p = Particles::default();
-    p.massoftype[0] = 1.0 / pts.len() as f64;
-    let rho0 = 3.0 / (4.0 * std::f64::consts::PI);
-    let h = 1.2 * (p.massoftype[0] / rho0).cbrt();
-    for x in &pts {
-        p.push(*x, V3::zeros(), h, IGAS);
-    }
-    let mut st = State::new(
-        p,
-        Domain::open(),
-        Units::with_g_one(1.0, 1.0),
-        Eos::Isothermal { cs2: 1e-3 },
-        1.2,
-    );
-    st.gravity = true;
-    let prm = Params {
-        ieos: 1,
-        ..Params::default()
-    };
-    let ph = Physics::decide(&st, &prm).unwrap();
-    let mut eng = Engine::default();
-    eng.rebuild(&mut st);
-    eng.initial_derivs(&mut st, &prm, &ph).unwrap();
+    let (mut st, prm, ph, mut eng) = cold_ball(2000, 1e-3);
     // accrete every seventh particle (by original index), then move everything so that the
     // rebuilt tree orders the particles differently
     for i in 0..st.parts.len() {
