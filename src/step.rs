@@ -1,5 +1,8 @@
-//! One global-timestep leapfrog step, kick–drift–kick in Phantom's form with velocity-dependent
-//! forces (physics.md "Time stepping"; Price et al. 2018 eqs. 70–73), and the timestep criteria.
+//! The engine: its buffers, the derivatives (density, EOS, the switch's α_loc, forces, gravity,
+//! the sinks' field), the predictor and the timestep criteria; the steps themselves are in
+//! step/global.rs (no sinks) and step/substeps.rs (the sinks' pull in substeps), with the
+//! corrector they share in step/corrector.rs. The global-timestep kick–drift–kick in Phantom's
+//! form (physics.md "Time stepping"; Price et al. 2018 eqs. 70–73):
 //!
 //! v^{n+½} = v^n + ½dt a^n; r^{n+1} = r^n + dt v^{n+½}; v* = v^{n+½} + ½dt a^n;
 //! a^{n+1} = a(r^{n+1}, v*); v^{n+1} = v^{n+½} + ½dt a^{n+1} (u likewise with du/dt).
@@ -15,6 +18,8 @@ use crate::physics::Physics;
 use crate::sinks::create::{CreateIn, create};
 use crate::sinks::gravity::{SinkField, sink_gravity, sink_timestep};
 
+mod corrector;
+mod global;
 pub mod guard;
 mod substeps;
 use crate::state::State;
@@ -402,150 +407,9 @@ impl Engine {
             prm.c_force,
         )
     }
-
-    /// Advance the state by dt (derivatives must be current on entry and are current on exit).
-    /// With sinks (present or allowed to form) the step is [`Engine::step_with_sinks`].
-    pub fn step(&mut self, st: &mut State, prm: &Params, ph: &Physics, dt: f64) -> Result<()> {
-        if ph.sinks {
-            return self.step_with_sinks(st, prm, ph, dt);
-        }
-        self.rebuild(st);
-        self.timers.start();
-        let ma2_old = if ph.energy { sum_ma2(st) } else { 0.0 };
-        let hdt = 0.5 * dt;
-        let n = st.parts.len();
-        let p = &mut st.parts;
-        let d = &st.derived;
-        let dom = &st.domain;
-        self.vhalf.resize(n, V3::zeros());
-        let active: Vec<bool> = (0..n).map(|i| p.is_live_gas(i)).collect();
-        // kick ½, drift, predict v*
-        p.vel
-            .par_iter_mut()
-            .zip(p.pos.par_iter_mut())
-            .zip(self.vhalf.par_iter_mut())
-            .enumerate()
-            .for_each(|(i, ((v, x), vh))| {
-                if !active[i] {
-                    *vh = *v;
-                    return;
-                }
-                *vh = *v + d.acc[i] * hdt;
-                *x += *vh * dt;
-                dom.wrap(x);
-                *v = *vh + d.acc[i] * hdt;
-            });
-        if ph.energy {
-            self.uhalf.resize(n, 0.0);
-            p.u.par_iter_mut()
-                .zip(self.uhalf.par_iter_mut())
-                .enumerate()
-                .for_each(|(i, (u, uh))| {
-                    if !active[i] {
-                        *uh = *u;
-                        return;
-                    }
-                    *uh = *u + d.dudt[i] * hdt;
-                    *u = *uh + d.dudt[i] * hdt;
-                });
-        }
-        st.time += dt;
-        self.timers.stop(Pass::Integrate);
-        // no tree is built over positions that are not numbers
-        guard::check(st, Stage::Integrate)?;
-        self.predict(st, prm, ph, dt);
-        self.derivs(st, prm, ph)?;
-        // correct with the new accelerations
-        self.timers.start();
-        self.corrector(st, prm, ph, &active, dt)?;
-        if ph.energy {
-            let e = crate::energies::totals(st);
-            let scale = (e.ekin + e.etherm + e.epot.abs()).max(1e-300);
-            self.last_energy_err = 0.125 * dt * dt * (sum_ma2(st) - ma2_old).abs() / scale;
-            self.last_dt = dt;
-        }
-        self.timers.stop(Pass::Integrate);
-        guard::check(st, Stage::Integrate)
-    }
 }
 
-/// Phantom's maxits: corrector iterations before a run is stopped as not converging.
-const MAX_TOLV_ITERATIONS: usize = 30;
-
 impl Engine {
-    /// Phantom's leapfrog corrector (step_leapfrog): the closing ½ kick; then, while the new
-    /// velocities differ from the predicted v* the forces were computed with by more than
-    /// `tolv` (err = max|v − v*|² / √⟨v²⟩, Phantom's measure; viscosity is velocity-dependent),
-    /// the forces again with the new velocities as v* (no density pass: Phantom's derivs with
-    /// icall = 2) and the kick again, at most [`MAX_TOLV_ITERATIONS`] times. `tolv` ≥ 100
-    /// turns the check off, as in Phantom. The first error sets the `tolv` step limit.
-    ///
-    /// Where Phantom stops the run when the iterations do not converge, the step is kept as it
-    /// is once the error stops falling (the fixed-point iteration is not contracting: ½dt
-    /// ∂a/∂v ≥ 1 somewhere, seen at sink formation at low N, where the next step, shortened by
-    /// the first error, recovers); such steps are counted
-    /// ([`Engine::tolv_unconverged`]) and reported at the end of the run.
-    fn corrector(
-        &mut self,
-        st: &mut State,
-        prm: &Params,
-        ph: &Physics,
-        active: &[bool],
-        dt: f64,
-    ) -> Result<()> {
-        let hdt = 0.5 * dt;
-        let check = prm.tolv < 1e2;
-        if check {
-            self.vpred.clone_from(&st.parts.vel);
-        }
-        self.closing_kick(st, ph, active, hdt);
-        if !check {
-            return Ok(());
-        }
-        let mut last = f64::INFINITY;
-        for its in 1..=MAX_TOLV_ITERATIONS {
-            let err = velocity_error(&st.parts.vel, &self.vpred, active);
-            if its == 1 {
-                (self.tolv_err, self.tolv_dt) = (err, dt);
-            }
-            if err < prm.tolv {
-                return Ok(());
-            }
-            if err >= last || its == MAX_TOLV_ITERATIONS {
-                if self.tolv_unconverged.0 == 0 {
-                    self.tolv_unconverged.1 = (st.time, err);
-                }
-                self.tolv_unconverged.0 += 1;
-                return Ok(());
-            }
-            last = err;
-            self.vpred.clone_from(&st.parts.vel);
-            self.forces(st, prm, ph)?;
-            self.closing_kick(st, ph, active, hdt);
-            self.tolv_iterations += 1;
-        }
-        Ok(())
-    }
-
-    /// The closing ½ kick of KDK: v = v½ + a hdt (and u likewise) for the moving particles,
-    /// from the new SPH accelerations.
-    fn closing_kick(&self, st: &mut State, ph: &Physics, active: &[bool], hdt: f64) {
-        let p = &mut st.parts;
-        let d = &st.derived;
-        p.vel.par_iter_mut().enumerate().for_each(|(i, v)| {
-            if active[i] {
-                *v = self.vhalf[i] + d.acc[i] * hdt;
-            }
-        });
-        if ph.energy {
-            p.u.par_iter_mut().enumerate().for_each(|(i, u)| {
-                if active[i] {
-                    *u = self.uhalf[i] + d.dudt[i] * hdt;
-                }
-            });
-        }
-    }
-
     /// One attempt at sink creation with the current derivatives; true if a sink formed.
     fn try_create(&mut self, st: &mut State, prm: &Params, ph: &Physics) -> bool {
         let n = st.parts.len();
@@ -584,25 +448,6 @@ impl Engine {
             self.created += 1;
         }
         made.is_some()
-    }
-}
-
-/// Phantom's velocity error of a corrector: max over moving particles of |v − v*|², over the
-/// root mean square of |v| (0 when nothing moves); fixed-order sums.
-fn velocity_error(v: &[V3], vpred: &[V3], active: &[bool]) -> f64 {
-    let n = v.len();
-    let errmax = (0..n)
-        .into_par_iter()
-        .filter(|&i| active[i])
-        .map(|i| (v[i] - vpred[i]).norm_squared())
-        .reduce(|| 0.0, f64::max);
-    let np = active.iter().filter(|&&a| a).count();
-    let v2 = crate::parallel::det_sum(n, |i| if active[i] { v[i].norm_squared() } else { 0.0 });
-    let v2mean = if np > 0 { v2 / np as f64 } else { 0.0 };
-    if v2mean > f64::MIN_POSITIVE {
-        errmax / v2mean.sqrt()
-    } else {
-        0.0
     }
 }
 
