@@ -26,6 +26,8 @@ pub struct WarmMedium {
     pub polyk2: f64,
     pub rho0: f64,
     pub rho_t: f64,
+    /// d ln(P/ρ) / d ln ρ between ρ_T and ρ₀.
+    slope: f64,
 }
 
 impl Barotropic {
@@ -46,10 +48,17 @@ impl Barotropic {
     /// With Phantom's warm medium below `rho0` (code units), P/ρ = `polyk2` below
     /// ρ₀ (1 − `drhocrit`). `drhocrit` = 0 puts the step at ρ₀ itself.
     pub fn with_warm_medium(mut self, polyk2: f64, rho0: f64, drhocrit: f64) -> Self {
+        let rho_t = rho0 * (1.0 - drhocrit);
         self.warm = Some(WarmMedium {
             polyk2,
             rho0,
-            rho_t: rho0 * (1.0 - drhocrit),
+            rho_t,
+            // (no log-linear range when drhocrit = 0: ρ < ρ₀ = ρ_T takes polyk2)
+            slope: if rho_t < rho0 {
+                (self.cs2 / polyk2).ln() / (rho0 / rho_t).ln()
+            } else {
+                0.0
+            },
         });
         self
     }
@@ -64,8 +73,7 @@ impl Barotropic {
                 return (w.polyk2, 1.0);
             }
             // log10(P/ρ) linear in log10 ρ between (ρ_T, polyk2) and (ρ₀, c_s²)
-            let slope = (self.cs2 / w.polyk2).ln() / (w.rho0 / w.rho_t).ln();
-            return (w.polyk2 * (rho / w.rho_t).powf(slope), 1.0);
+            return (w.polyk2 * (rho / w.rho_t).powf(w.slope), 1.0);
         }
         if rho < self.rhocrit[0] {
             return (self.cs2, 1.0);

@@ -412,16 +412,8 @@ impl Engine {
 impl Engine {
     /// One attempt at sink creation with the current derivatives; true if a sink formed.
     fn try_create(&mut self, st: &mut State, prm: &Params, ph: &Physics) -> bool {
-        let n = st.parts.len();
         let d = &st.derived;
-        // nothing to test (the usual case): no work, no allocation
-        let rc = ph.sink.rho_crit;
-        if !(0..n)
-            .into_par_iter()
-            .any(|i| d.rho[i] > rc && st.parts.is_live_gas(i))
-        {
-            return false;
-        }
+        // (no candidate, the usual case, costs one parallel scan in create(): no allocation)
         // u is read while create() marks particles accreted: lend it out meanwhile (no copy)
         let u = std::mem::take(&mut st.parts.u);
         let cin = CreateIn {

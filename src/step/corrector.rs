@@ -13,6 +13,26 @@ use rayon::prelude::*;
 const MAX_TOLV_ITERATIONS: usize = 30;
 
 impl Engine {
+    /// The second half of either step, once everything has drifted to the new time (called
+    /// with the integration timer running, left running): the guard on the drifted state (no
+    /// tree is built over positions that are not numbers), the predictor, the derivatives at
+    /// the new positions, and the corrector.
+    pub(super) fn new_forces_and_correct(
+        &mut self,
+        st: &mut State,
+        prm: &Params,
+        ph: &Physics,
+        active: &[bool],
+        dt: f64,
+    ) -> Result<()> {
+        self.timers.stop(crate::timing::Pass::Integrate);
+        super::guard::check(st, super::guard::Stage::Integrate)?;
+        self.predict(st, prm, ph, dt);
+        self.derivs(st, prm, ph)?;
+        self.timers.start();
+        self.corrector(st, prm, ph, active, dt)
+    }
+
     /// Phantom's leapfrog corrector (step_leapfrog): the closing ½ kick; then, while the new
     /// velocities differ from the predicted v* the forces were computed with by more than
     /// `tolv` (err = max|v − v*|² / √⟨v²⟩, Phantom's measure; viscosity is velocity-dependent),

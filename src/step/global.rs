@@ -61,14 +61,7 @@ impl Engine {
                 });
         }
         st.time += dt;
-        self.timers.stop(Pass::Integrate);
-        // no tree is built over positions that are not numbers
-        guard::check(st, Stage::Integrate)?;
-        self.predict(st, prm, ph, dt);
-        self.derivs(st, prm, ph)?;
-        // correct with the new accelerations
-        self.timers.start();
-        self.corrector(st, prm, ph, &active, dt)?;
+        self.new_forces_and_correct(st, prm, ph, &active, dt)?;
         if ph.energy {
             let e = crate::energies::totals(st);
             let scale = (e.ekin + e.etherm + e.epot.abs()).max(1e-300);

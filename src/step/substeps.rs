@@ -162,14 +162,8 @@ impl Engine {
                 }
             });
         }
-        self.timers.stop(Pass::Integrate);
-        // no tree is built over positions that are not numbers
-        guard::check(st, Stage::Integrate)?;
-        self.predict(st, prm, ph, dt);
-        self.derivs(st, prm, ph)?;
         // the closing ½ kick by the new SPH forces (the sinks feel no SPH force)
-        self.timers.start();
-        self.corrector(st, prm, ph, &active, dt)?;
+        self.new_forces_and_correct(st, prm, ph, &active, dt)?;
         for (k, s) in st.sinks.iter_mut().enumerate() {
             s.vel = self.sink_vhalf[k];
         }
