@@ -79,6 +79,8 @@ fn benches(c: &mut Criterion) {
         cs: &cs,
         zeta: &[],
         gradv: &[],
+        active: None,
+        bins: None,
     };
     let opts = ForceOpts {
         beta: 2.0,

@@ -38,6 +38,7 @@ fn main() {
                 acc: &acc,
                 ext: &[],
             }),
+            active: None,
         };
         density(&st.parts, tree, &st.domain, &din, out).unwrap()
     };
@@ -73,6 +74,8 @@ fn main() {
         cs: &cs,
         zeta: &d.zeta,
         gradv: &d.gradv,
+        active: None,
+        bins: None,
     };
     let mut one = (0.0, 0.0);
     for nt in [1usize, 2] {

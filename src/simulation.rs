@@ -11,6 +11,7 @@ use crate::params::{InLayout, Params, timestamp};
 use crate::physics::Physics;
 use crate::state::State;
 use crate::step::Engine;
+use crate::step::individual::Stops;
 use crate::timing::Pass;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -29,6 +30,9 @@ pub struct RunSummary {
     /// they stopped above it.
     pub tolv_iterations: u64,
     pub tolv_unconverged: u64,
+    /// With individual timesteps: substeps, particle updates and the live particles summed
+    /// over substeps (updates / alive = the mean active fraction).
+    pub ind: Option<crate::step::individual::IndStats>,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -64,6 +68,15 @@ fn start(dump_path: &Path, prm: &Params, eng: &mut Engine) -> Result<(State, Phy
     eng.forget_history();
     eng.rebuild(&mut st);
     eng.initial_derivs(&mut st, prm, &ph)?;
+    if prm.ind_timesteps {
+        let stops = Stops {
+            dtmax: prm.dtmax,
+            tnext: st.time,
+            every: dump_every(prm),
+            tmax: prm.tmax,
+        };
+        eng.start_individual(&mut st, prm, stops, prm.ind_limiter)?;
+    }
     if st.fresh_start {
         let t = energies::totals(&st);
         st.conserv_in = [t.mass, t.etot, t.angtot(), t.totmom()];
@@ -164,6 +177,8 @@ struct Run {
     t_start: f64,
     nsteps: u64,
     steps_since_ev: u64,
+    /// The last substep (individual timesteps), for the progress line.
+    last_substep: Option<crate::step::individual::Substep>,
     /// How often each criterion set the step (reported at the end).
     limits: std::collections::BTreeMap<&'static str, u64>,
     watch: crate::watch::Watch,
@@ -227,6 +242,7 @@ impl Run {
             timing: String::new(),
             tolv_iterations: 0,
             tolv_unconverged: 0,
+            ind: None,
         };
         let now = Instant::now();
         Ok(Run {
@@ -253,6 +269,7 @@ impl Run {
             summary,
             nsteps: 0,
             steps_since_ev: 0,
+            last_substep: None,
             limits: Default::default(),
             watch: Default::default(),
         })
@@ -265,12 +282,30 @@ impl Run {
 
     /// The dump interval: dtmax, × nout when set.
     fn every(&self) -> f64 {
-        self.prm.dtmax
-            * if self.prm.nout > 0 {
-                self.prm.nout as f64
-            } else {
-                1.0
-            }
+        dump_every(&self.prm)
+    }
+
+    /// Every particle is at the end of its step (always, with the global timestep).
+    fn synced(&self) -> bool {
+        self.eng.ind.as_ref().is_none_or(|i| i.synced())
+    }
+
+    /// One substep of the individual-timestep integrator in place of a step.
+    fn advance_individual(&mut self) -> Result<(f64, &'static str)> {
+        let stops = Stops {
+            dtmax: self.prm.dtmax,
+            tnext: self.tnext,
+            every: self.every(),
+            tmax: self.prm.tmax,
+        };
+        let (st, prm) = (&mut self.st, &self.prm);
+        let sub = match self.eng.step_individual(st, prm, &self.ph, stops) {
+            Ok(s) => s,
+            Err(e) => return Err(crash(st, &self.hp, &self.out, self.summary.dumps.last(), e)),
+        };
+        *self.limits.entry(sub.why).or_insert(0) += 1;
+        self.last_substep = Some(sub);
+        Ok((sub.ds, sub.why))
     }
 
     /// The setup's dump (or, with `nmax = 0`, the derivatives' full dump), and the run goes on
@@ -297,6 +332,13 @@ impl Run {
     /// Choose dt (stopping at the dt floor with a diagnosis), take the step, write the sinks'
     /// line. Returns dt and the criterion that set it.
     fn advance(&mut self) -> Result<(f64, &'static str)> {
+        if self.eng.ind.is_some() {
+            let r = self.advance_individual()?;
+            self.write_sinks()?;
+            self.nsteps += 1;
+            self.steps_since_ev += 1;
+            return Ok(r);
+        }
         let (st, prm) = (&mut self.st, &self.prm);
         let (dtc, who, why) = self.eng.timestep(st, prm);
         let mut dt = dtc.min(self.tnext - st.time).min(prm.tmax - st.time);
@@ -320,8 +362,16 @@ impl Run {
         if let Err(e) = self.eng.step(st, prm, &self.ph, dt) {
             return Err(crash(st, &self.hp, &self.out, self.summary.dumps.last(), e));
         }
+        self.write_sinks()?;
+        self.nsteps += 1;
+        self.steps_since_ev += 1;
+        Ok((dt, why))
+    }
+
+    /// The sinks' line of this step.
+    fn write_sinks(&mut self) -> Result<()> {
+        let st = &self.st;
         if self.ph.sinks && !st.sinks.is_empty() {
-            // every step is a full step's worth of particle updates (global timestep)
             self.eng.timers.start();
             self.sink_out.write(
                 st.time,
@@ -331,9 +381,7 @@ impl Run {
             )?;
             self.eng.timers.stop(Pass::Output);
         }
-        self.nsteps += 1;
-        self.steps_since_ev += 1;
-        Ok((dt, why))
+        Ok(())
     }
 
     /// The `.ev` line (every second step, at dumps and at the end) and the conservation
@@ -349,9 +397,10 @@ impl Run {
                 prm.rhofinal_cgs
             );
         }
+        // (with individual timesteps a run stops early only where every particle is
+        // synchronised, so that its last dump is a restart point)
         let finished = st.time >= prm.tmax - self.eps()
-            || (prm.nmax > 0 && self.nsteps as i64 >= prm.nmax)
-            || dense;
+            || (self.synced() && ((prm.nmax > 0 && self.nsteps as i64 >= prm.nmax) || dense));
         if self.steps_since_ev >= 2 || at_dump || finished {
             self.eng.timers.start();
             let totals = energies::totals(st);
@@ -373,9 +422,11 @@ impl Run {
         let used = c.wall0.elapsed().as_secs_f64();
         // past twallmax between dumps, or longer than dtwallmax since the last dump, the state
         // goes to a full (restart) dump now
-        let wall_over = prm.twallmax > 0.0 && used > prm.twallmax;
+        // (with individual timesteps only where every particle is synchronised)
+        let synced = self.eng.ind.as_ref().is_none_or(|i| i.synced());
+        let wall_over = synced && prm.twallmax > 0.0 && used > prm.twallmax;
         let interval_over =
-            prm.dtwallmax > 0.0 && c.last_dump.elapsed().as_secs_f64() > prm.dtwallmax;
+            synced && prm.dtwallmax > 0.0 && c.last_dump.elapsed().as_secs_f64() > prm.dtwallmax;
         if !(at_dump || finished || wall_over || interval_over) {
             return Ok(false);
         }
@@ -435,14 +486,27 @@ impl Run {
         } else {
             "?".to_string()
         };
+        let (updates, occupancy) = match (&self.eng.ind, &self.last_substep) {
+            (Some(ind), Some(sub)) => (
+                ind.stats.updates as f64,
+                format!(
+                    "  active {}/{} (bins {}-{})",
+                    sub.active, sub.alive, sub.bins.0, sub.bins.1
+                ),
+            ),
+            _ => (
+                self.summary.npart as f64 * self.nsteps as f64,
+                String::new(),
+            ),
+        };
         println!(
-            "t = {:<12.6e} {:>5.1}% of tmax  step {:>7}  dt = {:.3e} ({why})  wall {:>8.1} s  ~{togo} to go  {:.3e} particle-updates/s",
+            "t = {:<12.6e} {:>5.1}% of tmax  step {:>7}  dt = {:.3e} ({why}){occupancy}  wall {:>8.1} s  ~{togo} to go  {:.3e} particle-updates/s",
             st.time,
             100.0 * progress(st, &self.prm, self.t_start),
             self.nsteps,
             dt,
             c.wall0.elapsed().as_secs_f64(),
-            self.summary.npart as f64 * self.nsteps as f64 / w.max(1e-9)
+            updates / w.max(1e-9)
         );
         c.last_print = Instant::now();
     }
@@ -479,6 +543,7 @@ impl Run {
         s.timing = eng.timers.table(s.wall);
         s.tolv_iterations = eng.tolv_iterations;
         s.tolv_unconverged = eng.tolv_unconverged.0;
+        s.ind = eng.ind.as_ref().map(|i| i.stats);
         if self.quiet {
             return self.summary;
         }
@@ -493,13 +558,25 @@ impl Run {
                 eng.accreted
             );
         }
-        println!(
-            "finished: {} steps, {} particles, {:.2} s wall, {:.3e} particle-updates/s",
-            nsteps,
-            s.npart,
-            s.wall,
-            s.npart as f64 * nsteps as f64 / s.wall.max(1e-9)
-        );
+        match &s.ind {
+            Some(ind) => println!(
+                "finished: {} substeps (individual timesteps), {} particles, {:.2} s wall, {} particle updates ({:.1}% active on average, {} woken), {:.3e} particle-updates/s",
+                nsteps,
+                s.npart,
+                s.wall,
+                ind.updates,
+                100.0 * ind.updates as f64 / (ind.alive as f64).max(1.0),
+                ind.woken,
+                ind.updates as f64 / s.wall.max(1e-9)
+            ),
+            None => println!(
+                "finished: {} steps, {} particles, {:.2} s wall, {:.3e} particle-updates/s",
+                nsteps,
+                s.npart,
+                s.wall,
+                s.npart as f64 * nsteps as f64 / s.wall.max(1e-9)
+            ),
+        }
         if nsteps > 0 {
             let by: Vec<String> = self
                 .limits
@@ -556,6 +633,11 @@ impl Run {
     }
 }
 
+/// The dump interval: dtmax, × nout when set.
+fn dump_every(prm: &Params) -> f64 {
+    prm.dtmax * if prm.nout > 0 { prm.nout as f64 } else { 1.0 }
+}
+
 /// The share of the run from its start to tmax done.
 fn progress(st: &State, prm: &Params, t_start: f64) -> f64 {
     if prm.tmax > t_start {
@@ -609,6 +691,9 @@ fn write_dump(
     eng: &mut Engine,
 ) -> Result<()> {
     eng.timers.start();
+    if let Some(ind) = &eng.ind {
+        st.derived.dtstep = ind.steps();
+    }
     let name = dump_name(&out.prefix, out.next_dump);
     st.idumpfile = out.next_dump;
     let path = out.dir.join(&name);

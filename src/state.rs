@@ -57,6 +57,9 @@ pub struct Derived {
     pub sink_fss: Vec<V3>,
     /// Sink–sink potential energy.
     pub epot_ss: f64,
+    /// Each particle's step with individual timesteps (the dump's `dt`, Phantom's; empty
+    /// otherwise).
+    pub dtstep: Vec<f64>,
 }
 
 impl Derived {
@@ -79,6 +82,7 @@ impl Derived {
         perm(&mut self.vsigmax, order);
         perm(&mut self.poten, order);
         perm(&mut self.phi, order);
+        perm(&mut self.dtstep, order);
     }
 }
 

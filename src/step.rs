@@ -21,10 +21,11 @@ use crate::sinks::gravity::{SinkField, sink_gravity, sink_timestep};
 mod corrector;
 mod global;
 pub mod guard;
+pub mod individual;
 mod substeps;
 use crate::state::State;
 use crate::timing::{Pass, Timers};
-use crate::tree::Tree;
+use crate::tree::{ActiveSet, Tree};
 use guard::Stage;
 use rayon::prelude::*;
 
@@ -60,6 +61,10 @@ pub struct Engine {
     pub tolv_unconverged: (u64, (f64, f64)),
     /// The predicted velocities the last forces were computed with (the corrector's v*).
     vpred: Vec<V3>,
+    /// The particles the passes update (individual timesteps; None: all).
+    active: Option<ActiveSet>,
+    /// The individual-timestep integrator's state (None: the global timestep).
+    pub ind: Option<individual::IndSteps>,
 }
 
 /// Largest leading-order energy error allowed per step, relative to the total energy (adiabatic
@@ -147,6 +152,16 @@ impl Engine {
         let (tree, order) = Tree::build(&st.parts.pos);
         st.parts.permute(&order);
         st.derived.permute(&order);
+        if let Some(ind) = &mut self.ind {
+            // what particles not updated on a substep keep, held here, follows them
+            ind.permute(&order);
+            let d = &mut self.dens;
+            individual::permute(&mut d.zeta, &order);
+            individual::permute(&mut d.gradv, &order);
+            individual::permute(&mut d.switch_src, &order);
+            individual::permute(&mut d.nneigh, &order);
+            individual::permute(&mut self.fout.dpot, &order);
+        }
         self.tree = tree;
         self.timers.stop(Pass::Tree);
     }
@@ -179,6 +194,7 @@ impl Engine {
                 acc: &d.acc,
                 ext: &d.ext_acc,
             }),
+            active: self.active.as_ref(),
         };
         let res = density(&st.parts, &self.tree, &st.domain, &din, dens);
         d.rho = std::mem::take(&mut dens.rho);
@@ -186,7 +202,17 @@ impl Engine {
         d.divv = std::mem::take(&mut dens.divv);
         d.curlv = std::mem::take(&mut dens.curlv);
         res?;
-        st.parts.h.copy_from_slice(&dens.h);
+        match &self.active {
+            None => st.parts.h.copy_from_slice(&dens.h),
+            Some(a) => {
+                for (i, h) in st.parts.h.iter_mut().enumerate() {
+                    if a.mask[i] {
+                        *h = dens.h[i];
+                    }
+                }
+            }
+        }
+        let active = self.active.as_ref();
         // equation of state
         let eos = &st.eos;
         let u = &st.parts.u;
@@ -198,6 +224,10 @@ impl Engine {
             .zip(d.cs.par_iter_mut())
             .enumerate()
             .for_each(|(i, (pr, cs))| {
+                // every particle, also those not updated now (from their predicted ρ and
+                // u, as Phantom's cons2prim): the pressure an active particle feels from a
+                // neighbour is its present one
+                let _ = active;
                 (*pr, *cs) = eos.pressure_cs(rho[i], if ph.energy { u[i] } else { 0.0 });
             });
         if ph.switch {
@@ -233,6 +263,8 @@ impl Engine {
             cs: &d.cs,
             zeta: &self.dens.zeta,
             gradv: &self.dens.gradv,
+            active: self.active.as_ref(),
+            bins: self.ind.as_ref().and_then(|ind| ind.bins()),
         };
         let g = st.units.g_code();
         let opts = ForceOpts {
@@ -263,12 +295,16 @@ impl Engine {
                 g,
                 &mut d.acc,
                 &mut d.phi,
+                self.active.as_ref(),
             );
             let p = &st.parts;
             // the kernel-softening part of the potential, from the neighbour loop
             if self.fout.dpot.len() == p.len() {
-                for (phi, dp) in d.phi.iter_mut().zip(&self.fout.dpot) {
-                    *phi += dp;
+                let active = self.active.as_ref();
+                for (i, (phi, dp)) in d.phi.iter_mut().zip(&self.fout.dpot).enumerate() {
+                    if crate::tree::active::wants(active, i) {
+                        *phi += dp;
+                    }
                 }
             }
             // poten = ½ m Φ, so that Σ poten is the gravitational energy (as Phantom's dumps)
@@ -344,26 +380,7 @@ impl Engine {
             .into_par_iter()
             .filter(|&i| p.is_live_gas(i))
             .map(|i| {
-                let h = p.h[i];
-                let vs = d.vsigmax[i];
-                let dtc = if vs > 0.0 {
-                    prm.c_cour * h / vs
-                } else {
-                    f64::INFINITY
-                };
-                let a = d.acc[i].norm();
-                let dtf = if a > 0.0 {
-                    prm.c_force * (h / a).sqrt()
-                } else {
-                    f64::INFINITY
-                };
-                // energy: u may not fall by more than a fraction C_cour per step (keeps u > 0
-                // and the steep start of a blast accurate)
-                let dtu = if !d.dudt.is_empty() && d.dudt[i] < 0.0 {
-                    prm.c_cour * p.u[i] / -d.dudt[i]
-                } else {
-                    f64::INFINITY
-                };
+                let (dtc, dtf, dtu) = particle_dt(p, d, prm, i);
                 let cf = min((dtc, i, "Courant"), (dtf, i, "force"));
                 (min(cf, (dtu, i, "energy")), cf)
             })
@@ -441,6 +458,38 @@ impl Engine {
         }
         made.is_some()
     }
+}
+
+/// One particle's own timestep criteria (Price et al. 2018 §2.3.2): Courant
+/// C_cour h / v_sig,max, force C_force √(h/|a|) on the SPH forces and, adiabatic, u may not fall
+/// by more than a fraction C_cour per step, C_cour u / |du/dt| (keeps u > 0 and the steep start
+/// of a blast accurate). Returns (Courant, force, energy).
+#[inline]
+pub(crate) fn particle_dt(
+    p: &crate::particles::Particles,
+    d: &crate::state::Derived,
+    prm: &Params,
+    i: usize,
+) -> (f64, f64, f64) {
+    let h = p.h[i];
+    let vs = d.vsigmax[i];
+    let dtc = if vs > 0.0 {
+        prm.c_cour * h / vs
+    } else {
+        f64::INFINITY
+    };
+    let a = d.acc[i].norm();
+    let dtf = if a > 0.0 {
+        prm.c_force * (h / a).sqrt()
+    } else {
+        f64::INFINITY
+    };
+    let dtu = if !d.dudt.is_empty() && d.dudt[i] < 0.0 {
+        prm.c_cour * p.u[i] / -d.dudt[i]
+    } else {
+        f64::INFINITY
+    };
+    (dtc, dtf, dtu)
 }
 
 /// The sinks' field at the current positions: the gas's acceleration by the sinks into

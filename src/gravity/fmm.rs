@@ -28,7 +28,8 @@ use super::softening;
 use crate::lanes::{F4, LANES};
 use crate::parallel::DisjointSlice;
 use crate::particles::{Particles, V3};
-use crate::tree::Tree;
+use crate::tree::active::{wants, wants_node};
+use crate::tree::{ActiveSet, Tree};
 use rayon::prelude::*;
 
 /// What four sources contribute (one per lane), reduced to scalars and vectors: the D_n are
@@ -332,6 +333,7 @@ struct Shared<'a> {
     mom: &'a [Moments],
     theta2: f64,
     coef: DisjointSlice<'a, Local>,
+    active: Option<&'a ActiveSet>,
 }
 
 /// The walk below one task root: every ordered pair whose target lies in the root's subtree,
@@ -355,6 +357,9 @@ fn walk_task(
     let mut stack: Vec<(u32, u32)> = handed.iter().rev().copied().collect();
     far.clear();
     while let Some((a, b)) = stack.pop() {
+        if !wants_node(sh.active, a as usize) {
+            continue;
+        }
         match decide(tree, mom, sh.theta2, a, b) {
             Visit::Skip => {}
             Visit::Far => far.push((a, b)),
@@ -439,12 +444,13 @@ pub fn gravity(
 ) {
     acc.clear();
     acc.resize(p.len(), V3::zeros());
-    evaluate(p, tree, theta, g, acc, pot, false);
+    evaluate(p, tree, theta, g, acc, pot, false, None);
 }
 
 /// [`gravity`] with the accelerations added to those in `acc` (the hydro ones, in a run) of
 /// the particles that move (`Particles::is_live_gas`), so that no separate gravity array is
-/// held.
+/// held. With an active set only its particles' accelerations and potentials are computed
+/// (the walk visits no target subtree without one); the others keep theirs.
 pub fn gravity_add(
     p: &Particles,
     tree: &Tree,
@@ -452,11 +458,13 @@ pub fn gravity_add(
     g: f64,
     acc: &mut [V3],
     pot: &mut Vec<f64>,
+    active: Option<&ActiveSet>,
 ) {
     assert_eq!(acc.len(), p.len());
-    evaluate(p, tree, theta, g, acc, pot, true);
+    evaluate(p, tree, theta, g, acc, pot, true, active);
 }
 
+#[allow(clippy::too_many_arguments)]
 fn evaluate(
     p: &Particles,
     tree: &Tree,
@@ -465,9 +473,12 @@ fn evaluate(
     acc: &mut [V3],
     pot: &mut Vec<f64>,
     add: bool,
+    active: Option<&ActiveSet>,
 ) {
     let n = p.len();
-    pot.clear();
+    if active.is_none() {
+        pot.clear();
+    }
     pot.resize(n, 0.0);
     let nn = tree.nodes.len();
     if nn == 0 {
@@ -484,6 +495,9 @@ fn evaluate(
     let mut far: Vec<(u32, u32)> = Vec::new();
     let mut stack = vec![(0u32, 0u32)];
     while let Some((a, b)) = stack.pop() {
+        if !wants_node(active, a as usize) {
+            continue;
+        }
         if tree.nodes[a as usize].count <= small {
             handed.push((a, b));
             continue;
@@ -514,10 +528,11 @@ fn evaluate(
         mom: &mom,
         theta2,
         coef: DisjointSlice::new(&mut coef),
+        active,
     };
     // downward pass over the top of the tree (parents precede children in the node array)
     for k in 0..nn {
-        if tree.nodes[k].count > small && !tree.nodes[k].is_leaf() {
+        if tree.nodes[k].count > small && !tree.nodes[k].is_leaf() && wants_node(active, k) {
             // SAFETY: serial
             push_down(tree, &mom, &sh.coef, k);
         }
@@ -538,7 +553,7 @@ fn evaluate(
             walk_task(&sh, &handed[range.clone()], (root, last), lists);
             let near = &lists.near;
             for k in root..=last {
-                if !tree.nodes[k].is_leaf() {
+                if !tree.nodes[k].is_leaf() && wants_node(active, k) {
                     push_down(tree, &mom, &sh.coef, k);
                 }
             }
@@ -562,7 +577,7 @@ fn evaluate(
                 let z = mom[k].z;
                 for a in nd.start as usize..(nd.start + nd.count) as usize {
                     let ha = p.h[a];
-                    if ha <= 0.0 {
+                    if ha <= 0.0 || !wants(active, a) {
                         continue;
                     }
                     let xa = p.pos[a];

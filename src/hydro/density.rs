@@ -24,7 +24,8 @@ use crate::kernel::{Kernel, KernelKind};
 use crate::lanes::{F4, LANES};
 use crate::parallel::DisjointSlice;
 use crate::particles::{Particles, V3};
-use crate::tree::Tree;
+use crate::tree::active::{wants, wants_node};
+use crate::tree::{ActiveSet, Tree};
 use nalgebra::Matrix3;
 use rayon::prelude::*;
 
@@ -48,6 +49,9 @@ pub struct DensityIn<'a> {
     /// The viscosity switch's source, from the accelerations of the last force pass (None:
     /// the switch is off).
     pub switch: Option<SwitchIn<'a>>,
+    /// Only these particles (individual timesteps; None: all). The others' outputs are left
+    /// as they are.
+    pub active: Option<&'a ActiveSet>,
 }
 
 /// The accelerations the switch's ∇·a is taken of: the SPH forces with self-gravity (Phantom's
@@ -83,6 +87,7 @@ impl<'a> DensityIn<'a> {
             gravity: false,
             gradv: false,
             switch: None,
+            active: None,
         }
     }
 }
@@ -534,12 +539,16 @@ fn density_k<K: Kernel, const GRAD: bool, const ACC: bool>(
     let ogradv = DisjointSlice::new(&mut out.gradv);
     let osrc = DisjointSlice::new(&mut out.switch_src);
     let acc = din.switch.as_ref();
+    let active = din.active;
     let failed: Option<usize> = tree
         .leaves
         .par_iter()
         .map_init(
             || (Cache::default(), Cache::default(), Near::default()),
             |(cache, own, near), &leaf| {
+                if !wants_node(active, leaf as usize) {
+                    return None;
+                }
                 let nd = &tree.nodes[leaf as usize];
                 let c = nd.centre();
                 let hw = nd.half();
@@ -547,6 +556,9 @@ fn density_k<K: Kernel, const GRAD: bool, const ACC: bool>(
                 cache.fill(p, dom, tree, &c, &hw, radius, acc);
                 let cv = V3::new(c[0], c[1], c[2]);
                 for i in nd.start as usize..(nd.start + nd.count) as usize {
+                    if !wants(active, i) {
+                        continue;
+                    }
                     if p.h[i] <= 0.0 {
                         // accreted: keep its (negative) h, which the caller copies back; every
                         // output is written each pass (the caller swaps these buffers with the

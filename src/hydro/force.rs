@@ -23,8 +23,10 @@ use crate::kernel::{Kernel, KernelKind};
 use crate::lanes::{F4, LANES};
 use crate::parallel::DisjointSlice;
 use crate::particles::{Particles, V3};
-use crate::tree::Tree;
+use crate::tree::active::{wants, wants_node};
+use crate::tree::{ActiveSet, Tree};
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicU8, Ordering};
 
 /// Per-particle quantities the force pass reads (from the density pass and the EOS), borrowed.
 #[derive(Clone, Copy)]
@@ -38,6 +40,21 @@ pub struct ForceIn<'a> {
     /// Symmetric velocity gradient per particle (xx, yy, zz, xy, xz, yz), for the
     /// reconstruction in the viscosity (empty when it is off).
     pub gradv: &'a [[f64; 6]],
+    /// Only these particles (individual timesteps; None: all); the others' outputs are left
+    /// as they are.
+    pub active: Option<&'a ActiveSet>,
+    /// The timestep bins, for the limiter (individual timesteps).
+    pub bins: Option<Bins<'a>>,
+}
+
+/// What the force pass does for the timestep limiter (Saitoh & Makino 2009; Phantom's force):
+/// each active particle's largest neighbour bin goes to [`ForceOut::nbin`], and each neighbour
+/// is flagged in `wake` with the active particle's bin − 1 (a maximum, so the result does not
+/// depend on the order the threads reach it).
+#[derive(Clone, Copy)]
+pub struct Bins<'a> {
+    pub ibin: &'a [u8],
+    pub wake: &'a [AtomicU8],
 }
 
 /// Options of the force pass.
@@ -68,6 +85,8 @@ pub struct ForceOut {
     /// Softening correction to the gravitational potential (self-gravity only; 0 for particles
     /// that do not move).
     pub dpot: Vec<f64>,
+    /// Largest timestep bin among each active particle's neighbours (with [`ForceIn::bins`]).
+    pub nbin: Vec<u8>,
 }
 
 /// One leaf's neighbour candidates ([`LeafCandidates`], pairs within either kernel) with what
@@ -221,11 +240,19 @@ fn force_k<K: Kernel, const RECON: bool>(
     }
     let ovs = DisjointSlice::new(&mut out.vsigmax);
     let odpot = DisjointSlice::new(&mut out.dpot);
+    if fin.bins.is_some() {
+        out.nbin.resize(n, 0);
+    }
+    let onbin = DisjointSlice::new(&mut out.nbin);
+    let active = fin.active;
     let beta = opts.beta;
     let eta_crit = opts.reconstruct.unwrap_or(0.0);
     tree.leaves
         .par_iter()
         .for_each_init(Cache::default, |cache, &leaf| {
+            if !wants_node(active, leaf as usize) {
+                return;
+            }
             let nd = &tree.nodes[leaf as usize];
             let c = nd.centre();
             let hw = nd.half();
@@ -253,6 +280,9 @@ fn force_k<K: Kernel, const RECON: bool>(
             let kept = cache.cand.len;
             let fold = cache.cand.fold;
             for i in nd.start as usize..(nd.start + nd.count) as usize {
+                if !wants(active, i) {
+                    continue;
+                }
                 let hi = p.h[i];
                 if hi <= 0.0 || !p.is_live_gas(i) {
                     // fixed boundary and accreted particles feel nothing; every output is
@@ -306,6 +336,20 @@ fn force_k<K: Kernel, const RECON: bool>(
                     &cache.support2[..kept],
                     &mut cache.sel,
                 );
+                if let Some(bins) = &fin.bins {
+                    // the limiter: the neighbours' largest bin, and the neighbours flagged
+                    let wake_to = bins.ibin[i].saturating_sub(1);
+                    let mut nb = 0u8;
+                    for &k in &cache.sel[..nsel] {
+                        let b = cache.cand.idx[k as usize] as usize;
+                        nb = nb.max(bins.ibin[b]);
+                        if bins.ibin[b] < wake_to {
+                            bins.wake[b].fetch_max(wake_to, Ordering::Relaxed);
+                        }
+                    }
+                    // SAFETY: particle i belongs to this leaf only
+                    unsafe { onbin.set(i, nb) };
+                }
                 // The pair terms four partners at a time, in AVX lanes (crate::lanes): every
                 // lane computes every term — a pair outside one kernel gets zero from it, the
                 // particle itself and the padding of the last four (a repeat of the last

@@ -197,6 +197,9 @@ pub fn to_dump(st: &State, hp: &HeaderParams, full: bool, fileid: &str) -> Dump 
         if st.gravity {
             gas.arrays.push(("poten".into(), f4(&st.derived.poten)));
         }
+        if st.derived.dtstep.len() == n {
+            gas.arrays.push(("dt".into(), f4(&st.derived.dtstep)));
+        }
     }
     d.blocks.push(gas);
 
@@ -425,6 +428,9 @@ pub fn from_dump(d: &Dump, path: &Path) -> Result<State> {
     }
     if let Some(dv) = gas.get("divv") {
         st.derived.divv = dv.to_f64();
+    }
+    if let Some(dt) = gas.get("dt") {
+        st.derived.dtstep = dt.to_f64();
     }
     if let Some(pr) = gas.get("pressure") {
         st.derived.pressure = pr.to_f64();

@@ -46,7 +46,6 @@ impl Engine {
         self.timers.start();
         let hdt = 0.5 * dt;
         let n = st.parts.len();
-        let g = st.units.g_code();
         let active: Vec<bool> = (0..n).map(|i| st.parts.is_live_gas(i)).collect();
         // ½ kick of the gas by the SPH forces
         {
@@ -74,7 +73,37 @@ impl Engine {
                     *u = *uh + d.dudt[i] * hdt;
                 });
         }
-        // substeps: kick ½ by the sinks' field, drift, new field, kick ½
+        self.drift_with_sinks(st, prm, ph, dt);
+        st.time += dt;
+        // the velocities at the end of the drift are the conserved ones for the merge; the
+        // predicted ones (for viscosity and the accretion criteria) add the SPH half kick
+        self.vhalf.clear();
+        self.vhalf.extend_from_slice(&st.parts.vel);
+        self.sink_vhalf.clear();
+        self.sink_vhalf.extend(st.sinks.iter().map(|s| s.vel));
+        let active: Vec<bool> = (0..n).map(|i| st.parts.is_live_gas(i)).collect();
+        {
+            let d = &st.derived;
+            st.parts.vel.par_iter_mut().enumerate().for_each(|(i, v)| {
+                if active[i] {
+                    *v += d.acc[i] * hdt;
+                }
+            });
+        }
+        // the closing ½ kick by the new SPH forces (the sinks feel no SPH force)
+        self.new_forces_and_correct(st, prm, ph, &active, dt)?;
+        for (k, s) in st.sinks.iter_mut().enumerate() {
+            s.vel = self.sink_vhalf[k];
+        }
+        self.timers.stop(Pass::Integrate);
+        guard::check(st, Stage::Integrate)
+    }
+
+    /// The drift of a step dt with the sinks' pull in substeps (kick ½ by the sinks' field,
+    /// drift, accretion, new field, kick ½), the gas moving with the velocities in
+    /// `st.parts.vel` (the SPH forces' half-kicked ones), shared by both integrators.
+    pub(super) fn drift_with_sinks(&mut self, st: &mut State, prm: &Params, ph: &Physics, dt: f64) {
+        let g = st.units.g_code();
         let mut done = 0.0;
         while done < dt {
             let dte = self.ext_timestep(st, prm);
@@ -146,29 +175,6 @@ impl Engine {
             done += ds;
             self.substeps += 1;
         }
-        st.time += dt;
-        // the velocities at the end of the drift are the conserved ones for the merge; the
-        // predicted ones (for viscosity and the accretion criteria) add the SPH half kick
-        self.vhalf.clear();
-        self.vhalf.extend_from_slice(&st.parts.vel);
-        self.sink_vhalf.clear();
-        self.sink_vhalf.extend(st.sinks.iter().map(|s| s.vel));
-        let active: Vec<bool> = (0..n).map(|i| st.parts.is_live_gas(i)).collect();
-        {
-            let d = &st.derived;
-            st.parts.vel.par_iter_mut().enumerate().for_each(|(i, v)| {
-                if active[i] {
-                    *v += d.acc[i] * hdt;
-                }
-            });
-        }
-        // the closing ½ kick by the new SPH forces (the sinks feel no SPH force)
-        self.new_forces_and_correct(st, prm, ph, &active, dt)?;
-        for (k, s) in st.sinks.iter_mut().enumerate() {
-            s.vel = self.sink_vhalf[k];
-        }
-        self.timers.stop(Pass::Integrate);
-        guard::check(st, Stage::Integrate)
     }
 
     /// Kick the moving gas and the sinks by the sinks' field for `h`.

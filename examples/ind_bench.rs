@@ -1,0 +1,110 @@
+//! Cost of an individual-timestep substep against the share of particles active on it (issue 16
+//! item 5): `cargo run --release --example ind_bench -- IN [reps]`, IN a `.in` naming a dump (e.g.
+//! Phantom's r2sphere t = 0 dump with its `.in`). For 100%, 10%, 1% and 0.1% active — the
+//! densest particles (as a collapse makes them: one clump) and a random choice (the worst case:
+//! one active particle per tree leaf) — one substep (drift, prediction, density, force, gravity,
+//! kicks, bins) is timed, best of `reps`, and its cost per active particle compared with the
+//! all-active step's.
+use sph::params::Params;
+use sph::physics::Physics;
+use sph::rng::XorShift;
+use sph::step::Engine;
+use sph::step::individual::Stops;
+use std::time::Instant;
+
+fn main() {
+    let a: Vec<String> = std::env::args().collect();
+    let inp = std::path::Path::new(a.get(1).expect("usage: ind_bench IN [reps]"));
+    let reps: usize = a.get(2).map_or(5, |s| s.parse().unwrap());
+    let mut prm = Params::read(inp).unwrap();
+    prm.ind_timesteps = true;
+    let dump = inp.parent().unwrap().join(&prm.dumpfile);
+    let load = || {
+        let mut st = sph::io::snapshot::read_state(&dump).unwrap();
+        let g = st.eos.gamma();
+        st.eos = sph::eos::eos_from_params(&st, &prm, g).unwrap();
+        st.parts.alpha.iter_mut().for_each(|x| *x = prm.alpha);
+        let ph = Physics::decide(&st, &prm).unwrap();
+        let mut eng = Engine::default();
+        eng.rebuild(&mut st);
+        eng.initial_derivs(&mut st, &prm, &ph).unwrap();
+        (st, ph, eng)
+    };
+    let stops = |t: f64| Stops {
+        dtmax: prm.dtmax,
+        tnext: t,
+        every: prm.dtmax,
+        tmax: prm.tmax,
+    };
+    let n = load().0.parts.len();
+    println!(
+        "{n} particles from {}, {} threads",
+        dump.display(),
+        rayon::current_num_threads()
+    );
+    // the global step, for reference
+    let mut best_global = f64::INFINITY;
+    for _ in 0..reps {
+        let (mut st, ph, mut eng) = load();
+        let (dt, _, _) = eng.timestep(&st, &prm);
+        let t0 = Instant::now();
+        eng.step(&mut st, &prm, &ph, dt).unwrap();
+        best_global = best_global.min(t0.elapsed().as_secs_f64());
+    }
+    println!(
+        "global step (all {n} particles): {:.4} s = {:.3} us per particle update",
+        best_global,
+        1e6 * best_global / n as f64
+    );
+    println!("| active | choice | substep [s] | per active update [us] | / all-active |");
+    println!("|---|---|---|---|---|");
+    let mut all_active = 0.0;
+    for &frac in &[1.0, 0.1, 0.01, 0.001] {
+        for choice in ["densest", "random"] {
+            if frac == 1.0 && choice == "random" {
+                continue;
+            }
+            let mut best = f64::INFINITY;
+            let mut nact = 0;
+            for _ in 0..reps {
+                let (mut st, ph, mut eng) = load();
+                let t = st.time;
+                eng.start_individual(&mut st, &prm, stops(t), true).unwrap();
+                // the chosen particles on bin 10, the rest on bin 0: the first substep updates
+                // just the chosen ones
+                let k = (frac * n as f64).round().max(1.0) as usize;
+                let mut order: Vec<usize> = (0..n).collect();
+                if choice == "densest" {
+                    let rho = &st.derived.rho;
+                    order.sort_by(|&i, &j| rho[j].total_cmp(&rho[i]).then(i.cmp(&j)));
+                } else {
+                    let mut rng = XorShift(0x9E37_79B9_7F4A_7C15);
+                    for i in (1..n).rev() {
+                        let j = ((rng.next_f64() * (i + 1) as f64) as usize).min(i);
+                        order.swap(i, j);
+                    }
+                }
+                let ind = eng.ind.as_mut().unwrap();
+                ind.ibin.iter_mut().for_each(|b| *b = 0);
+                for &i in &order[..k] {
+                    ind.ibin[i] = 10;
+                }
+                ind.nbinmax = 10;
+                let t0 = Instant::now();
+                let sub = eng.step_individual(&mut st, &prm, &ph, stops(t)).unwrap();
+                best = best.min(t0.elapsed().as_secs_f64());
+                nact = sub.active;
+            }
+            if frac == 1.0 {
+                all_active = best / nact as f64;
+            }
+            let per = best / nact as f64;
+            println!(
+                "| {:.1}% ({nact}) | {choice} | {best:.5} | {:.3} | {:.2} |",
+                100.0 * frac,
+                1e6 * per,
+                per / all_active
+            );
+        }
+    }
+}

@@ -1,0 +1,562 @@
+//! Individual timesteps (`ind_timesteps = T`): every particle on its own power-of-two step
+//! dt_k = L / 2^k of the block length L (dtmax, or less where a dump or tmax comes first), as
+//! Phantom's default build (physics.md "Individual timesteps"; Price et al. 2018 §2.3.4;
+//! Saitoh & Makino 2009).
+//!
+//! Time inside a block is counted in ticks, 2^30 to the block, so "does bin k end its step now"
+//! is an exact integer test and every bin is synchronised at the block's end, where dumps (and
+//! restarts) happen. A substep goes from the current tick to the next one at which any
+//! particle's step ends (the smallest bin in use). Each particle carries, as Phantom, the time
+//! `twas` of the middle of its current step and its velocity there (`vhalf`, the half-kicked
+//! one): it drifts with it; when its step ends it is kicked from `twas` to the end with its new
+//! acceleration and on to the middle of its next step (the closing and opening half kicks of
+//! KDK, each with the particle's own dt); in between, the velocity the forces see is predicted,
+//! v = vhalf + (t − twas) a. Only the particles whose step ends get the density, force, switch
+//! and gravity evaluation (the passes take an [`ActiveSet`]); the others keep theirs, with h,
+//! and ρ from it, predicted from ∇·v and α relaxed as for every particle.
+//!
+//! Bins: a particle moves to a smaller step at the end of any of its steps, to a larger one a bin
+//! at a time and only where that bin is synchronised. The limiter: an active particle's bin is at
+//! least its neighbours' largest bin − 1, and a neighbour more than one bin longer than an
+//! active particle is woken onto bin (that − 1): its step is cut to end at that bin's next
+//! synchronisation, the kick up to the cut made with the force it had (Phantom's `twas` rule).
+//! Sinks: their pull on the gas stays in substeps of each substep's drift; accretion there;
+//! creation at the start of a substep with only the sinks' field recomputed after it (Phantom).
+//! There are no velocity iterations on `tolv` here, as in Phantom's individual build.
+
+use super::Engine;
+use super::guard::{self, Stage};
+use crate::error::{Error, Result};
+use crate::hydro::force::Bins;
+use crate::params::Params;
+use crate::particles::V3;
+use crate::physics::Physics;
+use crate::state::State;
+use crate::timing::Pass;
+use crate::tree::ActiveSet;
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicU8, Ordering};
+
+/// The deepest bin: a step of L / 2^30.
+pub const MAX_BIN: u8 = 30;
+/// Ticks to a block.
+const TICKS: u64 = 1 << MAX_BIN;
+
+/// Ticks in a step of bin k.
+#[inline]
+fn period(k: u8) -> u64 {
+    1 << (MAX_BIN - k)
+}
+
+/// dt_k = L / 2^k.
+#[inline]
+fn bin_dt(len: f64, k: u8) -> f64 {
+    len / (1u64 << k) as f64
+}
+
+/// The bin for a particle whose criteria allow dt: the k with dt/2 ≤ dt_k < dt (Phantom's
+/// get_newbin), 0 when dt exceeds the block; None when even bin [`MAX_BIN`] is too long.
+fn bin_for(dt: f64, len: f64) -> Option<u8> {
+    if dt >= len {
+        return Some(0);
+    }
+    (1..=MAX_BIN).find(|&k| bin_dt(len, k) < dt)
+}
+
+/// `v[k] ← v[order[k]]` for an array that follows the particles (left alone unless it has one
+/// entry per particle).
+pub fn permute<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
+    if v.len() == order.len() {
+        *v = order.iter().map(|&k| v[k as usize]).collect();
+    }
+}
+
+/// Where the blocks of a run end: every dtmax, and at dumps and tmax if sooner.
+#[derive(Clone, Copy, Debug)]
+pub struct Stops {
+    pub dtmax: f64,
+    /// The next dump time, and the interval between dumps.
+    pub tnext: f64,
+    pub every: f64,
+    pub tmax: f64,
+}
+
+impl Stops {
+    /// The length of a block starting at t.
+    fn block_len(&self, t: f64) -> f64 {
+        let eps = 1e-12 * self.dtmax;
+        let next = if self.tnext > t + eps {
+            self.tnext
+        } else {
+            self.tnext + self.every
+        };
+        let len = self.dtmax.min(next - t);
+        if self.tmax > t + eps {
+            len.min(self.tmax - t)
+        } else {
+            len
+        }
+    }
+}
+
+/// Counts for the run's summary.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct IndStats {
+    pub substeps: u64,
+    /// Particle updates (density and force evaluations of active particles).
+    pub updates: u64,
+    /// Live particles summed over substeps (for the mean active fraction).
+    pub alive: u64,
+    pub woken: u64,
+}
+
+/// What one substep did.
+#[derive(Clone, Copy, Debug)]
+pub struct Substep {
+    pub ds: f64,
+    pub active: usize,
+    pub alive: usize,
+    /// The bins in use after it (longest, shortest step).
+    pub bins: (u8, u8),
+    /// The criterion of the shortest step among the active particles.
+    pub why: &'static str,
+    /// The step ended a block: every particle is synchronised.
+    pub synced: bool,
+}
+
+/// The integrator's per-particle and per-block state (held by the engine, reordered with the
+/// particles).
+#[derive(Default)]
+pub struct IndSteps {
+    pub ibin: Vec<u8>,
+    wake: Vec<AtomicU8>,
+    twas: Vec<f64>,
+    vhalf: Vec<V3>,
+    uhalf: Vec<f64>,
+    /// Start time, length and ticks done of the current block.
+    t0: f64,
+    len: f64,
+    tick: u64,
+    /// The shortest step in use.
+    pub nbinmax: u8,
+    /// The Saitoh–Makino limiter and waking (on; off only to show what they are for).
+    pub limiter: bool,
+    pub stats: IndStats,
+    /// The active set's storage between substeps.
+    spare: ActiveSet,
+    /// The tree was built at the current positions (just started): no rebuild needed.
+    fresh_tree: bool,
+}
+
+impl IndSteps {
+    pub fn new(limiter: bool) -> Self {
+        IndSteps {
+            limiter,
+            ..Default::default()
+        }
+    }
+
+    /// The bins for the force pass's limiter (None without it).
+    pub fn bins(&self) -> Option<Bins<'_>> {
+        self.limiter.then_some(Bins {
+            ibin: &self.ibin,
+            wake: &self.wake,
+        })
+    }
+
+    pub fn permute(&mut self, order: &[u32]) {
+        permute(&mut self.ibin, order);
+        permute(&mut self.twas, order);
+        permute(&mut self.vhalf, order);
+        permute(&mut self.uhalf, order);
+        if self.wake.len() == order.len() {
+            self.wake = order
+                .iter()
+                .map(|&k| AtomicU8::new(self.wake[k as usize].load(Ordering::Relaxed)))
+                .collect();
+        }
+    }
+
+    /// Every particle is at the end of a step (a block boundary).
+    pub fn synced(&self) -> bool {
+        self.tick == 0
+    }
+
+    fn time_at(&self, tick: u64) -> f64 {
+        if tick == TICKS {
+            self.t0 + self.len
+        } else {
+            self.t0 + self.len * (tick as f64 / TICKS as f64)
+        }
+    }
+
+    /// Each particle's current step, for the dump's `dt` array (Phantom's).
+    pub fn steps(&self) -> Vec<f64> {
+        self.ibin.iter().map(|&k| bin_dt(self.len, k)).collect()
+    }
+}
+
+impl Engine {
+    /// Put every particle on a bin at a synchronised time, with the derivatives current: from
+    /// the dump's `dt` array where it has one (a restart: Phantom's init_ibin), else all on the
+    /// bin of the shortest step any particle needs (a fresh start: Phantom's init_step), from
+    /// which they relax. Then the opening half kicks.
+    pub fn start_individual(
+        &mut self,
+        st: &mut State,
+        prm: &Params,
+        stops: Stops,
+        limiter: bool,
+    ) -> Result<()> {
+        let n = st.parts.len();
+        let mut ind = IndSteps::new(limiter);
+        // the counts go on over restarts within a run
+        if let Some(old) = &self.ind {
+            ind.stats = old.stats;
+        }
+        ind.t0 = st.time;
+        ind.len = stops.block_len(st.time);
+        ind.fresh_tree = true;
+        let p = &st.parts;
+        let d = &st.derived;
+        let from_dump = !st.fresh_start && d.dtstep.len() == n;
+        let mut bins = vec![0u8; n];
+        let mut kmax = 0u8;
+        for (i, b) in bins.iter_mut().enumerate() {
+            if !p.is_live_gas(i) {
+                continue;
+            }
+            *b = if from_dump {
+                let r = (ind.len / d.dtstep[i]).max(1.0).log2().round();
+                (r as u8).min(MAX_BIN)
+            } else {
+                let (dtc, dtf, dtu) = super::particle_dt(p, d, prm, i);
+                bin_for(dtc.min(dtf).min(dtu), ind.len).ok_or_else(|| too_short(st, i))?
+            };
+            kmax = kmax.max(*b);
+        }
+        if !from_dump {
+            bins.iter_mut().for_each(|b| *b = kmax);
+        }
+        ind.nbinmax = kmax;
+        ind.ibin = bins;
+        ind.wake = (0..n).map(|_| AtomicU8::new(0)).collect();
+        ind.twas = vec![st.time; n];
+        ind.vhalf = st.parts.vel.clone();
+        ind.uhalf = st.parts.u.clone();
+        let t = st.time;
+        for i in 0..n {
+            if !st.parts.is_live_gas(i) {
+                continue;
+            }
+            let hdt = 0.5 * bin_dt(ind.len, ind.ibin[i]);
+            ind.twas[i] = t + hdt;
+            ind.vhalf[i] += st.derived.acc[i] * hdt;
+            if !ind.uhalf.is_empty() {
+                ind.uhalf[i] += st.derived.dudt[i] * hdt;
+            }
+        }
+        self.ind = Some(ind);
+        Ok(())
+    }
+
+    /// One substep: to the next time at which some particle's step ends.
+    pub fn step_individual(
+        &mut self,
+        st: &mut State,
+        prm: &Params,
+        ph: &Physics,
+        stops: Stops,
+    ) -> Result<Substep> {
+        if ph.sink.create && st.gravity {
+            // as the global step: creation first, from the derivatives there are; then only
+            // the sinks' field anew (Phantom's individual build: the SPH forces of the
+            // particles not active now keep the pushes of those accreted until their step ends)
+            self.timers.start();
+            let made = self.try_create(st, prm, ph);
+            if made {
+                self.sink_forces(st, prm, st.units.g_code());
+            }
+            self.timers.stop(Pass::Sinks);
+        }
+        let ind = self.ind.as_mut().expect("individual timesteps started");
+        if ind.tick == 0 && !std::mem::take(&mut ind.fresh_tree) {
+            // every particle was updated at the end of the last substep: the tree is rebuilt and
+            // the particles reordered along it; in between it is refitted
+            self.rebuild(st);
+        }
+        let ind = self.ind.as_mut().expect("individual timesteps started");
+        let kmax = ind.nbinmax;
+        let ds = bin_dt(ind.len, kmax);
+        self.timers.start();
+        // the drift, every live particle with its half-kicked velocity (and the sinks' pull in
+        // substeps of it)
+        std::mem::swap(&mut st.parts.vel, &mut ind.vhalf);
+        if ph.sinks {
+            self.timers.stop(Pass::Integrate);
+            self.drift_with_sinks(st, prm, ph, ds);
+            self.timers.start();
+        } else {
+            let dom = &st.domain;
+            let p = &mut st.parts;
+            let (itype, h) = (&p.itype, &p.h);
+            p.pos
+                .par_iter_mut()
+                .zip(p.vel.par_iter())
+                .enumerate()
+                .for_each(|(i, (x, v))| {
+                    if itype[i] == crate::particles::IGAS && h[i] > 0.0 {
+                        *x += *v * ds;
+                        dom.wrap(x);
+                    }
+                });
+        }
+        let ind = self.ind.as_mut().expect("individual timesteps started");
+        std::mem::swap(&mut st.parts.vel, &mut ind.vhalf);
+        ind.tick += period(kmax);
+        st.time = ind.time_at(ind.tick);
+        // the velocities (and u) the forces see, predicted to now
+        let t = st.time;
+        {
+            let p = &mut st.parts;
+            let d = &st.derived;
+            let (twas, vhalf, itype, h) = (&ind.twas, &ind.vhalf, &p.itype, &p.h);
+            p.vel.par_iter_mut().enumerate().for_each(|(i, v)| {
+                if itype[i] == crate::particles::IGAS && h[i] > 0.0 {
+                    *v = vhalf[i] + d.acc[i] * (t - twas[i]);
+                }
+            });
+            if ph.energy {
+                let uhalf = &ind.uhalf;
+                p.u.par_iter_mut().enumerate().for_each(|(i, u)| {
+                    if itype[i] == crate::particles::IGAS && h[i] > 0.0 {
+                        *u = uhalf[i] + d.dudt[i] * (t - twas[i]);
+                    }
+                });
+            }
+        }
+        // who is active: the particles whose step ends now
+        let tick = ind.tick;
+        let mut set = std::mem::take(&mut ind.spare);
+        {
+            let p = &st.parts;
+            let ibin = &ind.ibin;
+            set.mask.clear();
+            set.mask.extend(
+                (0..p.len()).map(|i| p.is_live_gas(i) && tick.is_multiple_of(period(ibin[i]))),
+            );
+        }
+        set.mark_nodes(&self.tree);
+        let alive = st
+            .parts
+            .h
+            .iter()
+            .zip(&st.parts.itype)
+            .filter(|(h, t)| **h > 0.0 && **t == crate::particles::IGAS)
+            .count();
+        let nact = set.count;
+        self.timers.stop(Pass::Integrate);
+        guard::check(st, Stage::Integrate)?;
+        // h predicted (and ρ from it for those not updated), α relaxed, for every particle
+        self.predict(st, prm, ph, ds);
+        {
+            let p = &st.parts;
+            let hfact = st.hfact;
+            let mask = &set.mask;
+            st.derived
+                .rho
+                .par_iter_mut()
+                .enumerate()
+                .for_each(|(i, r)| {
+                    if !mask[i] && p.is_live_gas(i) {
+                        *r = p.mass(i) * (hfact / p.h[i]).powi(3);
+                    }
+                });
+        }
+        self.active = Some(set);
+        let res = self.derivs(st, prm, ph);
+        let set = self.active.take().expect("set above");
+        res?;
+        self.timers.start();
+        let ind = self.ind.as_mut().expect("individual timesteps started");
+        let synced = ind.tick == TICKS;
+        if synced {
+            ind.t0 = st.time;
+            ind.tick = 0;
+            ind.len = stops.block_len(st.time);
+        }
+        let (len, tick) = (ind.len, ind.tick);
+        // new bins, then the closing and opening half kicks of the active particles
+        let limiter = ind.limiter;
+        let nbin = &self.fout.nbin;
+        let (p, d) = (&st.parts, &st.derived);
+        let mask = &set.mask;
+        let shortest = (0..p.len())
+            .into_par_iter()
+            .filter(|&i| mask[i])
+            .map(|i| {
+                let (dtc, dtf, dtu) = super::particle_dt(p, d, prm, i);
+                let (dt, why) = if dtc <= dtf && dtc <= dtu {
+                    (dtc, "Courant")
+                } else if dtf <= dtu {
+                    (dtf, "force")
+                } else {
+                    (dtu, "energy")
+                };
+                (dt, i, why)
+            })
+            .reduce(
+                || (f64::INFINITY, usize::MAX, "none"),
+                |a, b| {
+                    if b.0.total_cmp(&a.0).then(b.1.cmp(&a.1)).is_lt() {
+                        b
+                    } else {
+                        a
+                    }
+                },
+            );
+        if shortest.1 != usize::MAX && shortest.0 < prm.dt_floor() {
+            return Err(Error::Run(guard::dt_floor_message(
+                st,
+                shortest.0,
+                shortest.1,
+                shortest.2,
+                prm.dt_floor(),
+            )));
+        }
+        let newbins: Vec<Option<u8>> = (0..p.len())
+            .into_par_iter()
+            .map(|i| {
+                if !mask[i] {
+                    return Some(ind.ibin[i]);
+                }
+                let (dtc, dtf, dtu) = super::particle_dt(p, d, prm, i);
+                let want = bin_for(dtc.min(dtf).min(dtu), len)?;
+                let k = ind.ibin[i];
+                let mut k = if want > k {
+                    k.max(want)
+                } else if want < k && tick.is_multiple_of(period(k - 1)) {
+                    k - 1
+                } else {
+                    k
+                };
+                if limiter {
+                    k = k.max(nbin[i].saturating_sub(1));
+                }
+                Some(k)
+            })
+            .collect();
+        if let Some(i) = newbins.iter().position(|b| b.is_none()) {
+            return Err(too_short(st, i));
+        }
+        let ind = self.ind.as_mut().expect("individual timesteps started");
+        for (b, nb) in ind.ibin.iter_mut().zip(&newbins) {
+            *b = nb.expect("checked");
+        }
+
+        {
+            let p = &mut st.parts;
+            let d = &st.derived;
+            let IndSteps {
+                ibin,
+                twas,
+                vhalf,
+                uhalf,
+                wake,
+                ..
+            } = ind;
+            let energy = ph.energy;
+            p.vel
+                .par_iter_mut()
+                .zip(vhalf.par_iter_mut())
+                .zip(twas.par_iter_mut())
+                .enumerate()
+                .for_each(|(i, ((v, vh), tw))| {
+                    if !mask[i] {
+                        return;
+                    }
+                    let hdt = 0.5 * bin_dt(len, ibin[i]);
+                    *vh += d.acc[i] * (t - *tw + hdt);
+                    *v = *vh - d.acc[i] * hdt;
+                    wake[i].store(0, Ordering::Relaxed);
+                    if !energy {
+                        *tw = t + hdt;
+                    }
+                });
+            if energy {
+                p.u.par_iter_mut()
+                    .zip(uhalf.par_iter_mut())
+                    .zip(twas.par_iter_mut())
+                    .enumerate()
+                    .for_each(|(i, ((u, uh), tw))| {
+                        if !mask[i] {
+                            return;
+                        }
+                        let hdt = 0.5 * bin_dt(len, ibin[i]);
+                        *uh += d.dudt[i] * (t - *tw + hdt);
+                        *u = *uh - d.dudt[i] * hdt;
+                        *tw = t + hdt;
+                    });
+            }
+        }
+        // the woken: a neighbour of an active particle more than a bin longer than it
+        let mut woken = 0;
+        if limiter && !synced {
+            let (t0, kmaxb) = (ind.t0, ind.nbinmax);
+            let d = &st.derived;
+            for (i, &act) in mask.iter().enumerate() {
+                let w = ind.wake[i].swap(0, Ordering::Relaxed);
+                if act || w <= ind.ibin[i] || !st.parts.is_live_gas(i) {
+                    continue;
+                }
+                let kw = w.min(kmaxb);
+                let pw = period(kw);
+                let start = (tick / pw) * pw;
+                let tw = t0 + len * ((start as f64 + 0.5 * pw as f64) / TICKS as f64);
+                let shift = tw - ind.twas[i];
+                ind.vhalf[i] += d.acc[i] * shift;
+                if ph.energy {
+                    ind.uhalf[i] += d.dudt[i] * shift;
+                }
+                ind.twas[i] = tw;
+                ind.ibin[i] = kw;
+                woken += 1;
+            }
+        }
+        let p = &st.parts;
+        let (mut kmin, mut kmax) = (MAX_BIN, 0u8);
+        for (i, &k) in ind.ibin.iter().enumerate() {
+            if p.is_live_gas(i) {
+                kmin = kmin.min(k);
+                kmax = kmax.max(k);
+            }
+        }
+        ind.nbinmax = kmax;
+        ind.stats.substeps += 1;
+        ind.stats.updates += nact as u64;
+        ind.stats.alive += alive as u64;
+        ind.stats.woken += woken;
+        ind.spare = set;
+        self.timers.stop(Pass::Integrate);
+        guard::check(st, Stage::Integrate)?;
+        Ok(Substep {
+            ds,
+            active: nact,
+            alive,
+            bins: (kmin.min(kmax), kmax),
+            why: shortest.2,
+            synced,
+        })
+    }
+}
+
+/// The error when a particle needs a step shorter than bin [`MAX_BIN`] of the block.
+fn too_short(st: &State, i: usize) -> Error {
+    Error::Run(format!(
+        "individual timesteps: particle {} at t = {:e} needs a step shorter than dtmax/2^{MAX_BIN} (h = {:.3e}); \
+         lower dtmax in the .in or run with ind_timesteps = F",
+        st.parts.iorig.get(i).copied().unwrap_or(-1),
+        st.time,
+        st.parts.h.get(i).copied().unwrap_or(0.0)
+    ))
+}

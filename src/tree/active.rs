@@ -1,0 +1,58 @@
+//! The particles active on a substep (individual timesteps) as the passes see them: a mask over
+//! particles and, per tree node, whether any particle below it is active, so that the density
+//! and force passes skip whole leaves and the gravity walk skips whole target subtrees with
+//! nothing to update. With the global timestep no set is passed and every pass does everything.
+
+use super::Tree;
+
+#[derive(Default, Clone, Debug)]
+pub struct ActiveSet {
+    /// Per particle: its step ends now (and it is live gas).
+    pub mask: Vec<bool>,
+    /// Per tree node: some particle below it is active.
+    pub node: Vec<bool>,
+    /// Active particles.
+    pub count: usize,
+}
+
+impl ActiveSet {
+    /// Mark the nodes of `tree` from `mask` (leaves from their particles, then one backward
+    /// sweep: children follow their parents in the node array).
+    pub fn mark_nodes(&mut self, tree: &Tree) {
+        let nodes = &tree.nodes;
+        self.node.clear();
+        self.node.resize(nodes.len(), false);
+        for &k in &tree.leaves {
+            let nd = &nodes[k as usize];
+            let r = nd.start as usize..(nd.start + nd.count) as usize;
+            self.node[k as usize] = self.mask[r].iter().any(|&a| a);
+        }
+        for k in (0..nodes.len()).rev() {
+            if !nodes[k].is_leaf() {
+                self.node[k] = self.node[k + 1] || self.node[nodes[k].right as usize];
+            }
+        }
+        self.count = self.mask.iter().filter(|&&a| a).count();
+    }
+
+    #[inline]
+    pub fn has(&self, i: usize) -> bool {
+        self.mask[i]
+    }
+
+    #[inline]
+    pub fn node_has(&self, k: usize) -> bool {
+        self.node[k]
+    }
+}
+
+/// Whether particle `i` / node `k` is to be updated: always without a set.
+#[inline]
+pub fn wants(active: Option<&ActiveSet>, i: usize) -> bool {
+    active.is_none_or(|a| a.mask[i])
+}
+
+#[inline]
+pub fn wants_node(active: Option<&ActiveSet>, k: usize) -> bool {
+    active.is_none_or(|a| a.node[k])
+}
