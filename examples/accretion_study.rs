@@ -11,10 +11,14 @@
 //! c_s³/G against time, one series per N). Rows for other N already in the CSVs are kept, so
 //! resolutions can be added one run at a time. A run directory <mode>_N<N>/ that already holds
 //! c01.sink and run.txt ("steps wall_s npart") is analysed again, not rerun.
+//! With `ind` after the mode the runs use individual timesteps (`ind_timesteps = T`) and write
+//! <mode>_ind_*; `sinkfile PATH` analyses one lab run's sink file (e.g. a run from Phantom's
+//! own dump) as the lab mode does.
 //! By hand, not in CI (minutes to an hour):
 //!
 //!     cargo run --release --example accretion_study -- shu 8000 16000 30000
 //!     cargo run --release --example accretion_study -- lab 8000 16000 30000
+//!     cargo run --release --example accretion_study -- lab ind 8000 16000 30000
 
 use sph::analysis::accretion::{mass_history, shu_rate, windowed_rates};
 use sph::plot::{Series, linear};
@@ -31,13 +35,24 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 /// Set up and run one resolution in `dir`; returns (steps, wall seconds, particles).
-fn run_one(dir: &Path, scene: &str, over: &[(&str, &str)], n: usize) -> (u64, f64, usize) {
+fn run_one(
+    dir: &Path,
+    scene: &str,
+    over: &[(&str, &str)],
+    n: usize,
+    ind: bool,
+) -> (u64, f64, usize) {
     let _ = std::fs::remove_dir_all(dir);
     std::fs::create_dir_all(dir).unwrap();
     let nstr = n.to_string();
     let mut o = over.to_vec();
     o.push(("n_particles", &nstr));
     let f = sph::setup::setup_with_overrides(scene, &dir.join("c"), &o).unwrap();
+    if ind {
+        let mut t = std::fs::read_to_string(&f.infile).unwrap();
+        t += "\n       ind_timesteps =           T    ! individual timesteps\n";
+        std::fs::write(&f.infile, t).unwrap();
+    }
     let npart = sph::io::snapshot::read_state(&f.dump).unwrap().parts.len();
     let opts = sph::simulation::RunOptions { quiet: true };
     let s = sph::simulation::run(&f.infile, &opts).unwrap();
@@ -58,6 +73,11 @@ fn main() {
         .map(String::as_str)
         .unwrap_or("shu")
         .to_string();
+    if mode == "sinkfile" {
+        sinkfile(Path::new(args.get(1).expect("sinkfile PATH")));
+        return;
+    }
+    let ind = args.get(1).is_some_and(|a| a == "ind");
     let ns: Vec<usize> = args[1.min(args.len())..]
         .iter()
         .filter_map(|s| s.parse().ok())
@@ -97,12 +117,17 @@ fn main() {
         }
         s
     };
+    let tag = if ind {
+        format!("{mode}_ind")
+    } else {
+        mode.clone()
+    };
     let mut rates_csv = keep(
-        &format!("{mode}_rates.csv"),
+        &format!("{tag}_rates.csv"),
         "N,t0_kyr,t1_kyr,mdot_msun_per_yr,mdot_over_shu",
     );
     let mut summary = keep(
-        &format!("{mode}_summary.csv"),
+        &format!("{tag}_summary.csv"),
         "N,npart,steps,wall_s,t_form_kyr,m_sink_end_msun,rate_msun_per_yr,rate_over_shu,reference,rel_error",
     );
     let colors = [
@@ -113,7 +138,7 @@ fn main() {
         (148, 103, 189),
     ];
     for &n in &ns {
-        let dir = out.join(format!("{mode}_N{n}"));
+        let dir = out.join(format!("{tag}_N{n}"));
         let done = std::fs::read_to_string(dir.join("run.txt")).ok();
         let (steps, wall, npart) = if let Some(d) = done.filter(|_| dir.join("c01.sink").exists()) {
             let v: Vec<f64> = d
@@ -122,7 +147,7 @@ fn main() {
                 .collect();
             (v[0] as u64, v[1], v[2] as usize)
         } else {
-            run_one(&dir, scene, &over, n)
+            run_one(&dir, scene, &over, n, ind)
         };
         let rows = sph::io::sinkfile::read(&dir.join("c01.sink")).unwrap_or_default();
         let (t, m) = mass_history(&rows, 0);
@@ -174,8 +199,8 @@ fn main() {
                 String::new()
             }
         );
-        std::fs::write(out.join(format!("{mode}_rates.csv")), &rates_csv).unwrap();
-        std::fs::write(out.join(format!("{mode}_summary.csv")), &summary).unwrap();
+        std::fs::write(out.join(format!("{tag}_rates.csv")), &rates_csv).unwrap();
+        std::fs::write(out.join(format!("{tag}_summary.csv")), &summary).unwrap();
     }
     // one series per resolution, from the merged table
     let mut by_n: Vec<(usize, Vec<(f64, f64)>)> = Vec::new();
@@ -211,4 +236,32 @@ fn main() {
         &series,
     )
     .unwrap();
+}
+
+/// One lab run's sink file: formation time, final mass, median Ṁ in 1-kyr windows 1–9 kyr
+/// after formation, against Phantom's.
+fn sinkfile(path: &Path) {
+    let units = Units::with_g_one(AU, SOLARM);
+    let yr = units.utime / YEAR;
+    let kyr = 1e3 / yr;
+    let rows = sph::io::sinkfile::read(path).unwrap();
+    let (t, m) = mass_history(&rows, 0);
+    let t_form = t[0];
+    let r = windowed_rates(&t, &m, t_form, kyr);
+    let sel: Vec<f64> = r
+        .iter()
+        .filter(|&&(t0, t1, _)| t0 >= t_form + kyr - 1e-9 && t1 <= t_form + 9.0 * kyr + 1e-9)
+        .map(|&(_, _, rate)| rate / yr)
+        .collect();
+    let rate = median(sel);
+    let m_end = *m.last().unwrap();
+    println!(
+        "{}: sink formed at t = {t_form:.2} ({:.4} kyr) with {:.4e} Msun; {m_end:.6} Msun at the end \
+         ({:+.4} vs Phantom's 0.11561); median rate {rate:.4e} Msun/yr ({:+.4} vs Phantom's 1.205e-5)",
+        path.display(),
+        t_form / kyr,
+        m[0],
+        m_end / 0.11561 - 1.0,
+        rate / 1.205e-5 - 1.0
+    );
 }

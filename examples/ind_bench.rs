@@ -59,7 +59,11 @@ fn main() {
     println!("| active | choice | substep [s] | per active update [us] | / all-active |");
     println!("|---|---|---|---|---|");
     let mut all_active = 0.0;
-    for &frac in &[1.0, 0.1, 0.01, 0.001] {
+    let fracs: Vec<f64> = std::env::var("IND_BENCH_FRAC")
+        .map_or(vec![1.0, 0.1, 0.01, 0.001], |v| {
+            v.split(',').map(|x| x.parse().unwrap()).collect()
+        });
+    for &frac in &fracs {
         for choice in ["densest", "random"] {
             if frac == 1.0 && choice == "random" {
                 continue;
@@ -90,10 +94,21 @@ fn main() {
                     ind.ibin[i] = 10;
                 }
                 ind.nbinmax = 10;
+                eng.timers = Default::default();
                 let t0 = Instant::now();
-                let sub = eng.step_individual(&mut st, &prm, &ph, stops(t)).unwrap();
-                best = best.min(t0.elapsed().as_secs_f64());
+                let mut sub = eng.step_individual(&mut st, &prm, &ph, stops(t)).unwrap();
+                // (IND_BENCH_REPEAT: the same substep again, for a profiler)
+                for _ in 0..std::env::var("IND_BENCH_REPEAT").map_or(0, |v| v.parse().unwrap()) {
+                    let ind = eng.ind.as_mut().unwrap();
+                    ind.rewind_for_bench();
+                    sub = eng.step_individual(&mut st, &prm, &ph, stops(t)).unwrap();
+                }
+                let w = t0.elapsed().as_secs_f64();
+                best = best.min(w);
                 nact = sub.active;
+                if std::env::var("IND_BENCH_PASSES").is_ok() {
+                    eprintln!("{frac} {choice}\n{}", eng.timers.table(w));
+                }
             }
             if frac == 1.0 {
                 all_active = best / nact as f64;

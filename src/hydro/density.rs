@@ -24,7 +24,7 @@ use crate::kernel::{Kernel, KernelKind};
 use crate::lanes::{F4, LANES};
 use crate::parallel::DisjointSlice;
 use crate::particles::{Particles, V3};
-use crate::tree::active::{wants, wants_node};
+use crate::tree::active::{leaf_box, wants, wants_node};
 use crate::tree::{ActiveSet, Tree};
 use nalgebra::Matrix3;
 use rayon::prelude::*;
@@ -550,9 +550,8 @@ fn density_k<K: Kernel, const GRAD: bool, const ACC: bool>(
                     return None;
                 }
                 let nd = &tree.nodes[leaf as usize];
-                let c = nd.centre();
-                let hw = nd.half();
-                let radius = K::RADKERN * nd.hmax * ENLARGE;
+                let (c, hw, hmax) = leaf_box(active, nd, &p.pos, &p.h);
+                let radius = K::RADKERN * hmax * ENLARGE;
                 cache.fill(p, dom, tree, &c, &hw, radius, acc);
                 let cv = V3::new(c[0], c[1], c[2]);
                 for i in nd.start as usize..(nd.start + nd.count) as usize {

@@ -23,7 +23,7 @@ use crate::kernel::{Kernel, KernelKind};
 use crate::lanes::{F4, LANES};
 use crate::parallel::DisjointSlice;
 use crate::particles::{Particles, V3};
-use crate::tree::active::{wants, wants_node};
+use crate::tree::active::{leaf_box, wants, wants_node};
 use crate::tree::{ActiveSet, Tree};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU8, Ordering};
@@ -254,8 +254,7 @@ fn force_k<K: Kernel, const RECON: bool>(
                 return;
             }
             let nd = &tree.nodes[leaf as usize];
-            let c = nd.centre();
-            let hw = nd.half();
+            let (c, hw, hmax) = leaf_box(active, nd, &p.pos, &p.h);
             // the walk returns whole leaves: keep only particles whose kernel, or the leaf's
             // largest kernel, can reach into the leaf box
             let mut cand = std::mem::take(&mut cache.cand);
@@ -265,7 +264,7 @@ fn force_k<K: Kernel, const RECON: bool>(
                 tree,
                 &c,
                 &hw,
-                K::RADKERN * nd.hmax,
+                K::RADKERN * hmax,
                 K::RADKERN,
                 &mut Gathered::<K, RECON> {
                     p,

@@ -70,13 +70,50 @@ fn bad_value(st: &State, stage: Stage, i: usize) -> Option<(&'static str, String
     }
 }
 
+/// Whether particle i's values after `stage` are physical: the test of [`bad_value`] in plain
+/// comparisons (no message built), for the scan over every particle.
+#[inline(always)]
+fn fine(st: &State, stage: Stage, i: usize) -> bool {
+    let p = &st.parts;
+    let d = &st.derived;
+    let h = p.h[i];
+    if h <= 0.0 && h.is_finite() {
+        return true;
+    }
+    let pos_ok = |x: Option<&f64>| x.is_none_or(|x| x.is_finite() && *x > 0.0);
+    let nonneg_ok = |x: Option<&f64>| x.is_none_or(|x| x.is_finite() && *x >= 0.0);
+    let v3 = |v: &V3| v[0].is_finite() & v[1].is_finite() & v[2].is_finite();
+    match stage {
+        Stage::Density => {
+            h.is_finite()
+                && h > 0.0
+                && pos_ok(d.rho.get(i))
+                && pos_ok(d.omega.get(i))
+                && nonneg_ok(d.pressure.get(i))
+                && nonneg_ok(d.cs.get(i))
+        }
+        Stage::Force => d.acc.get(i).is_none_or(v3) && d.dudt.get(i).is_none_or(|x| x.is_finite()),
+        Stage::Integrate => v3(&p.pos[i]) && v3(&p.vel[i]) && nonneg_ok(p.u.get(i)),
+    }
+}
+
 /// Check every particle after `stage`; the error names the first bad particle (by its original
 /// index), the quantity, its value and the pass.
 pub fn check(st: &State, stage: Stage) -> Result<()> {
     let n = st.parts.len();
-    let bad = (0..n)
+    // (a plain scan first: a substep of individual timesteps that updates a few particles
+    // must not pay for building messages over all of them)
+    let all_fine = (0..n)
         .into_par_iter()
-        .find_first(|&i| bad_value(st, stage, i).is_some());
+        .with_min_len(4096)
+        .all(|i| fine(st, stage, i));
+    let bad = if all_fine {
+        None
+    } else {
+        (0..n)
+            .into_par_iter()
+            .find_first(|&i| bad_value(st, stage, i).is_some())
+    };
     let Some(i) = bad else {
         for (k, s) in st.sinks.iter().enumerate() {
             if !(v3ok(&s.pos) && v3ok(&s.vel) && s.mass.is_finite()) {

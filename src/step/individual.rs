@@ -190,6 +190,14 @@ impl IndSteps {
         }
     }
 
+    /// Back to the start of the block with the same bins (benches: the same substep again).
+    #[doc(hidden)]
+    pub fn rewind_for_bench(&mut self) {
+        self.tick = 0;
+        self.fresh_tree = true;
+        self.nbinmax = self.ibin.iter().copied().max().unwrap_or(0);
+    }
+
     /// Each particle's current step, for the dump's `dt` array (Phantom's).
     pub fn steps(&self) -> Vec<f64> {
         self.ibin.iter().map(|&k| bin_dt(self.len, k)).collect()
@@ -287,7 +295,13 @@ impl Engine {
         }
         let ind = self.ind.as_mut().expect("individual timesteps started");
         let kmax = ind.nbinmax;
-        let ds = bin_dt(ind.len, kmax);
+        // to the next tick at which the shortest bin in use ends a step (the bins in use can
+        // shrink at any tick, when the only particles of the shortest are accreted: the next
+        // end is then that of the longer bin's schedule, not one such step on)
+        let pmin = period(kmax);
+        let next = (ind.tick / pmin + 1) * pmin;
+        let (t_from, t_to) = (ind.time_at(ind.tick), ind.time_at(next));
+        let ds = t_to - t_from;
         self.timers.start();
         // the drift, every live particle with its half-kicked velocity (and the sinks' pull in
         // substeps of it)
@@ -313,7 +327,7 @@ impl Engine {
         }
         let ind = self.ind.as_mut().expect("individual timesteps started");
         std::mem::swap(&mut st.parts.vel, &mut ind.vhalf);
-        ind.tick += period(kmax);
+        ind.tick = next;
         st.time = ind.time_at(ind.tick);
         // the velocities (and u) the forces see, predicted to now
         let t = st.time;

@@ -46,6 +46,37 @@ impl ActiveSet {
     }
 }
 
+/// The box a pass gathers neighbours around for one leaf: the leaf's own (centre, half-widths,
+/// h_max) without a set, else that of the leaf's active particles alone — one active particle
+/// in a leaf of 24 then searches around itself, not around the whole leaf.
+pub fn leaf_box(
+    active: Option<&ActiveSet>,
+    nd: &super::Node,
+    pos: &[crate::particles::V3],
+    h: &[f64],
+) -> ([f64; 3], [f64; 3], f64) {
+    let Some(a) = active else {
+        return (nd.centre(), nd.half(), nd.hmax);
+    };
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    let mut hmax: f64 = 0.0;
+    for i in nd.start as usize..(nd.start + nd.count) as usize {
+        if a.mask[i] {
+            for d in 0..3 {
+                lo[d] = lo[d].min(pos[i][d]);
+                hi[d] = hi[d].max(pos[i][d]);
+            }
+            hmax = hmax.max(h[i].abs());
+        }
+    }
+    (
+        std::array::from_fn(|d| 0.5 * (lo[d] + hi[d])),
+        std::array::from_fn(|d| 0.5 * (hi[d] - lo[d])),
+        hmax,
+    )
+}
+
 /// Whether particle `i` / node `k` is to be updated: always without a set.
 #[inline]
 pub fn wants(active: Option<&ActiveSet>, i: usize) -> bool {
