@@ -176,7 +176,11 @@ struct Run {
     tnext: f64,
     t_start: f64,
     nsteps: u64,
-    steps_since_ev: u64,
+    /// Particle updates since the last `.ev` line and since the last sinks' line: Phantom
+    /// writes the `.ev` once 1.99 N updates have been made since the last (every second step
+    /// with the global timestep), the sinks' line once 0.99 N (every step), and both at dumps.
+    updates_since_ev: u64,
+    updates_since_sink: u64,
     /// The last substep (individual timesteps), for the progress line.
     last_substep: Option<crate::step::individual::Substep>,
     /// How often each criterion set the step (reported at the end).
@@ -268,7 +272,8 @@ impl Run {
             sink_out,
             summary,
             nsteps: 0,
-            steps_since_ev: 0,
+            updates_since_ev: 0,
+            updates_since_sink: 0,
             last_substep: None,
             limits: Default::default(),
             watch: Default::default(),
@@ -334,9 +339,11 @@ impl Run {
     fn advance(&mut self) -> Result<(f64, &'static str)> {
         if self.eng.ind.is_some() {
             let r = self.advance_individual()?;
+            let updates = self.last_substep.map_or(0, |s| s.active) as u64;
+            self.updates_since_ev += updates;
+            self.updates_since_sink += updates;
             self.write_sinks()?;
             self.nsteps += 1;
-            self.steps_since_ev += 1;
             return Ok(r);
         }
         let (st, prm) = (&mut self.st, &self.prm);
@@ -362,16 +369,24 @@ impl Run {
         if let Err(e) = self.eng.step(st, prm, &self.ph, dt) {
             return Err(crash(st, &self.hp, &self.out, self.summary.dumps.last(), e));
         }
+        let n = self.st.parts.len() as u64;
+        self.updates_since_ev += n;
+        self.updates_since_sink += n;
         self.write_sinks()?;
         self.nsteps += 1;
-        self.steps_since_ev += 1;
         Ok((dt, why))
     }
 
-    /// The sinks' line of this step.
+    /// The sinks' line of this step, when due (see `updates_since_sink`).
     fn write_sinks(&mut self) -> Result<()> {
         let st = &self.st;
-        if self.ph.sinks && !st.sinks.is_empty() {
+        let n = st.parts.len() as f64;
+        let at_stop = st.time >= self.tnext - self.eps() || st.time >= self.prm.tmax - self.eps();
+        if self.ph.sinks
+            && !st.sinks.is_empty()
+            && (self.updates_since_sink as f64 >= 0.99 * n || at_stop)
+        {
+            self.updates_since_sink = 0;
             self.eng.timers.start();
             self.sink_out.write(
                 st.time,
@@ -384,7 +399,7 @@ impl Run {
         Ok(())
     }
 
-    /// The `.ev` line (every second step, at dumps and at the end) and the conservation
+    /// The `.ev` line (when due, see `updates_since_ev`; at dumps and at the end) and the conservation
     /// watch. Returns (at a dump time, finished: tmax, nmax or rhofinal_cgs reached).
     fn record(&mut self, dt: f64) -> Result<(bool, bool)> {
         let (st, prm) = (&self.st, &self.prm);
@@ -401,14 +416,14 @@ impl Run {
         // synchronised, so that its last dump is a restart point)
         let finished = st.time >= prm.tmax - self.eps()
             || (self.synced() && ((prm.nmax > 0 && self.nsteps as i64 >= prm.nmax) || dense));
-        if self.steps_since_ev >= 2 || at_dump || finished {
+        if self.updates_since_ev as f64 >= 1.99 * st.parts.len() as f64 || at_dump || finished {
             self.eng.timers.start();
             let totals = energies::totals(st);
             self.ev
                 .write(&energies::row(st, &totals, dt, prm.mu, prm.calc_erot))?;
             self.watch.check(st, &totals, &self.ph, prm);
             self.eng.timers.stop(Pass::Output);
-            self.steps_since_ev = 0;
+            self.updates_since_ev = 0;
         }
         Ok((at_dump, finished))
     }
