@@ -228,9 +228,14 @@ fn main() {
         "shu" => "SIS + seed sink: accretion rate / (0.975 cs^3/G)",
         _ => "r2sphere (2 Msun, barotropic): accretion rate / (0.975 cs^3/G)",
     };
+    let title = if ind {
+        format!("{title} (individual timesteps)")
+    } else {
+        title.to_string()
+    };
     linear(
-        &out.join(format!("{mode}_rates.png")),
-        title,
+        &out.join(format!("{tag}_rates.png")),
+        &title,
         "t [kyr]",
         "dM/dt / (0.975 cs^3/G)",
         &series,

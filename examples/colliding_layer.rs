@@ -11,7 +11,8 @@
 //!     cargo run --release --example colliding_layer -- 100 512 8 0.004 10
 //!     cargo run --release --example colliding_layer -- 5 256 8 0.15 10
 //!
-//! With ANALYSE_ONLY=1 the dumps of an earlier run with the same MACH and NX are measured again.
+//! With ANALYSE_ONLY=1 the dumps of an earlier run with the same MACH and NX are measured again;
+//! with IND=1 the run uses individual timesteps (`ind_timesteps = T`; outputs tagged `_ind`).
 
 use sph::plot::{PALETTE, Series, loglog};
 use std::path::{Path, PathBuf};
@@ -32,11 +33,12 @@ fn main() {
     let tm: f64 = tmax.parse().expect("TMAX");
     let nd: f64 = ndumps.parse().expect("NDUMPS");
     let out = Path::new("examples/output");
+    let ind = std::env::var("IND").is_ok_and(|v| v == "1");
     let tag = if jitter.parse::<f64>().unwrap_or(0.0) > 0.0 {
         format!("M{mach}_j{jitter}")
     } else {
         format!("M{mach}")
-    };
+    } + if ind { "_ind" } else { "" };
     let dir = out.join(format!("colliding_{tag}_N{nx}"));
     let dumps: Vec<PathBuf> = if std::env::var("ANALYSE_ONLY").is_ok_and(|v| v == "1") {
         let mut d: Vec<PathBuf> = std::fs::read_dir(&dir)
@@ -63,9 +65,23 @@ fn main() {
         ];
         let over: Vec<(&str, &str)> = over.iter().map(|(k, v)| (*k, v.as_str())).collect();
         let f = sph::setup::setup_with_overrides("colliding-flows", &dir.join("c"), &over).unwrap();
+        if ind {
+            let mut t = std::fs::read_to_string(&f.infile).unwrap();
+            t += "\n       ind_timesteps =           T    ! individual timesteps\n";
+            std::fs::write(&f.infile, t).unwrap();
+        }
         let opts = sph::simulation::RunOptions { quiet: true };
         let s = sph::simulation::run(&f.infile, &opts).unwrap();
-        println!("Mach {m}: {} steps, {:.1} s wall", s.steps, s.wall);
+        match s.ind {
+            Some(i) => println!(
+                "Mach {m}: {} substeps, {} particle updates ({:.1}% active on average), {:.1} s wall",
+                s.steps,
+                i.updates,
+                100.0 * i.updates as f64 / i.alive.max(1) as f64,
+                s.wall
+            ),
+            None => println!("Mach {m}: {} steps, {:.1} s wall", s.steps, s.wall),
+        }
         s.dumps
     };
     let per_plane = (nyv + nyv % 2).pow(2) as f64;

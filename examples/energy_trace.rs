@@ -1,20 +1,14 @@
 //! Print total energy after each step of a run (diagnostic): `energy_trace IN NSTEPS`.
 use sph::params::Params;
-use sph::physics::Physics;
 use sph::step::Engine;
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     let inp = std::path::Path::new(&a[1]);
     let n: usize = a[2].parse().unwrap();
     let prm = Params::read(inp).unwrap();
-    let mut st = sph::io::snapshot::read_state(&inp.parent().unwrap().join(&prm.dumpfile)).unwrap();
-    let g = st.eos.gamma();
-    st.eos = sph::eos::eos_from_params(&st, &prm, g).unwrap();
-    st.parts.alpha.iter_mut().for_each(|x| *x = prm.alpha);
-    let ph = Physics::decide(&st, &prm).unwrap();
     let mut eng = Engine::default();
-    eng.rebuild(&mut st);
-    eng.initial_derivs(&mut st, &prm, &ph).unwrap();
+    let dump = inp.parent().unwrap().join(&prm.dumpfile);
+    let (mut st, ph) = sph::simulation::start(&dump, &prm, &mut eng).unwrap();
     let e0 = sph::energies::totals(&st).etot;
     for k in 0..n {
         let (dt, i, why) = eng.timestep(&st, &prm);

@@ -6,7 +6,6 @@
 //! kicks, bins) is timed, best of `reps`, and its cost per active particle compared with the
 //! all-active step's.
 use sph::params::Params;
-use sph::physics::Physics;
 use sph::rng::XorShift;
 use sph::step::Engine;
 use sph::step::individual::Stops;
@@ -16,20 +15,17 @@ fn main() {
     let a: Vec<String> = std::env::args().collect();
     let inp = std::path::Path::new(a.get(1).expect("usage: ind_bench IN [reps]"));
     let reps: usize = a.get(2).map_or(5, |s| s.parse().unwrap());
-    let mut prm = Params::read(inp).unwrap();
-    prm.ind_timesteps = true;
+    let prm = Params::read(inp).unwrap();
     let dump = inp.parent().unwrap().join(&prm.dumpfile);
-    let load = || {
-        let mut st = sph::io::snapshot::read_state(&dump).unwrap();
-        let g = st.eos.gamma();
-        st.eos = sph::eos::eos_from_params(&st, &prm, g).unwrap();
-        st.parts.alpha.iter_mut().for_each(|x| *x = prm.alpha);
-        let ph = Physics::decide(&st, &prm).unwrap();
+    // the run's own start (from the dump: h–ρ, forces; with individual timesteps, the bins)
+    let load_with = |ind: bool| {
+        let mut prm = prm.clone();
+        prm.ind_timesteps = ind;
         let mut eng = Engine::default();
-        eng.rebuild(&mut st);
-        eng.initial_derivs(&mut st, &prm, &ph).unwrap();
+        let (st, ph) = sph::simulation::start(&dump, &prm, &mut eng).unwrap();
         (st, ph, eng)
     };
+    let load = || load_with(false);
     let stops = |t: f64| Stops {
         dtmax: prm.dtmax,
         tnext: t,
@@ -71,9 +67,8 @@ fn main() {
             let mut best = f64::INFINITY;
             let mut nact = 0;
             for _ in 0..reps {
-                let (mut st, ph, mut eng) = load();
+                let (mut st, ph, mut eng) = load_with(true);
                 let t = st.time;
-                eng.start_individual(&mut st, &prm, stops(t), true).unwrap();
                 // the chosen particles on bin 10, the rest on bin 0: the first substep updates
                 // just the chosen ones
                 let k = (frac * n as f64).round().max(1.0) as usize;

@@ -63,7 +63,7 @@ fn load(dump_path: &Path, prm: &Params) -> Result<(State, Physics)> {
 
 /// [`load`], then the first derivatives (and, on a fresh start, the initial totals that the
 /// conservation figures are measured from), with no memory of earlier steps in `eng`.
-fn start(dump_path: &Path, prm: &Params, eng: &mut Engine) -> Result<(State, Physics)> {
+pub fn start(dump_path: &Path, prm: &Params, eng: &mut Engine) -> Result<(State, Physics)> {
     let (mut st, ph) = load(dump_path, prm)?;
     eng.forget_history();
     eng.rebuild(&mut st);
@@ -421,7 +421,12 @@ impl Run {
             let totals = energies::totals(st);
             self.ev
                 .write(&energies::row(st, &totals, dt, prm.mu, prm.calc_erot))?;
-            self.watch.check(st, &totals, &self.ph, prm);
+            // (with individual timesteps the totals are exact only where every particle is
+            // synchronised: in between, a particle not updated since contributes the potential
+            // of its last update, so the watch looks only there)
+            if self.synced() {
+                self.watch.check(st, &totals, &self.ph, prm);
+            }
             self.eng.timers.stop(Pass::Output);
             self.updates_since_ev = 0;
         }

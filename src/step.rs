@@ -460,6 +460,24 @@ impl Engine {
     }
 }
 
+/// Drift every live gas particle with its velocity in `st.parts.vel` over ds (positions wrapped
+/// into a periodic box); fixed boundary and accreted particles stay.
+fn drift(st: &mut State, ds: f64) {
+    let dom = &st.domain;
+    let p = &mut st.parts;
+    let (itype, h) = (&p.itype, &p.h);
+    p.pos
+        .par_iter_mut()
+        .zip(p.vel.par_iter())
+        .enumerate()
+        .for_each(|(i, (x, v))| {
+            if itype[i] == crate::particles::IGAS && h[i] > 0.0 {
+                *x += *v * ds;
+                dom.wrap(x);
+            }
+        });
+}
+
 /// One particle's own timestep criteria (Price et al. 2018 §2.3.2): Courant
 /// C_cour h / v_sig,max, force C_force √(h/|a|) on the SPH forces and, adiabatic, u may not fall
 /// by more than a fraction C_cour per step, C_cour u / |du/dt| (keeps u > 0 and the steep start

@@ -218,13 +218,6 @@ fn sod_errors_match_the_global_integrators() {
     }
 }
 
-/// A dump's bytes after its file id (the first record holds the wall-clock date).
-fn body(path: &Path) -> Vec<u8> {
-    let b = std::fs::read(path).unwrap();
-    let first = 4 + u32::from_le_bytes(b[0..4].try_into().unwrap()) as usize + 4;
-    b[first + 4 + 100 + 4..].to_vec()
-}
-
 #[test]
 fn kill_9_then_rerun_is_bit_identical_with_individual_steps() {
     let setup = |name: &str| {
@@ -241,29 +234,13 @@ fn kill_9_then_rerun_is_bit_identical_with_individual_steps() {
     let (a, inp_a) = setup("ind-kill-a");
     common::ok(common::sph().arg("run").arg("-q").arg(&inp_a));
     let (b, inp_b) = setup("ind-kill-b");
-    let mut child = common::sph()
-        .arg("run")
-        .arg("-q")
-        .arg(&inp_b)
-        .spawn()
-        .unwrap();
-    let t0 = std::time::Instant::now();
-    while !b.join("s_00002").exists() {
-        assert!(t0.elapsed().as_secs() < 120, "no dump s_00002");
-        std::thread::sleep(std::time::Duration::from_millis(5));
-    }
-    child.kill().unwrap(); // SIGKILL
-    child.wait().unwrap();
-    assert!(
-        !b.join("s_00006").exists(),
-        "the run finished before it was killed: the test proves nothing"
-    );
+    common::run_and_kill_at(&b, &inp_b, "s_00002", "s_00006");
     common::ok(common::sph().arg("run").arg("-q").arg(&inp_b));
     for k in 3..=6 {
         let name = format!("s_{k:05}");
         assert_eq!(
-            body(&a.join(&name)),
-            body(&b.join(&name)),
+            common::dump_body(&a.join(&name)),
+            common::dump_body(&b.join(&name)),
             "{name} differs between the uninterrupted and the killed-and-restarted run"
         );
     }

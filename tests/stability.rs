@@ -7,14 +7,6 @@ use sph::io::snapshot::{self, read_state};
 use sph::params::Params;
 use std::path::Path;
 
-/// A dump's bytes after its file id (the first record holds the wall-clock date).
-fn body(path: &Path) -> Vec<u8> {
-    let b = std::fs::read(path).unwrap();
-    // record 1: int32 marker, int32 tag check ... record 2 (fileid): 4 + 100 + 4 bytes
-    let first = 4 + u32::from_le_bytes(b[0..4].try_into().unwrap()) as usize + 4;
-    b[first + 4 + 100 + 4..].to_vec()
-}
-
 /// Append sph's own keys to a `.in`.
 fn add_keys(inp: &Path, lines: &[&str]) {
     let mut t = std::fs::read_to_string(inp).unwrap();
@@ -42,19 +34,8 @@ fn kill_9_then_rerun_is_bit_identical_to_an_uninterrupted_run() {
     ok(sph().arg("run").arg("-q").arg(&inp_a));
     let b = common::scratch("kill-b");
     let inp_b = sedov(&b, "20");
-    let mut child = sph().arg("run").arg("-q").arg(&inp_b).spawn().unwrap();
     // kill as soon as the second dump is there (the run is then mid-way, between dumps)
-    let t0 = std::time::Instant::now();
-    while !b.join("s_00002").exists() {
-        assert!(t0.elapsed().as_secs() < 120, "no dump s_00002");
-        std::thread::sleep(std::time::Duration::from_millis(5));
-    }
-    child.kill().unwrap(); // SIGKILL
-    child.wait().unwrap();
-    assert!(
-        !b.join("s_00006").exists(),
-        "the run finished before it was killed: the test proves nothing"
-    );
+    common::run_and_kill_at(&b, &inp_b, "s_00002", "s_00006");
     // nothing half-written: every dump there reads, and no temporary file is left visible
     for e in std::fs::read_dir(&b).unwrap() {
         let p = e.unwrap().path();
@@ -69,8 +50,8 @@ fn kill_9_then_rerun_is_bit_identical_to_an_uninterrupted_run() {
     for k in 3..=6 {
         let name = format!("s_{k:05}");
         assert_eq!(
-            body(&a.join(&name)),
-            body(&b.join(&name)),
+            common::dump_body(&a.join(&name)),
+            common::dump_body(&b.join(&name)),
             "{name} differs between the uninterrupted and the killed-and-restarted run"
         );
     }

@@ -28,6 +28,7 @@ use super::Engine;
 use super::guard::{self, Stage};
 use crate::error::{Error, Result};
 use crate::hydro::force::Bins;
+use crate::parallel::DisjointSlice;
 use crate::params::Params;
 use crate::particles::V3;
 use crate::physics::Physics;
@@ -311,19 +312,7 @@ impl Engine {
             self.drift_with_sinks(st, prm, ph, ds);
             self.timers.start();
         } else {
-            let dom = &st.domain;
-            let p = &mut st.parts;
-            let (itype, h) = (&p.itype, &p.h);
-            p.pos
-                .par_iter_mut()
-                .zip(p.vel.par_iter())
-                .enumerate()
-                .for_each(|(i, (x, v))| {
-                    if itype[i] == crate::particles::IGAS && h[i] > 0.0 {
-                        *x += *v * ds;
-                        dom.wrap(x);
-                    }
-                });
+            super::drift(st, ds);
         }
         let ind = self.ind.as_mut().expect("individual timesteps started");
         std::mem::swap(&mut st.parts.vel, &mut ind.vhalf);
@@ -405,10 +394,19 @@ impl Engine {
         let nbin = &self.fout.nbin;
         let (p, d) = (&st.parts, &st.derived);
         let mask = &set.mask;
-        let shortest = (0..p.len())
-            .into_par_iter()
-            .filter(|&i| mask[i])
-            .map(|i| {
+        // each active particle's criteria, its new bin (Phantom's get_newbin and the limiter),
+        // and the shortest step among them (with the lowest index on a tie, whatever the
+        // thread count); a particle no bin can hold is reported by the lowest index
+        type Shortest = (f64, usize, &'static str);
+        let none: Shortest = (f64::INFINITY, usize::MAX, "none");
+        let (shortest, unbinned) = ind
+            .ibin
+            .par_iter_mut()
+            .enumerate()
+            .map(|(i, b)| {
+                if !mask[i] {
+                    return (none, None);
+                }
                 let (dtc, dtf, dtu) = super::particle_dt(p, d, prm, i);
                 let (dt, why) = if dtc <= dtf && dtc <= dtu {
                     (dtc, "Courant")
@@ -417,16 +415,36 @@ impl Engine {
                 } else {
                     (dtu, "energy")
                 };
-                (dt, i, why)
+                let Some(want) = bin_for(dt, len) else {
+                    return ((dt, i, why), Some(i));
+                };
+                let k = *b;
+                let mut k = if want > k {
+                    want
+                } else if want < k && tick.is_multiple_of(period(k - 1)) {
+                    k - 1
+                } else {
+                    k
+                };
+                if limiter {
+                    k = k.max(nbin[i].saturating_sub(1));
+                }
+                *b = k;
+                ((dt, i, why), None)
             })
             .reduce(
-                || (f64::INFINITY, usize::MAX, "none"),
-                |a, b| {
-                    if b.0.total_cmp(&a.0).then(b.1.cmp(&a.1)).is_lt() {
-                        b
+                || (none, None),
+                |a: (Shortest, Option<usize>), b| {
+                    let s = if b.0.0.total_cmp(&a.0.0).then(b.0.1.cmp(&a.0.1)).is_lt() {
+                        b.0
                     } else {
-                        a
-                    }
+                        a.0
+                    };
+                    let u = match (a.1, b.1) {
+                        (Some(x), Some(y)) => Some(x.min(y)),
+                        (x, y) => x.or(y),
+                    };
+                    (s, u)
                 },
             );
         if shortest.1 != usize::MAX && shortest.0 < prm.dt_floor() {
@@ -438,48 +456,26 @@ impl Engine {
                 prm.dt_floor(),
             )));
         }
-        let newbins: Vec<Option<u8>> = (0..p.len())
-            .into_par_iter()
-            .map(|i| {
-                if !mask[i] {
-                    return Some(ind.ibin[i]);
-                }
-                let (dtc, dtf, dtu) = super::particle_dt(p, d, prm, i);
-                let want = bin_for(dtc.min(dtf).min(dtu), len)?;
-                let k = ind.ibin[i];
-                let mut k = if want > k {
-                    k.max(want)
-                } else if want < k && tick.is_multiple_of(period(k - 1)) {
-                    k - 1
-                } else {
-                    k
-                };
-                if limiter {
-                    k = k.max(nbin[i].saturating_sub(1));
-                }
-                Some(k)
-            })
-            .collect();
-        if let Some(i) = newbins.iter().position(|b| b.is_none()) {
+        if let Some(i) = unbinned {
             return Err(too_short(st, i));
         }
         let ind = self.ind.as_mut().expect("individual timesteps started");
-        for (b, nb) in ind.ibin.iter_mut().zip(&newbins) {
-            *b = nb.expect("checked");
-        }
-
+        let (t0, kmaxb) = (ind.t0, ind.nbinmax);
+        let energy = ph.energy;
+        let IndSteps {
+            ibin,
+            twas,
+            vhalf,
+            uhalf,
+            wake,
+            ..
+        } = &mut *ind;
+        // the closing and opening half kicks of the active particles, each with its own dt
         {
             let p = &mut st.parts;
             let d = &st.derived;
-            let IndSteps {
-                ibin,
-                twas,
-                vhalf,
-                uhalf,
-                wake,
-                ..
-            } = ind;
-            let energy = ph.energy;
+            let ou = DisjointSlice::new(&mut p.u);
+            let ouh = DisjointSlice::new(uhalf);
             p.vel
                 .par_iter_mut()
                 .zip(vhalf.par_iter_mut())
@@ -490,61 +486,63 @@ impl Engine {
                         return;
                     }
                     let hdt = 0.5 * bin_dt(len, ibin[i]);
-                    *vh += d.acc[i] * (t - *tw + hdt);
+                    let since = t - *tw + hdt;
+                    *vh += d.acc[i] * since;
                     *v = *vh - d.acc[i] * hdt;
-                    wake[i].store(0, Ordering::Relaxed);
-                    if !energy {
-                        *tw = t + hdt;
-                    }
-                });
-            if energy {
-                p.u.par_iter_mut()
-                    .zip(uhalf.par_iter_mut())
-                    .zip(twas.par_iter_mut())
-                    .enumerate()
-                    .for_each(|(i, ((u, uh), tw))| {
-                        if !mask[i] {
-                            return;
+                    if energy {
+                        // SAFETY: index i belongs to this iteration alone
+                        unsafe {
+                            let uh = ouh.get_mut(i);
+                            *uh += d.dudt[i] * since;
+                            ou.set(i, *uh - d.dudt[i] * hdt);
                         }
-                        let hdt = 0.5 * bin_dt(len, ibin[i]);
-                        *uh += d.dudt[i] * (t - *tw + hdt);
-                        *u = *uh - d.dudt[i] * hdt;
-                        *tw = t + hdt;
-                    });
-            }
+                    }
+                    *tw = t + hdt;
+                    wake[i].store(0, Ordering::Relaxed);
+                });
         }
-        // the woken: a neighbour of an active particle more than a bin longer than it
-        let mut woken = 0;
-        if limiter && !synced {
-            let (t0, kmaxb) = (ind.t0, ind.nbinmax);
-            let d = &st.derived;
-            for (i, &act) in mask.iter().enumerate() {
-                let w = ind.wake[i].swap(0, Ordering::Relaxed);
-                if act || w <= ind.ibin[i] || !st.parts.is_live_gas(i) {
-                    continue;
+        // the woken (a neighbour of an active particle more than a bin longer than it: its
+        // step cut to end at the next synchronisation of the shorter bin, the kick up to the
+        // cut with the force it had), and the bins now in use
+        let wake_on = limiter && !synced;
+        let (p, d) = (&st.parts, &st.derived);
+        let ouh = DisjointSlice::new(uhalf);
+        let (kmin, kmax, woken) = ibin
+            .par_iter_mut()
+            .zip(twas.par_iter_mut())
+            .zip(vhalf.par_iter_mut())
+            .enumerate()
+            .map(|(i, ((b, tw), vh))| {
+                let live = p.is_live_gas(i);
+                let mut woke = 0u64;
+                if wake_on {
+                    let w = wake[i].swap(0, Ordering::Relaxed);
+                    if !mask[i] && live && w > *b {
+                        let kw = w.min(kmaxb);
+                        let pw = period(kw);
+                        let start = (tick / pw) * pw;
+                        let twn = t0 + len * ((start as f64 + 0.5 * pw as f64) / TICKS as f64);
+                        let shift = twn - *tw;
+                        *vh += d.acc[i] * shift;
+                        if energy {
+                            // SAFETY: index i belongs to this iteration alone
+                            unsafe { *ouh.get_mut(i) += d.dudt[i] * shift };
+                        }
+                        *tw = twn;
+                        *b = kw;
+                        woke = 1;
+                    }
                 }
-                let kw = w.min(kmaxb);
-                let pw = period(kw);
-                let start = (tick / pw) * pw;
-                let tw = t0 + len * ((start as f64 + 0.5 * pw as f64) / TICKS as f64);
-                let shift = tw - ind.twas[i];
-                ind.vhalf[i] += d.acc[i] * shift;
-                if ph.energy {
-                    ind.uhalf[i] += d.dudt[i] * shift;
+                if live {
+                    (*b, *b, woke)
+                } else {
+                    (MAX_BIN, 0, woke)
                 }
-                ind.twas[i] = tw;
-                ind.ibin[i] = kw;
-                woken += 1;
-            }
-        }
-        let p = &st.parts;
-        let (mut kmin, mut kmax) = (MAX_BIN, 0u8);
-        for (i, &k) in ind.ibin.iter().enumerate() {
-            if p.is_live_gas(i) {
-                kmin = kmin.min(k);
-                kmax = kmax.max(k);
-            }
-        }
+            })
+            .reduce(
+                || (MAX_BIN, 0u8, 0u64),
+                |a, b| (a.0.min(b.0), a.1.max(b.1), a.2 + b.2),
+            );
         ind.nbinmax = kmax;
         ind.stats.substeps += 1;
         ind.stats.updates += nact as u64;

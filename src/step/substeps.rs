@@ -115,19 +115,7 @@ impl Engine {
             let hs = 0.5 * ds;
             self.kick_ext(st, hs);
             {
-                let dom = &st.domain;
-                let p = &mut st.parts;
-                let (itype, h) = (&p.itype, &p.h);
-                p.pos
-                    .par_iter_mut()
-                    .zip(p.vel.par_iter())
-                    .enumerate()
-                    .for_each(|(i, (x, v))| {
-                        if itype[i] == IGAS && h[i] > 0.0 {
-                            *x += *v * ds;
-                            dom.wrap(x);
-                        }
-                    });
+                super::drift(st, ds);
                 for s in st.sinks.iter_mut() {
                     s.pos += s.vel * ds;
                 }

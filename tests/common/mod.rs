@@ -118,3 +118,28 @@ pub fn ok(cmd: &mut std::process::Command) -> String {
     );
     String::from_utf8_lossy(&out.stdout).to_string()
 }
+
+/// A dump's bytes after its file id (the first record holds the wall-clock date).
+pub fn dump_body(path: &Path) -> Vec<u8> {
+    let b = std::fs::read(path).unwrap();
+    // record 1: int32 marker, int32 tag check ... record 2 (fileid): 4 + 100 + 4 bytes
+    let first = 4 + u32::from_le_bytes(b[0..4].try_into().unwrap()) as usize + 4;
+    b[first + 4 + 100 + 4..].to_vec()
+}
+
+/// Start `sph run -q inp`, kill it (SIGKILL) as soon as `dir/dump` exists, and check that it
+/// had not got as far as `dir/last` (else the kill proves nothing).
+pub fn run_and_kill_at(dir: &Path, inp: &Path, dump: &str, last: &str) {
+    let mut child = sph().arg("run").arg("-q").arg(inp).spawn().unwrap();
+    let t0 = std::time::Instant::now();
+    while !dir.join(dump).exists() {
+        assert!(t0.elapsed().as_secs() < 120, "no dump {dump}");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    assert!(
+        !dir.join(last).exists(),
+        "the run finished before it was killed: the test proves nothing"
+    );
+}
