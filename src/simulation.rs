@@ -176,11 +176,12 @@ struct Run {
     tnext: f64,
     t_start: f64,
     nsteps: u64,
-    /// Particle updates since the last `.ev` line and since the last sinks' line: Phantom
-    /// writes the `.ev` once 1.99 N updates have been made since the last (every second step
-    /// with the global timestep), the sinks' line once 0.99 N (every step), and both at dumps.
+    /// Particle updates since the last `.ev` line: Phantom writes the `.ev` once 1.99 N updates
+    /// have been made since the last (every second step with the global timestep) and at dumps.
+    /// (The sinks' line is written every step and substep: one line per sink is cheap, and the
+    /// accretion rates are measured from it; Phantom's individual build thins it to one per
+    /// 0.99 N updates.)
     updates_since_ev: u64,
-    updates_since_sink: u64,
     /// The last substep (individual timesteps), for the progress line.
     last_substep: Option<crate::step::individual::Substep>,
     /// How often each criterion set the step (reported at the end).
@@ -273,7 +274,6 @@ impl Run {
             summary,
             nsteps: 0,
             updates_since_ev: 0,
-            updates_since_sink: 0,
             last_substep: None,
             limits: Default::default(),
             watch: Default::default(),
@@ -339,9 +339,7 @@ impl Run {
     fn advance(&mut self) -> Result<(f64, &'static str)> {
         if self.eng.ind.is_some() {
             let r = self.advance_individual()?;
-            let updates = self.last_substep.map_or(0, |s| s.active) as u64;
-            self.updates_since_ev += updates;
-            self.updates_since_sink += updates;
+            self.updates_since_ev += self.last_substep.map_or(0, |s| s.active) as u64;
             self.write_sinks()?;
             self.nsteps += 1;
             return Ok(r);
@@ -369,24 +367,16 @@ impl Run {
         if let Err(e) = self.eng.step(st, prm, &self.ph, dt) {
             return Err(crash(st, &self.hp, &self.out, self.summary.dumps.last(), e));
         }
-        let n = self.st.parts.len() as u64;
-        self.updates_since_ev += n;
-        self.updates_since_sink += n;
+        self.updates_since_ev += self.st.parts.len() as u64;
         self.write_sinks()?;
         self.nsteps += 1;
         Ok((dt, why))
     }
 
-    /// The sinks' line of this step, when due (see `updates_since_sink`).
+    /// The sinks' line of this step.
     fn write_sinks(&mut self) -> Result<()> {
         let st = &self.st;
-        let n = st.parts.len() as f64;
-        let at_stop = st.time >= self.tnext - self.eps() || st.time >= self.prm.tmax - self.eps();
-        if self.ph.sinks
-            && !st.sinks.is_empty()
-            && (self.updates_since_sink as f64 >= 0.99 * n || at_stop)
-        {
-            self.updates_since_sink = 0;
+        if self.ph.sinks && !st.sinks.is_empty() {
             self.eng.timers.start();
             self.sink_out.write(
                 st.time,
