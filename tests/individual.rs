@@ -9,17 +9,6 @@ use sph::io::snapshot::read_state;
 use sph::simulation::{RunSummary, run};
 use std::path::{Path, PathBuf};
 
-/// Append sph's own keys to a `.in`.
-fn add_keys(inp: &Path, lines: &[&str]) {
-    let mut t = std::fs::read_to_string(inp).unwrap();
-    t += "\n# added by the test\n";
-    for l in lines {
-        t += l;
-        t += "\n";
-    }
-    std::fs::write(inp, t).unwrap();
-}
-
 /// What a Sedov run ends with: shock radius relative to the similarity solution − 1, the
 /// energy drift, |P| / Σ m|v|, and the run's summary.
 struct Blast {
@@ -34,7 +23,7 @@ struct Blast {
 fn blast(name: &str, nx: &str, keys: &[&str]) -> Blast {
     let dir = common::scratch(name);
     let inp = common::setup_scene(&dir, "sedov", "blast", &[("nx", nx), ("dtmax", "0.01")]);
-    add_keys(&inp, keys);
+    common::add_keys(&inp, keys);
     let s = run(&inp, &common::quiet()).unwrap();
     let st = read_state(s.dumps.last().unwrap()).unwrap();
     let st0 = read_state(&s.dumps[0]).unwrap();
@@ -116,7 +105,7 @@ fn on_threads(
 ) -> (sph::io::dump::Dump, String, PathBuf) {
     let dir = common::scratch(&format!("ind-{scene}-threads{threads}"));
     let inp = common::setup_scene(&dir, scene, "s", overrides);
-    add_keys(&inp, keys);
+    common::add_keys(&inp, keys);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -189,7 +178,7 @@ fn sod_errors_match_the_global_integrators() {
     let l1 = |name: &str, keys: &[&str]| {
         let dir = common::scratch(name);
         let inp = common::setup_scene(&dir, "sod", "sod", &[("nx", "64"), ("dtmax", "0.1")]);
-        add_keys(&inp, keys);
+        common::add_keys(&inp, keys);
         let s = run(&inp, &common::quiet()).unwrap();
         let st = read_state(s.dumps.last().unwrap()).unwrap();
         assert!((st.time - 0.2).abs() < 1e-12);
@@ -228,7 +217,7 @@ fn kill_9_then_rerun_is_bit_identical_with_individual_steps() {
             "s",
             &[("nx", "20"), ("tmax", "0.06"), ("dtmax", "0.01")],
         );
-        add_keys(&inp, &["ind_timesteps = T"]);
+        common::add_keys(&inp, &["ind_timesteps = T"]);
         (dir, inp)
     };
     let (a, inp_a) = setup("ind-kill-a");

@@ -7,17 +7,6 @@ use sph::io::snapshot::{self, read_state};
 use sph::params::Params;
 use std::path::Path;
 
-/// Append sph's own keys to a `.in`.
-fn add_keys(inp: &Path, lines: &[&str]) {
-    let mut t = std::fs::read_to_string(inp).unwrap();
-    t += "\n# added by the test\n";
-    for l in lines {
-        t += l;
-        t += "\n";
-    }
-    std::fs::write(inp, t).unwrap();
-}
-
 fn sedov(dir: &Path, nx: &str) -> std::path::PathBuf {
     common::setup_scene(
         dir,
@@ -61,7 +50,7 @@ fn kill_9_then_rerun_is_bit_identical_to_an_uninterrupted_run() {
 fn a_step_below_dtmin_stops_with_the_particle_and_criterion_and_a_crash_dump() {
     let dir = common::scratch("dtmin");
     let inp = sedov(&dir, "12");
-    add_keys(&inp, &["dtmin = 0.009"]);
+    common::add_keys(&inp, &["dtmin = 0.009"]);
     let o = sph().arg("run").arg("-q").arg(&inp).output().unwrap();
     assert_eq!(o.status.code(), Some(1), "{o:?}");
     let err = String::from_utf8_lossy(&o.stderr);
@@ -81,7 +70,7 @@ fn a_step_below_dtmin_stops_with_the_particle_and_criterion_and_a_crash_dump() {
 fn bad_tolerance_keys_are_refused_with_the_key() {
     let dir = common::scratch("badkeys");
     let inp = sedov(&dir, "8");
-    add_keys(&inp, &["dtmin = -1"]);
+    common::add_keys(&inp, &["dtmin = -1"]);
     let o = sph().arg("run").arg(&inp).output().unwrap();
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
@@ -232,7 +221,7 @@ fn the_conservation_watch_warns_once_past_its_tolerance() {
     };
     let inp = small("watch");
     // tolerances no real run meets: both warnings must fire, once each
-    add_keys(&inp, &["tol_energy = 1e-15", "tol_momentum = 1e-30"]);
+    common::add_keys(&inp, &["tol_energy = 1e-15", "tol_momentum = 1e-30"]);
     let o = sph().arg("run").arg("-q").arg(&inp).output().unwrap();
     assert!(o.status.success(), "{o:?}");
     let err = String::from_utf8_lossy(&o.stderr);

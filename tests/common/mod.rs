@@ -143,3 +143,14 @@ pub fn run_and_kill_at(dir: &Path, inp: &Path, dump: &str, last: &str) {
         "the run finished before it was killed: the test proves nothing"
     );
 }
+
+/// Append sph's own keys to a `.in`.
+pub fn add_keys(inp: &Path, lines: &[&str]) {
+    let mut t = std::fs::read_to_string(inp).unwrap();
+    t += "\n# added by the test\n";
+    for l in lines {
+        t += l;
+        t += "\n";
+    }
+    std::fs::write(inp, t).unwrap();
+}
