@@ -225,14 +225,7 @@ fn kill_9_then_rerun_is_bit_identical_with_individual_steps() {
     let (b, inp_b) = setup("ind-kill-b");
     common::run_and_kill_at(&b, &inp_b, "s_00002", "s_00006");
     common::ok(common::sph().arg("run").arg("-q").arg(&inp_b));
-    for k in 3..=6 {
-        let name = format!("s_{k:05}");
-        assert_eq!(
-            common::dump_body(&a.join(&name)),
-            common::dump_body(&b.join(&name)),
-            "{name} differs between the uninterrupted and the killed-and-restarted run"
-        );
-    }
+    common::assert_same_dumps(&a, &b, "s", 3..=6);
     // the dumps carry each particle's step (Phantom's `dt`), and steps differ
     let st = read_state(&a.join("s_00003")).unwrap();
     let dt = &st.derived.dtstep;

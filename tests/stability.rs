@@ -36,14 +36,7 @@ fn kill_9_then_rerun_is_bit_identical_to_an_uninterrupted_run() {
     let prm = Params::read(&inp_b).unwrap();
     assert!(prm.dumpfile.starts_with("s_0000"), "{}", prm.dumpfile);
     ok(sph().arg("run").arg("-q").arg(&inp_b));
-    for k in 3..=6 {
-        let name = format!("s_{k:05}");
-        assert_eq!(
-            common::dump_body(&a.join(&name)),
-            common::dump_body(&b.join(&name)),
-            "{name} differs between the uninterrupted and the killed-and-restarted run"
-        );
-    }
+    common::assert_same_dumps(&a, &b, "s", 3..=6);
 }
 
 #[test]

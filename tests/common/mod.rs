@@ -154,3 +154,16 @@ pub fn add_keys(inp: &Path, lines: &[&str]) {
     }
     std::fs::write(inp, t).unwrap();
 }
+
+/// Dumps `<prefix>_NNNNN` for each k of `ks` are byte-identical (after the file id) in the
+/// uninterrupted run's directory `a` and the killed-and-restarted run's `b`.
+pub fn assert_same_dumps(a: &Path, b: &Path, prefix: &str, ks: std::ops::RangeInclusive<u32>) {
+    for k in ks {
+        let name = format!("{prefix}_{k:05}");
+        assert_eq!(
+            dump_body(&a.join(&name)),
+            dump_body(&b.join(&name)),
+            "{name} differs between the uninterrupted and the killed-and-restarted run"
+        );
+    }
+}
