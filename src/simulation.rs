@@ -69,13 +69,9 @@ pub fn start(dump_path: &Path, prm: &Params, eng: &mut Engine) -> Result<(State,
     eng.rebuild(&mut st);
     eng.initial_derivs(&mut st, prm, &ph)?;
     if prm.ind_timesteps {
-        let stops = Stops {
-            dtmax: prm.dtmax,
-            tnext: st.time,
-            every: dump_every(prm),
-            tmax: prm.tmax,
-        };
-        eng.start_individual(&mut st, prm, stops, prm.ind_limiter)?;
+        // (a run starts at a dump time: the next dump is one interval on)
+        let blocks = stops(prm, st.time);
+        eng.start_individual(&mut st, prm, blocks, prm.ind_limiter)?;
     }
     if st.fresh_start {
         let t = energies::totals(&st);
@@ -297,14 +293,11 @@ impl Run {
 
     /// One substep of the individual-timestep integrator in place of a step.
     fn advance_individual(&mut self) -> Result<(f64, &'static str)> {
-        let stops = Stops {
-            dtmax: self.prm.dtmax,
-            tnext: self.tnext,
-            every: self.every(),
-            tmax: self.prm.tmax,
-        };
         let (st, prm) = (&mut self.st, &self.prm);
-        let sub = match self.eng.step_individual(st, prm, &self.ph, stops) {
+        let sub = match self
+            .eng
+            .step_individual(st, prm, &self.ph, stops(prm, self.tnext))
+        {
             Ok(s) => s,
             Err(e) => return Err(crash(st, &self.hp, &self.out, self.summary.dumps.last(), e)),
         };
@@ -427,13 +420,14 @@ impl Run {
     /// ones), the run going on from each full one as a restart would; and the wall-time limits.
     /// Returns true if the run must stop now (twallmax, nmaxdumps).
     fn dumps(&mut self, at_dump: bool, finished: bool) -> Result<bool> {
+        // (with individual timesteps the wall-time limits act only where every particle is
+        // synchronised)
+        let synced = self.synced();
         let prm = &mut self.prm;
         let c = &mut self.clock;
         let used = c.wall0.elapsed().as_secs_f64();
         // past twallmax between dumps, or longer than dtwallmax since the last dump, the state
         // goes to a full (restart) dump now
-        // (with individual timesteps only where every particle is synchronised)
-        let synced = self.eng.ind.as_ref().is_none_or(|i| i.synced());
         let wall_over = synced && prm.twallmax > 0.0 && used > prm.twallmax;
         let interval_over =
             synced && prm.dtwallmax > 0.0 && c.last_dump.elapsed().as_secs_f64() > prm.dtwallmax;
@@ -646,6 +640,16 @@ impl Run {
 /// The dump interval: dtmax, × nout when set.
 fn dump_every(prm: &Params) -> f64 {
     prm.dtmax * if prm.nout > 0 { prm.nout as f64 } else { 1.0 }
+}
+
+/// Where the individual-timestep integrator's blocks end, the next dump being at `tnext`.
+fn stops(prm: &Params, tnext: f64) -> Stops {
+    Stops {
+        dtmax: prm.dtmax,
+        tnext,
+        every: dump_every(prm),
+        tmax: prm.tmax,
+    }
 }
 
 /// The share of the run from its start to tmax done.

@@ -62,27 +62,30 @@ pub struct Derived {
     pub dtstep: Vec<f64>,
 }
 
+/// `v[k] ← v[order[k]]` for an array that follows the particles through a reordering (left
+/// alone unless it has one entry per particle: arrays a run does not use stay empty).
+pub fn permute_per_particle<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
+    if v.len() == order.len() {
+        *v = order.iter().map(|&k| v[k as usize]).collect();
+    }
+}
+
 impl Derived {
     pub fn permute(&mut self, order: &[u32]) {
-        fn perm<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
-            if v.len() == order.len() {
-                *v = order.iter().map(|&k| v[k as usize]).collect();
-            }
-        }
-        perm(&mut self.rho, order);
-        perm(&mut self.omega, order);
-        perm(&mut self.divv, order);
-        perm(&mut self.alphaloc, order);
-        perm(&mut self.curlv, order);
-        perm(&mut self.pressure, order);
-        perm(&mut self.cs, order);
-        perm(&mut self.acc, order);
-        perm(&mut self.ext_acc, order);
-        perm(&mut self.dudt, order);
-        perm(&mut self.vsigmax, order);
-        perm(&mut self.poten, order);
-        perm(&mut self.phi, order);
-        perm(&mut self.dtstep, order);
+        permute_per_particle(&mut self.rho, order);
+        permute_per_particle(&mut self.omega, order);
+        permute_per_particle(&mut self.divv, order);
+        permute_per_particle(&mut self.alphaloc, order);
+        permute_per_particle(&mut self.curlv, order);
+        permute_per_particle(&mut self.pressure, order);
+        permute_per_particle(&mut self.cs, order);
+        permute_per_particle(&mut self.acc, order);
+        permute_per_particle(&mut self.ext_acc, order);
+        permute_per_particle(&mut self.dudt, order);
+        permute_per_particle(&mut self.vsigmax, order);
+        permute_per_particle(&mut self.poten, order);
+        permute_per_particle(&mut self.phi, order);
+        permute_per_particle(&mut self.dtstep, order);
     }
 }
 

@@ -156,11 +156,11 @@ impl Engine {
             // what particles not updated on a substep keep, held here, follows them
             ind.permute(&order);
             let d = &mut self.dens;
-            individual::permute(&mut d.zeta, &order);
-            individual::permute(&mut d.gradv, &order);
-            individual::permute(&mut d.switch_src, &order);
-            individual::permute(&mut d.nneigh, &order);
-            individual::permute(&mut self.fout.dpot, &order);
+            crate::state::permute_per_particle(&mut d.zeta, &order);
+            crate::state::permute_per_particle(&mut d.gradv, &order);
+            crate::state::permute_per_particle(&mut d.switch_src, &order);
+            crate::state::permute_per_particle(&mut d.nneigh, &order);
+            crate::state::permute_per_particle(&mut self.fout.dpot, &order);
         }
         self.tree = tree;
         self.timers.stop(Pass::Tree);
@@ -212,8 +212,9 @@ impl Engine {
                 }
             }
         }
-        let active = self.active.as_ref();
-        // equation of state
+        // equation of state: every particle, also those not updated now (from their predicted ρ
+        // and u, as Phantom's cons2prim), so that the pressure an active particle feels from a
+        // neighbour is its present one
         let eos = &st.eos;
         let u = &st.parts.u;
         let rho = &d.rho;
@@ -224,10 +225,6 @@ impl Engine {
             .zip(d.cs.par_iter_mut())
             .enumerate()
             .for_each(|(i, (pr, cs))| {
-                // every particle, also those not updated now (from their predicted ρ and
-                // u, as Phantom's cons2prim): the pressure an active particle feels from a
-                // neighbour is its present one
-                let _ = active;
                 (*pr, *cs) = eos.pressure_cs(rho[i], if ph.energy { u[i] } else { 0.0 });
             });
         if ph.switch {

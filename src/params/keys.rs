@@ -220,14 +220,14 @@ in_keys! {
         /// Self-gravity on or off regardless of the dump (absent = as the dump says: on for
         /// Phantom dumps whose file id has `+grav`).
         selfgravity: MaybeLogical = None, "selfgravity", Sph, "-", "self-gravity on/off, overriding the dump (sph only)", if |p, _| p.selfgravity.is_some();
-        /// Timestep floor (0 = [`super::DTMIN_FRACTION`] × dtmax): a step below it stops the
-        /// run with the particle and criterion that set it.
         /// Individual timesteps (power-of-two bins of dtmax, Phantom's default build) instead
         /// of the global timestep.
         ind_timesteps: Logical = false, "ind_timesteps", Sph, "-", "individual timesteps in power-of-two bins of dtmax (sph only)", if |p, _| p.ind_timesteps;
         /// With individual timesteps, the Saitoh–Makino limiter and waking (off only to show
         /// what they are for).
         ind_limiter: Logical = true, "ind_limiter", Sph, "-", "timestep limiter with individual timesteps (sph only)", if |p, _| p.ind_timesteps && !p.ind_limiter;
+        /// Timestep floor (0 = [`super::DTMIN_FRACTION`] × dtmax): a step below it stops the
+        /// run with the particle and criterion that set it.
         dtmin: Real = 0.0, "dtmin", Sph, "code time", "timestep floor: stop below it (sph only)", if |p, _| p.dtmin > 0.0;
         /// Conservation watch: warn when the total energy of an adiabatic run drifts by more
         /// than this fraction of its initial value.

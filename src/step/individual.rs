@@ -32,7 +32,7 @@ use crate::parallel::DisjointSlice;
 use crate::params::Params;
 use crate::particles::V3;
 use crate::physics::Physics;
-use crate::state::State;
+use crate::state::{State, permute_per_particle};
 use crate::timing::Pass;
 use crate::tree::ActiveSet;
 use rayon::prelude::*;
@@ -62,14 +62,6 @@ fn bin_for(dt: f64, len: f64) -> Option<u8> {
         return Some(0);
     }
     (1..=MAX_BIN).find(|&k| bin_dt(len, k) < dt)
-}
-
-/// `v[k] ← v[order[k]]` for an array that follows the particles (left alone unless it has one
-/// entry per particle).
-pub fn permute<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
-    if v.len() == order.len() {
-        *v = order.iter().map(|&k| v[k as usize]).collect();
-    }
 }
 
 /// Where the blocks of a run end: every dtmax, and at dumps and tmax if sooner.
@@ -166,10 +158,10 @@ impl IndSteps {
     }
 
     pub fn permute(&mut self, order: &[u32]) {
-        permute(&mut self.ibin, order);
-        permute(&mut self.twas, order);
-        permute(&mut self.vhalf, order);
-        permute(&mut self.uhalf, order);
+        permute_per_particle(&mut self.ibin, order);
+        permute_per_particle(&mut self.twas, order);
+        permute_per_particle(&mut self.vhalf, order);
+        permute_per_particle(&mut self.uhalf, order);
         if self.wake.len() == order.len() {
             self.wake = order
                 .iter()
@@ -341,22 +333,17 @@ impl Engine {
         // who is active: the particles whose step ends now
         let tick = ind.tick;
         let mut set = std::mem::take(&mut ind.spare);
+        let mut alive = 0;
         {
             let p = &st.parts;
-            let ibin = &ind.ibin;
             set.mask.clear();
-            set.mask.extend(
-                (0..p.len()).map(|i| p.is_live_gas(i) && tick.is_multiple_of(period(ibin[i]))),
-            );
+            for (i, &k) in ind.ibin.iter().enumerate() {
+                let live = p.is_live_gas(i);
+                alive += live as usize;
+                set.mask.push(live && tick.is_multiple_of(period(k)));
+            }
         }
         set.mark_nodes(&self.tree);
-        let alive = st
-            .parts
-            .h
-            .iter()
-            .zip(&st.parts.itype)
-            .filter(|(h, t)| **h > 0.0 && **t == crate::particles::IGAS)
-            .count();
         let nact = set.count;
         self.timers.stop(Pass::Integrate);
         guard::check(st, Stage::Integrate)?;
