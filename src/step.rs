@@ -304,10 +304,6 @@ impl Engine {
                     }
                 }
             }
-            // poten = ½ m Φ, so that Σ poten is the gravitational energy (as Phantom's dumps)
-            d.poten.clear();
-            d.poten
-                .extend((0..p.len()).map(|i| 0.5 * p.mass(i) * d.phi[i]));
             self.timers.stop(Pass::Gravity);
         }
         if ph.sinks {
@@ -315,14 +311,14 @@ impl Engine {
             self.sink_forces(st, prm, g);
             self.timers.stop(Pass::Sinks);
         }
+        self.set_poten(st);
         guard::check(st, Stage::Force)
     }
 
     /// Sink–gas and sink–sink gravity: the gas's acceleration by the sinks to
-    /// `derived.ext_acc`, added to the potential and `poten`; the sinks' own accelerations go to
-    /// `derived.sink_acc`.
+    /// `derived.ext_acc`, their potential per unit mass to `sphi`; the sinks' own accelerations
+    /// go to `derived.sink_acc`.
     fn sink_forces(&mut self, st: &mut State, prm: &Params, g: f64) {
-        let n = st.parts.len();
         let d = &mut st.derived;
         sink_field(
             &st.parts,
@@ -333,25 +329,33 @@ impl Engine {
             &mut self.sphi,
             &mut self.sinkfield,
         );
-        // the total potential Φ (self-gravity, already in phi, plus the sinks')
-        if !st.gravity {
-            d.phi.clear();
-            d.phi.resize(n, 0.0);
-        }
-        if d.poten.len() != n {
-            d.poten.clear();
-            d.poten.resize(n, 0.0);
-        }
-        if self.sphi.len() == n {
-            let p = &st.parts;
-            for i in 0..n {
-                d.phi[i] += self.sphi[i];
-                d.poten[i] += p.mass(i) * self.sphi[i];
-            }
-        }
         d.sink_acc.clone_from(&self.sinkfield.acc);
         d.sink_fss.clone_from(&self.sinkfield.fss);
         d.epot_ss = self.sinkfield.epot_ss;
+    }
+
+    /// `poten` = ½ m Φ_self + m Φ_sinks, so that Σ poten is the gravitational energy (as
+    /// Phantom's dumps), made anew from the two parts each time. (`derived.phi` holds the
+    /// self-gravity alone: with individual timesteps a particle not active keeps the Φ_self of
+    /// its last update, while the sinks' part is at the current positions for all.)
+    fn set_poten(&self, st: &mut State) {
+        let (p, d) = (&st.parts, &mut st.derived);
+        let n = p.len();
+        let (self_grav, sinks) = (d.phi.len() == n, self.sphi.len() == n);
+        if !self_grav && !sinks {
+            return;
+        }
+        d.poten.clear();
+        d.poten.extend((0..n).map(|i| {
+            let mut e = 0.0;
+            if self_grav {
+                e = 0.5 * p.mass(i) * d.phi[i];
+            }
+            if sinks {
+                e += p.mass(i) * self.sphi[i];
+            }
+            e
+        }));
     }
 
     /// The next timestep (Price et al. 2018 §2.3.2; Phantom's evolve): the minimum over moving
@@ -434,6 +438,7 @@ impl Engine {
             rho: &d.rho,
             divv: &d.divv,
             phi: &d.phi,
+            phi_sinks: &self.sphi,
             pressure: &d.pressure,
             u: ph.energy.then_some(&u[..]),
             eos: &st.eos,

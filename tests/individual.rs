@@ -166,6 +166,32 @@ fn collapse_with_a_sink_is_thread_independent_and_conserves_mass() {
     let accreted = last.parts.h.iter().filter(|&&h| h < 0.0).count() as f64;
     let ms = last.sinks[0].mass;
     assert!((ms - accreted * last.parts.massoftype[0]).abs() <= 1e-12 * ms);
+    // the .ev's gravitational energy between synchronised times: each particle not active
+    // contributes the self-gravity of its last update and the sinks' potential at its current
+    // position (it once added the sinks' part again at every substep: epot 3x too deep)
+    let ev = sph::io::ev::read(&dir2.join("s01.ev")).unwrap();
+    let (t, epot) = (ev.column("time").unwrap(), ev.column("epot").unwrap());
+    let tform = rows[0].1[0];
+    // (dumps every dtmax, the block length)
+    let dtmax = read_state(&dir2.join("s_00001")).unwrap().time;
+    let mid = (1..t.len())
+        .filter(|&k| t[k] > tform && ((t[k] / dtmax) - (t[k] / dtmax).round()).abs() > 1e-6)
+        .count();
+    assert!(
+        mid >= 3,
+        "only {mid} .ev lines between synchronised times after the sink formed"
+    );
+    for k in 1..t.len() {
+        let jump = (epot[k] - epot[k - 1]).abs() / epot[k - 1].abs();
+        assert!(
+            jump < 0.02,
+            "epot {:.6e} -> {:.6e} between t = {:.4e} and {:.4e}",
+            epot[k - 1],
+            epot[k],
+            t[k - 1],
+            t[k]
+        );
+    }
     eprintln!(
         "r2sphere 2500, individual steps: sink {:.4e} Msun, {} accreted",
         ms * last.units.umass / sph::units::SOLARM,

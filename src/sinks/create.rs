@@ -24,8 +24,10 @@ use rayon::prelude::*;
 pub struct CreateIn<'a> {
     pub rho: &'a [f64],
     pub divv: &'a [f64],
-    /// Gravitational potential per unit mass (self-gravity plus sinks).
+    /// Self-gravity potential per unit mass (empty without self-gravity).
     pub phi: &'a [f64],
+    /// The sinks' potential per unit mass (empty without sinks).
+    pub phi_sinks: &'a [f64],
     pub pressure: &'a [f64],
     /// Specific internal energy when the run evolves it (adiabatic).
     pub u: Option<&'a [f64]>,
@@ -34,6 +36,12 @@ pub struct CreateIn<'a> {
 }
 
 impl CreateIn<'_> {
+    /// Total gravitational potential per unit mass of particle j: self-gravity plus sinks.
+    #[inline]
+    fn phi(&self, j: usize) -> f64 {
+        self.phi.get(j).copied().unwrap_or(0.0) + self.phi_sinks.get(j).copied().unwrap_or(0.0)
+    }
+
     /// Thermal energy per unit mass of particle j, as Phantom's creation test takes it: u
     /// when evolved; (P/ρ)/(γ − 1) with the barotropic γ of ρ_j (infinite where γ = 1, which
     /// fails the test, as in Phantom); 1.5 P/ρ isothermal.
@@ -185,14 +193,14 @@ pub fn test_candidate(
     let (mut stack, mut cand) = (Vec::new(), Vec::new());
     candidates(tree, dom, &c, &[0.0; 3], hcheck, 0.0, &mut stack, &mut cand);
     let mut clump = Vec::new();
-    let mut phi_min = d.phi[i];
+    let mut phi_min = d.phi(i);
     for &j in &cand {
         let ju = j as usize;
         // accreted particles and fixed boundaries take no part (Phantom: not accretable)
         if !p.is_live_gas(ju) || (p.pos[ju] - p.pos[i]).norm_squared() >= hcheck * hcheck {
             continue;
         }
-        phi_min = phi_min.min(d.phi[ju]);
+        phi_min = phi_min.min(d.phi(ju));
         clump.push(j);
     }
     let e = clump_energies(p, i, &clump, d, g);
@@ -207,7 +215,7 @@ pub fn test_candidate(
     if alpha + beta > 1.0 {
         fail = Some(Fail::ThermalPlusRotation);
     }
-    if d.phi[i] > phi_min {
+    if d.phi(i) > phi_min {
         fail = Some(Fail::NotPotentialMinimum);
     }
     if e.ekin + e.etherm + e.egrav > 0.0 {

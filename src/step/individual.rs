@@ -277,6 +277,7 @@ impl Engine {
             let made = self.try_create(st, prm, ph);
             if made {
                 self.sink_forces(st, prm, st.units.g_code());
+                self.set_poten(st);
             }
             self.timers.stop(Pass::Sinks);
         }
