@@ -12,6 +12,7 @@ use crate::gravity::fmm::gravity_add;
 use crate::hydro::density::{DensityIn, DensityOut, SwitchIn, density};
 use crate::hydro::force::{ForceIn, ForceOpts, ForceOut, force};
 use crate::hydro::switch::{alpha_loc, relax_alpha};
+use crate::parallel::DisjointSlice;
 use crate::params::Params;
 use crate::particles::V3;
 use crate::physics::Physics;
@@ -121,8 +122,17 @@ impl Engine {
 
     /// Before the derivatives of a step dt (Phantom's predict_sph): α of every live particle
     /// toward the α_loc of the last density pass, and h predicted from ∇·v
-    /// (dh/dt = −(h/3ρ) dρ/dt = (h/3) ∇·v), the starting guess of the h–ρ iteration.
-    fn predict(&mut self, st: &mut State, prm: &Params, ph: &Physics, dt: f64) {
+    /// (dh/dt = −(h/3ρ) dρ/dt = (h/3) ∇·v), the starting guess of the h–ρ iteration. With
+    /// individual timesteps (`active`), the particles not on this substep also get ρ from their
+    /// predicted h, ρ = m (h_fact/h)³, as they have no density solve.
+    fn predict(
+        &mut self,
+        st: &mut State,
+        prm: &Params,
+        ph: &Physics,
+        dt: f64,
+        active: Option<&[bool]>,
+    ) {
         self.timers.start();
         if ph.switch {
             relax_alpha(
@@ -134,14 +144,27 @@ impl Engine {
             );
         }
         let p = &mut st.parts;
-        let divv = &st.derived.divv;
+        let d = &mut st.derived;
+        let divv = &d.divv;
         if divv.len() == p.len() {
-            let itype = &p.itype;
-            p.h.par_iter_mut().enumerate().for_each(|(i, h)| {
-                if *h > 0.0 && itype[i] == crate::particles::IGAS {
-                    *h *= 1.0 + dt * divv[i] / 3.0;
-                }
-            });
+            let (itype, mass) = (&p.itype, p.massoftype);
+            let hfact = st.hfact;
+            let orho = active.map(|_| DisjointSlice::new(&mut d.rho));
+            p.h.par_iter_mut()
+                .enumerate()
+                .with_min_len(1024)
+                .for_each(|(i, h)| {
+                    if *h > 0.0 && itype[i] == crate::particles::IGAS {
+                        *h *= 1.0 + dt * divv[i] / 3.0;
+                        if let (Some(a), Some(orho)) = (active, &orho)
+                            && !a[i]
+                        {
+                            let m = mass[itype[i] as usize - 1];
+                            // SAFETY: index i belongs to this iteration alone
+                            unsafe { orho.set(i, m * (hfact / *h).powi(3)) };
+                        }
+                    }
+                });
         }
         self.timers.stop(Pass::Integrate);
     }
@@ -240,7 +263,7 @@ impl Engine {
             d.alphaloc.clear();
         }
         self.timers.stop(Pass::Density);
-        guard::check(st, Stage::Density)?;
+        guard::check_set(st, Stage::Density, self.active.as_ref())?;
         guard::check_periodic_support(st, prm.kernel.radkern())?;
         self.forces(st, prm, ph)
     }
@@ -312,7 +335,7 @@ impl Engine {
             self.timers.stop(Pass::Sinks);
         }
         self.set_poten(st);
-        guard::check(st, Stage::Force)
+        guard::check_set(st, Stage::Force, self.active.as_ref())
     }
 
     /// Sink–gas and sink–sink gravity: the gas's acceleration by the sinks to

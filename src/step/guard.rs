@@ -6,6 +6,7 @@
 use crate::error::{Error, Result};
 use crate::particles::V3;
 use crate::state::State;
+use crate::tree::active::ActiveSet;
 use rayon::prelude::*;
 
 /// Where in the step a check runs.
@@ -100,19 +101,44 @@ fn fine(st: &State, stage: Stage, i: usize) -> bool {
 /// Check every particle after `stage`; the error names the first bad particle (by its original
 /// index), the quantity, its value and the pass.
 pub fn check(st: &State, stage: Stage) -> Result<()> {
+    check_set(st, stage, None)
+}
+
+/// [`check`] of the particles of an active set alone (individual timesteps): only they were
+/// updated, and what the others hold now (drifted, predicted) follows by finite steps from
+/// values checked when they were last updated.
+pub fn check_set(st: &State, stage: Stage, active: Option<&ActiveSet>) -> Result<()> {
     let n = st.parts.len();
-    // (a plain scan first: a substep of individual timesteps that updates a few particles
-    // must not pay for building messages over all of them)
-    let all_fine = (0..n)
-        .into_par_iter()
-        .with_min_len(4096)
-        .all(|i| fine(st, stage, i));
-    let bad = if all_fine {
-        None
-    } else {
-        (0..n)
-            .into_par_iter()
-            .find_first(|&i| bad_value(st, stage, i).is_some())
+    // (a plain scan first, without building messages)
+    let bad = match active {
+        None => {
+            let all_fine = (0..n)
+                .into_par_iter()
+                .with_min_len(4096)
+                .all(|i| fine(st, stage, i));
+            if all_fine {
+                None
+            } else {
+                (0..n)
+                    .into_par_iter()
+                    .find_first(|&i| bad_value(st, stage, i).is_some())
+            }
+        }
+        Some(a) => {
+            let all_fine = a
+                .list
+                .par_iter()
+                .with_min_len(1024)
+                .all(|&i| fine(st, stage, i as usize));
+            if all_fine {
+                None
+            } else {
+                a.list
+                    .par_iter()
+                    .find_first(|&&i| bad_value(st, stage, i as usize).is_some())
+                    .map(|&i| i as usize)
+            }
+        }
     };
     let Some(i) = bad else {
         for (k, s) in st.sinks.iter().enumerate() {

@@ -311,59 +311,44 @@ impl Engine {
         std::mem::swap(&mut st.parts.vel, &mut ind.vhalf);
         ind.tick = next;
         st.time = ind.time_at(ind.tick);
-        // the velocities (and u) the forces see, predicted to now
+        // one pass over every particle: the velocities (and u) the forces see, predicted to
+        // now, and who is active (live gas whose step ends now)
         let t = st.time;
-        {
-            let p = &mut st.parts;
-            let d = &st.derived;
-            let (twas, vhalf, itype, h) = (&ind.twas, &ind.vhalf, &p.itype, &p.h);
-            p.vel.par_iter_mut().enumerate().for_each(|(i, v)| {
-                if itype[i] == crate::particles::IGAS && h[i] > 0.0 {
-                    *v = vhalf[i] + d.acc[i] * (t - twas[i]);
-                }
-            });
-            if ph.energy {
-                let uhalf = &ind.uhalf;
-                p.u.par_iter_mut().enumerate().for_each(|(i, u)| {
-                    if itype[i] == crate::particles::IGAS && h[i] > 0.0 {
-                        *u = uhalf[i] + d.dudt[i] * (t - twas[i]);
-                    }
-                });
-            }
-        }
-        // who is active: the particles whose step ends now
         let tick = ind.tick;
         let mut set = std::mem::take(&mut ind.spare);
-        let mut alive = 0;
-        {
-            let p = &st.parts;
-            set.mask.clear();
-            for (i, &k) in ind.ibin.iter().enumerate() {
-                let live = p.is_live_gas(i);
-                alive += live as usize;
-                set.mask.push(live && tick.is_multiple_of(period(k)));
-            }
-        }
+        let n = st.parts.len();
+        set.mask.resize(n, false);
+        let alive: usize = {
+            let p = &mut st.parts;
+            let d = &st.derived;
+            let (twas, vhalf, uhalf, ibin) = (&ind.twas, &ind.vhalf, &ind.uhalf, &ind.ibin);
+            let (itype, h) = (&p.itype, &p.h);
+            let ou = ph.energy.then(|| DisjointSlice::new(&mut p.u));
+            p.vel
+                .par_iter_mut()
+                .zip(set.mask.par_iter_mut())
+                .enumerate()
+                .with_min_len(1024)
+                .map(|(i, (v, m))| {
+                    let live = itype[i] == crate::particles::IGAS && h[i] > 0.0;
+                    if live {
+                        *v = vhalf[i] + d.acc[i] * (t - twas[i]);
+                        if let Some(ou) = &ou {
+                            // SAFETY: index i belongs to this iteration alone
+                            unsafe { ou.set(i, uhalf[i] + d.dudt[i] * (t - twas[i])) };
+                        }
+                    }
+                    *m = live && tick.is_multiple_of(period(ibin[i]));
+                    live as usize
+                })
+                .sum()
+        };
         set.mark_nodes(&self.tree);
         let nact = set.count;
         self.timers.stop(Pass::Integrate);
-        guard::check(st, Stage::Integrate)?;
+        guard::check_set(st, Stage::Integrate, Some(&set))?;
         // h predicted (and ρ from it for those not updated), α relaxed, for every particle
-        self.predict(st, prm, ph, ds);
-        {
-            let p = &st.parts;
-            let hfact = st.hfact;
-            let mask = &set.mask;
-            st.derived
-                .rho
-                .par_iter_mut()
-                .enumerate()
-                .for_each(|(i, r)| {
-                    if !mask[i] && p.is_live_gas(i) {
-                        *r = p.mass(i) * (hfact / p.h[i]).powi(3);
-                    }
-                });
-        }
+        self.predict(st, prm, ph, ds, Some(&set.mask));
         self.active = Some(set);
         let res = self.derivs(st, prm, ph);
         let set = self.active.take().expect("set above");
@@ -387,14 +372,15 @@ impl Engine {
         // thread count); a particle no bin can hold is reported by the lowest index
         type Shortest = (f64, usize, &'static str);
         let none: Shortest = (f64::INFINITY, usize::MAX, "none");
-        let (shortest, unbinned) = ind
-            .ibin
-            .par_iter_mut()
-            .enumerate()
-            .map(|(i, b)| {
-                if !mask[i] {
-                    return (none, None);
-                }
+        let obin = DisjointSlice::new(&mut ind.ibin);
+        let (shortest, unbinned) = set
+            .list
+            .par_iter()
+            .with_min_len(64)
+            .map(|&i| {
+                let i = i as usize;
+                // SAFETY: the list holds each index once
+                let b = unsafe { obin.get_mut(i) };
                 let (dtc, dtf, dtu) = super::particle_dt(p, d, prm, i);
                 let (dt, why) = if dtc <= dtf && dtc <= dtu {
                     (dtc, "Courant")
@@ -462,32 +448,29 @@ impl Engine {
         {
             let p = &mut st.parts;
             let d = &st.derived;
-            let ou = DisjointSlice::new(&mut p.u);
-            let ouh = DisjointSlice::new(uhalf);
-            p.vel
-                .par_iter_mut()
-                .zip(vhalf.par_iter_mut())
-                .zip(twas.par_iter_mut())
-                .enumerate()
-                .for_each(|(i, ((v, vh), tw))| {
-                    if !mask[i] {
-                        return;
-                    }
-                    let hdt = 0.5 * bin_dt(len, ibin[i]);
+            let (ov, ou) = (DisjointSlice::new(&mut p.vel), DisjointSlice::new(&mut p.u));
+            let (ovh, ouh) = (DisjointSlice::new(vhalf), DisjointSlice::new(uhalf));
+            let otw = DisjointSlice::new(twas);
+            let ibin = &*ibin;
+            set.list.par_iter().with_min_len(256).for_each(|&i| {
+                let i = i as usize;
+                let hdt = 0.5 * bin_dt(len, ibin[i]);
+                // SAFETY: the list holds each index once
+                unsafe {
+                    let tw = otw.get_mut(i);
                     let since = t - *tw + hdt;
+                    let vh = ovh.get_mut(i);
                     *vh += d.acc[i] * since;
-                    *v = *vh - d.acc[i] * hdt;
+                    ov.set(i, *vh - d.acc[i] * hdt);
                     if energy {
-                        // SAFETY: index i belongs to this iteration alone
-                        unsafe {
-                            let uh = ouh.get_mut(i);
-                            *uh += d.dudt[i] * since;
-                            ou.set(i, *uh - d.dudt[i] * hdt);
-                        }
+                        let uh = ouh.get_mut(i);
+                        *uh += d.dudt[i] * since;
+                        ou.set(i, *uh - d.dudt[i] * hdt);
                     }
                     *tw = t + hdt;
-                    wake[i].store(0, Ordering::Relaxed);
-                });
+                }
+                wake[i].store(0, Ordering::Relaxed);
+            });
         }
         // the woken (a neighbour of an active particle more than a bin longer than it: its
         // step cut to end at the next synchronisation of the shorter bin, the kick up to the
@@ -504,7 +487,12 @@ impl Engine {
                 let live = p.is_live_gas(i);
                 let mut woke = 0u64;
                 if wake_on {
-                    let w = wake[i].swap(0, Ordering::Relaxed);
+                    // (a plain load: most flags are 0, and a swap on each would cost an
+                    // atomic read-modify-write per particle)
+                    let w = wake[i].load(Ordering::Relaxed);
+                    if w != 0 {
+                        wake[i].store(0, Ordering::Relaxed);
+                    }
                     if !mask[i] && live && w > *b {
                         let kw = w.min(kmaxb);
                         let pw = period(kw);
@@ -538,7 +526,7 @@ impl Engine {
         ind.stats.woken += woken;
         ind.spare = set;
         self.timers.stop(Pass::Integrate);
-        guard::check(st, Stage::Integrate)?;
+        guard::check_set(st, Stage::Integrate, Some(&ind.spare))?;
         Ok(Substep {
             ds,
             active: nact,

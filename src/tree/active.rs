@@ -13,6 +13,8 @@ pub struct ActiveSet {
     pub node: Vec<bool>,
     /// Active particles.
     pub count: usize,
+    /// Their indices, ascending (for the loops that touch the active particles alone).
+    pub list: Vec<u32>,
 }
 
 impl ActiveSet {
@@ -32,7 +34,15 @@ impl ActiveSet {
                 self.node[k] = self.node[k + 1] || self.node[nodes[k].right as usize];
             }
         }
-        self.count = self.mask.iter().filter(|&&a| a).count();
+        self.list.clear();
+        self.list.extend(
+            self.mask
+                .iter()
+                .enumerate()
+                .filter(|&(_, &a)| a)
+                .map(|(i, _)| i as u32),
+        );
+        self.count = self.list.len();
     }
 
     #[inline]
