@@ -175,6 +175,27 @@ pub enum Plot {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// The sinks' mass function against the Salpeter, Kroupa and Chabrier IMFs.
+    ///
+    /// Sink masses from dumps (their sinks) or sink files (each sink's last mass; ours or
+    /// Phantom's, or a prefix of per-sink .ev files); several files are pooled. dN/dlog10 M in
+    /// about sqrt(N) equal log bins with Poisson errors, the IMFs normalised to the number of
+    /// objects over the binned range, the median and the peak (mode of a kernel density
+    /// estimate, bootstrap error) marked, and the high-mass slope Gamma of dN/dlog M by maximum
+    /// likelihood. Writes <out>.csv and <out>.png.
+    Imf {
+        /// Dumps or sink files (ours or Phantom's).
+        paths: Vec<PathBuf>,
+        /// A dump of the run, for the mass unit of sink files (default: Msun).
+        #[arg(long)]
+        dump: Option<PathBuf>,
+        /// Lower end of the slope fit [Msun] (default: 3x the peak).
+        #[arg(long)]
+        tail_from: Option<f64>,
+        /// Output prefix (default: <first file without extension>_imf).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Columns of .ev files against time (several files of one run are joined in order).
     Ev {
         /// .ev files of one run, in order (ours or Phantom's).
@@ -432,6 +453,20 @@ fn plot(p: Plot) -> Result<()> {
                 mu,
             };
             print_lines(sinkplot::run(&path, &o, &out)?);
+        }
+        Plot::Imf {
+            paths,
+            dump,
+            tail_from,
+            out,
+        } => {
+            let out = match (out, paths.first()) {
+                (Some(o), _) => o,
+                (None, Some(p)) => out_name(p, "_imf"),
+                (None, None) => PathBuf::from("imf"),
+            };
+            let o = crate::analysis::imfplot::ImfOpts { dump, tail_from };
+            print_lines(crate::analysis::imfplot::run(&paths, &o, &out)?);
         }
         Plot::Render {
             dumps,

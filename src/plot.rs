@@ -17,6 +17,14 @@ pub struct Series {
     pub line: bool,
 }
 
+/// A vertical error bar from `lo` to `hi` at `x`.
+pub struct Bar {
+    pub x: f64,
+    pub lo: f64,
+    pub hi: f64,
+    pub color: (u8, u8, u8),
+}
+
 /// Series colours, in order (one per dump, sink or column).
 pub const PALETTE: [(u8, u8, u8); 6] = [
     (200, 30, 30),
@@ -64,6 +72,19 @@ pub fn loglog(
     ylabel: &str,
     series: &[Series],
 ) -> Result<()> {
+    loglog_bars(path, title, xlabel, ylabel, series, &[])
+}
+
+/// [`loglog`] with vertical error bars (a bar's lower end at or below 0 is drawn to the
+/// bottom of the plot).
+pub fn loglog_bars(
+    path: &Path,
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    series: &[Series],
+    bars: &[Bar],
+) -> Result<()> {
     // drawn on linear axes of log₁₀ x and log₁₀ y, labelled at whole decades: plotters' own
     // log axes leave out the ticks of ranges far below 1 (e.g. densities of 1e-24 g/cm³)
     let logged: Vec<Series> = series
@@ -87,13 +108,23 @@ pub fn loglog(
         (a - 0.04 * d, b + 0.04 * d)
     };
     let ((x0, x1), (y0, y1)) = (pad(x0, x1), pad(y0, y1));
+    let bars: Vec<Bar> = bars
+        .iter()
+        .filter(|b| b.x > 0.0 && b.hi > 0.0)
+        .map(|b| Bar {
+            x: b.x.log10(),
+            lo: if b.lo > 0.0 { b.lo.log10().max(y0) } else { y0 },
+            hi: b.hi.log10(),
+            color: b.color,
+        })
+        .collect();
     // an axis under about a decade long would get no label at all: then every tick is labelled
     let narrow = (x1 - x0).min(y1 - y0) < 1.2;
     let every = |v: &f64| tick(&sig2(10f64.powf(*v)));
     draw(
         path,
         (title, xlabel, ylabel),
-        &logged,
+        (&logged, &bars),
         fin,
         (x0..x1, y0..y1),
         &|v: &f64| if narrow { every(v) } else { decade(v) },
@@ -137,7 +168,7 @@ pub fn linear(
     draw(
         path,
         (title, xlabel, ylabel),
-        series,
+        (series, &[]),
         fin,
         (x0..x1, y0..y1),
         &tick,
@@ -191,7 +222,7 @@ fn bounds(
 fn draw(
     path: &Path,
     (title, xlabel, ylabel): (&str, &str, &str),
-    series: &[Series],
+    (series, bars): (&[Series], &[Bar]),
     keep: impl Fn(&(f64, f64)) -> bool,
     (xr, yr): (std::ops::Range<f64>, std::ops::Range<f64>),
     label: &dyn Fn(&f64) -> String,
@@ -225,6 +256,15 @@ fn draw(
             .y_labels(0);
     }
     mesh.draw().map_err(|e| err(e.to_string()))?;
+    for b in bars {
+        let c = RGBColor(b.color.0, b.color.1, b.color.2);
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(b.x, b.lo), (b.x, b.hi)],
+                c.stroke_width(2),
+            )))
+            .map_err(|e| err(e.to_string()))?;
+    }
     for s in series {
         let c = RGBColor(s.color.0, s.color.1, s.color.2);
         let data: Vec<(f64, f64)> = s.points.iter().copied().filter(|p| keep(p)).collect();

@@ -244,3 +244,76 @@ fn jeans_mass_from_an_isothermal_in() {
     assert!(row[1] > 0.0 && row[2].is_nan(), "{row:?}");
     common::assert_figure(&dir.join("j.png"), 900, 650);
 }
+
+/// `sph plot imf` on a sink file of 300 sinks drawn from Chabrier's system IMF (two output
+/// times: the masses are each sink's last), pooled with Phantom's dump 8 (one sink of 0.11567
+/// Msun): every object binned once, the peak back at Chabrier's 0.22 Msun within its error, the
+/// slope above 1 Msun at −1.3 within its error, and the figure drawn.
+#[test]
+fn imf_of_a_sink_file_recovers_the_drawn_imf() {
+    use sph::analysis::imf::Imf;
+    use sph::particles::{Sink, V3};
+    let dir = common::scratch("plot-imf");
+    let mut rng = sph::rng::XorShift(2003);
+    let m = Imf::ChabrierSystem.sample(300, 0.01, 10.0, &mut rng);
+    let n = m.len();
+    let mut text = format!("{}\n", sph::io::ev::header(&sph::io::sinkfile::LABELS));
+    for (t, f) in [(1.0, 0.5), (2.0, 1.0)] {
+        for (k, &mk) in m.iter().enumerate() {
+            let s = Sink {
+                mass: f * mk,
+                ..Default::default()
+            };
+            let l = sph::io::sinkfile::line(t, &s, V3::zeros(), V3::zeros(), Some((k + 1, n)));
+            text += &format!("{l}\n");
+        }
+    }
+    let file = dir.join("c01.sink");
+    std::fs::write(&file, text).unwrap();
+    let so = ok(sph()
+        .args(["plot", "imf"])
+        .arg(&file)
+        .args(["--tail-from", "1", "--out"])
+        .arg(dir.join("chab")));
+    assert!(so.contains(&format!("{n} sinks")), "{so}");
+    let peak = number_after(&so, "peak");
+    let err = number_after(&so, "Msun ±");
+    assert!(
+        (peak / 0.22).log10().abs() <= 3.0 * err,
+        "peak {peak} ± {err} dex against 0.22: {so}"
+    );
+    let gamma = number_after(&so, "Gamma =");
+    let gerr = number_after(&so, &format!("Gamma = {gamma:.3} ±"));
+    assert!((gamma + 1.3).abs() <= 3.0 * gerr, "{so}");
+    let csv = std::fs::read_to_string(dir.join("chab.csv")).unwrap();
+    let counted: usize = csv
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.starts_with("m_lo"))
+        .map(|l| l.split(',').nth(3).unwrap().parse::<usize>().unwrap())
+        .sum();
+    assert_eq!(counted, n);
+    common::assert_figure(&dir.join("chab.png"), 900, 650);
+    // pooled with a dump's sinks (Phantom's, where the reference files are)
+    if let Some(r) = common::reference_dir() {
+        let so = ok(sph()
+            .args(["plot", "imf"])
+            .arg(&file)
+            .arg(r.join("r2sphere_n30k_dump00008_sink"))
+            .arg("--out")
+            .arg(dir.join("pooled")));
+        assert!(
+            so.contains(&format!("{} sinks from 2 file(s)", n + 1)),
+            "{so}"
+        );
+    }
+    // neither a dump nor a sink file: one line naming the file
+    let bad = dir.join("not_sinks.txt");
+    std::fs::write(&bad, "hello\n").unwrap();
+    let out = sph().args(["plot", "imf"]).arg(&bad).output().unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("not_sinks.txt") && err.lines().count() == 1,
+        "{err}"
+    );
+}

@@ -5,6 +5,8 @@ pub mod accretion;
 pub mod disc;
 pub mod energies;
 pub mod evplot;
+pub mod imf;
+pub mod imfplot;
 pub mod jeans;
 pub mod profile;
 pub mod sinkplot;
