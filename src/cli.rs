@@ -88,6 +88,10 @@ pub enum Plot {
         rho_min: f64,
         #[arg(long, default_value_t = 1e-8)]
         rho_max: f64,
+        /// Sink masses to mark (dumps or sink files, as `plot imf`; masses in Msun): their
+        /// range and median against M_J, and where the gas stops being isothermal.
+        #[arg(long, num_args = 1..)]
+        mark_sinks: Vec<PathBuf>,
         #[arg(long, default_value = "jeans")]
         out: PathBuf,
     },
@@ -374,6 +378,7 @@ fn plot(p: Plot) -> Result<()> {
             barotropic,
             rho_min,
             rho_max,
+            mark_sinks,
             out,
         } => {
             if !pos(temperature) || !pos(mu) || !pos(rho_min) || !pos(rho_max) || rho_max <= rho_min
@@ -407,12 +412,24 @@ fn plot(p: Plot) -> Result<()> {
                     prm.gammas(),
                 )
             });
+            let mut sinks = Vec::new();
+            for f in &mark_sinks {
+                sinks.extend(crate::analysis::imfplot::sink_masses(f, 1.0)?);
+            }
+            sinks.retain(|&m| m > 0.0);
+            if !mark_sinks.is_empty() && sinks.is_empty() {
+                return Err(Error::Input(format!(
+                    "--mark-sinks: no sink with mass in {}",
+                    mark_sinks[0].display()
+                )));
+            }
             let o = jeans::JeansOpts {
                 temperature,
                 mu,
                 barotropic: baro,
                 rho_min,
                 rho_max,
+                sinks,
             };
             print_lines(jeans::run(&o, &out)?);
         }

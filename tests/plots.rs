@@ -293,6 +293,20 @@ fn imf_of_a_sink_file_recovers_the_drawn_imf() {
         .sum();
     assert_eq!(counted, n);
     common::assert_figure(&dir.join("chab.png"), 900, 650);
+    // the same sinks against the Jeans mass (the lab's §4.1): their median, and M_J where the
+    // barotropic gas stops being isothermal (Phantom's rhocrit1 = 1e-14 g/cm³: 1.04e-2 Msun)
+    let median = number_after(&so, "median mass");
+    let so = ok(sph()
+        .args(["plot", "jeans", "--barotropic", "--mark-sinks"])
+        .arg(&file)
+        .arg("--out")
+        .arg(dir.join("jm")));
+    assert!(so.contains(&format!("{n} sinks")), "{so}");
+    let jm_median = number_after(&so, "Msun, median");
+    assert!((jm_median / median - 1.0).abs() < 1e-3, "{so}");
+    let mj = number_after(&so, "where M_J =");
+    assert!((mj / 1.039e-2 - 1.0).abs() < 2e-3, "{so}");
+    common::assert_figure(&dir.join("jm.png"), 900, 650);
     // pooled with a dump's sinks (Phantom's, where the reference files are)
     if let Some(r) = common::reference_dir() {
         let so = ok(sph()

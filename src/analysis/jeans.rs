@@ -26,6 +26,8 @@ pub struct JeansOpts {
     pub barotropic: Option<([f64; 4], [f64; 4])>,
     pub rho_min: f64,
     pub rho_max: f64,
+    /// Sink masses [Msun] to mark (the lab's §4.1: the mass function's peak against M_J).
+    pub sinks: Vec<f64>,
 }
 
 /// Rows (ρ [g/cm³], M_J isothermal [Msun], M_J barotropic [Msun] or NaN) on a log grid.
@@ -102,6 +104,54 @@ pub fn run(o: &JeansOpts, out: &Path) -> Result<Vec<String>> {
         label: String::new(),
         ..k1
     });
+    let mut notes = Vec::new();
+    if let Some((rc, _)) = o.barotropic {
+        // where the gas stops being isothermal: the barotropic law's first threshold
+        let mj = jeans_mass(o.temperature, o.mu, rc[0]) / SOLARM;
+        notes.push(format!(
+            "the barotropic gas stops being isothermal at rhocrit1 = {:.3e} g/cm^3, where M_J = {mj:.3e} Msun",
+            rc[0]
+        ));
+        series.push(Series {
+            label: format!("rhocrit1: M_J = {mj:.2e} M☉"),
+            points: vec![(rc[0], mlo), (rc[0], mhi)],
+            color: (20, 20, 20),
+            line: true,
+        });
+    }
+    if !o.sinks.is_empty() {
+        let (smin, smax) = o
+            .sinks
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), &m| (a.min(m), b.max(m)));
+        let med = super::imf::median(&o.sinks);
+        let across = |m: f64| vec![(o.rho_min, m), (o.rho_max, m)];
+        let grey = (120, 120, 120);
+        series.push(Series {
+            label: format!("sinks: {:.2e}–{:.2e} M☉ ({})", smin, smax, o.sinks.len()),
+            points: across(smin),
+            color: grey,
+            line: true,
+        });
+        series.push(Series {
+            label: String::new(),
+            points: across(smax),
+            color: grey,
+            line: true,
+        });
+        series.push(Series {
+            label: format!("sinks' median {med:.2e} M☉"),
+            points: across(med),
+            color: (130, 30, 160),
+            line: true,
+        });
+        // the density at which the isothermal M_J equals the median (M_J ∝ ρ^-1/2)
+        let rho_med = 1e-20 * (jeans_mass(o.temperature, o.mu, 1e-20) / SOLARM / med).powi(2);
+        notes.push(format!(
+            "{} sinks, {smin:.3e} to {smax:.3e} Msun, median {med:.3e} Msun = the isothermal M_J at {rho_med:.3e} g/cm^3",
+            o.sinks.len()
+        ));
+    }
     loglog(
         &png_path,
         "Jeans mass M_J = 5.46 (kT/Gμm_u)^3/2 ρ^-1/2",
@@ -109,17 +159,20 @@ pub fn run(o: &JeansOpts, out: &Path) -> Result<Vec<String>> {
         "Jeans mass [M☉]",
         &series,
     )?;
-    Ok(vec![
-        format!(
-            "M_J at T = {} K, mu = {}: {:.3e} Msun at 1e-20 g/cm^3, {:.3e} Msun at 1e-13 g/cm^3",
-            o.temperature,
-            o.mu,
-            jeans_mass(o.temperature, o.mu, 1e-20) / SOLARM,
-            jeans_mass(o.temperature, o.mu, 1e-13) / SOLARM
-        ),
+    Ok([format!(
+        "M_J at T = {} K, mu = {}: {:.3e} Msun at 1e-20 g/cm^3, {:.3e} Msun at 1e-13 g/cm^3",
+        o.temperature,
+        o.mu,
+        jeans_mass(o.temperature, o.mu, 1e-20) / SOLARM,
+        jeans_mass(o.temperature, o.mu, 1e-13) / SOLARM
+    )]
+    .into_iter()
+    .chain(notes)
+    .chain([
         format!("wrote {}", csv_path.display()),
         format!("wrote {}", png_path.display()),
     ])
+    .collect())
 }
 
 #[cfg(test)]
@@ -146,6 +199,7 @@ mod tests {
             barotropic: Some(([1e-14, 1e-10, 1e-3, 1e-1], [1.4, 1.1, 5.0 / 3.0, 1.1])),
             rho_min: 1e-20,
             rho_max: 1e-8,
+            sinks: Vec::new(),
         };
         let t = table(&o, 13);
         assert!((t[0].2 / t[0].1 - 1.0).abs() < 1e-12);
