@@ -115,6 +115,9 @@ pub enum Plot {
     },
     /// Sink masses M(t) (each and total) and accretion rates against Shu's 0.975 c_s^3/G.
     ///
+    /// With more than ten sinks the ten most massive are drawn in colour and labelled, the
+    /// others in grey; the total's rate is drawn too.
+    ///
     /// Reads a .sink file (ours or Phantom's) or, given a prefix, its <prefix>Sink*.ev files.
     /// dM/dt is the slope of a least-squares line through M(t) in consecutive windows from each
     /// sink's formation. Units and c_s come from --dump (any dump of the run); without it the
@@ -132,6 +135,13 @@ pub enum Plot {
         temperature: f64,
         #[arg(long, default_value_t = 2.381)]
         mu: f64,
+        /// Another run's sink file (e.g. the non-turbulent lab run beside a cluster run): its
+        /// total mass and rate on the same figures.
+        #[arg(long)]
+        compare: Option<PathBuf>,
+        /// Time from each run's first sink formation on the x axes (to set runs side by side).
+        #[arg(long)]
+        since_formation: bool,
         /// Output prefix (default: <sink file without extension>_sinks).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -460,6 +470,8 @@ fn plot(p: Plot) -> Result<()> {
             dump,
             temperature,
             mu,
+            compare,
+            since_formation,
             out,
         } => {
             let out = out.unwrap_or_else(|| out_name(&path, "_sinks"));
@@ -468,6 +480,8 @@ fn plot(p: Plot) -> Result<()> {
                 dump,
                 temperature,
                 mu,
+                compare,
+                since_formation,
             };
             print_lines(sinkplot::run(&path, &o, &out)?);
         }

@@ -331,3 +331,93 @@ fn imf_of_a_sink_file_recovers_the_drawn_imf() {
         "{err}"
     );
 }
+
+/// `sph plot sinks` on a run with many sinks (15, each M = M0 + Ṁ_k t from its own formation
+/// time), beside another run (`--compare`, `--since-formation`): the total's rate is the sum of
+/// the rates once all have formed, the other run's total is drawn and tabulated, and both
+/// figures are drawn.
+#[test]
+fn sinks_of_a_many_sink_run_beside_another() {
+    use sph::particles::{Sink, V3};
+    let dir = common::scratch("plot-many-sinks");
+    let header = format!("{}\n", sph::io::ev::header(&sph::io::sinkfile::LABELS));
+    let n = 15;
+    let mut text = header.clone();
+    // code units au, Msun, G = 1: one year is 2π code units
+    let yr =
+        sph::units::Units::with_g_one(sph::units::AU, sph::units::SOLARM).utime / sph::units::YEAR;
+    for step in 0..400 {
+        let t = 100.0 * step as f64 / yr; // every 100 yr
+        for k in 0..n {
+            let born = 1000.0 * k as f64 / yr;
+            if t < born {
+                continue;
+            }
+            let s = Sink {
+                mass: 0.01 + 1e-6 * (k + 1) as f64 * (t - born) * yr,
+                ..Default::default()
+            };
+            text += &format!(
+                "{}\n",
+                sph::io::sinkfile::line(t, &s, V3::zeros(), V3::zeros(), Some((k + 1, n)))
+            );
+        }
+    }
+    let file = dir.join("cl01.sink");
+    std::fs::write(&file, text).unwrap();
+    let mut other = header;
+    for step in 0..100 {
+        let t = 100.0 * step as f64 / yr;
+        let s = Sink {
+            mass: 0.005 + 2e-6 * t * yr,
+            ..Default::default()
+        };
+        other += &format!(
+            "{}\n",
+            sph::io::sinkfile::line(t, &s, V3::zeros(), V3::zeros(), Some((1, 1)))
+        );
+    }
+    let lab = dir.join("lab01.sink");
+    std::fs::write(&lab, other).unwrap();
+    let so = ok(sph()
+        .args(["plot", "sinks"])
+        .arg(&file)
+        .arg("--compare")
+        .arg(&lab)
+        .args(["--since-formation", "--window", "2000", "--out"])
+        .arg(dir.join("many")));
+    assert!(so.contains("sink 15:"), "{so}");
+    assert!(
+        so.contains("compared with") && so.contains("1 sinks"),
+        "{so}"
+    );
+    let csv = std::fs::read_to_string(dir.join("many.csv")).unwrap();
+    // after the last formation (14 000 yr) the total grows at Σ_k k·1e-6 = 1.2e-4 Msun/yr
+    let sum: f64 = (1..=n).map(|k| 1e-6 * k as f64).sum();
+    let late: Vec<f64> = csv
+        .lines()
+        .filter(|l| l.starts_with("total,"))
+        .map(|l| {
+            l.split(',')
+                .map(|x| x.parse::<f64>().unwrap_or(f64::NAN))
+                .collect::<Vec<_>>()
+        })
+        .filter(|v| v[1] >= 15000.0)
+        .map(|v| v[3])
+        .collect();
+    assert!(!late.is_empty(), "{csv}");
+    for r in &late {
+        assert!((r / sum - 1.0).abs() < 1e-6, "total rate {r} against {sum}");
+    }
+    let cmp: Vec<f64> = csv
+        .lines()
+        .filter(|l| l.starts_with("compare,"))
+        .map(|l| l.split(',').nth(3).unwrap().parse().unwrap())
+        .collect();
+    assert!(
+        !cmp.is_empty() && cmp.iter().all(|r| (r / 2e-6 - 1.0).abs() < 1e-6),
+        "{cmp:?}"
+    );
+    common::assert_figure(&dir.join("many_mass.png"), 900, 650);
+    common::assert_figure(&dir.join("many_rate.png"), 900, 650);
+}

@@ -75,6 +75,47 @@ pub struct SinkOpts {
     pub dump: Option<PathBuf>,
     pub temperature: f64,
     pub mu: f64,
+    /// Another run's sink file (e.g. the non-turbulent lab run beside a cluster): its total
+    /// mass and rate drawn on the same figures.
+    pub compare: Option<PathBuf>,
+    /// Time axes from each run's first sink formation.
+    pub since_formation: bool,
+}
+
+/// Colours of the ten most massive sinks (the rest are drawn in grey, unlabelled).
+const TEN: [(u8, u8, u8); 10] = [
+    (31, 119, 180),
+    (255, 127, 14),
+    (44, 160, 44),
+    (214, 39, 40),
+    (148, 103, 189),
+    (140, 86, 75),
+    (227, 119, 194),
+    (188, 189, 34),
+    (23, 190, 207),
+    (127, 127, 127),
+];
+const GREY: (u8, u8, u8) = (190, 190, 190);
+
+/// The total mass of all sinks on the union of their sample times (each sink's last mass
+/// carried forward), in code units.
+fn total_history(sinks: &[History]) -> (Vec<f64>, Vec<f64>) {
+    let mut times: Vec<f64> = sinks.iter().flat_map(|s| s.1.iter().copied()).collect();
+    times.sort_by(f64::total_cmp);
+    times.dedup();
+    let m = times
+        .iter()
+        .map(|&t| {
+            sinks
+                .iter()
+                .map(|(_, ts, ms)| match ts.partition_point(|&x| x <= t) {
+                    0 => 0.0,
+                    k => ms[k - 1],
+                })
+                .sum()
+        })
+        .collect();
+    (times, m)
 }
 
 /// Write `<out>_mass.png`, `<out>_rate.png`, `<out>.csv`; returns the lines to print.
@@ -114,28 +155,45 @@ pub fn run(path: &Path, o: &SinkOpts, out: &Path) -> Result<Vec<String>> {
     lines.push(format!("Shu 0.975 c_s^3/G = {shu:.4e} Msun/yr"));
     let mut csv = String::from("sink,t0_yr,t1_yr,mdot_msun_per_yr,ratio_to_shu\n");
     let (mut mass_series, mut rate_series) = (Vec::new(), Vec::new());
-    // total mass on the union of sample times (each sink's last mass carried forward)
-    let mut times: Vec<f64> = sinks.iter().flat_map(|s| s.1.iter().copied()).collect();
-    times.sort_by(f64::total_cmp);
-    times.dedup();
-    let total: Vec<(f64, f64)> = times
+    let (tt, mt) = total_history(&sinks);
+    // times from the first formation (--since-formation: runs of different clocks side by side)
+    let shift = if o.since_formation { tt[0] } else { 0.0 };
+    let tlabel = if o.since_formation {
+        "t - t(first sink) [kyr]"
+    } else {
+        "t [kyr]"
+    };
+    let total: Vec<(f64, f64)> = tt
         .iter()
-        .map(|&t| {
-            let m: f64 = sinks
-                .iter()
-                .map(|(_, ts, ms)| match ts.partition_point(|&x| x <= t) {
-                    0 => 0.0,
-                    k => ms[k - 1],
-                })
-                .sum();
-            (t * yr / 1e3, m * msun)
-        })
+        .zip(&mt)
+        .map(|(&t, &m)| ((t - shift) * yr / 1e3, m * msun))
         .collect();
+    // the ten most massive sinks in colour and in the legend, the others grey
+    let mut order: Vec<usize> = (0..sinks.len()).collect();
+    let last = |k: usize| sinks[k].2.last().copied().unwrap_or(0.0);
+    order.sort_by(|&a, &b| last(b).total_cmp(&last(a)).then(a.cmp(&b)));
+    let mut rank = vec![usize::MAX; sinks.len()];
+    for (r, &k) in order.iter().enumerate() {
+        rank[k] = r;
+    }
+    let many = sinks.len() > TEN.len();
     for (k, (id, t, m)) in sinks.iter().enumerate() {
         if t.is_empty() {
             continue;
         }
-        let color = PALETTE[k % PALETTE.len()];
+        let (color, labelled) = if many {
+            (
+                TEN.get(rank[k]).copied().unwrap_or(GREY),
+                rank[k] < TEN.len(),
+            )
+        } else {
+            (PALETTE[k % PALETTE.len()], true)
+        };
+        let label = if labelled {
+            format!("sink {id}")
+        } else {
+            String::new()
+        };
         let (t0, tn) = (t[0], *t.last().unwrap());
         let rates = windowed_rates(t, m, t0, o.window_yr / yr);
         let mut vals: Vec<f64> = rates.iter().map(|r| r.2 * msun / yr).collect();
@@ -163,20 +221,20 @@ pub fn run(path: &Path, o: &SinkOpts, out: &Path) -> Result<Vec<String>> {
             median / shu
         ));
         mass_series.push(Series {
-            label: format!("sink {id}"),
+            label: label.clone(),
             points: t
                 .iter()
                 .zip(m)
-                .map(|(&t, &m)| (t * yr / 1e3, m * msun))
+                .map(|(&t, &m)| ((t - shift) * yr / 1e3, m * msun))
                 .collect(),
             color,
             line: true,
         });
         rate_series.push(Series {
-            label: format!("sink {id}"),
+            label,
             points: rates
                 .iter()
-                .map(|(a, b, r)| (0.5 * (a + b) * yr / 1e3, r * msun / yr))
+                .map(|(a, b, r)| ((0.5 * (a + b) - shift) * yr / 1e3, r * msun / yr))
                 .collect(),
             color,
             line: true,
@@ -184,11 +242,68 @@ pub fn run(path: &Path, o: &SinkOpts, out: &Path) -> Result<Vec<String>> {
     }
     if sinks.len() > 1 {
         mass_series.push(Series {
-            label: "total".into(),
+            label: format!("total ({} sinks)", sinks.len()),
             points: total,
             color: (0, 0, 0),
             line: true,
         });
+        // the rate of the total, in the same windows from the first formation
+        let rates = windowed_rates(&tt, &mt, tt[0], o.window_yr / yr);
+        for (a, b, r) in &rates {
+            let r = r * msun / yr;
+            csv += &format!("total,{:e},{:e},{r:e},{:e}\n", a * yr, b * yr, r / shu);
+        }
+        rate_series.push(Series {
+            label: "total".into(),
+            points: rates
+                .iter()
+                .map(|(a, b, r)| ((0.5 * (a + b) - shift) * yr / 1e3, r * msun / yr))
+                .collect(),
+            color: (0, 0, 0),
+            line: true,
+        });
+    }
+    if let Some(c) = &o.compare {
+        // another run (same units assumed): its total mass and rate
+        let other = histories(c)?;
+        let (tc, mc) = total_history(&other);
+        let shift_c = if o.since_formation { tc[0] } else { 0.0 };
+        let name = c.file_name().map_or_else(
+            || c.display().to_string(),
+            |n| n.to_string_lossy().to_string(),
+        );
+        let rates = windowed_rates(&tc, &mc, tc[0], o.window_yr / yr);
+        for (a, b, r) in &rates {
+            let r = r * msun / yr;
+            csv += &format!("compare,{:e},{:e},{r:e},{:e}\n", a * yr, b * yr, r / shu);
+        }
+        let teal = (0, 110, 110);
+        mass_series.push(Series {
+            label: format!("{name}: total ({} sinks)", other.len()),
+            points: tc
+                .iter()
+                .zip(&mc)
+                .map(|(&t, &m)| ((t - shift_c) * yr / 1e3, m * msun))
+                .collect(),
+            color: teal,
+            line: true,
+        });
+        rate_series.push(Series {
+            label: format!("{name}: total"),
+            points: rates
+                .iter()
+                .map(|(a, b, r)| ((0.5 * (a + b) - shift_c) * yr / 1e3, r * msun / yr))
+                .collect(),
+            color: teal,
+            line: true,
+        });
+        lines.push(format!(
+            "compared with {}: {} sinks, {:.4e} Msun at t = {:.1} yr",
+            c.display(),
+            other.len(),
+            mc.last().copied().unwrap_or(0.0) * msun,
+            tc.last().copied().unwrap_or(0.0) * yr
+        ));
     }
     let (ta, tb) = rate_series
         .iter()
@@ -206,12 +321,12 @@ pub fn run(path: &Path, o: &SinkOpts, out: &Path) -> Result<Vec<String>> {
     let mpng = PathBuf::from(format!("{}_mass.png", out.display()));
     let rpng = PathBuf::from(format!("{}_rate.png", out.display()));
     crate::io::atomic::write(&csv_path, csv.as_bytes())?;
-    linear(&mpng, "sink masses", "t [kyr]", "M [M☉]", &mass_series)?;
+    linear(&mpng, "sink masses", tlabel, "M [M☉]", &mass_series)?;
     if rate_series.len() > 1 {
         linear(
             &rpng,
             &format!("accretion rates ({} yr windows)", o.window_yr),
-            "t [kyr]",
+            tlabel,
             "dM/dt [M☉/yr]",
             &rate_series,
         )?;
