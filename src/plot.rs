@@ -219,6 +219,19 @@ fn bounds(
     Ok((x0, x1, y0, y1))
 }
 
+/// A clear error before drawing when the PNG's directory does not exist (the plotting backend
+/// would only say "No such file or directory" after drawing).
+pub(crate) fn check_dir(path: &Path) -> Result<()> {
+    match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() && !d.is_dir() => Err(Error::Input(format!(
+            "{}: the directory {} does not exist",
+            path.display(),
+            d.display()
+        ))),
+        _ => Ok(()),
+    }
+}
+
 fn draw(
     path: &Path,
     (title, xlabel, ylabel): (&str, &str, &str),
@@ -227,6 +240,7 @@ fn draw(
     (xr, yr): (std::ops::Range<f64>, std::ops::Range<f64>),
     label: &dyn Fn(&f64) -> String,
 ) -> Result<()> {
+    check_dir(path)?;
     let text = font_ok();
     let err = |e: String| Error::Run(format!("{}: plotting failed: {e}", path.display()));
     let root = BitMapBackend::new(path, (900, 650)).into_drawing_area();

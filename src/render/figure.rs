@@ -56,6 +56,7 @@ pub struct Decor<'a> {
 pub fn draw(path: &Path, map: &Map, d: &Decor<'_>) -> Result<()> {
     let err = |e: String| Error::Run(format!("{}: plotting failed: {e}", path.display()));
     let text = crate::plot::font_ok();
+    crate::plot::check_dir(path)?;
     let root = BitMapBackend::new(path, (900, 760)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
     let (left, right) = root.split_horizontally(760);
