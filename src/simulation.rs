@@ -350,9 +350,8 @@ impl Run {
         if dtc < prm.dt_floor() {
             let e = Error::Run(crate::step::guard::dt_floor_message(
                 st,
-                dtc,
-                who,
-                why,
+                &self.ph.sink,
+                (dtc, who, why),
                 prm.dt_floor(),
             ));
             return Err(crash(st, &self.hp, &self.out, self.summary.dumps.last(), e));

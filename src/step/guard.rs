@@ -173,7 +173,12 @@ fn v3ok(v: &V3) -> bool {
 
 /// Why the run stops when the step falls below the floor `dtmin`: the particle and criterion
 /// that set it, with what that criterion reads.
-pub fn dt_floor_message(st: &State, dt: f64, who: usize, why: &str, floor: f64) -> String {
+pub fn dt_floor_message(
+    st: &State,
+    sink: &crate::sinks::SinkParams,
+    (dt, who, why): (f64, usize, &str),
+    floor: f64,
+) -> String {
     let p = &st.parts;
     let d = &st.derived;
     let mut s = format!(
@@ -196,8 +201,43 @@ pub fn dt_floor_message(st: &State, dt: f64, who: usize, why: &str, floor: f64) 
             s += &format!(", u = {u:.3e}, du/dt = {}", get(&d.dudt));
         }
         s += ")";
+        if let Some(h) = sink_gap(st, sink, who) {
+            s += &h;
+        }
     }
     s + "; raise dtmin in the .in only if such steps are expected"
+}
+
+/// Why collapsing gas may find no sink to stop it: nearer an existing sink than `r_crit` (no
+/// new sink may form there) yet outside its accretion radius, or dense enough for a new sink
+/// that the creation checks refuse.
+pub fn sink_gap(st: &State, sink: &crate::sinks::SinkParams, who: usize) -> Option<String> {
+    let p = &st.parts;
+    if !sink.create || !p.is_live_gas(who) {
+        return None;
+    }
+    let near = st
+        .sinks
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.mass > 0.0)
+        .map(|(k, s)| (k, (s.pos - p.pos[who]).norm(), s.h_acc))
+        .min_by(|a, b| a.1.total_cmp(&b.1));
+    if let Some((k, d, h_acc)) = near
+        && d < sink.r_crit
+        && d > h_acc
+    {
+        return Some(format!(
+            "; it lies {d:.3e} from sink {}: inside r_crit = {:.3e} (no new sink may form there) but outside that sink's h_acc = {h_acc:.3e}, so nothing stops its collapse: lower r_crit or raise h_acc in the .in",
+            k + 1,
+            sink.r_crit
+        ));
+    }
+    let rho = st.derived.rho.get(who).copied().unwrap_or(0.0);
+    (rho > sink.rho_crit).then(|| {
+        "; it is above rho_crit_cgs but no sink formed: iverbose = 2 logs which creation check fails"
+            .to_string()
+    })
 }
 
 /// In a periodic direction the neighbour search takes the nearest image of each particle, which
@@ -242,6 +282,7 @@ mod tests {
     use crate::boundary::Domain;
     use crate::eos::Eos;
     use crate::particles::Particles;
+    use crate::sinks::SinkParams;
     use crate::units::Units;
 
     fn state() -> State {
@@ -287,5 +328,47 @@ mod tests {
         st.parts.h[5] = -1.0;
         st.derived.rho[5] = f64::NAN;
         assert!(check(&st, Stage::Density).is_ok());
+    }
+
+    /// A step below dtmin near a sink says why no sink stops the collapse: inside r_crit of a
+    /// sink but outside its h_acc; or above rho_crit with the creation checks failing.
+    #[test]
+    fn the_dt_floor_names_the_gap_between_h_acc_and_r_crit() {
+        let mut st = state();
+        st.sinks.push(crate::particles::Sink {
+            mass: 1.0,
+            h_acc: 1.5,
+            ..Default::default()
+        });
+        let sp = crate::sinks::SinkParams {
+            create: true,
+            rho_crit: 0.5,
+            h_acc: 1.5,
+            r_crit: 3.0,
+            f_acc: 0.8,
+            h_soft_sinkgas: 0.0,
+            h_soft_sinksink: 0.0,
+            debug: false,
+        };
+        // particle 3 (index 2) is 2 from the sink at the origin: in the gap
+        let m = dt_floor_message(&st, &sp, (1e-9, 2, "force"), 1e-6);
+        assert!(
+            m.contains("lies 2.000e0 from sink 1") && m.contains("lower r_crit"),
+            "{m}"
+        );
+        // particle 6 (index 5) is 5 away, beyond r_crit: dense enough for a sink, none formed
+        let m = dt_floor_message(&st, &sp, (1e-9, 5, "force"), 1e-6);
+        assert!(m.contains("iverbose = 2"), "{m}");
+        // without sink creation, no hint
+        let m = dt_floor_message(
+            &st,
+            &SinkParams {
+                create: false,
+                ..sp
+            },
+            (1e-9, 2, "force"),
+            1e-6,
+        );
+        assert!(!m.contains("r_crit") && !m.contains("iverbose"), "{m}");
     }
 }

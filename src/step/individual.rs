@@ -232,7 +232,7 @@ impl Engine {
                 (r as u8).min(MAX_BIN)
             } else {
                 let (dtc, dtf, dtu) = super::particle_dt(p, d, prm, i);
-                bin_for(dtc.min(dtf).min(dtu), ind.len).ok_or_else(|| too_short(st, i))?
+                bin_for(dtc.min(dtf).min(dtu), ind.len).ok_or_else(|| too_short(st, None, i))?
             };
             kmax = kmax.max(*b);
         }
@@ -424,14 +424,13 @@ impl Engine {
         if shortest.1 != usize::MAX && shortest.0 < prm.dt_floor() {
             return Err(Error::Run(guard::dt_floor_message(
                 st,
-                shortest.0,
-                shortest.1,
-                shortest.2,
+                &ph.sink,
+                shortest,
                 prm.dt_floor(),
             )));
         }
         if let Some(i) = unbinned {
-            return Err(too_short(st, i));
+            return Err(too_short(st, Some(&ph.sink), i));
         }
         let ind = self.ind.as_mut().expect("individual timesteps started");
         let (t0, kmaxb) = (ind.t0, ind.nbinmax);
@@ -539,12 +538,14 @@ impl Engine {
 }
 
 /// The error when a particle needs a step shorter than bin [`MAX_BIN`] of the block.
-fn too_short(st: &State, i: usize) -> Error {
+fn too_short(st: &State, sink: Option<&crate::sinks::SinkParams>, i: usize) -> Error {
     Error::Run(format!(
-        "individual timesteps: particle {} at t = {:e} needs a step shorter than dtmax/2^{MAX_BIN} (h = {:.3e}); \
+        "individual timesteps: particle {} at t = {:e} needs a step shorter than dtmax/2^{MAX_BIN} (h = {:.3e}){}; \
          lower dtmax in the .in or run with ind_timesteps = F",
         st.parts.iorig.get(i).copied().unwrap_or(-1),
         st.time,
-        st.parts.h.get(i).copied().unwrap_or(0.0)
+        st.parts.h.get(i).copied().unwrap_or(0.0),
+        sink.and_then(|sp| guard::sink_gap(st, sp, i))
+            .unwrap_or_default()
     ))
 }
