@@ -31,15 +31,7 @@ fn small_cluster_forms_sinks_conserving_mass_momentum_and_angular_momentum() {
         last_k += 1;
     }
     let last = read_state(&d.join(format!("cl_{last_k:05}"))).unwrap();
-    let mass = |st: &sph::state::State| {
-        let p = &st.parts;
-        (0..p.len())
-            .filter(|&i| p.h[i] > 0.0)
-            .map(|i| p.mass(i))
-            .sum::<f64>()
-            + st.sinks.iter().map(|s| s.mass).sum::<f64>()
-    };
-    let (m0, m1) = (mass(&first), mass(&last));
+    let (m0, m1) = (common::total_mass(&first), common::total_mass(&last));
     // (to the round-off of summing N masses: N ε)
     let tol = first.parts.len() as f64 * f64::EPSILON;
     assert!(((m1 - m0) / m0).abs() <= tol, "total mass {m0} -> {m1}");

@@ -152,15 +152,7 @@ fn collapse_with_a_sink_is_thread_independent_and_conserves_mass() {
     assert!(!rows.is_empty(), "no sink formed");
     let last = read_state(&dir2.join("s_00002")).unwrap();
     let first = read_state(&dir2.join("s_00000")).unwrap();
-    let mass = |st: &sph::state::State| {
-        let p = &st.parts;
-        (0..p.len())
-            .filter(|&i| p.h[i] > 0.0)
-            .map(|i| p.mass(i))
-            .sum::<f64>()
-            + st.sinks.iter().map(|s| s.mass).sum::<f64>()
-    };
-    let (m0, m1) = (mass(&first), mass(&last));
+    let (m0, m1) = (common::total_mass(&first), common::total_mass(&last));
     assert!(((m1 - m0) / m0).abs() <= 1e-14, "total mass {m0} -> {m1}");
     assert_eq!(last.sinks.len(), 1);
     let accreted = last.parts.h.iter().filter(|&&h| h < 0.0).count() as f64;

@@ -4,16 +4,6 @@
 
 mod common;
 use sph::io::snapshot::read_state;
-use sph::state::State;
-
-fn total_mass(st: &State) -> f64 {
-    let p = &st.parts;
-    let gas: f64 = (0..p.len())
-        .filter(|&i| p.h[i] > 0.0)
-        .map(|i| p.mass(i))
-        .sum();
-    gas + st.sinks.iter().map(|s| s.mass).sum::<f64>()
-}
 
 /// N ≈ 2 500 isothermal r2sphere to 6.5 kyr. At N ≈ 33k Phantom's sink forms at 1.49 kyr (and
 /// ours at N = 6 000 at 2.3 kyr); coarser resolution resolves the collapse later, so at this N
@@ -68,9 +58,9 @@ fn small_r2sphere_forms_a_growing_sink_on_any_thread_count() {
     );
 
     let dumps: Vec<_> = (0..=2).map(|k| dir.join(format!("cl_{k:05}"))).collect();
-    let m0 = total_mass(&read_state(&dumps[0]).unwrap());
+    let m0 = common::total_mass(&read_state(&dumps[0]).unwrap());
     let last = read_state(&dumps[2]).unwrap();
-    let m1 = total_mass(&last);
+    let m1 = common::total_mass(&last);
     assert_eq!(last.sinks.len(), 1);
     assert!(((m1 - m0) / m0).abs() <= 1e-14, "total mass {m0} -> {m1}");
     // the sink's mass is the particles it took
@@ -112,7 +102,7 @@ fn phantom_dump_with_a_sink_runs_on() {
     let s = sph::simulation::run(&inp, &common::quiet()).unwrap();
     assert_eq!(s.steps, 10);
     let end = read_state(s.dumps.last().unwrap()).unwrap();
-    let (m0, m1) = (total_mass(&start), total_mass(&end));
+    let (m0, m1) = (common::total_mass(&start), common::total_mass(&end));
     assert!(((m1 - m0) / m0).abs() <= 1e-13, "total mass {m0} -> {m1}");
     // the sink keeps accreting
     assert!(end.sinks[0].mass > start.sinks[0].mass);

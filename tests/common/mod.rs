@@ -167,3 +167,13 @@ pub fn assert_same_dumps(a: &Path, b: &Path, prefix: &str, ks: std::ops::RangeIn
         );
     }
 }
+
+/// Gas not accreted plus the sinks: the mass a run with sinks conserves.
+pub fn total_mass(st: &sph::state::State) -> f64 {
+    let p = &st.parts;
+    let gas: f64 = (0..p.len())
+        .filter(|&i| p.h[i] > 0.0)
+        .map(|i| p.mass(i))
+        .sum();
+    gas + st.sinks.iter().map(|s| s.mass).sum::<f64>()
+}
