@@ -32,15 +32,12 @@ fn main() {
     });
     st.fresh_start = true;
     println!("N = {n}, M_SIS = {msis:.5}, cs2 = {cs2:.6e}");
-    let hp = sph::io::snapshot::HeaderParams {
+    // the header's run parameters: the shu .in's (sph setup shu)
+    let hp = sph::params::Params {
         dtmax: 6463.71833,
-        tolh: 1e-4,
-        c_cour: 0.3,
-        c_force: 0.25,
-        alpha: 0.0,
-        alphau: 1.0,
-        curlv: false,
-    };
+        ..Default::default()
+    }
+    .header_params();
     let d = snapshot::to_dump(&st, &hp, true, &snapshot::fileid(true, true, "x"));
     let mut f = std::fs::File::create(dir.join("c_00000.tmp")).unwrap();
     d.write_to(&mut f).unwrap();

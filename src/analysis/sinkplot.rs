@@ -118,6 +118,60 @@ fn total_history(sinks: &[History]) -> (Vec<f64>, Vec<f64>) {
     (times, m)
 }
 
+/// Units of the figures: code time and mass to yr and M☉, and the time origin (code units).
+#[derive(Clone, Copy)]
+struct Axes {
+    yr: f64,
+    msun: f64,
+    shift: f64,
+}
+
+/// One history as the two figures draw it: M(t) [kyr, M☉] and the windowed rates at the
+/// windows' middles [kyr, M☉/yr].
+fn curves(
+    (t, m): (&[f64], &[f64]),
+    rates: &[(f64, f64, f64)],
+    ax: Axes,
+    (mass_label, rate_label): (String, String),
+    color: (u8, u8, u8),
+) -> (Series, Series) {
+    let kyr = |t: f64| (t - ax.shift) * ax.yr / 1e3;
+    (
+        Series {
+            label: mass_label,
+            points: t
+                .iter()
+                .zip(m)
+                .map(|(&t, &m)| (kyr(t), m * ax.msun))
+                .collect(),
+            color,
+            line: true,
+        },
+        Series {
+            label: rate_label,
+            points: rates
+                .iter()
+                .map(|(a, b, r)| (kyr(0.5 * (a + b)), r * ax.msun / ax.yr))
+                .collect(),
+            color,
+            line: true,
+        },
+    )
+}
+
+/// The CSV rows of one history's windowed rates, tagged (a sink id, `total`, `compare`).
+fn csv_rows(csv: &mut String, tag: &str, rates: &[(f64, f64, f64)], ax: Axes, shu: f64) {
+    for (a, b, r) in rates {
+        let r = r * ax.msun / ax.yr;
+        *csv += &format!(
+            "{tag},{:e},{:e},{r:e},{:e}\n",
+            a * ax.yr,
+            b * ax.yr,
+            r / shu
+        );
+    }
+}
+
 /// Write `<out>_mass.png`, `<out>_rate.png`, `<out>.csv`; returns the lines to print.
 pub fn run(path: &Path, o: &SinkOpts, out: &Path) -> Result<Vec<String>> {
     if o.window_yr.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
@@ -163,11 +217,7 @@ pub fn run(path: &Path, o: &SinkOpts, out: &Path) -> Result<Vec<String>> {
     } else {
         "t [kyr]"
     };
-    let total: Vec<(f64, f64)> = tt
-        .iter()
-        .zip(&mt)
-        .map(|(&t, &m)| ((t - shift) * yr / 1e3, m * msun))
-        .collect();
+    let ax = Axes { yr, msun, shift };
     // the ten most massive sinks in colour and in the legend, the others grey
     let mut order: Vec<usize> = (0..sinks.len()).collect();
     let last = |k: usize| sinks[k].2.last().copied().unwrap_or(0.0);
@@ -197,10 +247,7 @@ pub fn run(path: &Path, o: &SinkOpts, out: &Path) -> Result<Vec<String>> {
         let (t0, tn) = (t[0], *t.last().unwrap());
         let rates = windowed_rates(t, m, t0, o.window_yr / yr);
         let mut vals: Vec<f64> = rates.iter().map(|r| r.2 * msun / yr).collect();
-        for (a, b, r) in &rates {
-            let r = r * msun / yr;
-            csv += &format!("{id},{:e},{:e},{r:e},{:e}\n", a * yr, b * yr, r / shu);
-        }
+        csv_rows(&mut csv, &id.to_string(), &rates, ax, shu);
         vals.sort_by(f64::total_cmp);
         let mean = if tn > t0 {
             (m.last().unwrap() - m[0]) / (tn - t0) * msun / yr
@@ -220,83 +267,40 @@ pub fn run(path: &Path, o: &SinkOpts, out: &Path) -> Result<Vec<String>> {
             o.window_yr,
             median / shu
         ));
-        mass_series.push(Series {
-            label: label.clone(),
-            points: t
-                .iter()
-                .zip(m)
-                .map(|(&t, &m)| ((t - shift) * yr / 1e3, m * msun))
-                .collect(),
-            color,
-            line: true,
-        });
-        rate_series.push(Series {
-            label,
-            points: rates
-                .iter()
-                .map(|(a, b, r)| ((0.5 * (a + b) - shift) * yr / 1e3, r * msun / yr))
-                .collect(),
-            color,
-            line: true,
-        });
+        let (ms, rs) = curves((t, m), &rates, ax, (label.clone(), label), color);
+        mass_series.push(ms);
+        rate_series.push(rs);
     }
     if sinks.len() > 1 {
-        mass_series.push(Series {
-            label: format!("total ({} sinks)", sinks.len()),
-            points: total,
-            color: (0, 0, 0),
-            line: true,
-        });
-        // the rate of the total, in the same windows from the first formation
+        // the total, its rate in the same windows from the first formation
         let rates = windowed_rates(&tt, &mt, tt[0], o.window_yr / yr);
-        for (a, b, r) in &rates {
-            let r = r * msun / yr;
-            csv += &format!("total,{:e},{:e},{r:e},{:e}\n", a * yr, b * yr, r / shu);
-        }
-        rate_series.push(Series {
-            label: "total".into(),
-            points: rates
-                .iter()
-                .map(|(a, b, r)| ((0.5 * (a + b) - shift) * yr / 1e3, r * msun / yr))
-                .collect(),
-            color: (0, 0, 0),
-            line: true,
-        });
+        csv_rows(&mut csv, "total", &rates, ax, shu);
+        let labels = (format!("total ({} sinks)", sinks.len()), "total".into());
+        let (ms, rs) = curves((&tt, &mt), &rates, ax, labels, (0, 0, 0));
+        mass_series.push(ms);
+        rate_series.push(rs);
     }
     if let Some(c) = &o.compare {
         // another run (same units assumed): its total mass and rate
         let other = histories(c)?;
         let (tc, mc) = total_history(&other);
-        let shift_c = if o.since_formation { tc[0] } else { 0.0 };
+        let axc = Axes {
+            shift: if o.since_formation { tc[0] } else { 0.0 },
+            ..ax
+        };
         let name = c.file_name().map_or_else(
             || c.display().to_string(),
             |n| n.to_string_lossy().to_string(),
         );
         let rates = windowed_rates(&tc, &mc, tc[0], o.window_yr / yr);
-        for (a, b, r) in &rates {
-            let r = r * msun / yr;
-            csv += &format!("compare,{:e},{:e},{r:e},{:e}\n", a * yr, b * yr, r / shu);
-        }
-        let teal = (0, 110, 110);
-        mass_series.push(Series {
-            label: format!("{name}: total ({} sinks)", other.len()),
-            points: tc
-                .iter()
-                .zip(&mc)
-                .map(|(&t, &m)| ((t - shift_c) * yr / 1e3, m * msun))
-                .collect(),
-            color: teal,
-            line: true,
-        });
-        rate_series.push(Series {
-            label: format!("{name}: total"),
-            points: rates
-                .iter()
-                .map(|(a, b, r)| ((0.5 * (a + b) - shift_c) * yr / 1e3, r * msun / yr))
-                .collect(),
-            color: teal,
-            line: true,
-        });
+        csv_rows(&mut csv, "compare", &rates, ax, shu);
+        let labels = (
+            format!("{name}: total ({} sinks)", other.len()),
+            format!("{name}: total"),
+        );
+        let (ms, rs) = curves((&tc, &mc), &rates, axc, labels, (0, 110, 110));
+        mass_series.push(ms);
+        rate_series.push(rs);
         lines.push(format!(
             "compared with {}: {} sinks, {:.4e} Msun at t = {:.1} yr",
             c.display(),

@@ -111,34 +111,8 @@ pub fn check_set(st: &State, stage: Stage, active: Option<&ActiveSet>) -> Result
     let n = st.parts.len();
     // (a plain scan first, without building messages)
     let bad = match active {
-        None => {
-            let all_fine = (0..n)
-                .into_par_iter()
-                .with_min_len(4096)
-                .all(|i| fine(st, stage, i));
-            if all_fine {
-                None
-            } else {
-                (0..n)
-                    .into_par_iter()
-                    .find_first(|&i| bad_value(st, stage, i).is_some())
-            }
-        }
-        Some(a) => {
-            let all_fine = a
-                .list
-                .par_iter()
-                .with_min_len(1024)
-                .all(|&i| fine(st, stage, i as usize));
-            if all_fine {
-                None
-            } else {
-                a.list
-                    .par_iter()
-                    .find_first(|&&i| bad_value(st, stage, i as usize).is_some())
-                    .map(|&i| i as usize)
-            }
-        }
+        None => first_bad(st, stage, (0..n).into_par_iter()),
+        Some(a) => first_bad(st, stage, a.list.par_iter().map(|&i| i as usize)),
     };
     let Some(i) = bad else {
         for (k, s) in st.sinks.iter().enumerate() {
@@ -165,6 +139,17 @@ pub fn check_set(st: &State, stage: Stage, active: Option<&ActiveSet>) -> Result
         p.pos[i][2],
         p.h[i]
     )))
+}
+
+/// The first particle among `idx` that fails the check after `stage`, if any.
+fn first_bad<I>(st: &State, stage: Stage, idx: I) -> Option<usize>
+where
+    I: IndexedParallelIterator<Item = usize> + Clone,
+{
+    if idx.clone().with_min_len(1024).all(|i| fine(st, stage, i)) {
+        return None;
+    }
+    idx.find_first(|&i| bad_value(st, stage, i).is_some())
 }
 
 fn v3ok(v: &V3) -> bool {
