@@ -12,6 +12,11 @@ use sph::step::individual::Stops;
 use std::time::Instant;
 
 fn main() {
+    // on a worker of the pool, as `sph run` (see cli::main_with)
+    rayon::scope(|_| bench());
+}
+
+fn bench() {
     let a: Vec<String> = std::env::args().collect();
     let inp = std::path::Path::new(a.get(1).expect("usage: ind_bench IN [reps]"));
     let reps: usize = a.get(2).map_or(5, |s| s.parse().unwrap());
@@ -64,6 +69,10 @@ fn main() {
             if frac == 1.0 && choice == "random" {
                 continue;
             }
+            // (IND_BENCH_CHOICE: only the densest or only the random choice)
+            if std::env::var("IND_BENCH_CHOICE").is_ok_and(|c| c != choice) {
+                continue;
+            }
             let mut best = f64::INFINITY;
             let mut nact = 0;
             for _ in 0..reps {
@@ -92,13 +101,16 @@ fn main() {
                 eng.timers = Default::default();
                 let t0 = Instant::now();
                 let mut sub = eng.step_individual(&mut st, &prm, &ph, stops(t)).unwrap();
-                // (IND_BENCH_REPEAT: the same substep again, for a profiler)
-                for _ in 0..std::env::var("IND_BENCH_REPEAT").map_or(0, |v| v.parse().unwrap()) {
+                // (IND_BENCH_REPEAT: the same substep again, for a profiler or a steadier
+                // mean: the time reported is then per substep)
+                let repeat: usize =
+                    std::env::var("IND_BENCH_REPEAT").map_or(0, |v| v.parse().unwrap());
+                for _ in 0..repeat {
                     let ind = eng.ind.as_mut().unwrap();
                     ind.rewind_for_bench();
                     sub = eng.step_individual(&mut st, &prm, &ph, stops(t)).unwrap();
                 }
-                let w = t0.elapsed().as_secs_f64();
+                let w = t0.elapsed().as_secs_f64() / (1 + repeat) as f64;
                 best = best.min(w);
                 nact = sub.active;
                 if std::env::var("IND_BENCH_PASSES").is_ok() {

@@ -291,7 +291,16 @@ pub fn main_with(cli: Cli) -> Result<()> {
             .num_threads(n)
             .build_global();
     }
-    match cli.command {
+    // the command runs on a thread of the pool: a parallel loop then starts on the calling
+    // worker at once instead of being handed over from outside and waited for — a wake-up
+    // and a hand-back per loop, which dominates the substeps of individual timesteps that
+    // update few particles (tens of µs each on a VM)
+    // (rayon::scope runs its body on a worker of the global pool)
+    rayon::scope(|_| dispatch(cli.command))
+}
+
+fn dispatch(command: Command) -> Result<()> {
+    match command {
         Command::Setup { list: true, .. } => {
             for s in crate::setup::SCENES {
                 println!("{:<17} {}", s.name, s.summary);

@@ -8,7 +8,7 @@
 //! a^{n+1} = a(r^{n+1}, v*); v^{n+1} = v^{n+½} + ½dt a^{n+1} (u likewise with du/dt).
 
 use crate::error::Result;
-use crate::gravity::fmm::gravity_add;
+use crate::gravity::fmm::{gravity_add, gravity_of};
 use crate::hydro::density::{DensityIn, DensityOut, SwitchIn, density};
 use crate::hydro::force::{ForceIn, ForceOpts, ForceOut, force};
 use crate::hydro::switch::{alpha_loc, relax_alpha};
@@ -66,6 +66,9 @@ pub struct Engine {
     active: Option<ActiveSet>,
     /// The individual-timestep integrator's state (None: the global timestep).
     pub ind: Option<individual::IndSteps>,
+    /// Self-gravity of the active particles, computed beside the force pass (individual
+    /// timesteps), added to their accelerations after it.
+    gacc: Vec<V3>,
 }
 
 /// Largest leading-order energy error allowed per step, relative to the total energy (adiabatic
@@ -228,10 +231,8 @@ impl Engine {
         match &self.active {
             None => st.parts.h.copy_from_slice(&dens.h),
             Some(a) => {
-                for (i, h) in st.parts.h.iter_mut().enumerate() {
-                    if a.mask[i] {
-                        *h = dens.h[i];
-                    }
+                for &i in &a.list {
+                    st.parts.h[i as usize] = dens.h[i as usize];
                 }
             }
         }
@@ -275,7 +276,12 @@ impl Engine {
     fn forces(&mut self, st: &mut State, prm: &Params, ph: &Physics) -> Result<()> {
         let d = &mut st.derived;
         self.timers.start();
-        self.tree.refit(&st.parts.pos, &st.parts.h);
+        match &self.active {
+            // (only the active particles' h has changed since derivs refitted the tree)
+            Some(set) => self.tree.refit_h(&st.parts.h, set),
+            None => self.tree.refit(&st.parts.pos, &st.parts.h),
+        }
+        self.timers.stop(Pass::Tree);
         let fin = ForceIn {
             rho: &d.rho,
             omega: &d.omega,
@@ -301,29 +307,77 @@ impl Engine {
         fout.acc = std::mem::take(&mut d.acc);
         fout.dudt = std::mem::take(&mut d.dudt);
         fout.vsigmax = std::mem::take(&mut d.vsigmax);
-        force(&st.parts, &self.tree, &st.domain, &fin, opts, fout);
+        let theta = prm.tree_accuracy;
+        match (&self.active, ph.gravity) {
+            (Some(set), true) => {
+                // few particles active: neither pass fills both cores alone (the gravity
+                // walk's top is serial, its tasks few), so they run side by side, the
+                // gravity into its own array; the sums are those of the sequential order
+                // (hydro, then + gravity), so the results are the same
+                let (p, tree, dom) = (&st.parts, &self.tree, &st.domain);
+                let (gacc, phi) = (&mut self.gacc, &mut d.phi);
+                gacc.resize(p.len(), V3::zeros());
+                self.timers.start();
+                let (tf, tg) = rayon::join(
+                    || {
+                        let t = std::time::Instant::now();
+                        force(p, tree, dom, &fin, opts, fout);
+                        t.elapsed().as_secs_f64()
+                    },
+                    || {
+                        let t = std::time::Instant::now();
+                        gravity_of(p, tree, theta, g, gacc, phi, set);
+                        t.elapsed().as_secs_f64()
+                    },
+                );
+                self.timers
+                    .stop_shared([(Pass::Force, tf), (Pass::Gravity, tg)]);
+                let acc = DisjointSlice::new(&mut fout.acc);
+                set.list.par_iter().with_min_len(256).for_each(|&i| {
+                    let i = i as usize;
+                    if p.is_live_gas(i) {
+                        // SAFETY: the list holds each index once
+                        unsafe { acc.set(i, *acc.get(i) + gacc[i]) };
+                    }
+                });
+            }
+            _ => {
+                self.timers.start();
+                force(&st.parts, &self.tree, &st.domain, &fin, opts, fout);
+                self.timers.stop(Pass::Force);
+                if ph.gravity {
+                    self.timers.start();
+                    gravity_add(
+                        &st.parts,
+                        &self.tree,
+                        theta,
+                        g,
+                        &mut fout.acc,
+                        &mut d.phi,
+                        None,
+                    );
+                    self.timers.stop(Pass::Gravity);
+                }
+            }
+        }
         d.acc = std::mem::take(&mut fout.acc);
         d.dudt = std::mem::take(&mut fout.dudt);
         d.vsigmax = std::mem::take(&mut fout.vsigmax);
-        self.timers.stop(Pass::Force);
         if ph.gravity {
             self.timers.start();
-            gravity_add(
-                &st.parts,
-                &self.tree,
-                prm.tree_accuracy,
-                g,
-                &mut d.acc,
-                &mut d.phi,
-                self.active.as_ref(),
-            );
-            let p = &st.parts;
             // the kernel-softening part of the potential, from the neighbour loop
+            let p = &st.parts;
             if self.fout.dpot.len() == p.len() {
-                let active = self.active.as_ref();
-                for (i, (phi, dp)) in d.phi.iter_mut().zip(&self.fout.dpot).enumerate() {
-                    if crate::tree::active::wants(active, i) {
-                        *phi += dp;
+                match &self.active {
+                    None => {
+                        for (phi, dp) in d.phi.iter_mut().zip(&self.fout.dpot) {
+                            *phi += dp;
+                        }
+                    }
+                    Some(set) => {
+                        for &i in &set.list {
+                            d.phi[i as usize] += self.fout.dpot[i as usize];
+                        }
                     }
                 }
             }
@@ -366,6 +420,17 @@ impl Engine {
         let n = p.len();
         let (self_grav, sinks) = (d.phi.len() == n, self.sphi.len() == n);
         if !self_grav && !sinks {
+            return;
+        }
+        if let Some(set) = &self.active
+            && !sinks
+            && d.poten.len() == n
+        {
+            // only the active particles' Φ_self has changed
+            for &i in &set.list {
+                let i = i as usize;
+                d.poten[i] = 0.5 * p.mass(i) * d.phi[i];
+            }
             return;
         }
         d.poten.clear();

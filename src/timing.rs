@@ -57,6 +57,23 @@ impl Timers {
             *since = Some(now);
         }
     }
+    /// [`Timers::stop`] for work of two passes run side by side: the wall time is shared
+    /// between them in proportion to each one's own seconds, so the shares still add up to
+    /// the wall time.
+    pub fn stop_shared(&mut self, parts: [(Pass, f64); 2]) {
+        let now = Instant::now();
+        if let Some((acc, since)) = self.open.pop() {
+            let wall = acc + since.map_or(0.0, |t| now.duration_since(t).as_secs_f64());
+            let own = parts[0].1 + parts[1].1;
+            for (p, s) in parts {
+                let w = if own > 0.0 { s / own } else { 0.5 };
+                self.secs[p as usize] += wall * w;
+            }
+        }
+        if let Some((_, since)) = self.open.last_mut() {
+            *since = Some(now);
+        }
+    }
     pub fn get(&self, p: Pass) -> f64 {
         self.secs[p as usize]
     }

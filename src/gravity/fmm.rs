@@ -464,6 +464,21 @@ pub fn gravity_add(
     evaluate(p, tree, theta, g, acc, pot, true, active);
 }
 
+/// [`gravity`] for the particles of `active` alone: their accelerations (to `acc`, which holds
+/// one entry per particle) and potentials; the other entries are left as they are.
+pub fn gravity_of(
+    p: &Particles,
+    tree: &Tree,
+    theta: f64,
+    g: f64,
+    acc: &mut [V3],
+    pot: &mut Vec<f64>,
+    active: &ActiveSet,
+) {
+    assert_eq!(acc.len(), p.len());
+    evaluate(p, tree, theta, g, acc, pot, false, Some(active));
+}
+
 #[allow(clippy::too_many_arguments)]
 fn evaluate(
     p: &Particles,

@@ -18,100 +18,150 @@ pub struct Moments {
     pub hmax: f64,
 }
 
+/// The moments of every node: leaves from their particles, the others from their children.
+/// Below the top of the tree (nodes holding more than 1/256 of the particles, as the walk's
+/// tasks) each subtree is one parallel task — its nodes are contiguous in the pre-order array
+/// —, then the top, serially; every node's moments are the same whatever the split.
 pub fn build(tree: &Tree, p: &Particles) -> Vec<Moments> {
-    let mut mom = vec![Moments::default(); tree.nodes.len()];
-    let leaf: Vec<Moments> = tree
-        .leaves
-        .par_iter()
-        .map(|&k| {
-            let nd = &tree.nodes[k as usize];
-            let range = nd.start as usize..(nd.start + nd.count) as usize;
-            let mut mm = Moments::default();
-            for i in range.clone() {
-                if p.h[i] <= 0.0 {
-                    continue;
-                }
-                let m = p.mass(i);
-                mm.m += m;
-                for d in 0..3 {
-                    mm.z[d] += m * p.pos[i][d];
-                }
-                mm.hmax = mm.hmax.max(p.h[i]);
-            }
-            if mm.m > 0.0 {
-                mm.z.iter_mut().for_each(|z| *z /= mm.m);
-            } else {
-                mm.z = nd.centre();
-            }
-            for i in range {
-                if p.h[i] <= 0.0 {
-                    continue;
-                }
-                let m = p.mass(i);
-                let d = [
-                    p.pos[i][0] - mm.z[0],
-                    p.pos[i][1] - mm.z[1],
-                    p.pos[i][2] - mm.z[2],
-                ];
-                for a in 0..3 {
-                    for b in 0..3 {
-                        mm.q[a][b] += m * d[a] * d[b];
-                        for c in 0..3 {
-                            mm.o[a][b][c] += m * d[a] * d[b] * d[c];
-                        }
-                    }
-                }
-                mm.rmax = mm
-                    .rmax
-                    .max((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt());
-            }
-            mm
-        })
-        .collect();
-    for (&k, m) in tree.leaves.iter().zip(leaf) {
-        mom[k as usize] = m;
+    let nn = tree.nodes.len();
+    let mut mom = vec![Moments::default(); nn];
+    if nn == 0 {
+        return mom;
     }
-    for k in (0..tree.nodes.len()).rev() {
+    let small = (p.len() / 256).max(crate::tree::LEAF_SIZE) as u32;
+    // the subtree roots, ascending: the first nodes (pre-order) holding at most `small`
+    let mut roots: Vec<(usize, usize)> = Vec::new();
+    let mut stack = vec![0usize];
+    while let Some(k) = stack.pop() {
         let nd = &tree.nodes[k];
-        if nd.is_leaf() {
-            continue;
-        }
-        let (l, r) = (mom[k + 1], mom[nd.right as usize]);
-        let mut mm = Moments {
-            m: l.m + r.m,
-            hmax: l.hmax.max(r.hmax),
-            ..Default::default()
-        };
-        if mm.m > 0.0 {
-            for d in 0..3 {
-                mm.z[d] = (l.m * l.z[d] + r.m * r.z[d]) / mm.m;
+        if nd.count <= small || nd.is_leaf() {
+            let mut last = k;
+            while !tree.nodes[last].is_leaf() {
+                last = tree.nodes[last].right as usize;
             }
+            roots.push((k, last));
         } else {
-            mm.z = nd.centre();
+            stack.push(nd.right as usize);
+            stack.push(k + 1);
         }
-        for c in [l, r] {
-            if c.m == 0.0 {
-                continue;
-            }
-            let d = [c.z[0] - mm.z[0], c.z[1] - mm.z[1], c.z[2] - mm.z[2]];
-            // parallel-axis theorem for the second and third moments
-            for a in 0..3 {
-                for b in 0..3 {
-                    mm.q[a][b] += c.q[a][b] + c.m * d[a] * d[b];
-                    for e in 0..3 {
-                        mm.o[a][b][e] += c.o[a][b][e]
-                            + c.q[a][b] * d[e]
-                            + c.q[a][e] * d[b]
-                            + c.q[b][e] * d[a]
-                            + c.m * d[a] * d[b] * d[e];
-                    }
-                }
-            }
-            mm.rmax = mm
-                .rmax
-                .max((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() + c.rmax);
+    }
+    // disjoint slices of the array, one per subtree
+    let mut parts: Vec<(usize, &mut [Moments])> = Vec::with_capacity(roots.len());
+    let mut rest: &mut [Moments] = &mut mom;
+    let mut at = 0;
+    for &(root, last) in &roots {
+        let (_, tail) = rest.split_at_mut(root - at);
+        let (sub, tail) = tail.split_at_mut(last + 1 - root);
+        parts.push((root, sub));
+        rest = tail;
+        at = last + 1;
+    }
+    parts.par_iter_mut().for_each(|(root, sub)| {
+        let root = *root;
+        for k in (root..root + sub.len()).rev() {
+            let nd = &tree.nodes[k];
+            sub[k - root] = if nd.is_leaf() {
+                leaf(tree, p, k)
+            } else {
+                let r = nd.right as usize;
+                combine(tree, k, &sub[k + 1 - root], &sub[r - root])
+            };
         }
-        mom[k] = mm;
+    });
+    // the top (the nodes outside the subtrees), children after parents: one backward sweep
+    for k in (0..nn).rev() {
+        let nd = &tree.nodes[k];
+        if nd.count > small && !nd.is_leaf() {
+            let r = tree.nodes[k].right as usize;
+            mom[k] = combine(tree, k, &mom[k + 1], &mom[r]);
+        }
     }
     mom
+}
+
+/// A leaf's moments from its particles (accreted ones, h ≤ 0, left out).
+fn leaf(tree: &Tree, p: &Particles, k: usize) -> Moments {
+    let nd = &tree.nodes[k];
+    let range = nd.start as usize..(nd.start + nd.count) as usize;
+    let mut mm = Moments::default();
+    for i in range.clone() {
+        if p.h[i] <= 0.0 {
+            continue;
+        }
+        let m = p.mass(i);
+        mm.m += m;
+        for d in 0..3 {
+            mm.z[d] += m * p.pos[i][d];
+        }
+        mm.hmax = mm.hmax.max(p.h[i]);
+    }
+    if mm.m > 0.0 {
+        mm.z.iter_mut().for_each(|z| *z /= mm.m);
+    } else {
+        mm.z = nd.centre();
+    }
+    for i in range {
+        if p.h[i] <= 0.0 {
+            continue;
+        }
+        let m = p.mass(i);
+        let d = [
+            p.pos[i][0] - mm.z[0],
+            p.pos[i][1] - mm.z[1],
+            p.pos[i][2] - mm.z[2],
+        ];
+        for a in 0..3 {
+            for b in 0..3 {
+                mm.q[a][b] += m * d[a] * d[b];
+                for c in 0..3 {
+                    mm.o[a][b][c] += m * d[a] * d[b] * d[c];
+                }
+            }
+        }
+        mm.rmax = mm
+            .rmax
+            .max((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt());
+    }
+    mm
+}
+
+/// An internal node's moments from its children's (the parallel-axis theorem).
+fn combine(tree: &Tree, k: usize, l: &Moments, r: &Moments) -> Moments {
+    let nd = &tree.nodes[k];
+    let (l, r) = (*l, *r);
+    let mut mm = Moments {
+        m: l.m + r.m,
+        hmax: l.hmax.max(r.hmax),
+        ..Default::default()
+    };
+    if mm.m > 0.0 {
+        for d in 0..3 {
+            mm.z[d] = (l.m * l.z[d] + r.m * r.z[d]) / mm.m;
+        }
+    } else {
+        mm.z = nd.centre();
+    }
+    for c in [l, r] {
+        if c.m == 0.0 {
+            continue;
+        }
+        let d = [c.z[0] - mm.z[0], c.z[1] - mm.z[1], c.z[2] - mm.z[2]];
+        // parallel-axis theorem for the second and third moments
+        for a in 0..3 {
+            for b in 0..3 {
+                mm.q[a][b] += c.q[a][b] + c.m * d[a] * d[b];
+                for e in 0..3 {
+                    mm.o[a][b][e] += c.o[a][b][e]
+                        + c.q[a][b] * d[e]
+                        + c.q[a][e] * d[b]
+                        + c.q[b][e] * d[a]
+                        + c.m * d[a] * d[b] * d[e];
+                }
+            }
+        }
+        mm.rmax = mm
+            .rmax
+            .max((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() + c.rmax);
+    }
+    mm
 }

@@ -24,7 +24,7 @@ use crate::kernel::{Kernel, KernelKind};
 use crate::lanes::{F4, LANES};
 use crate::parallel::DisjointSlice;
 use crate::particles::{Particles, V3};
-use crate::tree::active::{leaf_box, wants, wants_node};
+use crate::tree::active::{leaf_box, leaves, wants, wants_node};
 use crate::tree::{ActiveSet, Tree};
 use nalgebra::Matrix3;
 use rayon::prelude::*;
@@ -540,8 +540,7 @@ fn density_k<K: Kernel, const GRAD: bool, const ACC: bool>(
     let osrc = DisjointSlice::new(&mut out.switch_src);
     let acc = din.switch.as_ref();
     let active = din.active;
-    let failed: Option<usize> = tree
-        .leaves
+    let failed: Option<usize> = leaves(tree, active)
         .par_iter()
         .map_init(
             || (Cache::default(), Cache::default(), Near::default()),

@@ -23,9 +23,10 @@ use crate::kernel::{Kernel, KernelKind};
 use crate::lanes::{F4, LANES};
 use crate::parallel::DisjointSlice;
 use crate::particles::{Particles, V3};
-use crate::tree::active::{leaf_box, wants, wants_node};
+use crate::tree::active::{leaf_box, leaves, wants, wants_node};
 use crate::tree::{ActiveSet, Tree};
 use rayon::prelude::*;
+use std::sync::Mutex;
 use std::sync::atomic::{AtomicU8, Ordering};
 
 /// Per-particle quantities the force pass reads (from the density pass and the EOS), borrowed.
@@ -50,11 +51,13 @@ pub struct ForceIn<'a> {
 /// What the force pass does for the timestep limiter (Saitoh & Makino 2009; Phantom's force):
 /// each active particle's largest neighbour bin goes to [`ForceOut::nbin`], and each neighbour
 /// is flagged in `wake` with the active particle's bin − 1 (a maximum, so the result does not
-/// depend on the order the threads reach it).
+/// depend on the order the threads reach it); the particles flagged first in this pass are
+/// added to `flagged` (in no set order), so that the integrator visits them alone.
 #[derive(Clone, Copy)]
 pub struct Bins<'a> {
     pub ibin: &'a [u8],
     pub wake: &'a [AtomicU8],
+    pub flagged: &'a Mutex<Vec<u32>>,
 }
 
 /// Options of the force pass.
@@ -108,6 +111,8 @@ struct Cache {
     zom: Vec<f64>,
     /// The symmetric velocity gradient (with the reconstruction).
     gradv: Vec<[f64; 6]>,
+    /// Neighbours this leaf flagged first for waking (handed to [`Bins::flagged`] at its end).
+    flagged: Vec<u32>,
     /// One particle's squared distances to the candidates, and the candidates within reach.
     r2: Vec<f64>,
     sel: Vec<u32>,
@@ -247,7 +252,7 @@ fn force_k<K: Kernel, const RECON: bool>(
     let active = fin.active;
     let beta = opts.beta;
     let eta_crit = opts.reconstruct.unwrap_or(0.0);
-    tree.leaves
+    leaves(tree, active)
         .par_iter()
         .for_each_init(Cache::default, |cache, &leaf| {
             if !wants_node(active, leaf as usize) {
@@ -342,8 +347,10 @@ fn force_k<K: Kernel, const RECON: bool>(
                     for &k in &cache.sel[..nsel] {
                         let b = cache.cand.idx[k as usize] as usize;
                         nb = nb.max(bins.ibin[b]);
-                        if bins.ibin[b] < wake_to {
-                            bins.wake[b].fetch_max(wake_to, Ordering::Relaxed);
+                        if bins.ibin[b] < wake_to
+                            && bins.wake[b].fetch_max(wake_to, Ordering::Relaxed) == 0
+                        {
+                            cache.flagged.push(b as u32);
                         }
                     }
                     // SAFETY: particle i belongs to this leaf only
@@ -484,6 +491,12 @@ fn force_k<K: Kernel, const RECON: bool>(
                         odpot.set(i, dpot);
                     }
                 }
+            }
+            if let Some(bins) = &fin.bins
+                && !cache.flagged.is_empty()
+            {
+                let mut all = bins.flagged.lock().unwrap_or_else(|e| e.into_inner());
+                all.append(&mut cache.flagged);
             }
         });
 }

@@ -36,6 +36,7 @@ use crate::state::{State, permute_per_particle};
 use crate::timing::Pass;
 use crate::tree::ActiveSet;
 use rayon::prelude::*;
+use std::sync::Mutex;
 use std::sync::atomic::{AtomicU8, Ordering};
 
 /// The deepest bin: a step of L / 2^30.
@@ -123,6 +124,8 @@ pub struct Substep {
 pub struct IndSteps {
     pub ibin: Vec<u8>,
     wake: Vec<AtomicU8>,
+    /// The particles the force pass flagged in `wake` (their flags to be cleared).
+    flagged: Mutex<Vec<u32>>,
     twas: Vec<f64>,
     vhalf: Vec<V3>,
     uhalf: Vec<f64>,
@@ -154,6 +157,7 @@ impl IndSteps {
         self.limiter.then_some(Bins {
             ibin: &self.ibin,
             wake: &self.wake,
+            flagged: &self.flagged,
         })
     }
 
@@ -441,6 +445,7 @@ impl Engine {
             vhalf,
             uhalf,
             wake,
+            flagged,
             ..
         } = &mut *ind;
         // the closing and opening half kicks of the active particles, each with its own dt
@@ -473,51 +478,37 @@ impl Engine {
         }
         // the woken (a neighbour of an active particle more than a bin longer than it: its
         // step cut to end at the next synchronisation of the shorter bin, the kick up to the
-        // cut with the force it had), and the bins now in use
+        // cut with the force it had), visited from the force pass's list of those flagged;
+        // every flag is cleared here
         let wake_on = limiter && !synced;
         let (p, d) = (&st.parts, &st.derived);
-        let ouh = DisjointSlice::new(uhalf);
-        let (kmin, kmax, woken) = ibin
-            .par_iter_mut()
-            .zip(twas.par_iter_mut())
-            .zip(vhalf.par_iter_mut())
+        let flagged = flagged.get_mut().unwrap_or_else(|e| e.into_inner());
+        let mut woken = 0u64;
+        for &i in flagged.iter() {
+            let i = i as usize;
+            let w = wake[i].swap(0, Ordering::Relaxed);
+            if wake_on && !mask[i] && p.is_live_gas(i) && w > ibin[i] {
+                let kw = w.min(kmaxb);
+                let pw = period(kw);
+                let start = (tick / pw) * pw;
+                let twn = t0 + len * ((start as f64 + 0.5 * pw as f64) / TICKS as f64);
+                let shift = twn - twas[i];
+                vhalf[i] += d.acc[i] * shift;
+                if energy {
+                    uhalf[i] += d.dudt[i] * shift;
+                }
+                twas[i] = twn;
+                ibin[i] = kw;
+                woken += 1;
+            }
+        }
+        flagged.clear();
+        // the bins now in use
+        let (kmin, kmax) = ibin
+            .iter()
             .enumerate()
-            .map(|(i, ((b, tw), vh))| {
-                let live = p.is_live_gas(i);
-                let mut woke = 0u64;
-                if wake_on {
-                    // (a plain load: most flags are 0, and a swap on each would cost an
-                    // atomic read-modify-write per particle)
-                    let w = wake[i].load(Ordering::Relaxed);
-                    if w != 0 {
-                        wake[i].store(0, Ordering::Relaxed);
-                    }
-                    if !mask[i] && live && w > *b {
-                        let kw = w.min(kmaxb);
-                        let pw = period(kw);
-                        let start = (tick / pw) * pw;
-                        let twn = t0 + len * ((start as f64 + 0.5 * pw as f64) / TICKS as f64);
-                        let shift = twn - *tw;
-                        *vh += d.acc[i] * shift;
-                        if energy {
-                            // SAFETY: index i belongs to this iteration alone
-                            unsafe { *ouh.get_mut(i) += d.dudt[i] * shift };
-                        }
-                        *tw = twn;
-                        *b = kw;
-                        woke = 1;
-                    }
-                }
-                if live {
-                    (*b, *b, woke)
-                } else {
-                    (MAX_BIN, 0, woke)
-                }
-            })
-            .reduce(
-                || (MAX_BIN, 0u8, 0u64),
-                |a, b| (a.0.min(b.0), a.1.max(b.1), a.2 + b.2),
-            );
+            .filter(|&(i, _)| p.is_live_gas(i))
+            .fold((MAX_BIN, 0u8), |a, (_, &b)| (a.0.min(b), a.1.max(b)));
         ind.nbinmax = kmax;
         ind.stats.substeps += 1;
         ind.stats.updates += nact as u64;

@@ -15,6 +15,9 @@ pub struct ActiveSet {
     pub count: usize,
     /// Their indices, ascending (for the loops that touch the active particles alone).
     pub list: Vec<u32>,
+    /// The tree leaves holding any of them, in the tree's leaf order (what the density and
+    /// force passes share among the threads).
+    pub leaves: Vec<u32>,
 }
 
 impl ActiveSet {
@@ -24,10 +27,14 @@ impl ActiveSet {
         let nodes = &tree.nodes;
         self.node.clear();
         self.node.resize(nodes.len(), false);
+        self.leaves.clear();
         for &k in &tree.leaves {
             let nd = &nodes[k as usize];
             let r = nd.start as usize..(nd.start + nd.count) as usize;
             self.node[k as usize] = self.mask[r].iter().any(|&a| a);
+            if self.node[k as usize] {
+                self.leaves.push(k);
+            }
         }
         for k in (0..nodes.len()).rev() {
             if !nodes[k].is_leaf() {
@@ -54,6 +61,11 @@ impl ActiveSet {
     pub fn node_has(&self, k: usize) -> bool {
         self.node[k]
     }
+}
+
+/// The leaves a pass works on: those holding active particles, or all.
+pub fn leaves<'a>(tree: &'a Tree, active: Option<&'a ActiveSet>) -> &'a [u32] {
+    active.map_or(&tree.leaves, |a| &a.leaves)
 }
 
 /// The box a pass gathers neighbours around for one leaf: the leaf's own (centre, half-widths,

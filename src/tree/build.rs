@@ -143,6 +143,26 @@ impl Tree {
         (Tree { nodes, leaves }, order)
     }
 
+    /// [`Tree::refit`] after only the particles of `set` changed h (their positions as at the
+    /// last refit): h_max of the leaves holding them and of those leaves' ancestors.
+    pub fn refit_h(&mut self, h: &[f64], set: &super::ActiveSet) {
+        let nodes = &mut self.nodes;
+        for &k in &self.leaves {
+            let k = k as usize;
+            if set.node_has(k) {
+                let nd = &mut nodes[k];
+                let r = nd.start as usize..(nd.start + nd.count) as usize;
+                nd.hmax = h[r].iter().fold(0.0, |m: f64, x| m.max(x.abs()));
+            }
+        }
+        for k in (0..nodes.len()).rev() {
+            if !nodes[k].is_leaf() && set.node_has(k) {
+                let (l, r) = (nodes[k + 1].hmax, nodes[nodes[k].right as usize].hmax);
+                nodes[k].hmax = l.max(r);
+            }
+        }
+    }
+
     /// Recompute every node's bounding box and h_max from the (reordered) particles, keeping the
     /// topology: children have larger indices than parents, so one backward sweep suffices.
     pub fn refit(&mut self, pos: &[V3], h: &[f64]) {
