@@ -9,6 +9,7 @@
 
 use crate::error::Result;
 use crate::gravity::fmm::{gravity_add, gravity_of};
+use crate::gravity::moments::{self, Moments};
 use crate::hydro::density::{DensityIn, DensityOut, SwitchIn, density};
 use crate::hydro::force::{ForceIn, ForceOpts, ForceOut, force};
 use crate::hydro::switch::{alpha_loc, relax_alpha};
@@ -67,8 +68,10 @@ pub struct Engine {
     /// The individual-timestep integrator's state (None: the global timestep).
     pub ind: Option<individual::IndSteps>,
     /// Self-gravity of the active particles, computed beside the force pass (individual
-    /// timesteps), added to their accelerations after it.
+    /// timesteps), added to their accelerations after it; the node moments it is computed
+    /// from, built beside the density pass.
     gacc: Vec<V3>,
+    gmom: Vec<Moments>,
 }
 
 /// Largest leading-order energy error allowed per step, relative to the total energy (adiabatic
@@ -222,7 +225,33 @@ impl Engine {
             }),
             active: self.active.as_ref(),
         };
-        let res = density(&st.parts, &self.tree, &st.domain, &din, dens);
+        let res = match (&self.active, ph.gravity) {
+            (Some(_), true) => {
+                // few particles active: the gravity's node moments (positions alone) are
+                // built beside the density pass, which does not fill both cores alone
+                let (p, tree) = (&st.parts, &self.tree);
+                let gmom = &mut self.gmom;
+                self.timers.start();
+                let (res, tm) = rayon::join(
+                    || {
+                        let t = std::time::Instant::now();
+                        (
+                            density(p, tree, &st.domain, &din, dens),
+                            t.elapsed().as_secs_f64(),
+                        )
+                    },
+                    || {
+                        let t = std::time::Instant::now();
+                        *gmom = moments::build(tree, p);
+                        t.elapsed().as_secs_f64()
+                    },
+                );
+                self.timers
+                    .stop_shared([(Pass::Density, res.1), (Pass::Gravity, tm)]);
+                res.0
+            }
+            _ => density(&st.parts, &self.tree, &st.domain, &din, dens),
+        };
         d.rho = std::mem::take(&mut dens.rho);
         d.omega = std::mem::take(&mut dens.omega);
         d.divv = std::mem::take(&mut dens.divv);
@@ -315,7 +344,7 @@ impl Engine {
                 // gravity into its own array; the sums are those of the sequential order
                 // (hydro, then + gravity), so the results are the same
                 let (p, tree, dom) = (&st.parts, &self.tree, &st.domain);
-                let (gacc, phi) = (&mut self.gacc, &mut d.phi);
+                let (gacc, phi, gmom) = (&mut self.gacc, &mut d.phi, &self.gmom);
                 gacc.resize(p.len(), V3::zeros());
                 self.timers.start();
                 let (tf, tg) = rayon::join(
@@ -326,7 +355,7 @@ impl Engine {
                     },
                     || {
                         let t = std::time::Instant::now();
-                        gravity_of(p, tree, theta, g, gacc, phi, set);
+                        gravity_of(p, tree, theta, g, gacc, phi, set, gmom);
                         t.elapsed().as_secs_f64()
                     },
                 );

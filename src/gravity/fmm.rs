@@ -444,7 +444,7 @@ pub fn gravity(
 ) {
     acc.clear();
     acc.resize(p.len(), V3::zeros());
-    evaluate(p, tree, theta, g, acc, pot, false, None);
+    evaluate(p, tree, theta, g, acc, pot, false, None, None);
 }
 
 /// [`gravity`] with the accelerations added to those in `acc` (the hydro ones, in a run) of
@@ -461,11 +461,13 @@ pub fn gravity_add(
     active: Option<&ActiveSet>,
 ) {
     assert_eq!(acc.len(), p.len());
-    evaluate(p, tree, theta, g, acc, pot, true, active);
+    evaluate(p, tree, theta, g, acc, pot, true, active, None);
 }
 
-/// [`gravity`] for the particles of `active` alone: their accelerations (to `acc`, which holds
-/// one entry per particle) and potentials; the other entries are left as they are.
+/// [`gravity`] for the particles of `active` alone, from the node moments `mom` built over the
+/// tree at the present positions ([`moments::build`]): their accelerations (to `acc`, which
+/// holds one entry per particle) and potentials; the other entries are left as they are.
+#[allow(clippy::too_many_arguments)]
 pub fn gravity_of(
     p: &Particles,
     tree: &Tree,
@@ -474,9 +476,11 @@ pub fn gravity_of(
     acc: &mut [V3],
     pot: &mut Vec<f64>,
     active: &ActiveSet,
+    mom: &[Moments],
 ) {
     assert_eq!(acc.len(), p.len());
-    evaluate(p, tree, theta, g, acc, pot, false, Some(active));
+    assert_eq!(mom.len(), tree.nodes.len());
+    evaluate(p, tree, theta, g, acc, pot, false, Some(active), Some(mom));
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -489,6 +493,7 @@ fn evaluate(
     pot: &mut Vec<f64>,
     add: bool,
     active: Option<&ActiveSet>,
+    built: Option<&[Moments]>,
 ) {
     let n = p.len();
     if active.is_none() {
@@ -499,7 +504,14 @@ fn evaluate(
     if nn == 0 {
         return;
     }
-    let mom = moments::build(tree, p);
+    let own;
+    let mom: &[Moments] = match built {
+        Some(m) => m,
+        None => {
+            own = moments::build(tree, p);
+            &own
+        }
+    };
     let theta2 = theta * theta;
     let mut coef = vec![Local::default(); nn];
     // The top of the walk, serially: ordered pairs whose target holds more than 1/TASKS of the
@@ -517,7 +529,7 @@ fn evaluate(
             handed.push((a, b));
             continue;
         }
-        match decide(tree, &mom, theta2, a, b) {
+        match decide(tree, mom, theta2, a, b) {
             Visit::Skip | Visit::Near => {}
             Visit::Far => far.push((a, b)),
             split => open(tree, split, (a, b), &mut stack),
@@ -527,7 +539,7 @@ fn evaluate(
     far.sort_by_key(|&(a, _)| a);
     for group in far.chunk_by(|x, y| x.0 == y.0) {
         let a = group[0].0 as usize;
-        add_far(&mut coef[a], &mom[a].z, group, &mom);
+        add_far(&mut coef[a], &mom[a].z, group, mom);
     }
     // the task roots in node order, each with the pairs handed to it (in walk order)
     handed.sort_by_key(|&(a, _)| a);
@@ -540,7 +552,7 @@ fn evaluate(
     }
     let sh = Shared {
         tree,
-        mom: &mom,
+        mom,
         theta2,
         coef: DisjointSlice::new(&mut coef),
         active,
@@ -549,7 +561,7 @@ fn evaluate(
     for k in 0..nn {
         if tree.nodes[k].count > small && !tree.nodes[k].is_leaf() && wants_node(active, k) {
             // SAFETY: serial
-            push_down(tree, &mom, &sh.coef, k);
+            push_down(tree, mom, &sh.coef, k);
         }
     }
     let wide = avx512();
@@ -569,7 +581,7 @@ fn evaluate(
             let near = &lists.near;
             for k in root..=last {
                 if !tree.nodes[k].is_leaf() && wants_node(active, k) {
-                    push_down(tree, &mom, &sh.coef, k);
+                    push_down(tree, mom, &sh.coef, k);
                 }
             }
             // near pairs grouped by target leaf (walk_task), each group in walk order

@@ -1,7 +1,8 @@
 //! Node moments for the gravity tree: mass, centre of mass, second and third moments
-//! Q = Σ m (x−z)(x−z), O = Σ m (x−z)(x−z)(x−z) (traceful; only the traceless parts act), the radius r_max enclosing the node's particles
-//! about its centre of mass, and h_max. Built bottom-up over the kd-tree with the parallel-axis
-//! theorem.
+//! Q = Σ m (x−z)(x−z), O = Σ m (x−z)(x−z)(x−z) (traceful; only the traceless parts act) and the
+//! radius r_max enclosing the node's particles about its centre of mass. Built bottom-up over
+//! the kd-tree with the parallel-axis theorem. They depend on the positions alone (h only marks
+//! the accreted particles), so they can be built beside the density pass.
 
 use crate::particles::Particles;
 use crate::tree::Tree;
@@ -15,7 +16,6 @@ pub struct Moments {
     /// Third moment O = Σ m (x−z)(x−z)(x−z).
     pub o: [[[f64; 3]; 3]; 3],
     pub rmax: f64,
-    pub hmax: f64,
 }
 
 /// The moments of every node: leaves from their particles, the others from their children.
@@ -93,7 +93,6 @@ fn leaf(tree: &Tree, p: &Particles, k: usize) -> Moments {
         for d in 0..3 {
             mm.z[d] += m * p.pos[i][d];
         }
-        mm.hmax = mm.hmax.max(p.h[i]);
     }
     if mm.m > 0.0 {
         mm.z.iter_mut().for_each(|z| *z /= mm.m);
@@ -131,7 +130,6 @@ fn combine(tree: &Tree, k: usize, l: &Moments, r: &Moments) -> Moments {
     let (l, r) = (*l, *r);
     let mut mm = Moments {
         m: l.m + r.m,
-        hmax: l.hmax.max(r.hmax),
         ..Default::default()
     };
     if mm.m > 0.0 {
