@@ -12,7 +12,7 @@ use crate::gravity::fmm::{gravity_add, gravity_of};
 use crate::gravity::moments::{self, Moments};
 use crate::hydro::density::{DensityIn, DensityOut, SwitchIn, density};
 use crate::hydro::force::{ForceIn, ForceOpts, ForceOut, force};
-use crate::hydro::switch::{alpha_loc, relax_alpha};
+use crate::hydro::switch::{alpha_loc, alpha_loc_of, relaxed};
 use crate::parallel::DisjointSlice;
 use crate::params::Params;
 use crate::particles::V3;
@@ -140,27 +140,31 @@ impl Engine {
         active: Option<&[bool]>,
     ) {
         self.timers.start();
-        if ph.switch {
-            relax_alpha(
-                &mut st.parts,
-                &st.derived.alphaloc,
-                &st.derived.cs,
-                dt,
-                prm.avdecayconst,
-            );
-        }
         let p = &mut st.parts;
         let d = &mut st.derived;
-        let divv = &d.divv;
-        if divv.len() == p.len() {
+        let n = p.len();
+        // one pass: α (from the h it had), then h
+        let relax = ph.switch && d.alphaloc.len() == n && p.alpha.len() == n;
+        let grow = d.divv.len() == n;
+        if relax || grow {
             let (itype, mass) = (&p.itype, p.massoftype);
             let hfact = st.hfact;
+            let (divv, aloc, cs) = (&d.divv, &d.alphaloc, &d.cs);
+            let avdecay = prm.avdecayconst;
             let orho = active.map(|_| DisjointSlice::new(&mut d.rho));
+            let oalpha = DisjointSlice::new(&mut p.alpha);
             p.h.par_iter_mut()
                 .enumerate()
                 .with_min_len(1024)
                 .for_each(|(i, h)| {
-                    if *h > 0.0 && itype[i] == crate::particles::IGAS {
+                    if relax && *h > 0.0 {
+                        // SAFETY: index i belongs to this iteration alone
+                        unsafe {
+                            let a = oalpha.get_mut(i);
+                            *a = relaxed(*a, aloc[i], cs[i], *h, dt, avdecay);
+                        }
+                    }
+                    if grow && *h > 0.0 && itype[i] == crate::particles::IGAS {
                         *h *= 1.0 + dt * divv[i] / 3.0;
                         if let (Some(a), Some(orho)) = (active, &orho)
                             && !a[i]
@@ -268,28 +272,33 @@ impl Engine {
         // equation of state: every particle, also those not updated now (from their predicted ρ
         // and u, as Phantom's cons2prim), so that the pressure an active particle feels from a
         // neighbour is its present one
+        // (and the switch's α_loc from the new c_s in the same pass)
         let eos = &st.eos;
-        let u = &st.parts.u;
+        let (u, h) = (&st.parts.u, &st.parts.h);
         let rho = &d.rho;
         d.pressure.resize(n, 0.0);
         d.cs.resize(n, 0.0);
+        let src = &dens.switch_src;
+        let fold_switch = ph.switch && src.len() == n;
+        if fold_switch {
+            d.alphaloc.resize(n, 0.0);
+        }
+        let (amin, amax) = (prm.alpha, prm.alphamax);
+        let oal = DisjointSlice::new(&mut d.alphaloc);
         d.pressure
             .par_iter_mut()
             .zip(d.cs.par_iter_mut())
             .enumerate()
             .for_each(|(i, (pr, cs))| {
                 (*pr, *cs) = eos.pressure_cs(rho[i], if ph.energy { u[i] } else { 0.0 });
+                if fold_switch {
+                    // SAFETY: index i belongs to this iteration alone
+                    unsafe { oal.set(i, alpha_loc_of(src[i], h[i], *cs, amin, amax)) };
+                }
             });
-        if ph.switch {
-            alpha_loc(
-                &dens.switch_src,
-                &st.parts.h,
-                &d.cs,
-                prm.alpha,
-                prm.alphamax,
-                &mut d.alphaloc,
-            );
-        } else {
+        if ph.switch && !fold_switch {
+            alpha_loc(src, h, &d.cs, amin, amax, &mut d.alphaloc);
+        } else if !ph.switch {
             d.alphaloc.clear();
         }
         self.timers.stop(Pass::Density);

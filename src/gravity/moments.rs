@@ -109,13 +109,18 @@ fn leaf(tree: &Tree, p: &Particles, k: usize) -> Moments {
             p.pos[i][1] - mm.z[1],
             p.pos[i][2] - mm.z[2],
         ];
-        for a in 0..3 {
-            for b in 0..3 {
-                mm.q[a][b] += m * d[a] * d[b];
-                for c in 0..3 {
-                    mm.o[a][b][c] += m * d[a] * d[b] * d[c];
-                }
-            }
+        // q_ab += m d_a d_b, o_abc += (m d_a d_b) d_c, over the flat component arrays (the
+        // same products, in a form the compiler vectorises)
+        let mut t = [0.0; 9];
+        for (k, t) in t.iter_mut().enumerate() {
+            *t = m * d[k / 3] * d[k % 3];
+        }
+        for (q, t) in mm.q.as_flattened_mut().iter_mut().zip(&t) {
+            *q += t;
+        }
+        let o = mm.o.as_flattened_mut().as_flattened_mut();
+        for (k, o) in o.iter_mut().enumerate() {
+            *o += t[k / 3] * d[k % 3];
         }
         mm.rmax = mm
             .rmax

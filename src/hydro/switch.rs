@@ -27,14 +27,22 @@ pub fn alpha_loc(
     out: &mut Vec<f64>,
 ) {
     out.clear();
-    out.par_extend((0..src.len()).into_par_iter().map(|i| {
-        let c2 = cs[i] * cs[i];
-        if h[i] > 0.0 && c2 > f64::EPSILON {
-            (10.0 * h[i] * h[i] * src[i] / c2).clamp(alpha_min, alpha_max)
-        } else {
-            alpha_min
-        }
-    }));
+    out.par_extend(
+        (0..src.len())
+            .into_par_iter()
+            .map(|i| alpha_loc_of(src[i], h[i], cs[i], alpha_min, alpha_max)),
+    );
+}
+
+/// One particle's α_loc (see [`alpha_loc`]), for passes that fold it into another loop.
+#[inline]
+pub fn alpha_loc_of(src: f64, h: f64, cs: f64, alpha_min: f64, alpha_max: f64) -> f64 {
+    let c2 = cs * cs;
+    if h > 0.0 && c2 > f64::EPSILON {
+        (10.0 * h * h * src / c2).clamp(alpha_min, alpha_max)
+    } else {
+        alpha_min
+    }
 }
 
 /// α of every live particle toward its α_loc over a step dt: up at once, down on τ.
@@ -44,15 +52,19 @@ pub fn relax_alpha(p: &mut Particles, alphaloc: &[f64], cs: &[f64], dt: f64, avd
     }
     let h = &p.h;
     p.alpha.par_iter_mut().enumerate().for_each(|(i, alpha)| {
-        if h[i] <= 0.0 {
-            return;
-        }
-        let aloc = alphaloc[i];
-        if *alpha < aloc {
-            *alpha = aloc;
-        } else {
-            let dt_tau = dt * avdecay * cs[i] / h[i];
-            *alpha = (*alpha + dt_tau * aloc) / (1.0 + dt_tau);
+        if h[i] > 0.0 {
+            *alpha = relaxed(*alpha, alphaloc[i], cs[i], h[i], dt, avdecay);
         }
     });
+}
+
+/// One live particle's α after [`relax_alpha`], for passes that fold it into another loop.
+#[inline]
+pub fn relaxed(alpha: f64, aloc: f64, cs: f64, h: f64, dt: f64, avdecay: f64) -> f64 {
+    if alpha < aloc {
+        aloc
+    } else {
+        let dt_tau = dt * avdecay * cs / h;
+        (alpha + dt_tau * aloc) / (1.0 + dt_tau)
+    }
 }

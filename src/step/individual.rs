@@ -301,22 +301,22 @@ impl Engine {
         let (t_from, t_to) = (ind.time_at(ind.tick), ind.time_at(next));
         let ds = t_to - t_from;
         self.timers.start();
-        // the drift, every live particle with its half-kicked velocity (and the sinks' pull in
-        // substeps of it)
-        std::mem::swap(&mut st.parts.vel, &mut ind.vhalf);
+        // the drift, every live particle with its half-kicked velocity: with sinks here (their
+        // pull in substeps of it), else in the prediction pass below
         if ph.sinks {
+            std::mem::swap(&mut st.parts.vel, &mut ind.vhalf);
             self.timers.stop(Pass::Integrate);
             self.drift_with_sinks(st, prm, ph, ds);
             self.timers.start();
-        } else {
-            super::drift(st, ds);
+            let ind = self.ind.as_mut().expect("individual timesteps started");
+            std::mem::swap(&mut st.parts.vel, &mut ind.vhalf);
         }
+        let drift = (!ph.sinks).then_some(ds);
         let ind = self.ind.as_mut().expect("individual timesteps started");
-        std::mem::swap(&mut st.parts.vel, &mut ind.vhalf);
         ind.tick = next;
         st.time = ind.time_at(ind.tick);
-        // one pass over every particle: the velocities (and u) the forces see, predicted to
-        // now, and who is active (live gas whose step ends now)
+        // one pass over every particle: (the drift,) the velocities (and u) the forces see,
+        // predicted to now, and who is active (live gas whose step ends now)
         let t = st.time;
         let tick = ind.tick;
         let mut set = std::mem::take(&mut ind.spare);
@@ -328,14 +328,21 @@ impl Engine {
             let (twas, vhalf, uhalf, ibin) = (&ind.twas, &ind.vhalf, &ind.uhalf, &ind.ibin);
             let (itype, h) = (&p.itype, &p.h);
             let ou = ph.energy.then(|| DisjointSlice::new(&mut p.u));
+            let dom = &st.domain;
             p.vel
                 .par_iter_mut()
+                .zip(p.pos.par_iter_mut())
                 .zip(set.mask.par_iter_mut())
                 .enumerate()
                 .with_min_len(1024)
-                .map(|(i, (v, m))| {
+                .map(|(i, ((v, x), m))| {
                     let live = itype[i] == crate::particles::IGAS && h[i] > 0.0;
                     if live {
+                        if let Some(ds) = drift {
+                            // (as step::drift)
+                            *x += vhalf[i] * ds;
+                            dom.wrap(x);
+                        }
                         *v = vhalf[i] + d.acc[i] * (t - twas[i]);
                         if let Some(ou) = &ou {
                             // SAFETY: index i belongs to this iteration alone
