@@ -236,18 +236,18 @@ impl Engine {
                 let (p, tree) = (&st.parts, &self.tree);
                 let gmom = &mut self.gmom;
                 self.timers.start();
-                let (res, tm) = rayon::join(
+                let (tm, res) = rayon::join(
+                    || {
+                        let t = std::time::Instant::now();
+                        *gmom = moments::build(tree, p);
+                        t.elapsed().as_secs_f64()
+                    },
                     || {
                         let t = std::time::Instant::now();
                         (
                             density(p, tree, &st.domain, &din, dens),
                             t.elapsed().as_secs_f64(),
                         )
-                    },
-                    || {
-                        let t = std::time::Instant::now();
-                        *gmom = moments::build(tree, p);
-                        t.elapsed().as_secs_f64()
                     },
                 );
                 self.timers
@@ -356,15 +356,16 @@ impl Engine {
                 let (gacc, phi, gmom) = (&mut self.gacc, &mut d.phi, &self.gmom);
                 gacc.resize(p.len(), V3::zeros());
                 self.timers.start();
-                let (tf, tg) = rayon::join(
+                // (the gravity on this thread at once: its walk's top is serial)
+                let (tg, tf) = rayon::join(
                     || {
                         let t = std::time::Instant::now();
-                        force(p, tree, dom, &fin, opts, fout);
+                        gravity_of(p, tree, theta, g, gacc, phi, set, gmom);
                         t.elapsed().as_secs_f64()
                     },
                     || {
                         let t = std::time::Instant::now();
-                        gravity_of(p, tree, theta, g, gacc, phi, set, gmom);
+                        force(p, tree, dom, &fin, opts, fout);
                         t.elapsed().as_secs_f64()
                     },
                 );

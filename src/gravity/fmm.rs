@@ -537,9 +537,15 @@ fn evaluate(
     }
     // (a stable sort: each target's sources in walk order)
     far.sort_by_key(|&(a, _)| a);
-    for group in far.chunk_by(|x, y| x.0 == y.0) {
-        let a = group[0].0 as usize;
-        add_far(&mut coef[a], &mom[a].z, group, mom);
+    {
+        // one target's group per task (each writes its own expansion, in walk order)
+        let groups: Vec<&[(u32, u32)]> = far.chunk_by(|x, y| x.0 == y.0).collect();
+        let c = DisjointSlice::new(&mut coef);
+        groups.par_iter().for_each(|group| {
+            let a = group[0].0 as usize;
+            // SAFETY: the groups have distinct targets
+            add_far(unsafe { c.get_mut(a) }, &mom[a].z, group, mom);
+        });
     }
     // the task roots in node order, each with the pairs handed to it (in walk order)
     handed.sort_by_key(|&(a, _)| a);
