@@ -8,7 +8,7 @@
 //! a^{n+1} = a(r^{n+1}, v*); v^{n+1} = v^{n+½} + ½dt a^{n+1} (u likewise with du/dt).
 
 use crate::error::Result;
-use crate::gravity::fmm::{gravity_add, gravity_of};
+use crate::gravity::fmm::{Only, gravity_add, gravity_of};
 use crate::gravity::moments::{self, Moments};
 use crate::hydro::density::{DensityIn, DensityOut, SwitchIn, density};
 use crate::hydro::force::{ForceIn, ForceOpts, ForceOut, force};
@@ -360,7 +360,11 @@ impl Engine {
                 let (tg, tf) = rayon::join(
                     || {
                         let t = std::time::Instant::now();
-                        gravity_of(p, tree, theta, g, gacc, phi, set, gmom);
+                        let only = Only {
+                            active: set,
+                            mom: gmom,
+                        };
+                        gravity_of(p, tree, theta, g, gacc, phi, only);
                         t.elapsed().as_secs_f64()
                     },
                     || {
@@ -386,15 +390,7 @@ impl Engine {
                 self.timers.stop(Pass::Force);
                 if ph.gravity {
                     self.timers.start();
-                    gravity_add(
-                        &st.parts,
-                        &self.tree,
-                        theta,
-                        g,
-                        &mut fout.acc,
-                        &mut d.phi,
-                        None,
-                    );
+                    gravity_add(&st.parts, &self.tree, theta, g, &mut fout.acc, &mut d.phi);
                     self.timers.stop(Pass::Gravity);
                 }
             }

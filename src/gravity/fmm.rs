@@ -449,8 +449,7 @@ pub fn gravity(
 
 /// [`gravity`] with the accelerations added to those in `acc` (the hydro ones, in a run) of
 /// the particles that move (`Particles::is_live_gas`), so that no separate gravity array is
-/// held. With an active set only its particles' accelerations and potentials are computed
-/// (the walk visits no target subtree without one); the others keep theirs.
+/// held.
 pub fn gravity_add(
     p: &Particles,
     tree: &Tree,
@@ -458,16 +457,21 @@ pub fn gravity_add(
     g: f64,
     acc: &mut [V3],
     pot: &mut Vec<f64>,
-    active: Option<&ActiveSet>,
 ) {
     assert_eq!(acc.len(), p.len());
-    evaluate(p, tree, theta, g, acc, pot, true, active, None);
+    evaluate(p, tree, theta, g, acc, pot, true, None, None);
 }
 
-/// [`gravity`] for the particles of `active` alone, from the node moments `mom` built over the
-/// tree at the present positions ([`moments::build`]): their accelerations (to `acc`, which
-/// holds one entry per particle) and potentials; the other entries are left as they are.
-#[allow(clippy::too_many_arguments)]
+/// The particles to compute for and the node moments to start from: `active`'s particles
+/// alone (the walk visits no target subtree without one; the others' entries are left as they
+/// are), from `mom` built over the tree at the present positions ([`moments::build`]).
+pub struct Only<'a> {
+    pub active: &'a ActiveSet,
+    pub mom: &'a [Moments],
+}
+
+/// [`gravity`] for `only`'s active particles: their accelerations (to `acc`, which holds one
+/// entry per particle) and potentials.
 pub fn gravity_of(
     p: &Particles,
     tree: &Tree,
@@ -475,12 +479,21 @@ pub fn gravity_of(
     g: f64,
     acc: &mut [V3],
     pot: &mut Vec<f64>,
-    active: &ActiveSet,
-    mom: &[Moments],
+    only: Only<'_>,
 ) {
     assert_eq!(acc.len(), p.len());
-    assert_eq!(mom.len(), tree.nodes.len());
-    evaluate(p, tree, theta, g, acc, pot, false, Some(active), Some(mom));
+    assert_eq!(only.mom.len(), tree.nodes.len());
+    evaluate(
+        p,
+        tree,
+        theta,
+        g,
+        acc,
+        pot,
+        false,
+        Some(only.active),
+        Some(only.mom),
+    );
 }
 
 #[allow(clippy::too_many_arguments)]
