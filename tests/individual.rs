@@ -59,11 +59,17 @@ fn blast(name: &str, nx: &str, keys: &[&str]) -> Blast {
 #[test]
 fn strong_blast_matches_the_global_integrator_only_with_the_limiter() {
     let global = blast("ind-sedov-global", "24", &[]);
-    let ind = blast("ind-sedov-ind", "24", &["ind_timesteps = T"]);
+    // the limiter alone (the energy-error limit, which costs particle updates of its own, is
+    // the subject of the last part)
+    let ind = blast(
+        "ind-sedov-ind",
+        "24",
+        &["ind_timesteps = T", "ind_tol_energy = 0"],
+    );
     let bare = blast(
         "ind-sedov-nolimiter",
         "24",
-        &["ind_timesteps = T", "ind_limiter = F"],
+        &["ind_timesteps = T", "ind_limiter = F", "ind_tol_energy = 0"],
     );
     let gi = global.s.steps * global.s.npart as u64;
     let ii = ind.s.ind.unwrap().updates;
@@ -92,6 +98,23 @@ fn strong_blast_matches_the_global_integrator_only_with_the_limiter() {
         "without the limiter |P|/sum m|v| = {:.2e} (with it {:.2e})",
         bare.mom,
         ind.mom
+    );
+    // the defaults, with the per-particle energy-error limit (`ind_tol_energy`): the energy
+    // within twice the global integrator's drift (issue 16), still for fewer particle updates
+    let full = blast("ind-sedov-ind-energy", "24", &["ind_timesteps = T"]);
+    let fi = full.s.ind.unwrap().updates;
+    assert!(
+        full.de.abs() <= 2.0 * global.de.abs(),
+        "energy drift {:.2e} against the global integrator's {:.2e}",
+        full.de,
+        global.de
+    );
+    assert!(fi < gi, "{fi} particle updates against {gi}");
+    assert!(
+        (full.radius_err - global.radius_err).abs() < 0.01,
+        "shock radius {:+.3}% against the global integrator's {:+.3}%",
+        100.0 * full.radius_err,
+        100.0 * global.radius_err
     );
 }
 

@@ -5,7 +5,7 @@
 //! of one key and the `.in` writer all follow from the table (the [`in_keys`] macro), so a key
 //! added is one line.
 
-use super::{InLayout, TOL_ENERGY, TOL_MOMENTUM};
+use super::{IND_TOL_ENERGY, InLayout, TOL_ENERGY, TOL_MOMENTUM};
 use crate::io::infile::{self, int_line, logical_line, real_line, string_line, time_line};
 use crate::kernel::KernelKind;
 
@@ -226,6 +226,10 @@ in_keys! {
         /// With individual timesteps, the Saitoh–Makino limiter and waking (off only to show
         /// what they are for).
         ind_limiter: Logical = true, "ind_limiter", Sph, "-", "timestep limiter with individual timesteps (sph only)", if |p, _| p.ind_timesteps && !p.ind_limiter;
+        /// With individual timesteps in adiabatic runs, each particle's KDK energy error per
+        /// step, ⅛ m dt² |Δ|a|²|, is held below this fraction of its mass's share of
+        /// E_kin + E_therm + |E_pot| (0 = no such limit).
+        ind_tol_energy: Real = IND_TOL_ENERGY, "ind_tol_energy", Sph, "-", "per-particle energy-error limit with individual timesteps (0=off; sph only)", if |p, _| p.ind_timesteps && p.ind_tol_energy != IND_TOL_ENERGY;
         /// Timestep floor (0 = [`super::DTMIN_FRACTION`] × dtmax): a step below it stops the
         /// run with the particle and criterion that set it.
         dtmin: Real = 0.0, "dtmin", Sph, "code time", "timestep floor: stop below it (sph only)", if |p, _| p.dtmin > 0.0;

@@ -22,7 +22,9 @@
 //! synchronisation, the kick up to the cut made with the force it had (Phantom's `twas` rule).
 //! Sinks: their pull on the gas stays in substeps of each substep's drift; accretion there;
 //! creation at the start of a substep with only the sinks' field recomputed after it (Phantom).
-//! There are no velocity iterations on `tolv` here, as in Phantom's individual build.
+//! There are no velocity iterations on `tolv` here, as in Phantom's individual build; in
+//! adiabatic runs the global step's energy-error limit has a per-particle form
+//! (`ind_tol_energy`, which Phantom's individual build does not have).
 
 use super::Engine;
 use super::guard::{self, Stage};
@@ -140,6 +142,9 @@ pub struct IndSteps {
     pub stats: IndStats,
     /// The active set's storage between substeps.
     spare: ActiveSet,
+    /// ekin + etherm + |epot| at the last synchronised time: the scale of the energy-error
+    /// limit (adiabatic runs).
+    escale: f64,
     /// The tree was built at the current positions (just started): no rebuild needed.
     fresh_tree: bool,
 }
@@ -244,6 +249,7 @@ impl Engine {
             bins.iter_mut().for_each(|b| *b = kmax);
         }
         ind.nbinmax = kmax;
+        ind.escale = energy_scale(st);
         ind.ibin = bins;
         ind.wake = (0..n).map(|_| AtomicU8::new(0)).collect();
         ind.twas = vec![st.time; n];
@@ -358,6 +364,15 @@ impl Engine {
         let nact = set.count;
         self.timers.stop(Pass::Integrate);
         guard::check_set(st, Stage::Integrate, Some(&set))?;
+        // for the energy-error limit: |a|² of the active particles at the start of the steps
+        // now ending
+        let ma2_old: Option<Vec<f64>> = (ph.energy && prm.ind_tol_energy > 0.0).then(|| {
+            let a = &st.derived.acc;
+            set.list
+                .par_iter()
+                .map(|&i| a[i as usize].norm_squared())
+                .collect()
+        });
         // h predicted (and ρ from it for those not updated), α relaxed, for every particle
         self.predict(st, prm, ph, ds, Some(&set.mask));
         self.active = Some(set);
@@ -366,6 +381,32 @@ impl Engine {
         res?;
         self.timers.start();
         let ind = self.ind.as_mut().expect("individual timesteps started");
+        // the energy-error limit (`ind_tol_energy`): KDK's energy error over a step is
+        // ⅛ dt² Δ(Σ m|a|²) (the global step's measure, step::ENERGY_TOL_PER_STEP); here each
+        // active particle's own part, ⅛ m dt² |Δ|a|²|, against its mass's share of the
+        // tolerance × (E_kin + E_therm + |E_pot|); above it the particle's next step is cut by
+        // (share/err)^⅓, the error going as dt³. Without it the blast's first steps and its
+        // front carry the individual integrator's energy error (README "Individual timesteps")
+        let budget = prm.ind_tol_energy * ind.escale;
+        let cut: Option<Vec<f64>> = ma2_old.map(|old| {
+            let (p, a, ibin, len) = (&st.parts, &st.derived.acc, &ind.ibin, ind.len);
+            set.list
+                .par_iter()
+                .zip(old.par_iter())
+                .map(|(&i, &o)| {
+                    let i = i as usize;
+                    let dt = bin_dt(len, ibin[i]);
+                    let err = 0.125 * p.mass(i) * dt * dt * (a[i].norm_squared() - o).abs();
+                    let budget = budget * p.mass(i);
+                    if err > budget {
+                        (budget / err).cbrt()
+                    } else {
+                        f64::INFINITY
+                    }
+                })
+                .collect()
+        });
+        let len_was = ind.len;
         let synced = ind.tick == TICKS;
         if synced {
             ind.t0 = st.time;
@@ -387,18 +428,24 @@ impl Engine {
         let (shortest, unbinned) = set
             .list
             .par_iter()
+            .enumerate()
             .with_min_len(64)
-            .map(|&i| {
+            .map(|(j, &i)| {
                 let i = i as usize;
                 // SAFETY: the list holds each index once
                 let b = unsafe { obin.get_mut(i) };
                 let (dtc, dtf, dtu) = super::particle_dt(p, d, prm, i);
-                let (dt, why) = if dtc <= dtf && dtc <= dtu {
+                let dte = cut
+                    .as_ref()
+                    .map_or(f64::INFINITY, |c| c[j] * bin_dt(len_was, *b));
+                let (dt, why) = if dtc <= dtf && dtc <= dtu && dtc <= dte {
                     (dtc, "Courant")
-                } else if dtf <= dtu {
+                } else if dtf <= dtu && dtf <= dte {
                     (dtf, "force")
-                } else {
+                } else if dtu <= dte {
                     (dtu, "energy")
+                } else {
+                    (dte, "energy error")
                 };
                 let Some(want) = bin_for(dt, len) else {
                     return ((dt, i, why), Some(i));
@@ -453,6 +500,7 @@ impl Engine {
             uhalf,
             wake,
             flagged,
+            escale,
             ..
         } = &mut *ind;
         // the closing and opening half kicks of the active particles, each with its own dt
@@ -482,6 +530,9 @@ impl Engine {
                 }
                 wake[i].store(0, Ordering::Relaxed);
             });
+        }
+        if synced && energy {
+            *escale = energy_scale(st);
         }
         // the woken (a neighbour of an active particle more than a bin longer than it: its
         // step cut to end at the next synchronisation of the shorter bin, the kick up to the
@@ -533,6 +584,14 @@ impl Engine {
             synced,
         })
     }
+}
+
+/// The energy-error limit's scale per unit mass: (ekin + etherm + |epot|) / the gas mass.
+fn energy_scale(st: &State) -> f64 {
+    let e = crate::energies::totals(st);
+    let p = &st.parts;
+    let m = crate::parallel::det_sum(p.len(), |i| if p.is_live_gas(i) { p.mass(i) } else { 0.0 });
+    (e.ekin + e.etherm + e.epot.abs()).max(1e-300) / m.max(1e-300)
 }
 
 /// The error when a particle needs a step shorter than bin [`MAX_BIN`] of the block.
