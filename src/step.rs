@@ -12,7 +12,7 @@ use crate::gravity::fmm::{Only, gravity_add, gravity_of};
 use crate::gravity::moments::{self, Moments};
 use crate::hydro::density::{DensityIn, DensityOut, SwitchIn, density};
 use crate::hydro::force::{ForceIn, ForceOpts, ForceOut, force};
-use crate::hydro::switch::{alpha_loc, alpha_loc_of, relaxed};
+use crate::hydro::switch::{alpha_loc_of, relaxed};
 use crate::parallel::DisjointSlice;
 use crate::params::Params;
 use crate::particles::V3;
@@ -26,7 +26,7 @@ pub mod guard;
 pub mod individual;
 mod substeps;
 use crate::state::State;
-use crate::timing::{Pass, Timers};
+use crate::timing::{Pass, Timers, timed};
 use crate::tree::{ActiveSet, Tree};
 use guard::Stage;
 use rayon::prelude::*;
@@ -236,23 +236,14 @@ impl Engine {
                 let (p, tree) = (&st.parts, &self.tree);
                 let gmom = &mut self.gmom;
                 self.timers.start();
-                let (tm, res) = rayon::join(
-                    || {
-                        let t = std::time::Instant::now();
-                        *gmom = moments::build(tree, p);
-                        t.elapsed().as_secs_f64()
-                    },
-                    || {
-                        let t = std::time::Instant::now();
-                        (
-                            density(p, tree, &st.domain, &din, dens),
-                            t.elapsed().as_secs_f64(),
-                        )
-                    },
+                let ((mom, tm), (res, td)) = rayon::join(
+                    || timed(|| moments::build(tree, p)),
+                    || timed(|| density(p, tree, &st.domain, &din, dens)),
                 );
+                *gmom = mom;
                 self.timers
-                    .stop_shared([(Pass::Density, res.1), (Pass::Gravity, tm)]);
-                res.0
+                    .stop_shared([(Pass::Density, td), (Pass::Gravity, tm)]);
+                res
             }
             _ => density(&st.parts, &self.tree, &st.domain, &din, dens),
         };
@@ -278,10 +269,12 @@ impl Engine {
         let rho = &d.rho;
         d.pressure.resize(n, 0.0);
         d.cs.resize(n, 0.0);
+        // (the density pass sizes switch_src to n whenever the switch is on)
         let src = &dens.switch_src;
-        let fold_switch = ph.switch && src.len() == n;
-        if fold_switch {
+        if ph.switch {
             d.alphaloc.resize(n, 0.0);
+        } else {
+            d.alphaloc.clear();
         }
         let (amin, amax) = (prm.alpha, prm.alphamax);
         let oal = DisjointSlice::new(&mut d.alphaloc);
@@ -291,16 +284,11 @@ impl Engine {
             .enumerate()
             .for_each(|(i, (pr, cs))| {
                 (*pr, *cs) = eos.pressure_cs(rho[i], if ph.energy { u[i] } else { 0.0 });
-                if fold_switch {
+                if ph.switch {
                     // SAFETY: index i belongs to this iteration alone
                     unsafe { oal.set(i, alpha_loc_of(src[i], h[i], *cs, amin, amax)) };
                 }
             });
-        if ph.switch && !fold_switch {
-            alpha_loc(src, h, &d.cs, amin, amax, &mut d.alphaloc);
-        } else if !ph.switch {
-            d.alphaloc.clear();
-        }
         self.timers.stop(Pass::Density);
         guard::check_set(st, Stage::Density, self.active.as_ref())?;
         guard::check_periodic_support(st, prm.kernel.radkern())?;
@@ -357,21 +345,13 @@ impl Engine {
                 gacc.resize(p.len(), V3::zeros());
                 self.timers.start();
                 // (the gravity on this thread at once: its walk's top is serial)
-                let (tg, tf) = rayon::join(
-                    || {
-                        let t = std::time::Instant::now();
-                        let only = Only {
-                            active: set,
-                            mom: gmom,
-                        };
-                        gravity_of(p, tree, theta, g, gacc, phi, only);
-                        t.elapsed().as_secs_f64()
-                    },
-                    || {
-                        let t = std::time::Instant::now();
-                        force(p, tree, dom, &fin, opts, fout);
-                        t.elapsed().as_secs_f64()
-                    },
+                let only = Only {
+                    active: set,
+                    mom: gmom,
+                };
+                let (((), tg), ((), tf)) = rayon::join(
+                    || timed(|| gravity_of(p, tree, theta, g, gacc, phi, only)),
+                    || timed(|| force(p, tree, dom, &fin, opts, fout)),
                 );
                 self.timers
                     .stop_shared([(Pass::Force, tf), (Pass::Gravity, tg)]);

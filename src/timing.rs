@@ -23,6 +23,14 @@ pub const PASSES: [(Pass, &str); 7] = [
     (Pass::Output, "output"),
 ];
 
+/// `f`'s result and its own wall seconds (for work run beside other work, see
+/// [`Timers::stop_shared`]).
+pub fn timed<R>(f: impl FnOnce() -> R) -> (R, f64) {
+    let t = Instant::now();
+    let r = f();
+    (r, t.elapsed().as_secs_f64())
+}
+
 /// Exclusive wall time per pass: a pass timed inside another (the derivatives inside a step,
 /// accretion inside the integration) pauses the outer one, so every second is counted once
 /// and the shares add up to the wall time of what was timed.

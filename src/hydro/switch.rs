@@ -3,38 +3,18 @@
 //!
 //! The density pass gives each particle the source A = ξ max(−d(∇·v)/dt, 0), with d(∇·v)/dt
 //! from ∇·a and the velocity gradient (hydro::density); after the EOS
-//! α_loc = clamp(10 h² A / c_s², α_min, α_max) ([`alpha_loc`]). At the start of the next step
+//! α_loc = clamp(10 h² A / c_s², α_min, α_max) ([`alpha_loc_of`]). At the start of the next step
 //! (Phantom's predictor, step_leapfrog's predict_sph) α jumps up to α_loc, or decays toward it
 //! on τ = h / (avdecayconst c_s), integrated implicitly: α ← (α + dt α_loc/τ) / (1 + dt/τ)
-//! ([`relax_alpha`]). Nothing here depends on how many particles move per step, so the same
+//! ([`relaxed`]). Nothing here depends on how many particles move per step, so the same
 //! form serves individual timesteps; and a second derivative evaluation within one step (after
 //! a sink is made) leaves α alone.
-
-use crate::particles::Particles;
-use rayon::prelude::*;
 
 /// Decay constant of α: Phantom's `avdecayconst`, 0.1.
 pub const AVDECAY: f64 = 0.1;
 
-/// α_loc per particle from the switch's source (Phantom's get_alphaloc: α_min where c_s² is
-/// not above round-off).
-pub fn alpha_loc(
-    src: &[f64],
-    h: &[f64],
-    cs: &[f64],
-    alpha_min: f64,
-    alpha_max: f64,
-    out: &mut Vec<f64>,
-) {
-    out.clear();
-    out.par_extend(
-        (0..src.len())
-            .into_par_iter()
-            .map(|i| alpha_loc_of(src[i], h[i], cs[i], alpha_min, alpha_max)),
-    );
-}
-
-/// One particle's α_loc (see [`alpha_loc`]), for passes that fold it into another loop.
+/// One particle's α_loc from the switch's source (Phantom's get_alphaloc: α_min where c_s² is
+/// not above round-off); the EOS pass computes it beside the pressure.
 #[inline]
 pub fn alpha_loc_of(src: f64, h: f64, cs: f64, alpha_min: f64, alpha_max: f64) -> f64 {
     let c2 = cs * cs;
@@ -45,20 +25,8 @@ pub fn alpha_loc_of(src: f64, h: f64, cs: f64, alpha_min: f64, alpha_max: f64) -
     }
 }
 
-/// α of every live particle toward its α_loc over a step dt: up at once, down on τ.
-pub fn relax_alpha(p: &mut Particles, alphaloc: &[f64], cs: &[f64], dt: f64, avdecay: f64) {
-    if alphaloc.len() != p.len() {
-        return;
-    }
-    let h = &p.h;
-    p.alpha.par_iter_mut().enumerate().for_each(|(i, alpha)| {
-        if h[i] > 0.0 {
-            *alpha = relaxed(*alpha, alphaloc[i], cs[i], h[i], dt, avdecay);
-        }
-    });
-}
-
-/// One live particle's α after [`relax_alpha`], for passes that fold it into another loop.
+/// One live particle's α toward its α_loc over a step dt: up at once, down on τ (the
+/// predictor computes it beside the h prediction).
 #[inline]
 pub fn relaxed(alpha: f64, aloc: f64, cs: f64, h: f64, dt: f64, avdecay: f64) -> f64 {
     if alpha < aloc {

@@ -145,6 +145,9 @@ pub struct IndSteps {
     /// ekin + etherm + |epot| at the last synchronised time: the scale of the energy-error
     /// limit (adiabatic runs).
     escale: f64,
+    /// Storage of the energy-error limit between substeps (per active particle: |a|² at the
+    /// start of its step, then the cut of its next step).
+    energy_cut: Vec<f64>,
     /// The tree was built at the current positions (just started): no rebuild needed.
     fresh_tree: bool,
 }
@@ -366,12 +369,14 @@ impl Engine {
         guard::check_set(st, Stage::Integrate, Some(&set))?;
         // for the energy-error limit: |a|² of the active particles at the start of the steps
         // now ending
+        // (kept in the integrator's storage, which then holds each one's cut of its next step)
         let ma2_old: Option<Vec<f64>> = (ph.energy && prm.ind_tol_energy > 0.0).then(|| {
+            let ind = self.ind.as_mut().expect("individual timesteps started");
+            let mut old = std::mem::take(&mut ind.energy_cut);
             let a = &st.derived.acc;
-            set.list
-                .par_iter()
-                .map(|&i| a[i as usize].norm_squared())
-                .collect()
+            old.clear();
+            old.par_extend(set.list.par_iter().map(|&i| a[i as usize].norm_squared()));
+            old
         });
         // h predicted (and ρ from it for those not updated), α relaxed, for every particle
         self.predict(st, prm, ph, ds, Some(&set.mask));
@@ -388,23 +393,23 @@ impl Engine {
         // (share/err)^⅓, the error going as dt³. Without it the blast's first steps and its
         // front carry the individual integrator's energy error (README "Individual timesteps")
         let budget = prm.ind_tol_energy * ind.escale;
-        let cut: Option<Vec<f64>> = ma2_old.map(|old| {
+        let cut: Option<Vec<f64>> = ma2_old.map(|mut c| {
             let (p, a, ibin, len) = (&st.parts, &st.derived.acc, &ind.ibin, ind.len);
             set.list
                 .par_iter()
-                .zip(old.par_iter())
-                .map(|(&i, &o)| {
+                .zip(c.par_iter_mut())
+                .for_each(|(&i, c)| {
                     let i = i as usize;
                     let dt = bin_dt(len, ibin[i]);
-                    let err = 0.125 * p.mass(i) * dt * dt * (a[i].norm_squared() - o).abs();
+                    let err = 0.125 * p.mass(i) * dt * dt * (a[i].norm_squared() - *c).abs();
                     let budget = budget * p.mass(i);
-                    if err > budget {
+                    *c = if err > budget {
                         (budget / err).cbrt()
                     } else {
                         f64::INFINITY
-                    }
-                })
-                .collect()
+                    };
+                });
+            c
         });
         let len_was = ind.len;
         let synced = ind.tick == TICKS;
@@ -573,6 +578,9 @@ impl Engine {
         ind.stats.alive += alive as u64;
         ind.stats.woken += woken;
         ind.spare = set;
+        if let Some(c) = cut {
+            ind.energy_cut = c;
+        }
         self.timers.stop(Pass::Integrate);
         guard::check_set(st, Stage::Integrate, Some(&ind.spare))?;
         Ok(Substep {
