@@ -13,10 +13,10 @@ use std::path::Path;
 pub const DTMIN_FRACTION: f64 = 1e-8;
 const TOL_ENERGY: f64 = 1e-2;
 const TOL_MOMENTUM: f64 = 1e-4;
-/// The default of `ind_tol_energy`: three times the global step's per-step tolerance
+/// The default of `ind_tol_energy`: four times the global step's per-step tolerance
 /// (step::ENERGY_TOL_PER_STEP), here per particle and without the cancellation between
 /// particles the global sum allows; README "Individual timesteps" has error against run time.
-const IND_TOL_ENERGY: f64 = 3e-5;
+const IND_TOL_ENERGY: f64 = 4e-5;
 
 impl Params {
     /// The timestep floor in force.

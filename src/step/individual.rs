@@ -389,9 +389,13 @@ impl Engine {
         // the energy-error limit (`ind_tol_energy`): KDK's energy error over a step is
         // ⅛ dt² Δ(Σ m|a|²) (the global step's measure, step::ENERGY_TOL_PER_STEP); here each
         // active particle's own part, ⅛ m dt² |Δ|a|²|, against its mass's share of the
-        // tolerance × (E_kin + E_therm + |E_pot|); above it the particle's next step is cut by
-        // (share/err)^⅓, the error going as dt³. Without it the blast's first steps and its
-        // front carry the individual integrator's energy error (README "Individual timesteps")
+        // tolerance × (E_kin + E_therm + |E_pot|). The next step is the one that would have
+        // met the share, dt (share/err)^⅓ (the error going as dt³), above the last one or
+        // below: a standard step-size controller, so that a particle held near its share
+        // stays on its bin rather than climbing back to one whose error is eight times as
+        // large (for the same updates, half the drift of a cut applied only above the share).
+        // Without it the blast's first steps and its front carry the individual integrator's
+        // energy error (README "Individual timesteps")
         let budget = prm.ind_tol_energy * ind.escale;
         let cut: Option<Vec<f64>> = ma2_old.map(|mut c| {
             let (p, a, ibin, len) = (&st.parts, &st.derived.acc, &ind.ibin, ind.len);
@@ -403,7 +407,7 @@ impl Engine {
                     let dt = bin_dt(len, ibin[i]);
                     let err = 0.125 * p.mass(i) * dt * dt * (a[i].norm_squared() - *c).abs();
                     let budget = budget * p.mass(i);
-                    *c = if err > budget {
+                    *c = if err > 0.0 {
                         (budget / err).cbrt()
                     } else {
                         f64::INFINITY
