@@ -415,6 +415,18 @@ impl Engine {
                 });
             c
         });
+        // and with self-gravity the kick: KDK's energy differs from the one it conserves by
+        // ⅛ m |a|² dt² a particle, which shifts whenever its step does. Self-gravity pulls on
+        // all the mass at once (in Evrard's ρ ∝ 1/r, GM(r)/r² is the same at every radius) and
+        // a collapse shortens every step together, so those shifts add up: each particle's
+        // ⅛ m |a|² dt² is held within its share too. (Without gravity |a| is large only at
+        // fronts, where the limit above acts, and this bound would cost more updates than the
+        // global step: README "Individual timesteps".)
+        let kick = if ph.gravity && cut.is_some() {
+            (8.0 * budget).sqrt()
+        } else {
+            f64::INFINITY
+        };
         let len_was = ind.len;
         let synced = ind.tick == TICKS;
         if synced {
@@ -446,7 +458,8 @@ impl Engine {
                 let (dtc, dtf, dtu) = super::particle_dt(p, d, prm, i);
                 let dte = cut
                     .as_ref()
-                    .map_or(f64::INFINITY, |c| c[j] * bin_dt(len_was, *b));
+                    .map_or(f64::INFINITY, |c| c[j] * bin_dt(len_was, *b))
+                    .min(kick / d.acc[i].norm());
                 let (dt, why) = if dtc <= dtf && dtc <= dtu && dtc <= dte {
                     (dtc, "Courant")
                 } else if dtf <= dtu && dtf <= dte {
