@@ -393,7 +393,8 @@ impl Engine {
         // met the share, dt (share/err)^⅓ (the error going as dt³), above the last one or
         // below: a standard step-size controller, so that a particle held near its share
         // stays on its bin rather than climbing back to one whose error is eight times as
-        // large (for the same updates, half the drift of a cut applied only above the share).
+        // large (at the same setting, half the drift of a cut applied only above the share,
+        // for 6% more updates).
         // Without it the blast's first steps and its front carry the individual integrator's
         // energy error (README "Individual timesteps")
         let budget = prm.ind_tol_energy * ind.escale;
