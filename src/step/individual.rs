@@ -311,8 +311,10 @@ impl Engine {
         let ds = t_to - t_from;
         self.timers.start();
         // the drift, every live particle with its half-kicked velocity: with sinks here (their
-        // pull in substeps of it), else in the prediction pass below
-        if ph.sinks {
+        // pull in substeps of it), else — also before the first sink forms — in the
+        // prediction pass below
+        let with_sinks = ph.sinks && !st.sinks.is_empty();
+        if with_sinks {
             std::mem::swap(&mut st.parts.vel, &mut ind.vhalf);
             self.timers.stop(Pass::Integrate);
             self.drift_with_sinks(st, prm, ph, ds);
@@ -320,7 +322,7 @@ impl Engine {
             let ind = self.ind.as_mut().expect("individual timesteps started");
             std::mem::swap(&mut st.parts.vel, &mut ind.vhalf);
         }
-        let drift = (!ph.sinks).then_some(ds);
+        let drift = (!with_sinks).then_some(ds);
         let ind = self.ind.as_mut().expect("individual timesteps started");
         ind.tick = next;
         st.time = ind.time_at(ind.tick);
