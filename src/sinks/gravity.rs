@@ -4,6 +4,7 @@
 //! momentum is conserved to round-off.
 
 use crate::gravity::softening;
+use crate::lanes::{F4, LANES};
 use crate::particles::{Particles, Sink, V3};
 use rayon::prelude::*;
 
@@ -69,18 +70,28 @@ pub fn sink_gravity(
         .enumerate()
         .map(|(c, ((ac, pc), fc))| {
             let mut react = vec![V3::zeros(); ns];
-            for (j, ((a, ph), fonr)) in ac.iter_mut().zip(pc).zip(fc).enumerate() {
-                let i = c * CHUNK + j;
-                if !p.is_live_gas(i) {
-                    continue;
-                }
-                for (s, r) in sinks.iter().zip(react.iter_mut()) {
-                    let dx = p.pos[i] - s.pos;
-                    let (f, pot) = kernel(dx.norm(), s.h_soft);
-                    *a -= dx * (g * s.mass * f);
-                    *ph += g * s.mass * pot;
-                    *fonr = fonr.max(g * s.mass * f);
-                    *r += dx * (g * p.mass(i) * f);
+            let i0 = c * CHUNK;
+            let len = ac.len();
+            let full = len - len % LANES;
+            for j in (0..full).step_by(LANES) {
+                let idx: [usize; LANES] = std::array::from_fn(|l| i0 + j + l);
+                gas_lanes(
+                    p,
+                    sinks,
+                    g,
+                    idx,
+                    &mut ac[j..j + LANES],
+                    &mut pc[j..j + LANES],
+                    &mut fc[j..j + LANES],
+                    &mut react,
+                );
+            }
+            for j in full..len {
+                let i = i0 + j;
+                if p.is_live_gas(i) {
+                    gas_one(
+                        p, sinks, g, i, &mut ac[j], &mut pc[j], &mut fc[j], &mut react,
+                    );
                 }
             }
             react
@@ -103,6 +114,95 @@ pub fn sink_gravity(
     for k in 0..ns {
         let f = out.fss[k];
         out.acc[k] += f;
+    }
+}
+
+/// Every sink's pull on live gas particle `i` (acceleration, potential, the time-step
+/// criterion max G M/r³) and its reaction added to `react`, the sinks in order.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn gas_one(
+    p: &Particles,
+    sinks: &[Sink],
+    g: f64,
+    i: usize,
+    a: &mut V3,
+    ph: &mut f64,
+    fonr: &mut f64,
+    react: &mut [V3],
+) {
+    for (s, r) in sinks.iter().zip(react.iter_mut()) {
+        let dx = p.pos[i] - s.pos;
+        let (f, pot) = kernel(dx.norm(), s.h_soft);
+        *a -= dx * (g * s.mass * f);
+        *ph += g * s.mass * pot;
+        *fonr = fonr.max(g * s.mass * f);
+        *r += dx * (g * p.mass(i) * f);
+    }
+}
+
+/// [`gas_one`] for four consecutive particles at once, one per lane (the pair's √ and ÷
+/// four at a time), each lane computing exactly what [`gas_one`] does for its particle and
+/// the reactions added in particle order: the same bits. Lanes of particles that are not live
+/// gas are left as they are; a sink whose softening reaches a lane takes the scalar kernel.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn gas_lanes(
+    p: &Particles,
+    sinks: &[Sink],
+    g: f64,
+    idx: [usize; LANES],
+    a: &mut [V3],
+    ph: &mut [f64],
+    fonr: &mut [f64],
+    react: &mut [V3],
+) {
+    let live: [bool; LANES] = std::array::from_fn(|l| p.is_live_gas(idx[l]));
+    if !live.iter().any(|&x| x) {
+        return;
+    }
+    let x = [0, 1, 2].map(|d| F4::from_fn(|l| p.pos[idx[l]][d]));
+    let gm: [f64; LANES] = std::array::from_fn(|l| g * p.mass(idx[l]));
+    let mut ax = [0, 1, 2].map(|d| F4::from_fn(|l| a[l][d]));
+    let mut phv = F4::from_fn(|l| ph[l]);
+    let mut fv = F4::from_fn(|l| fonr[l]);
+    for (s, r) in sinks.iter().zip(react.iter_mut()) {
+        let dx = [0, 1, 2].map(|d| x[d] - s.pos[d]);
+        let rr = (dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2]).sqrt();
+        let soft = s.h_soft > 0.0 && rr.lt(F4::splat(2.0 * s.h_soft)).any();
+        let (f, pot) = if soft {
+            let rl = rr.to_array();
+            let k: [(f64, f64); LANES] = std::array::from_fn(|l| kernel(rl[l], s.h_soft));
+            (F4::from_fn(|l| k[l].0), F4::from_fn(|l| k[l].1))
+        } else {
+            let ri = 1.0 / rr;
+            (ri * ri * ri, -ri)
+        };
+        let gms = g * s.mass;
+        let w = gms * f;
+        for d in 0..3 {
+            ax[d] -= dx[d] * w;
+        }
+        phv += gms * pot;
+        let fl = f.to_array();
+        let fo = fv.to_array();
+        fv = F4::from_fn(|l| fo[l].max(gms * fl[l]));
+        let dxa = dx.map(|v| v.to_array());
+        for l in 0..LANES {
+            if live[l] {
+                let w = gm[l] * fl[l];
+                *r += V3::new(dxa[0][l] * w, dxa[1][l] * w, dxa[2][l] * w);
+            }
+        }
+    }
+    let (axa, aya, aza) = (ax[0].to_array(), ax[1].to_array(), ax[2].to_array());
+    let (pha, fva) = (phv.to_array(), fv.to_array());
+    for l in 0..LANES {
+        if live[l] {
+            a[l] = V3::new(axa[l], aya[l], aza[l]);
+            ph[l] = pha[l];
+            fonr[l] = fva[l];
+        }
     }
 }
 
