@@ -230,3 +230,79 @@ pub fn sink_timestep(
         f64::INFINITY
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::particles::{IBOUNDARY, IGAS};
+    use crate::rng::XorShift;
+
+    /// The four-lane pass gives the scalar loop's bits: sinks with and without softening
+    /// (some particles inside 2 h_soft), accreted and boundary particles among the lanes, a
+    /// count that is not a multiple of four.
+    #[test]
+    fn lanes_match_the_scalar_loop_bit_for_bit() {
+        let mut rng = XorShift(0x5EED_1234_ABCD_0001);
+        let mut p = Particles::default();
+        p.massoftype[0] = 1e-3;
+        p.massoftype[2] = 2e-3;
+        let n = 4 * 1000 + 3;
+        for i in 0..n {
+            let x = V3::new(rng.next_f64(), rng.next_f64(), rng.next_f64()) * 2.0
+                - V3::new(1.0, 1.0, 1.0);
+            let h = if i % 37 == 5 { -0.01 } else { 0.01 };
+            p.push(
+                x,
+                V3::zeros(),
+                h,
+                if i % 101 == 7 { IBOUNDARY } else { IGAS },
+            );
+        }
+        let sink = |x: [f64; 3], m: f64, hs: f64| Sink {
+            pos: V3::new(x[0], x[1], x[2]),
+            mass: m,
+            h_acc: 0.01,
+            h_soft: hs,
+            ..Default::default()
+        };
+        let sinks = [
+            sink([0.1, -0.2, 0.3], 0.5, 0.0),
+            sink([-0.4, 0.4, 0.0], 0.2, 0.3),
+            sink([0.7, 0.1, -0.6], 0.05, 0.05),
+        ];
+        let g = 0.7;
+        let (mut acc, mut phi) = (vec![V3::new(1e-3, 0.0, -2e-3); n], vec![0.25; n]);
+        let (acc0, phi0) = (acc.clone(), phi.clone());
+        let mut out = SinkField::default();
+        sink_gravity(&p, &sinks, g, 0.0, &mut acc, &mut phi, &mut out);
+        // the reference: the scalar loop over every particle, in the same chunks
+        let (mut ra, mut rp, mut rf) = (acc0, phi0, vec![0.0; n]);
+        let mut react = vec![V3::zeros(); sinks.len()];
+        let mut total = vec![V3::zeros(); sinks.len()];
+        for i in 0..n {
+            if i % 4096 == 0 && i > 0 {
+                total.iter_mut().zip(&react).for_each(|(t, r)| *t += r);
+                react.iter_mut().for_each(|r| *r = V3::zeros());
+            }
+            if p.is_live_gas(i) {
+                gas_one(
+                    &p, &sinks, g, i, &mut ra[i], &mut rp[i], &mut rf[i], &mut react,
+                );
+            }
+        }
+        total.iter_mut().zip(&react).for_each(|(t, r)| *t += r);
+        let bits = |v: &V3| [v[0].to_bits(), v[1].to_bits(), v[2].to_bits()];
+        for i in 0..n {
+            assert_eq!(bits(&acc[i]), bits(&ra[i]), "acceleration of {i}");
+            assert_eq!(phi[i].to_bits(), rp[i].to_bits(), "potential of {i}");
+            assert_eq!(out.fonr[i].to_bits(), rf[i].to_bits(), "G M/r³ of {i}");
+        }
+        for (k, t) in total.iter().enumerate() {
+            assert_eq!(bits(&(t + out.fss[k])), bits(&out.acc[k]), "sink {k}");
+        }
+        // some particles were inside a softening length, and the dead ones were left alone
+        assert!((0..n).any(|i| (p.pos[i] - sinks[1].pos).norm() < 0.6 && p.is_live_gas(i)));
+        assert_eq!(acc[5], V3::new(1e-3, 0.0, -2e-3));
+        assert_eq!(acc[7], V3::new(1e-3, 0.0, -2e-3));
+    }
+}
