@@ -552,9 +552,8 @@ fn evaluate(
     far.sort_by_key(|&(a, _)| a);
     {
         // one target's group per task (each writes its own expansion, in walk order)
-        let groups: Vec<&[(u32, u32)]> = far.chunk_by(|x, y| x.0 == y.0).collect();
         let c = DisjointSlice::new(&mut coef);
-        groups.par_iter().for_each(|group| {
+        far.par_chunk_by(|x, y| x.0 == y.0).for_each(|group| {
             let a = group[0].0 as usize;
             // SAFETY: the groups have distinct targets
             add_far(unsafe { c.get_mut(a) }, &mom[a].z, group, mom);

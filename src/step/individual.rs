@@ -146,7 +146,7 @@ pub struct IndSteps {
     /// limit (adiabatic runs).
     escale: f64,
     /// Storage of the energy-error limit between substeps (per active particle: |a|² at the
-    /// start of its step, then the cut of its next step).
+    /// start of its step, then the longest next step the limit allows).
     energy_cut: Vec<f64>,
     /// The tree was built at the current positions (just started): no rebuild needed.
     fresh_tree: bool,
@@ -371,7 +371,7 @@ impl Engine {
         guard::check_set(st, Stage::Integrate, Some(&set))?;
         // for the energy-error limit: |a|² of the active particles at the start of the steps
         // now ending
-        // (kept in the integrator's storage, which then holds each one's cut of its next step)
+        // (kept in the integrator's storage, which then holds the longest next step allowed)
         let ma2_old: Option<Vec<f64>> = (ph.energy && prm.ind_tol_energy > 0.0).then(|| {
             let ind = self.ind.as_mut().expect("individual timesteps started");
             let mut old = std::mem::take(&mut ind.energy_cut);
@@ -400,7 +400,19 @@ impl Engine {
         // Without it the blast's first steps and its front carry the individual integrator's
         // energy error (README "Individual timesteps")
         let budget = prm.ind_tol_energy * ind.escale;
-        let cut: Option<Vec<f64>> = ma2_old.map(|mut c| {
+        // and with self-gravity the kick: KDK's energy differs from the one it conserves by
+        // ⅛ m |a|² dt² a particle, which shifts whenever its step does. Self-gravity pulls on
+        // all the mass at once (in Evrard's ρ ∝ 1/r, GM(r)/r² is the same at every radius) and
+        // a collapse shortens every step together, so those shifts add up: each particle's
+        // ⅛ m |a|² dt² is held within its share too. (Without gravity |a| is large only at
+        // fronts, where the limit above acts, and this bound would cost more updates than the
+        // global step: README "Individual timesteps".)
+        let kick = if ph.gravity {
+            (8.0 * budget).sqrt()
+        } else {
+            f64::INFINITY
+        };
+        let allowed: Option<Vec<f64>> = ma2_old.map(|mut c| {
             let (p, a, ibin, len) = (&st.parts, &st.derived.acc, &ind.ibin, ind.len);
             set.list
                 .par_iter()
@@ -410,27 +422,15 @@ impl Engine {
                     let dt = bin_dt(len, ibin[i]);
                     let err = 0.125 * p.mass(i) * dt * dt * (a[i].norm_squared() - *c).abs();
                     let budget = budget * p.mass(i);
-                    *c = if err > 0.0 {
-                        (budget / err).cbrt()
+                    let by_err = if err > 0.0 {
+                        (budget / err).cbrt() * dt
                     } else {
                         f64::INFINITY
                     };
+                    *c = by_err.min(kick / a[i].norm());
                 });
             c
         });
-        // and with self-gravity the kick: KDK's energy differs from the one it conserves by
-        // ⅛ m |a|² dt² a particle, which shifts whenever its step does. Self-gravity pulls on
-        // all the mass at once (in Evrard's ρ ∝ 1/r, GM(r)/r² is the same at every radius) and
-        // a collapse shortens every step together, so those shifts add up: each particle's
-        // ⅛ m |a|² dt² is held within its share too. (Without gravity |a| is large only at
-        // fronts, where the limit above acts, and this bound would cost more updates than the
-        // global step: README "Individual timesteps".)
-        let kick = if ph.gravity && cut.is_some() {
-            (8.0 * budget).sqrt()
-        } else {
-            f64::INFINITY
-        };
-        let len_was = ind.len;
         let synced = ind.tick == TICKS;
         if synced {
             ind.t0 = st.time;
@@ -459,10 +459,7 @@ impl Engine {
                 // SAFETY: the list holds each index once
                 let b = unsafe { obin.get_mut(i) };
                 let (dtc, dtf, dtu) = super::particle_dt(p, d, prm, i);
-                let dte = cut
-                    .as_ref()
-                    .map_or(f64::INFINITY, |c| c[j] * bin_dt(len_was, *b))
-                    .min(kick / d.acc[i].norm());
+                let dte = allowed.as_ref().map_or(f64::INFINITY, |c| c[j]);
                 let (dt, why) = if dtc <= dtf && dtc <= dtu && dtc <= dte {
                     (dtc, "Courant")
                 } else if dtf <= dtu && dtf <= dte {
@@ -598,7 +595,7 @@ impl Engine {
         ind.stats.alive += alive as u64;
         ind.stats.woken += woken;
         ind.spare = set;
-        if let Some(c) = cut {
+        if let Some(c) = allowed {
             ind.energy_cut = c;
         }
         self.timers.stop(Pass::Integrate);
