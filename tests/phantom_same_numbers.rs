@@ -113,3 +113,41 @@ fn first_steps_follow_phantoms_global_timestep_run() {
         );
     }
 }
+
+/// `sph setup r2sphere` with the reference's keys puts its particles where Phantom's setup put
+/// them: the same count (30 000 asked, 32 799 placed) and, matched by position, each of ours
+/// within a small fraction of the spacing of one of Phantom's.
+#[test]
+fn r2sphere_setup_places_particles_as_phantom() {
+    let Some(r) = common::reference_dir() else {
+        return;
+    };
+    let dir = common::scratch("phantom-placement");
+    let inp = common::setup_scene(
+        &dir,
+        "r2sphere",
+        "p",
+        &[("n_particles", "30000"), ("eos", "\"barotropic\"")],
+    );
+    let ours = read_state(&inp.with_file_name("p_00000.tmp")).unwrap();
+    let theirs = read_state(&r.join("r2sphere_n30k_dump00000_t0")).unwrap();
+    assert_eq!(ours.parts.len(), theirs.parts.len());
+    // nearest of Phantom's particles to each of ours, by a sort on x and a window
+    let mut t: Vec<_> = theirs.parts.pos.clone();
+    t.sort_by(|a, b| a[0].total_cmp(&b[0]));
+    let mut worst = 0.0f64;
+    for (i, p) in ours.parts.pos.iter().enumerate() {
+        let h = ours.parts.h[i];
+        let lo = t.partition_point(|q| q[0] < p[0] - 0.01 * h);
+        let hi = t.partition_point(|q| q[0] <= p[0] + 0.01 * h);
+        let d = t[lo..hi]
+            .iter()
+            .map(|q| (q - p).norm())
+            .fold(f64::INFINITY, f64::min);
+        worst = worst.max(d / h);
+    }
+    assert!(
+        worst < 2e-4,
+        "a particle is {worst:.2e} h from Phantom's nearest"
+    );
+}

@@ -1,5 +1,6 @@
 //! The lab's collapsing cloud (`r2sphere`) and Shu's singular isothermal sphere (`shu`): a
-//! sphere with ρ ∝ (r² + r_c²)^(−p/2), built by stretch-mapping a close-packed lattice (random
+//! sphere with ρ ∝ (r² + r_c²)^(−p/2), built by stretch-mapping the close-packed ball Phantom's
+//! `set_sphere` builds for the number asked (the same sites; random
 //! placement would seed spurious fragments), at rest or in solid-body rotation about z, with the
 //! centre of mass at the origin, and optionally a seed sink at the centre. Code units: au,
 //! Msun, G = 1 (as Phantom's star-formation setups).
@@ -7,7 +8,7 @@
 use super::SetupOut;
 use super::cloud::{egrav_profile, eos_of, report, run_params, tmax_line};
 use super::scene::SceneParams;
-use super::sphere::{lattice_ball, stretch_map};
+use super::sphere::{phantom_ball, stretch_map};
 use crate::boundary::Domain;
 use crate::error::{Error, Result};
 use crate::particles::{IGAS, Particles, Sink, V3};
@@ -74,7 +75,7 @@ pub fn build(sp: &SceneParams) -> Result<SetupOut> {
     }
 
     let mfrac = mass_fraction(p_rho, c);
-    let mut pts = lattice_ball(n);
+    let mut pts = phantom_ball(n);
     stretch_map(&mut pts, radius, &mfrac);
     let np = pts.len();
     let m = (mass - m_seed) / np as f64;

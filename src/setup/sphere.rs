@@ -24,6 +24,76 @@ pub fn lattice_ball(n: usize) -> Vec<V3> {
         .collect()
 }
 
+/// The close-packed ball Phantom's `set_sphere` builds when asked for `n` particles (its
+/// `exactN` path, which the lab's r2sphere setup uses), in the unit sphere: the lattice is
+/// face-centred cubic (layers stacked A, B, C: offset by dx/2 and dy/3 in turn), laid from the
+/// corner (−1, −1, −1) of the enclosing cube, and its spacing is one of a discrete family,
+/// dx = (4π/3)^⅓ 2^⅙ / n_x for integer n_x; Phantom takes the smallest n_x whose ball holds at
+/// least `n` particles ("we will not use fewer than requested"), so 30 000 asked gives 32 799.
+/// The same sites as Phantom's, so a run from `sph setup` starts from the particles a Phantom
+/// user's would.
+pub fn phantom_ball(n: usize) -> Vec<V3> {
+    let cube_side = (4.0 * std::f64::consts::PI / 3.0).cbrt();
+    let mut nx = ((n as f64).cbrt() / cube_side).floor().max(1.0) as usize;
+    // close-packed holds √2 sites per dx³: start a little below and step up
+    nx = nx.saturating_sub(2).max(1);
+    loop {
+        let dx = cube_side / nx as f64 * 2f64.sqrt().cbrt();
+        let pts = fcc_ball(dx);
+        if pts.len() >= n {
+            return pts;
+        }
+        nx += 1;
+    }
+}
+
+/// Sites of the face-centred close-packed lattice of spacing dx laid from the corner of the
+/// cube [−1, 1]³ (as Phantom's `set_unifdis` 'closepacked', not centred), kept where r ≤ 1,
+/// in Phantom's order (x fastest, then y, then z).
+fn fcc_ball(dx: f64) -> Vec<V3> {
+    let dy = dx * 0.75f64.sqrt();
+    let dz = dx * 6f64.sqrt() / 3.0;
+    let (offx, offy) = (0.5 * dx, dy / 3.0);
+    let count = |d: f64| ((1.0 - f64::EPSILON) * 2.0 / d) as usize + 1;
+    let (nx, ny, nz) = (count(dx), count(dy), count(dz));
+    let mut v = Vec::new();
+    for m in 1..=nz {
+        for l in 1..=ny {
+            // which of the three layers, and which row parity, sets the offsets
+            let (mut x0, mut y0) = (-1.0 + 0.5 * offx, -1.0 + 0.5 * offy);
+            let (row_even, layer) = (l % 2 == 0, m % 3);
+            match layer {
+                0 => {
+                    y0 += 2.0 * offy;
+                    if row_even {
+                        x0 += offx;
+                    }
+                }
+                2 => {
+                    y0 += offy;
+                    if !row_even {
+                        x0 += offx;
+                    }
+                }
+                _ => {
+                    if row_even {
+                        x0 += offx;
+                    }
+                }
+            }
+            let y = y0 + (l - 1) as f64 * dy;
+            let z = -1.0 + 0.5 * dz + (m - 1) as f64 * dz;
+            for k in 1..=nx {
+                let x = x0 + (k - 1) as f64 * dx;
+                if x * x + y * y + z * z <= 1.0 {
+                    v.push(V3::new(x, y, z));
+                }
+            }
+        }
+    }
+    v
+}
+
 /// Stretch-map points of a uniform unit ball so that the mass fraction inside radius r is
 /// `mfrac(r / R)`, for a sphere of radius R: a point at uniform radius s (mass fraction s³)
 /// moves to the r with mfrac(r/R) = s³, found by bisection.
@@ -73,4 +143,20 @@ pub fn random_uniform_sphere(
     p.permute(&order);
     tree.refit(&p.pos, &p.h);
     (p, tree)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn phantom_ball_has_phantoms_counts() {
+        // Phantom's set_sphere: 30 000 asked -> 32 799 (reference phantomsetup log: n_x = 30
+        // gives 29 796, fewer than asked, so n_x = 31)
+        assert_eq!(phantom_ball(30_000).len(), 32_799);
+        assert_eq!(phantom_ball(29_796).len(), 29_796);
+        for n in [1000, 6000, 8000, 16000] {
+            eprintln!("{n} -> {}", phantom_ball(n).len());
+        }
+    }
 }
