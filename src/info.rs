@@ -61,6 +61,13 @@ pub fn info(path: &Path) -> Result<String> {
         g("hfact"),
         d.array("massoftype").first().copied().unwrap_or(0.0)
     );
+    if d.ranks > 1 {
+        let _ = writeln!(
+            s,
+            "MPI dump    written by {} ranks (nblocks); read as one set of blocks: the particles in rank order, the sinks once",
+            d.ranks
+        );
+    }
     let _ = writeln!(s, "\nheader:");
     for ty in DTYPES {
         for (t, v) in &d.header[ty as usize] {

@@ -336,3 +336,44 @@ print(len(gas), len(sinks), repr(float(sinks["m"].iloc[0])), repr(float(sinks["h
     assert_eq!(v[3].parse::<f64>().unwrap(), st.sinks[0].h_acc);
     assert_eq!(v[4].parse::<f64>().unwrap(), st.sinks[0].pos[0]);
 }
+
+/// Phantom's MPI dumps (one set of array blocks per rank, the header's `nblocks` = ranks, the
+/// sinks repeated in each rank's set): our dump of the shu scene (a sink) written as from three
+/// ranks reads back, with our reader, sarracen and Splash, as the one-rank file does.
+#[test]
+fn a_dump_written_as_from_three_ranks_reads_as_the_one_rank_file() {
+    let (dir, tmp) = sink_dump("mpi-blocks");
+    let one = dir.join("sh_00000.tmp");
+    let d = sph::io::snapshot::read_dump(&one).unwrap();
+    let mut bytes = Vec::new();
+    d.write_ranks_to(&mut bytes, 3).unwrap();
+    let three = tmp.join("m00000");
+    std::fs::write(&three, &bytes).unwrap();
+    // ours: the same blocks, and the file's rank count
+    let back = sph::io::snapshot::read_dump(&three).unwrap();
+    assert_eq!(back.ranks, 3);
+    assert_eq!(back.int("nblocks"), Some(3));
+    assert_eq!(back.blocks, d.blocks);
+    let (s1, s3) = (read_state(&one).unwrap(), read_state(&three).unwrap());
+    assert_eq!(s1.parts.pos, s3.parts.pos);
+    assert_eq!(s3.sinks.len(), 1);
+    if let Some(py) = python() {
+        let script = r#"
+import sys, warnings; warnings.simplefilter("ignore"); import sarracen
+gas, sinks = sarracen.read_phantom(sys.argv[1])
+print(len(gas), len(sinks), repr(float(gas["x"].sum())), repr(float(gas["h"].sum())), repr(float(sinks["m"].sum())))
+"#;
+        assert_eq!(sarracen(&py, script, &one), sarracen(&py, script, &three));
+    } else {
+        need("python with sarracen");
+    }
+    if Command::new("splash").arg("--version").output().is_ok() {
+        for f in ["d00000", "m00000"] {
+            splash(&tmp, &["-f", "phantom", "to", "csv", "--codeunits", f]);
+        }
+        let csv = |f: &str| std::fs::read_to_string(tmp.join(f)).unwrap();
+        assert_eq!(csv("d00000.csv"), csv("m00000.csv"));
+    } else {
+        need("splash");
+    }
+}

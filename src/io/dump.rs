@@ -137,7 +137,11 @@ pub struct Dump {
     pub single: bool,
     /// Header entries per data type, in file order.
     pub header: [Vec<(String, Value)>; 8],
+    /// The particle and sink blocks (one set; a file from several MPI ranks is merged).
     pub blocks: Vec<Block>,
+    /// How many MPI ranks' sets of blocks the file held (its header's `nblocks`; 1 for a
+    /// file written here).
+    pub ranks: usize,
 }
 
 impl Dump {
@@ -147,6 +151,7 @@ impl Dump {
             single,
             header: Default::default(),
             blocks: Vec::new(),
+            ranks: 1,
         }
     }
     pub fn push_int(&mut self, ty: DType, tag: &str, v: i64) {
@@ -207,6 +212,18 @@ impl Dump {
     /// The file, record by record, to `sink` (a dump is written without its bytes ever being
     /// held whole in memory: at 2×10⁵ particles they would be ~90 bytes per particle more).
     pub fn write_to(&self, sink: &mut dyn std::io::Write) -> std::io::Result<()> {
+        self.write_ranks_to(sink, 1)
+    }
+
+    /// The file as Phantom's MPI build writes it from `ranks` ranks (each rank's share of the
+    /// particles in its own set of blocks, the sinks repeated: `dump_ranks::split`), with the
+    /// header's `nblocks` set to `ranks`.
+    pub fn write_ranks_to(
+        &self,
+        sink: &mut dyn std::io::Write,
+        ranks: usize,
+    ) -> std::io::Result<()> {
+        let ranks = ranks.max(1);
         let single = self.single;
         let mut w = RecordWriter::new(sink);
         let mut magic = Vec::with_capacity(24);
@@ -230,7 +247,8 @@ impl Dump {
             let tags: Vec<&str> = entries.iter().map(|(t, _)| t.as_str()).collect();
             w.tags(&tags);
             let ints = || {
-                entries.iter().map(|(_, v)| match v {
+                entries.iter().map(|(t, v)| match v {
+                    _ if ty == DType::Int && t == "nblocks" => ranks as i64,
                     Value::I(i) => *i,
                     Value::R(r) => *r as i64,
                 })
@@ -251,29 +269,44 @@ impl Dump {
                 DType::R8 => w.f8s(&reals().collect::<Vec<_>>()),
             }
         }
-        w.i4s(&[self.blocks.len() as i32]);
-        for b in &self.blocks {
-            let mut rec = Vec::with_capacity(40);
-            rec.extend_from_slice(&(b.n as i64).to_le_bytes());
-            for ty in DTYPES {
-                let c = b.arrays.iter().filter(|(_, d)| d.dtype() == ty).count();
-                rec.extend_from_slice(&(c as i32).to_le_bytes());
+        // (one rank: the blocks themselves, not a copy)
+        let split = if ranks == 1 {
+            Vec::new()
+        } else {
+            super::dump_ranks::split(&self.blocks, ranks)
+        };
+        let sets: Vec<&[Block]> = if ranks == 1 {
+            vec![&self.blocks[..]]
+        } else {
+            split.iter().map(|v| &v[..]).collect()
+        };
+        w.i4s(&[(self.blocks.len() * ranks) as i32]);
+        for &blocks in &sets {
+            for b in blocks {
+                let mut rec = Vec::with_capacity(40);
+                rec.extend_from_slice(&(b.n as i64).to_le_bytes());
+                for ty in DTYPES {
+                    let c = b.arrays.iter().filter(|(_, d)| d.dtype() == ty).count();
+                    rec.extend_from_slice(&(c as i32).to_le_bytes());
+                }
+                w.record(&rec);
             }
-            w.record(&rec);
-        }
-        for b in &self.blocks {
-            for ty in DTYPES {
-                for (tag, d) in b.arrays.iter().filter(|(_, d)| d.dtype() == ty) {
-                    w.tags(&[tag]);
-                    match d {
-                        Data::Int(v) | Data::I4(v) => w.i4s(v),
-                        Data::I1(v) => w.i1s(v),
-                        Data::I2(v) => w.i2s(v),
-                        Data::I8(v) => w.i8s(v),
-                        Data::Real(v) if !single => w.f8s(v),
-                        Data::Real(v) => w.f4s(&v.iter().map(|&x| x as f32).collect::<Vec<_>>()),
-                        Data::R4(v) => w.f4s(v),
-                        Data::R8(v) => w.f8s(v),
+            for b in blocks {
+                for ty in DTYPES {
+                    for (tag, d) in b.arrays.iter().filter(|(_, d)| d.dtype() == ty) {
+                        w.tags(&[tag]);
+                        match d {
+                            Data::Int(v) | Data::I4(v) => w.i4s(v),
+                            Data::I1(v) => w.i1s(v),
+                            Data::I2(v) => w.i2s(v),
+                            Data::I8(v) => w.i8s(v),
+                            Data::Real(v) if !single => w.f8s(v),
+                            Data::Real(v) => {
+                                w.f4s(&v.iter().map(|&x| x as f32).collect::<Vec<_>>())
+                            }
+                            Data::R4(v) => w.f4s(v),
+                            Data::R8(v) => w.f8s(v),
+                        }
                     }
                 }
             }
@@ -353,60 +386,84 @@ impl Dump {
                 dump.header[ty as usize].push((tag, v));
             }
         }
-        let nblocks = LE::read_i32(r.record_of(1, 4, "number of array blocks")?);
-        if !(0..=1024).contains(&nblocks) {
-            return Err(format!("implausible number of array blocks {nblocks}"));
+        let total = LE::read_i32(r.record_of(1, 4, "number of array blocks")?);
+        if !(0..=1 << 20).contains(&total) {
+            return Err(format!("implausible number of array blocks {total}"));
         }
-        let mut counts = Vec::new();
-        for k in 0..nblocks as usize {
-            let rec = r.record_of(1, 40, &format!("array block {} header", k + 1))?;
-            let n = LE::read_i64(rec);
-            if n < 0 {
-                return Err(format!("array block {}: negative length {n}", k + 1));
-            }
-            let mut nums = [0usize; 8];
-            for (t, num) in nums.iter_mut().enumerate() {
-                let c = LE::read_i32(&rec[8 + 4 * t..]);
-                if !(0..=1000).contains(&c) {
-                    return Err(format!(
-                        "array block {}: implausible array count {c}",
-                        k + 1
-                    ));
-                }
-                *num = c as usize;
-            }
-            // a length with no arrays would be a count nothing backs (and a loop over it)
-            if n > 0 && nums.iter().all(|&c| c == 0) {
+        // an MPI dump: `nblocks` ranks, each with its own block headers and arrays in turn
+        let ranks = match dump.int("nblocks") {
+            None => 1,
+            Some(m) if m >= 1 && total as i64 % m == 0 => m as usize,
+            Some(m) => {
                 return Err(format!(
-                    "array block {}: claims {n} entries but holds no arrays",
-                    k + 1
+                    "header nblocks = {m} (MPI ranks) does not divide the {total} array blocks"
                 ));
             }
-            counts.push((n as usize, nums));
-        }
-        for (k, (n, nums)) in counts.into_iter().enumerate() {
-            let mut block = Block {
-                n,
-                arrays: Vec::new(),
+        };
+        let nal = total as usize / ranks;
+        let mut sets = Vec::with_capacity(ranks);
+        for rank in 0..ranks {
+            // "array block k" alone in a one-rank file, as before; with ranks, which rank
+            let at = |k: usize| {
+                if ranks == 1 {
+                    format!("array block {}", k + 1)
+                } else {
+                    format!("rank {} array block {}", rank + 1, k + 1)
+                }
             };
-            if n > 0 {
-                for ty in DTYPES {
-                    for _ in 0..nums[ty as usize] {
-                        let what = format!("array block {}", k + 1);
-                        let tag = read_tags(r.record_of(1, 16, &format!("{what} tag"))?)
-                            .pop()
-                            .unwrap_or_default();
-                        let size = ty.size(single);
-                        // the record length is checked against the bytes left before any
-                        // allocation, so a header claiming 10¹² particles costs nothing
-                        let raw = r.record_of(n, size, &format!("{what} array '{tag}'"))?;
-                        let d = decode(ty, size, raw);
-                        block.arrays.push((tag, d));
+            let mut counts = Vec::new();
+            for k in 0..nal {
+                let rec = r.record_of(1, 40, &format!("{} header", at(k)))?;
+                let n = LE::read_i64(rec);
+                if n < 0 {
+                    return Err(format!("{}: negative length {n}", at(k)));
+                }
+                let mut nums = [0usize; 8];
+                for (t, num) in nums.iter_mut().enumerate() {
+                    let c = LE::read_i32(&rec[8 + 4 * t..]);
+                    if !(0..=1000).contains(&c) {
+                        return Err(format!("{}: implausible array count {c}", at(k)));
+                    }
+                    *num = c as usize;
+                }
+                // a length with no arrays would be a count nothing backs (and a loop over it)
+                if n > 0 && nums.iter().all(|&c| c == 0) {
+                    return Err(format!("{}: claims {n} entries but holds no arrays", at(k)));
+                }
+                counts.push((n as usize, nums));
+            }
+            let mut blocks = Vec::with_capacity(nal);
+            for (k, (n, nums)) in counts.into_iter().enumerate() {
+                let mut block = Block {
+                    n,
+                    arrays: Vec::new(),
+                };
+                if n > 0 {
+                    for ty in DTYPES {
+                        for _ in 0..nums[ty as usize] {
+                            let what = at(k);
+                            let tag = read_tags(r.record_of(1, 16, &format!("{what} tag"))?)
+                                .pop()
+                                .unwrap_or_default();
+                            let size = ty.size(single);
+                            // the record length is checked against the bytes left before any
+                            // allocation, so a header claiming 10¹² particles costs nothing
+                            let raw = r.record_of(n, size, &format!("{what} array '{tag}'"))?;
+                            let d = decode(ty, size, raw);
+                            block.arrays.push((tag, d));
+                        }
                     }
                 }
+                blocks.push(block);
             }
-            dump.blocks.push(block);
+            sets.push(blocks);
         }
+        dump.blocks = if ranks == 1 {
+            sets.pop().unwrap_or_default()
+        } else {
+            super::dump_ranks::merge(sets)?
+        };
+        dump.ranks = ranks;
         Ok(dump)
     }
 }

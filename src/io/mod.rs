@@ -2,6 +2,7 @@
 
 pub mod atomic;
 pub mod dump;
+pub mod dump_ranks;
 pub mod ev;
 pub mod fortran;
 pub mod fortran_fmt;
