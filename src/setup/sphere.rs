@@ -34,29 +34,37 @@ pub fn lattice_ball(n: usize) -> Vec<V3> {
 /// user's would.
 pub fn phantom_ball(n: usize) -> Vec<V3> {
     let cube_side = (4.0 * std::f64::consts::PI / 3.0).cbrt();
-    let mut nx = ((n as f64).cbrt() / cube_side).floor().max(1.0) as usize;
-    // close-packed holds √2 sites per dx³: start a little below and step up
-    nx = nx.saturating_sub(2).max(1);
-    loop {
-        let dx = cube_side / nx as f64 * 2f64.sqrt().cbrt();
-        let pts = fcc_ball(dx);
-        if pts.len() >= n {
-            return pts;
+    let dx_of = |nx: usize| cube_side / nx as f64 * 2f64.sqrt().cbrt();
+    let count = |nx: usize| {
+        let mut c = 0usize;
+        fcc_ball(dx_of(nx), |_| c += 1);
+        c
+    };
+    // the ball holds about n_x³ sites: start there and step to the smallest n_x holding n
+    let mut nx = ((n as f64).cbrt().round() as usize).max(1);
+    if count(nx) >= n {
+        while nx > 1 && count(nx - 1) >= n {
+            nx -= 1;
         }
-        nx += 1;
+    } else {
+        while count(nx) < n {
+            nx += 1;
+        }
     }
+    let mut pts = Vec::with_capacity(count(nx));
+    fcc_ball(dx_of(nx), |x| pts.push(x));
+    pts
 }
 
 /// Sites of the face-centred close-packed lattice of spacing dx laid from the corner of the
 /// cube [−1, 1]³ (as Phantom's `set_unifdis` 'closepacked', not centred), kept where r ≤ 1,
-/// in Phantom's order (x fastest, then y, then z).
-fn fcc_ball(dx: f64) -> Vec<V3> {
+/// in Phantom's order (x fastest, then y, then z), each handed to `site`.
+fn fcc_ball(dx: f64, mut site: impl FnMut(V3)) {
     let dy = dx * 0.75f64.sqrt();
     let dz = dx * 6f64.sqrt() / 3.0;
     let (offx, offy) = (0.5 * dx, dy / 3.0);
     let count = |d: f64| ((1.0 - f64::EPSILON) * 2.0 / d) as usize + 1;
     let (nx, ny, nz) = (count(dx), count(dy), count(dz));
-    let mut v = Vec::new();
     for m in 1..=nz {
         for l in 1..=ny {
             // which of the three layers, and which row parity, sets the offsets
@@ -86,12 +94,11 @@ fn fcc_ball(dx: f64) -> Vec<V3> {
             for k in 1..=nx {
                 let x = x0 + (k - 1) as f64 * dx;
                 if x * x + y * y + z * z <= 1.0 {
-                    v.push(V3::new(x, y, z));
+                    site(V3::new(x, y, z));
                 }
             }
         }
     }
-    v
 }
 
 /// Stretch-map points of a uniform unit ball so that the mass fraction inside radius r is
@@ -155,8 +162,6 @@ mod tests {
         // gives 29 796, fewer than asked, so n_x = 31)
         assert_eq!(phantom_ball(30_000).len(), 32_799);
         assert_eq!(phantom_ball(29_796).len(), 29_796);
-        for n in [1000, 6000, 8000, 16000] {
-            eprintln!("{n} -> {}", phantom_ball(n).len());
-        }
+        assert_eq!(phantom_ball(6000).len(), 6875);
     }
 }
