@@ -163,3 +163,29 @@ fn analyse_disc_reports_and_refuses_dumps_without_sinks() {
         "holds no sink particles",
     );
 }
+
+/// A dump too large for the memory available is refused before it is read (one line with the
+/// numbers, exit 2), by `sph run` and `sph info` alike, and nothing is written.
+#[test]
+fn a_dump_that_does_not_fit_in_memory_is_refused() {
+    let dir = common::scratch("cli-memory");
+    std::fs::write(
+        dir.join("t.setup"),
+        "scene = \"sod\"\nnx = 8\nny = 4\ntmax = 0.01\ndtmax = 0.01\n",
+    )
+    .unwrap();
+    ok(sph().args(["setup", "sod", "t"]).current_dir(&dir));
+    let before: Vec<_> = std::fs::read_dir(&dir).unwrap().collect();
+    for args in [vec!["run", "t.in"], vec!["info", "t_00000.tmp"]] {
+        fails_with(
+            sph()
+                .args(&args)
+                .env("SPH_MEMORY_AVAILABLE", "1000")
+                .current_dir(&dir),
+            "t_00000.tmp: holds",
+        );
+    }
+    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), before.len());
+    // with the memory there, the same commands go
+    ok(sph().args(["info", "t_00000.tmp"]).current_dir(&dir));
+}

@@ -316,10 +316,22 @@ impl Dump {
 
     /// Parse a dump from its bytes. Errors are one-line messages without the file name.
     pub fn from_bytes(data: &[u8]) -> Result<Dump, String> {
-        if data.is_empty() {
+        let mut r = RecordReader::new(data);
+        let mut dump = Self::read_header(&mut r)?;
+        dump.read_body(&mut r)?;
+        Ok(dump)
+    }
+
+    /// The file id and header alone, from the file's first bytes (the header is a few
+    /// kilobytes): what a reader needs to know before it commits memory to the arrays.
+    pub fn header_from_bytes(prefix: &[u8]) -> Result<Dump, String> {
+        Self::read_header(&mut RecordReader::new(prefix))
+    }
+
+    fn read_header(r: &mut RecordReader<'_>) -> Result<Dump, String> {
+        if r.at_end() {
             return Err("empty file, not a Phantom dump".into());
         }
-        let mut r = RecordReader::new(data);
         let magic = r
             .record()
             .map_err(|e| format!("not a Phantom dump ({e})"))?;
@@ -386,6 +398,13 @@ impl Dump {
                 dump.header[ty as usize].push((tag, v));
             }
         }
+        Ok(dump)
+    }
+
+    /// The array blocks, after [`Dump::read_header`].
+    fn read_body(&mut self, r: &mut RecordReader<'_>) -> Result<(), String> {
+        let single = self.single;
+        let dump = self;
         let total = LE::read_i32(r.record_of(1, 4, "number of array blocks")?);
         if !(0..=1 << 20).contains(&total) {
             return Err(format!("implausible number of array blocks {total}"));
@@ -464,7 +483,7 @@ impl Dump {
             super::dump_ranks::merge(sets)?
         };
         dump.ranks = ranks;
-        Ok(dump)
+        Ok(())
     }
 }
 

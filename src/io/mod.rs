@@ -4,6 +4,7 @@ pub mod atomic;
 pub mod dump;
 pub mod dump_ranks;
 pub mod ev;
+pub mod fits;
 pub mod fortran;
 pub mod fortran_fmt;
 pub mod fuzz;

@@ -282,12 +282,18 @@ pub const SINK_TAGS: &[&str] = &[
 
 /// Read a dump file into a state (EOS from the header; the run may replace it from its `.in`).
 pub fn read_state(path: &Path) -> Result<State> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let dump = Dump::from_bytes(&bytes).map_err(|m| Error::dump(path, m))?;
-    from_dump(&dump, path)
+    from_dump(&read_dump(path)?, path)
 }
 
+/// Read a dump file; one that would not fit in the memory available is refused first
+/// ([`super::fits`]).
 pub fn read_dump(path: &Path) -> Result<Dump> {
+    if let (Some((n, len)), Some(avail)) = (
+        super::fits::declared_particles(path),
+        super::fits::available(),
+    ) {
+        super::fits::check(n, len, avail).map_err(|m| Error::dump(path, m))?;
+    }
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     Dump::from_bytes(&bytes).map_err(|m| Error::dump(path, m))
 }

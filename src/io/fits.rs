@@ -1,0 +1,90 @@
+//! Will a dump fit in memory? Reading one holds the file's bytes and the arrays decoded from
+//! them while the state is built, and a run then adds its tree and derived arrays: about 2 ×
+//! the file plus ≈ 450 bytes a particle at the peak (README "Speed": 405–430 bytes a particle
+//! measured at 2×10⁵). A dump that would not fit is refused before anything is allocated for
+//! it, with the numbers, instead of being ended by the kernel's out-of-memory kill.
+
+use std::path::Path;
+
+/// Bytes a particle costs a run at its peak, beside the dump's own bytes (an upper estimate).
+pub const BYTES_PER_PARTICLE: u64 = 450;
+
+/// The memory available to this process in bytes: `SPH_MEMORY_AVAILABLE` (bytes) when set,
+/// else the kernel's MemAvailable; `None` where neither can be read (then nothing is refused).
+pub fn available() -> Option<u64> {
+    if let Ok(v) = std::env::var("SPH_MEMORY_AVAILABLE") {
+        return v.trim().parse().ok();
+    }
+    let m = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let kb: u64 = m
+        .lines()
+        .find_map(|l| l.strip_prefix("MemAvailable:"))?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()?;
+    Some(kb * 1024)
+}
+
+/// What reading `n` particles from a file of `file_len` bytes and running them needs.
+pub fn needed(n: u64, file_len: u64) -> u64 {
+    file_len
+        .saturating_mul(2)
+        .saturating_add(n.saturating_mul(BYTES_PER_PARTICLE))
+}
+
+/// Err with a one-line reason when `n` particles from a file of `file_len` bytes would not fit
+/// in `avail` bytes.
+pub fn check(n: u64, file_len: u64, avail: u64) -> Result<(), String> {
+    let need = needed(n, file_len);
+    if need <= avail {
+        return Ok(());
+    }
+    Err(format!(
+        "holds {n} particles: reading and running them needs about {} (2 x the file's {} + {BYTES_PER_PARTICLE} bytes a particle), and {} is available (MemAvailable, or SPH_MEMORY_AVAILABLE); use a machine with more memory",
+        size(need),
+        size(file_len),
+        size(avail)
+    ))
+}
+
+/// Bytes in the largest binary unit that keeps a leading digit.
+fn size(b: u64) -> String {
+    let units = [("GiB", 1u64 << 30), ("MiB", 1 << 20), ("KiB", 1 << 10)];
+    units
+        .iter()
+        .find(|&&(_, u)| b >= u)
+        .map_or(format!("{b} bytes"), |&(name, u)| {
+            format!("{:.2} {name}", b as f64 / u as f64)
+        })
+}
+
+/// The particle count a dump's header declares, from its first bytes (None if they do not
+/// parse as a header: the full read then reports what is wrong).
+pub fn declared_particles(path: &Path) -> Option<(u64, u64)> {
+    use std::io::Read;
+    let f = std::fs::File::open(path).ok()?;
+    let len = f.metadata().ok()?.len();
+    let mut prefix = Vec::new();
+    f.take(1 << 20).read_to_end(&mut prefix).ok()?;
+    let d = super::dump::Dump::header_from_bytes(&prefix).ok()?;
+    let n = d.int("nparttot")?;
+    Some((u64::try_from(n).ok()?, len))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_dump_too_large_for_the_memory_is_refused_with_the_numbers() {
+        // 10⁸ particles from a 9 GB file against 16 GiB: 18 GB + 45 GB needed
+        let e = check(100_000_000, 9_000_000_000, 16 << 30).unwrap_err();
+        assert!(
+            e.contains("holds 100000000 particles") && e.contains("16.00 GiB is available"),
+            "{e}"
+        );
+        assert!(check(1_000_000, 90_000_000, 16 << 30).is_ok());
+        assert_eq!(needed(10, 1000), 2000 + 10 * BYTES_PER_PARTICLE);
+    }
+}
