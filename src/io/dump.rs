@@ -270,15 +270,10 @@ impl Dump {
             }
         }
         // (one rank: the blocks themselves, not a copy)
-        let split = if ranks == 1 {
-            Vec::new()
-        } else {
-            super::dump_ranks::split(&self.blocks, ranks)
-        };
-        let sets: Vec<&[Block]> = if ranks == 1 {
-            vec![&self.blocks[..]]
-        } else {
-            split.iter().map(|v| &v[..]).collect()
+        let split = (ranks > 1).then(|| super::dump_ranks::split(&self.blocks, ranks));
+        let sets: Vec<&[Block]> = match &split {
+            None => vec![&self.blocks],
+            Some(s) => s.iter().map(Vec::as_slice).collect(),
         };
         w.i4s(&[(self.blocks.len() * ranks) as i32]);
         for &blocks in &sets {
@@ -404,13 +399,12 @@ impl Dump {
     /// The array blocks, after [`Dump::read_header`].
     fn read_body(&mut self, r: &mut RecordReader<'_>) -> Result<(), String> {
         let single = self.single;
-        let dump = self;
         let total = LE::read_i32(r.record_of(1, 4, "number of array blocks")?);
         if !(0..=1 << 20).contains(&total) {
             return Err(format!("implausible number of array blocks {total}"));
         }
         // an MPI dump: `nblocks` ranks, each with its own block headers and arrays in turn
-        let ranks = match dump.int("nblocks") {
+        let ranks = match self.int("nblocks") {
             None => 1,
             Some(m) if m >= 1 && total as i64 % m == 0 => m as usize,
             Some(m) => {
@@ -477,12 +471,12 @@ impl Dump {
             }
             sets.push(blocks);
         }
-        dump.blocks = if ranks == 1 {
+        self.blocks = if ranks == 1 {
             sets.pop().unwrap_or_default()
         } else {
             super::dump_ranks::merge(sets)?
         };
-        dump.ranks = ranks;
+        self.ranks = ranks;
         Ok(())
     }
 }

@@ -51,7 +51,7 @@ pub fn phantom_ball(n: usize) -> Vec<V3> {
             nx += 1;
         }
     }
-    let mut pts = Vec::with_capacity(count(nx));
+    let mut pts = Vec::new();
     fcc_ball(dx_of(nx), |x| pts.push(x));
     pts
 }
@@ -67,27 +67,13 @@ fn fcc_ball(dx: f64, mut site: impl FnMut(V3)) {
     let (nx, ny, nz) = (count(dx), count(dy), count(dz));
     for m in 1..=nz {
         for l in 1..=ny {
-            // which of the three layers, and which row parity, sets the offsets
             let (mut x0, mut y0) = (-1.0 + 0.5 * offx, -1.0 + 0.5 * offy);
+            // layer A (m mod 3 = 1) shifts even rows by dx/2; B (2) is dy/3 up with odd rows
+            // shifted; C (0) is 2dy/3 up with even rows shifted
             let (row_even, layer) = (l % 2 == 0, m % 3);
-            match layer {
-                0 => {
-                    y0 += 2.0 * offy;
-                    if row_even {
-                        x0 += offx;
-                    }
-                }
-                2 => {
-                    y0 += offy;
-                    if !row_even {
-                        x0 += offx;
-                    }
-                }
-                _ => {
-                    if row_even {
-                        x0 += offx;
-                    }
-                }
+            y0 += [2.0, 0.0, 1.0][layer] * offy;
+            if row_even != (layer == 2) {
+                x0 += offx;
             }
             let y = y0 + (l - 1) as f64 * dy;
             let z = -1.0 + 0.5 * dz + (m - 1) as f64 * dz;
