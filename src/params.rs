@@ -252,6 +252,7 @@ impl Params {
             alpha: self.alpha,
             alphau: self.alphau,
             curlv: self.curlv,
+            switch: self.alphamax > self.alpha,
         }
     }
 }

@@ -111,13 +111,21 @@ impl Engine {
 
     /// The derivatives a run starts from, as Phantom's get_derivs_initial: with the switch on,
     /// twice — the first with zero accelerations (nothing is known of them yet), the second
-    /// with the first's, for ∇·a — and then α = max(α, α_loc).
+    /// with the first's, for ∇·a — and then α = max(α, α_loc). A full dump of our own carries
+    /// the last force pass's accelerations (snapshot::ACC_TAGS): from one of those the first
+    /// pass is not needed, and the run goes on with the ∇·a an uninterrupted Phantom run
+    /// would take (every full dump is such a restart point: simulation::resume).
     pub fn initial_derivs(&mut self, st: &mut State, prm: &Params, ph: &Physics) -> Result<()> {
-        st.derived.acc.clear();
+        let known = ph.switch && st.derived.acc.len() == st.parts.len();
+        if !known {
+            st.derived.acc.clear();
+        }
         st.derived.ext_acc.clear();
         self.derivs(st, prm, ph)?;
         if ph.switch {
-            self.derivs(st, prm, ph)?;
+            if !known {
+                self.derivs(st, prm, ph)?;
+            }
             let d = &st.derived;
             for (a, &al) in st.parts.alpha.iter_mut().zip(&d.alphaloc) {
                 *a = a.max(al);

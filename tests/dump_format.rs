@@ -51,6 +51,7 @@ fn tiny_hp() -> HeaderParams {
         alpha: 0.0,
         alphau: 1.0,
         curlv: false,
+        switch: false,
     }
 }
 

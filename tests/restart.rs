@@ -37,6 +37,23 @@ fn restart_continues_from_last_full_dump() {
     let prm = sph::params::Params::read(&inp).unwrap();
     assert_eq!(prm.dumpfile, "r_00002");
     assert_eq!(prm.logfile, "r02.log");
+    // a restart point of a run with the switch carries the last force pass's accelerations
+    // (the ∇·a of its next step, so that a restart needs one derivative pass, not Phantom's
+    // two of a fresh start); the setup's dump, before any force pass, does not
+    let d = sph::io::snapshot::read_dump(first.dumps.last().unwrap()).unwrap();
+    for t in sph::io::snapshot::ACC_TAGS {
+        assert!(d.blocks[0].get(t).is_some(), "array {t} missing");
+    }
+    let st = read_state(first.dumps.last().unwrap()).unwrap();
+    assert_eq!(st.derived.acc.len(), st.parts.len());
+    assert!(st.derived.acc.iter().any(|a| a.norm() > 1e-3));
+    assert!(
+        read_state(&dir.join("r_00000.tmp"))
+            .unwrap()
+            .derived
+            .acc
+            .is_empty()
+    );
     set_tmax(&inp, "0.040");
     let second = run(&inp, &common::quiet()).unwrap();
     let names: Vec<String> = second

@@ -23,7 +23,16 @@ pub struct HeaderParams {
     pub alpha: f64,
     pub alphau: f64,
     pub curlv: bool,
+    /// The viscosity switch is on: full dumps carry the accelerations its next ∇·a is taken
+    /// of ([`ACC_TAGS`]).
+    pub switch: bool,
 }
+
+/// The accelerations of the last force pass (SPH, self-gravity and the sinks' pull), in a full
+/// dump of a run with the viscosity switch: the ∇·a the switch takes at the first step after a
+/// restart (as a run going on would take it) without Phantom's extra force pass of a fresh start
+/// (get_derivs_initial). sph's own arrays; Phantom, Splash and sarracen read them as any other.
+pub const ACC_TAGS: [&str; 3] = ["fx", "fy", "fz"];
 
 /// The file identifier: `FT:Phantom:sph-<version>:<sha> (hydro[+grav]): <date>`.
 pub fn fileid(full: bool, gravity: bool, when: &str) -> String {
@@ -199,6 +208,15 @@ pub fn to_dump(st: &State, hp: &HeaderParams, full: bool, fileid: &str) -> Dump 
         }
         if st.derived.dtstep.len() == n {
             gas.arrays.push(("dt".into(), f4(&st.derived.dtstep)));
+        }
+        let (acc, ext) = (&st.derived.acc, &st.derived.ext_acc);
+        if hp.switch && acc.len() == n {
+            for (k, tag) in ACC_TAGS.iter().enumerate() {
+                let a: Vec<f64> = (0..n)
+                    .map(|i| acc[i][k] + ext.get(i).map_or(0.0, |e| e[k]))
+                    .collect();
+                gas.arrays.push((tag.to_string(), f4(&a)));
+            }
         }
     }
     d.blocks.push(gas);
@@ -440,6 +458,23 @@ pub fn from_dump(d: &Dump, path: &Path) -> Result<State> {
     }
     if let Some(pr) = gas.get("pressure") {
         st.derived.pressure = pr.to_f64();
+    }
+    // the last force pass's accelerations (a run with the switch): all three or none
+    if let [Some(ax), Some(ay), Some(az)] = ACC_TAGS.map(|t| gas.get(t)) {
+        let (ax, ay, az) = (ax.to_f64(), ay.to_f64(), az.to_f64());
+        st.derived.acc = (0..n).map(|i| V3::new(ax[i], ay[i], az[i])).collect();
+        if let Some(i) = st
+            .derived
+            .acc
+            .iter()
+            .position(|a| !a.iter().all(|c| c.is_finite()))
+        {
+            return Err(err(format!(
+                "particle {}: acceleration ({}) is not finite",
+                i + 1,
+                ACC_TAGS.join(", ")
+            )));
+        }
     }
     if let Some(sb) = d.blocks.get(1) {
         for k in 0..sb.n {
