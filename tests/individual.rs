@@ -276,3 +276,44 @@ fn kill_9_then_rerun_is_bit_identical_with_individual_steps() {
         .fold((f64::INFINITY, 0.0f64), |(l, h), &x| (l.min(x), h.max(x)));
     assert!(hi >= 4.0 * lo, "steps {lo:e}..{hi:e}");
 }
+
+/// The largest |ΔE/E| of an Evrard run over the `.ev` rows at its dump times (every 0.1: the
+/// synchronised steps, where every particle's energy is current), and the particle updates.
+fn evrard_drift(name: &str, keys: &[&str]) -> (f64, u64) {
+    let dir = common::scratch(name);
+    let inp = common::setup_scene(
+        &dir,
+        "evrard",
+        "ev",
+        &[("n_particles", "3000"), ("dtmax", "0.1")],
+    );
+    common::add_keys(&inp, keys);
+    let s = run(&inp, &common::quiet()).unwrap();
+    assert!((s.final_time - 3.0).abs() < 1e-9);
+    let ev = sph::io::ev::read(&dir.join("ev01.ev")).unwrap();
+    let col = |name: &str| ev.labels.iter().position(|l| l == name).unwrap();
+    let (ct, ce) = (col("time"), col("etot"));
+    let e0 = ev.rows[0][ce];
+    let worst = ev
+        .rows
+        .iter()
+        .filter(|r| ((r[ct] * 10.0).round() - r[ct] * 10.0).abs() < 1e-6)
+        .map(|r| ((r[ce] - e0) / e0).abs())
+        .fold(0.0, f64::max);
+    let updates = s.ind.map_or(s.steps * s.npart as u64, |i| i.updates);
+    eprintln!("{name}: max |dE/E| {worst:.3e} at the dump times, {updates} particle updates");
+    (worst, updates)
+}
+
+/// Issue 16 item 6: Evrard's energy with individual steps within twice the global integrator's
+/// drift (the collapse's bounds on both terms of KDK's energy offset and the hysteresis of moves
+/// to longer bins: step/individual.rs).
+#[test]
+fn evrard_energy_is_within_twice_the_global_integrators_drift() {
+    let (global, _) = evrard_drift("evrard-global", &[]);
+    let (ind, _) = evrard_drift("evrard-ind", &["ind_timesteps = T"]);
+    assert!(
+        ind < 2.0 * global,
+        "individual {ind:.3e} against global {global:.3e}"
+    );
+}

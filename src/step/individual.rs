@@ -148,6 +148,9 @@ pub struct IndSteps {
     /// Storage of the energy-error limit between substeps (per active particle: |a|² at the
     /// start of its step, then the longest next step the limit allows).
     energy_cut: Vec<f64>,
+    /// With self-gravity, the same particles' accelerations at the start of their steps (the
+    /// limit's tidal term).
+    acc_start: Vec<V3>,
     /// The tree was built at the current positions (just started): no rebuild needed.
     fresh_tree: bool,
 }
@@ -380,6 +383,14 @@ impl Engine {
             old.par_extend(set.list.par_iter().map(|&i| a[i as usize].norm_squared()));
             old
         });
+        let acc_start: Option<Vec<V3>> = (ma2_old.is_some() && ph.gravity).then(|| {
+            let ind = self.ind.as_mut().expect("individual timesteps started");
+            let mut old = std::mem::take(&mut ind.acc_start);
+            let a = &st.derived.acc;
+            old.clear();
+            old.par_extend(set.list.par_iter().map(|&i| a[i as usize]));
+            old
+        });
         // h predicted (and ρ from it for those not updated), α relaxed, for every particle
         self.predict(st, prm, ph, ds, Some(&set.mask));
         self.active = Some(set);
@@ -407,6 +418,13 @@ impl Engine {
         // ⅛ m |a|² dt² is held within its share too. (Without gravity |a| is large only at
         // fronts, where the limit above acts, and this bound would cost more updates than the
         // global step: README "Individual timesteps".)
+        // And the other term of that difference (velocity Verlet's modified energy, e.g.
+        // Hairer, Lubich & Wanner 2006 §IX.3): dt²/12 v·V''·v a unit mass, V''·v being the
+        // rate −da/dt at which the particle's acceleration changes along its path, here
+        // −Δa/dt over the step just ended — so ⅟₁₂ m dt |v·Δa| for that step, held within the
+        // same share: in a collapse the infall runs down the steepening field, and this term,
+        // not the kick, is what the shortening steps leave behind (Evrard: −2.7e-4 → −1.0e-4
+        // at t = 0.8, README "Individual timesteps").
         let kick = if ph.gravity {
             (8.0 * budget).sqrt()
         } else {
@@ -414,10 +432,12 @@ impl Engine {
         };
         let allowed: Option<Vec<f64>> = ma2_old.map(|mut c| {
             let (p, a, ibin, len) = (&st.parts, &st.derived.acc, &ind.ibin, ind.len);
+            let a0 = acc_start.as_deref();
             set.list
                 .par_iter()
                 .zip(c.par_iter_mut())
-                .for_each(|(&i, c)| {
+                .enumerate()
+                .for_each(|(j, (&i, c))| {
                     let i = i as usize;
                     let dt = bin_dt(len, ibin[i]);
                     let err = 0.125 * p.mass(i) * dt * dt * (a[i].norm_squared() - *c).abs();
@@ -427,7 +447,15 @@ impl Engine {
                     } else {
                         f64::INFINITY
                     };
-                    *c = by_err.min(kick / a[i].norm());
+                    let mut by = by_err.min(kick / a[i].norm());
+                    if let Some(a0) = a0 {
+                        let va = p.vel[i].dot(&(a[i] - a0[j])).abs();
+                        if va > 0.0 {
+                            // ⅟₁₂ m dt'² |v·Δa|/dt ≤ the share
+                            by = by.min((12.0 * (budget / p.mass(i)) * dt / va).sqrt());
+                        }
+                    }
+                    *c = by;
                 });
             c
         });
@@ -440,6 +468,12 @@ impl Engine {
         let (len, tick) = (ind.len, ind.tick);
         // new bins, then the closing and opening half kicks of the active particles
         let limiter = ind.limiter;
+        // with self-gravity and the energy-error limit, a move to a longer bin only where the
+        // criteria allow one twice as long again (hysteresis): after a collapse every
+        // particle's step lengthens at once, and each move up shifts KDK's energy offset by
+        // 3/4 of its share; the particles that sit at a bin edge would otherwise hop up and
+        // down and add those shifts (Evrard's bounce: +2.5e-4 → −1.3e-4 at t = 2, README)
+        let hysteresis = u8::from(ph.gravity && allowed.is_some());
         let nbin = &self.fout.nbin;
         let (p, d) = (&st.parts, &st.derived);
         let mask = &set.mask;
@@ -475,7 +509,7 @@ impl Engine {
                 let k = *b;
                 let mut k = if want > k {
                     want
-                } else if want < k && tick.is_multiple_of(period(k - 1)) {
+                } else if want + hysteresis < k && tick.is_multiple_of(period(k - 1)) {
                     k - 1
                 } else {
                     k
@@ -597,6 +631,9 @@ impl Engine {
         ind.spare = set;
         if let Some(c) = allowed {
             ind.energy_cut = c;
+        }
+        if let Some(a0) = acc_start {
+            ind.acc_start = a0;
         }
         self.timers.stop(Pass::Integrate);
         guard::check_set(st, Stage::Integrate, Some(&ind.spare))?;
