@@ -59,11 +59,11 @@ fn bench() {
     );
     println!("| active | choice | substep [s] | per active update [us] | / all-active |");
     println!("|---|---|---|---|---|");
-    let mut all_active = 0.0;
     let fracs: Vec<f64> = std::env::var("IND_BENCH_FRAC")
         .map_or(vec![1.0, 0.1, 0.01, 0.001], |v| {
             v.split(',').map(|x| x.parse().unwrap()).collect()
         });
+    let mut cases: Vec<(f64, &str)> = Vec::new();
     for &frac in &fracs {
         for choice in ["densest", "random"] {
             if frac == 1.0 && choice == "random" {
@@ -73,60 +73,70 @@ fn bench() {
             if std::env::var("IND_BENCH_CHOICE").is_ok_and(|c| c != choice) {
                 continue;
             }
-            let mut best = f64::INFINITY;
-            let mut nact = 0;
-            for _ in 0..reps {
-                let (mut st, ph, mut eng) = load_with(true);
-                let t = st.time;
-                // the chosen particles on bin 10, the rest on bin 0: the first substep updates
-                // just the chosen ones
-                let k = (frac * n as f64).round().max(1.0) as usize;
-                let mut order: Vec<usize> = (0..n).collect();
-                if choice == "densest" {
-                    let rho = &st.derived.rho;
-                    order.sort_by(|&i, &j| rho[j].total_cmp(&rho[i]).then(i.cmp(&j)));
-                } else {
-                    let mut rng = XorShift(0x9E37_79B9_7F4A_7C15);
-                    for i in (1..n).rev() {
-                        let j = ((rng.next_f64() * (i + 1) as f64) as usize).min(i);
-                        order.swap(i, j);
-                    }
-                }
-                let ind = eng.ind.as_mut().unwrap();
-                ind.ibin.iter_mut().for_each(|b| *b = 0);
-                for &i in &order[..k] {
-                    ind.ibin[i] = 10;
-                }
-                ind.nbinmax = 10;
-                eng.timers = Default::default();
-                let t0 = Instant::now();
-                let mut sub = eng.step_individual(&mut st, &prm, &ph, stops(t)).unwrap();
-                // (IND_BENCH_REPEAT: the same substep again, for a profiler or a steadier
-                // mean: the time reported is then per substep)
-                let repeat: usize =
-                    std::env::var("IND_BENCH_REPEAT").map_or(0, |v| v.parse().unwrap());
-                for _ in 0..repeat {
-                    let ind = eng.ind.as_mut().unwrap();
-                    ind.rewind_for_bench();
-                    sub = eng.step_individual(&mut st, &prm, &ph, stops(t)).unwrap();
-                }
-                let w = t0.elapsed().as_secs_f64() / (1 + repeat) as f64;
-                best = best.min(w);
-                nact = sub.active;
-                if std::env::var("IND_BENCH_PASSES").is_ok() {
-                    eprintln!("{frac} {choice}\n{}", eng.timers.table(w));
-                }
-            }
-            if frac == 1.0 {
-                all_active = best / nact as f64;
-            }
-            let per = best / nact as f64;
-            println!(
-                "| {:.1}% ({nact}) | {choice} | {best:.5} | {:.3} | {:.2} |",
-                100.0 * frac,
-                1e6 * per,
-                per / all_active
-            );
+            cases.push((frac, choice));
         }
+    }
+    // the cases taken in turn within each repetition, so that every row's best is taken over
+    // the same stretch of the machine's load (on a shared VM the load changes by tens of per
+    // cent within minutes, and the rows are compared with each other)
+    let mut best = vec![f64::INFINITY; cases.len()];
+    let mut nact = vec![0usize; cases.len()];
+    for _ in 0..reps {
+        for (c, &(frac, choice)) in cases.iter().enumerate() {
+            let (mut st, ph, mut eng) = load_with(true);
+            let t = st.time;
+            // the chosen particles on bin 10, the rest on bin 0: the first substep updates
+            // just the chosen ones
+            let k = (frac * n as f64).round().max(1.0) as usize;
+            let mut order: Vec<usize> = (0..n).collect();
+            if choice == "densest" {
+                let rho = &st.derived.rho;
+                order.sort_by(|&i, &j| rho[j].total_cmp(&rho[i]).then(i.cmp(&j)));
+            } else {
+                let mut rng = XorShift(0x9E37_79B9_7F4A_7C15);
+                for i in (1..n).rev() {
+                    let j = ((rng.next_f64() * (i + 1) as f64) as usize).min(i);
+                    order.swap(i, j);
+                }
+            }
+            let ind = eng.ind.as_mut().unwrap();
+            ind.ibin.iter_mut().for_each(|b| *b = 0);
+            for &i in &order[..k] {
+                ind.ibin[i] = 10;
+            }
+            ind.nbinmax = 10;
+            eng.timers = Default::default();
+            let t0 = Instant::now();
+            let mut sub = eng.step_individual(&mut st, &prm, &ph, stops(t)).unwrap();
+            // (IND_BENCH_REPEAT: the same substep again, for a profiler or a steadier
+            // mean: the time reported is then per substep)
+            let repeat: usize = std::env::var("IND_BENCH_REPEAT").map_or(0, |v| v.parse().unwrap());
+            for _ in 0..repeat {
+                let ind = eng.ind.as_mut().unwrap();
+                ind.rewind_for_bench();
+                sub = eng.step_individual(&mut st, &prm, &ph, stops(t)).unwrap();
+            }
+            let w = t0.elapsed().as_secs_f64() / (1 + repeat) as f64;
+            best[c] = best[c].min(w);
+            nact[c] = sub.active;
+            if std::env::var("IND_BENCH_PASSES").is_ok() {
+                eprintln!("{frac} {choice}\n{}", eng.timers.table(w));
+            }
+        }
+    }
+    let all_active = cases
+        .iter()
+        .position(|&(f, _)| f == 1.0)
+        .map_or(f64::NAN, |c| best[c] / nact[c] as f64);
+    for (c, &(frac, choice)) in cases.iter().enumerate() {
+        let per = best[c] / nact[c] as f64;
+        println!(
+            "| {:.1}% ({}) | {choice} | {:.5} | {:.3} | {:.2} |",
+            100.0 * frac,
+            nact[c],
+            best[c],
+            1e6 * per,
+            per / all_active
+        );
     }
 }

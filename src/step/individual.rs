@@ -619,10 +619,17 @@ impl Engine {
         flagged.clear();
         // the bins now in use
         let (kmin, kmax) = ibin
-            .iter()
+            .par_iter()
             .enumerate()
-            .filter(|&(i, _)| p.is_live_gas(i))
-            .fold((MAX_BIN, 0u8), |a, (_, &b)| (a.0.min(b), a.1.max(b)));
+            .with_min_len(4096)
+            .map(|(i, &b)| {
+                if p.is_live_gas(i) {
+                    (b, b)
+                } else {
+                    (MAX_BIN, 0u8)
+                }
+            })
+            .reduce(|| (MAX_BIN, 0u8), |a, b| (a.0.min(b.0), a.1.max(b.1)));
         ind.nbinmax = kmax;
         ind.stats.substeps += 1;
         ind.stats.updates += nact as u64;

@@ -4,6 +4,7 @@
 //! nothing to update. With the global timestep no set is passed and every pass does everything.
 
 use super::Tree;
+use rayon::prelude::*;
 
 #[derive(Default, Clone, Debug)]
 pub struct ActiveSet {
@@ -21,34 +22,43 @@ pub struct ActiveSet {
 }
 
 impl ActiveSet {
-    /// Mark the nodes of `tree` from `mask` (leaves from their particles, then one backward
-    /// sweep: children follow their parents in the node array).
+    /// Mark the nodes of `tree` from `mask` (leaves from their particles, in parallel, then one
+    /// backward sweep: children follow their parents in the node array), and list the active
+    /// particles from the marked leaves alone (the leaves' ranges ascend with their order, so
+    /// the list does).
     pub fn mark_nodes(&mut self, tree: &Tree) {
         let nodes = &tree.nodes;
         self.node.clear();
         self.node.resize(nodes.len(), false);
-        self.leaves.clear();
-        for &k in &tree.leaves {
-            let nd = &nodes[k as usize];
-            let r = nd.start as usize..(nd.start + nd.count) as usize;
-            self.node[k as usize] = self.mask[r].iter().any(|&a| a);
-            if self.node[k as usize] {
-                self.leaves.push(k);
-            }
+        {
+            let mask = &self.mask;
+            let flag = crate::parallel::DisjointSlice::new(&mut self.node);
+            tree.leaves.par_iter().with_min_len(64).for_each(|&k| {
+                let nd = &nodes[k as usize];
+                let r = nd.start as usize..(nd.start + nd.count) as usize;
+                // SAFETY: each leaf index appears once in the tree's leaf list
+                unsafe { flag.set(k as usize, mask[r].iter().any(|&a| a)) };
+            });
         }
+        self.leaves.clear();
+        self.leaves.extend(
+            tree.leaves
+                .iter()
+                .copied()
+                .filter(|&k| self.node[k as usize]),
+        );
         for k in (0..nodes.len()).rev() {
             if !nodes[k].is_leaf() {
                 self.node[k] = self.node[k + 1] || self.node[nodes[k].right as usize];
             }
         }
         self.list.clear();
-        self.list.extend(
-            self.mask
-                .iter()
-                .enumerate()
-                .filter(|&(_, &a)| a)
-                .map(|(i, _)| i as u32),
-        );
+        for &k in &self.leaves {
+            let nd = &nodes[k as usize];
+            let r = nd.start..nd.start + nd.count;
+            debug_assert!(self.list.last().is_none_or(|&l| l < nd.start));
+            self.list.extend(r.filter(|&i| self.mask[i as usize]));
+        }
         self.count = self.list.len();
     }
 
