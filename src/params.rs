@@ -19,6 +19,11 @@ const TOL_MOMENTUM: f64 = 1e-4;
 const IND_TOL_ENERGY: f64 = 4e-5;
 
 impl Params {
+    /// The viscosity switch evolves a per-particle α (only when α_max > α_min).
+    pub fn switch_on(&self) -> bool {
+        self.alphamax > self.alpha
+    }
+
     /// The timestep floor in force.
     pub fn dt_floor(&self) -> f64 {
         if self.dtmin > 0.0 {
@@ -252,7 +257,7 @@ impl Params {
             alpha: self.alpha,
             alphau: self.alphau,
             curlv: self.curlv,
-            switch: self.alphamax > self.alpha,
+            switch: self.switch_on(),
         }
     }
 }

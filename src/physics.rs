@@ -54,7 +54,7 @@ impl Physics {
         Ok(Physics {
             energy,
             conductivity: energy && p.alphau > 0.0,
-            switch: p.alphamax > p.alpha,
+            switch: p.switch_on(),
             gravity: st.gravity,
             sinks: !st.sinks.is_empty() || p.icreate_sinks > 0,
             sink: crate::sinks::SinkParams::from_params(p, &st.units),

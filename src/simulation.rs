@@ -52,7 +52,7 @@ fn load(dump_path: &Path, prm: &Params) -> Result<(State, Physics)> {
     if let Some(g) = prm.selfgravity {
         st.gravity = g;
     }
-    if prm.alphamax <= prm.alpha || st.fresh_start {
+    if !prm.switch_on() || st.fresh_start {
         // constant α, or a fresh start: every particle starts at α_min and the switch raises it
         st.parts.alpha.iter_mut().for_each(|a| *a = prm.alpha);
     }

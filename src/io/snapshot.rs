@@ -212,10 +212,8 @@ pub fn to_dump(st: &State, hp: &HeaderParams, full: bool, fileid: &str) -> Dump 
         let (acc, ext) = (&st.derived.acc, &st.derived.ext_acc);
         if hp.switch && acc.len() == n {
             for (k, tag) in ACC_TAGS.iter().enumerate() {
-                let a: Vec<f64> = (0..n)
-                    .map(|i| acc[i][k] + ext.get(i).map_or(0.0, |e| e[k]))
-                    .collect();
-                gas.arrays.push((tag.to_string(), f4(&a)));
+                let a = (0..n).map(|i| (acc[i][k] + ext.get(i).map_or(0.0, |e| e[k])) as f32);
+                gas.arrays.push((tag.to_string(), Data::R4(a.collect())));
             }
         }
     }
