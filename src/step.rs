@@ -244,11 +244,10 @@ impl Engine {
                 let (p, tree) = (&st.parts, &self.tree);
                 let gmom = &mut self.gmom;
                 self.timers.start();
-                let ((mom, tm), (res, td)) = rayon::join(
-                    || timed(|| moments::build(tree, p)),
+                let (((), tm), (res, td)) = rayon::join(
+                    || timed(|| moments::build_into(tree, p, gmom)),
                     || timed(|| density(p, tree, &st.domain, &din, dens)),
                 );
-                *gmom = mom;
                 self.timers
                     .stop_shared([(Pass::Density, td), (Pass::Gravity, tm)]);
                 res

@@ -83,14 +83,15 @@ impl Pair {
         for i in 0..3 {
             for j in 0..3 {
                 qr[i] += q[i][j] * r[j];
-                t[i] += F4::from_fn(|l| b[l].o[i][j][j]);
+                t[i] += F4::from_fn(|l| b[l].o[i][j]);
             }
             // O and RR are symmetric: six distinct products
-            let o = |j: usize, k: usize| F4::from_fn(|l| b[l].o[i][j][k]);
-            orr[i] = o(0, 0) * rr[0][0]
-                + o(1, 1) * rr[1][1]
-                + o(2, 2) * rr[2][2]
-                + 2.0 * (o(0, 1) * rr[0][1] + o(0, 2) * rr[0][2] + o(1, 2) * rr[1][2]);
+            // (o[i][s]: the pair (j, k) = moments::JK[s])
+            let o = |s: usize| F4::from_fn(|l| b[l].o[i][s]);
+            orr[i] = o(0) * rr[0][0]
+                + o(1) * rr[1][1]
+                + o(2) * rr[2][2]
+                + 2.0 * (o(3) * rr[0][1] + o(4) * rr[0][2] + o(5) * rr[1][2]);
         }
         let dot = |u: &[F4; 3]| r[0] * u[0] + r[1] * u[1] + r[2] * u[2];
         Pair {
@@ -948,9 +949,9 @@ mod tests {
         for i in 0..3 {
             for j in 0..3 {
                 b.q[i][j] = 0.01 * ((i + 1) * (j + 1)) as f64;
-                for k in 0..3 {
-                    b.o[i][j][k] = 1e-3 * ((i + 2) * (j + 1) * (k + 3)) as f64;
-                }
+            }
+            for (s, &(j, k)) in moments::JK.iter().enumerate() {
+                b.o[i][s] = 1e-3 * ((i + 2) * (j + 1) * (k + 3)) as f64;
             }
         }
         let za = [2.0, 1.1, -0.7];
@@ -980,7 +981,7 @@ mod tests {
                 m.m *= 1.0 + 0.3 * s as f64;
                 m.z[s % 3] += 0.2 * s as f64;
                 m.q[0][1] *= -(s as f64);
-                m.o[2][1][0] += 1e-3 * s as f64;
+                m.o[2][3] += 1e-3 * s as f64;
                 m
             })
             .collect();

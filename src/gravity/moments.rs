@@ -13,20 +13,32 @@ pub struct Moments {
     pub m: f64,
     pub z: [f64; 3],
     pub q: [[f64; 3]; 3],
-    /// Third moment O = Σ m (x−z)(x−z)(x−z).
-    pub o: [[[f64; 3]; 3]; 3],
+    /// Third moment O_ijk = Σ m (x−z)_i (x−z)_j (x−z)_k, symmetric, so held as `o[i][s]` for
+    /// the six pairs (j, k) = [`JK`]\[s] with j ≤ k: the entries the field expansion reads.
+    pub o: [[f64; 6]; 3],
     pub rmax: f64,
 }
+
+/// The index pairs (j, k), j ≤ k, of the third moment's stored entries `o[i][s]`.
+pub const JK: [(usize, usize); 6] = [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)];
 
 /// The moments of every node: leaves from their particles, the others from their children.
 /// Below the top of the tree (nodes holding more than 1/256 of the particles, as the walk's
 /// tasks) each subtree is one parallel task — its nodes are contiguous in the pre-order array
 /// —, then the top, serially; every node's moments are the same whatever the split.
 pub fn build(tree: &Tree, p: &Particles) -> Vec<Moments> {
+    let mut mom = Vec::new();
+    build_into(tree, p, &mut mom);
+    mom
+}
+
+/// [`build`] into `mom`, reusing its storage (every entry is overwritten): the individual
+/// integrator builds the moments on every substep.
+pub fn build_into(tree: &Tree, p: &Particles, mom: &mut Vec<Moments>) {
     let nn = tree.nodes.len();
-    let mut mom = vec![Moments::default(); nn];
+    mom.resize(nn, Moments::default());
     if nn == 0 {
-        return mom;
+        return;
     }
     let small = (p.len() / 256).max(crate::tree::LEAF_SIZE) as u32;
     // the subtree roots, ascending: the first nodes (pre-order) holding at most `small`
@@ -47,7 +59,7 @@ pub fn build(tree: &Tree, p: &Particles) -> Vec<Moments> {
     }
     // disjoint slices of the array, one per subtree
     let mut parts: Vec<(usize, &mut [Moments])> = Vec::with_capacity(roots.len());
-    let mut rest: &mut [Moments] = &mut mom;
+    let mut rest: &mut [Moments] = mom;
     let mut at = 0;
     for &(root, last) in &roots {
         let (_, tail) = rest.split_at_mut(root - at);
@@ -76,7 +88,6 @@ pub fn build(tree: &Tree, p: &Particles) -> Vec<Moments> {
             mom[k] = combine(tree, k, &mom[k + 1], &mom[r]);
         }
     }
-    mom
 }
 
 /// A leaf's moments from its particles (accreted ones, h ≤ 0, left out).
@@ -118,9 +129,10 @@ fn leaf(tree: &Tree, p: &Particles, k: usize) -> Moments {
         for (q, t) in mm.q.as_flattened_mut().iter_mut().zip(&t) {
             *q += t;
         }
-        let o = mm.o.as_flattened_mut().as_flattened_mut();
-        for (k, o) in o.iter_mut().enumerate() {
-            *o += t[k / 3] * d[k % 3];
+        for (i, oi) in mm.o.iter_mut().enumerate() {
+            for (o, &(j, k)) in oi.iter_mut().zip(&JK) {
+                *o += t[3 * i + j] * d[k];
+            }
         }
         mm.rmax = mm
             .rmax
@@ -153,13 +165,13 @@ fn combine(tree: &Tree, k: usize, l: &Moments, r: &Moments) -> Moments {
         for a in 0..3 {
             for b in 0..3 {
                 mm.q[a][b] += c.q[a][b] + c.m * d[a] * d[b];
-                for e in 0..3 {
-                    mm.o[a][b][e] += c.o[a][b][e]
-                        + c.q[a][b] * d[e]
-                        + c.q[a][e] * d[b]
-                        + c.q[b][e] * d[a]
-                        + c.m * d[a] * d[b] * d[e];
-                }
+            }
+            for (s, &(b, e)) in JK.iter().enumerate() {
+                mm.o[a][s] += c.o[a][s]
+                    + c.q[a][b] * d[e]
+                    + c.q[a][e] * d[b]
+                    + c.q[b][e] * d[a]
+                    + c.m * d[a] * d[b] * d[e];
             }
         }
         mm.rmax = mm
