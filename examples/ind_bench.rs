@@ -79,6 +79,10 @@ fn bench() {
     // the cases taken in turn within each repetition, so that every row's best is taken over
     // the same stretch of the machine's load (on a shared VM the load changes by tens of per
     // cent within minutes, and the rows are compared with each other)
+    // (IND_BENCH_REPEAT: the same substep again, for a profiler or a steadier mean: the time
+    // reported is then per substep; IND_BENCH_PASSES: each case's pass table)
+    let repeat: usize = std::env::var("IND_BENCH_REPEAT").map_or(0, |v| v.parse().unwrap());
+    let passes = std::env::var("IND_BENCH_PASSES").is_ok();
     let mut best = vec![f64::INFINITY; cases.len()];
     let mut nact = vec![0usize; cases.len()];
     for _ in 0..reps {
@@ -108,9 +112,6 @@ fn bench() {
             eng.timers = Default::default();
             let t0 = Instant::now();
             let mut sub = eng.step_individual(&mut st, &prm, &ph, stops(t)).unwrap();
-            // (IND_BENCH_REPEAT: the same substep again, for a profiler or a steadier
-            // mean: the time reported is then per substep)
-            let repeat: usize = std::env::var("IND_BENCH_REPEAT").map_or(0, |v| v.parse().unwrap());
             for _ in 0..repeat {
                 let ind = eng.ind.as_mut().unwrap();
                 ind.rewind_for_bench();
@@ -119,7 +120,7 @@ fn bench() {
             let w = t0.elapsed().as_secs_f64() / (1 + repeat) as f64;
             best[c] = best[c].min(w);
             nact[c] = sub.active;
-            if std::env::var("IND_BENCH_PASSES").is_ok() {
+            if passes {
                 eprintln!("{frac} {choice}\n{}", eng.timers.table(w));
             }
         }
