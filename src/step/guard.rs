@@ -240,6 +240,16 @@ pub fn check_periodic_support(st: &State, radkern: f64) -> Result<()> {
     }
     let p = &st.parts;
     let lim = half.iter().map(|x| x.1).fold(f64::INFINITY, f64::min);
+    // the largest h first, by chunks that vectorise (rayon's find_first pays its early-exit
+    // test on every element: 2 ms a call on 10⁵ particles, once per individual substep);
+    // the first offender is looked for only when there is one
+    let hmax =
+        p.h.par_chunks(1 << 14)
+            .map(|c| c.iter().fold(0.0f64, |m, &h| m.max(h)))
+            .reduce(|| 0.0, f64::max);
+    if radkern * hmax < lim {
+        return Ok(());
+    }
     let bad = (0..p.len())
         .into_par_iter()
         .find_first(|&i| radkern * p.h[i] >= lim);
