@@ -132,6 +132,34 @@ impl Eos {
             Eos::Adiabatic { .. } => 0.0,
         }
     }
+    /// [`Eos::pressure_cs`] over slices (u: None counts as 0), the EOS chosen once rather than
+    /// per particle, so that the isothermal and adiabatic loops vectorise (the same operations
+    /// per particle: the same bits).
+    pub fn pressure_cs_into(&self, rho: &[f64], u: Option<&[f64]>, p: &mut [f64], cs: &mut [f64]) {
+        let n = rho.len();
+        let (p, cs) = (&mut p[..n], &mut cs[..n]);
+        match (self, u) {
+            (Eos::Isothermal { cs2 }, _) => {
+                let c = cs2.sqrt();
+                for j in 0..n {
+                    p[j] = cs2 * rho[j];
+                    cs[j] = c;
+                }
+            }
+            (Eos::Adiabatic { .. }, Some(u)) => {
+                let u = &u[..n];
+                for j in 0..n {
+                    (p[j], cs[j]) = self.pressure_cs(rho[j], u[j]);
+                }
+            }
+            _ => {
+                for j in 0..n {
+                    (p[j], cs[j]) = self.pressure_cs(rho[j], u.map_or(0.0, |u| u[j]));
+                }
+            }
+        }
+    }
+
     /// Pressure and sound speed at density ρ and specific internal energy u.
     #[inline]
     pub fn pressure_cs(&self, rho: f64, u: f64) -> (f64, f64) {

@@ -151,38 +151,64 @@ impl Engine {
         let p = &mut st.parts;
         let d = &mut st.derived;
         let n = p.len();
-        // one pass: α (from the h it had), then h
         let relax = ph.switch && d.alphaloc.len() == n && p.alpha.len() == n;
         let grow = d.divv.len() == n;
-        if relax || grow {
-            let (itype, mass) = (&p.itype, p.massoftype);
-            let hfact = st.hfact;
-            let (divv, aloc, cs) = (&d.divv, &d.alphaloc, &d.cs);
+        // α (from the h it had), then h: two loops by chunks of plain slices, branch-free, so
+        // that they vectorise (one loop with both cost 1.2 ms a substep on 10⁵ particles, one
+        // thread)
+        const CHUNK: usize = 4096;
+        if relax {
+            let (h, aloc, cs) = (&p.h, &d.alphaloc, &d.cs);
             let avdecay = prm.avdecayconst;
-            let orho = active.map(|_| DisjointSlice::new(&mut d.rho));
-            let oalpha = DisjointSlice::new(&mut p.alpha);
-            p.h.par_iter_mut()
+            p.alpha
+                .par_chunks_mut(CHUNK)
                 .enumerate()
-                .with_min_len(1024)
-                .for_each(|(i, h)| {
-                    if relax && *h > 0.0 {
-                        // SAFETY: index i belongs to this iteration alone
-                        unsafe {
-                            let a = oalpha.get_mut(i);
-                            *a = relaxed(*a, aloc[i], cs[i], *h, dt, avdecay);
-                        }
-                    }
-                    if grow && *h > 0.0 && itype[i] == crate::particles::IGAS {
-                        *h *= 1.0 + dt * divv[i] / 3.0;
-                        if let (Some(a), Some(orho)) = (active, &orho)
-                            && !a[i]
-                        {
-                            let m = mass[itype[i] as usize - 1];
-                            // SAFETY: index i belongs to this iteration alone
-                            unsafe { orho.set(i, m * (hfact / *h).powi(3)) };
-                        }
+                .for_each(|(c, al)| {
+                    let o = c * CHUNK;
+                    let n = al.len();
+                    let (h, aloc, cs) = (&h[o..o + n], &aloc[o..o + n], &cs[o..o + n]);
+                    for j in 0..n {
+                        let r = relaxed(al[j], aloc[j], cs[j], h[j], dt, avdecay);
+                        al[j] = if h[j] > 0.0 { r } else { al[j] };
                     }
                 });
+        }
+        if grow {
+            use crate::particles::IGAS;
+            let (itype, divv) = (&p.itype, &d.divv);
+            // (ρ is written for gas alone, all of one mass)
+            let (m, hfact) = (p.massoftype[IGAS as usize - 1], st.hfact);
+            let grown = |h: f64, it: u8, dv: f64| {
+                let ok = h > 0.0 && it == IGAS;
+                (if ok { h * (1.0 + dt * dv / 3.0) } else { h }, ok)
+            };
+            match active {
+                Some(a) if d.rho.len() == n => {
+                    p.h.par_chunks_mut(CHUNK)
+                        .zip(d.rho.par_chunks_mut(CHUNK))
+                        .enumerate()
+                        .for_each(|(c, (hs, rho))| {
+                            let o = c * CHUNK;
+                            let k = hs.len();
+                            let (it, dv, a) = (&itype[o..o + k], &divv[o..o + k], &a[o..o + k]);
+                            for j in 0..k {
+                                let (h, ok) = grown(hs[j], it[j], dv[j]);
+                                hs[j] = h;
+                                if ok && !a[j] {
+                                    rho[j] = m * (hfact / h).powi(3);
+                                }
+                            }
+                        })
+                }
+                _ => p.h.par_chunks_mut(CHUNK).enumerate().for_each(|(c, hs)| {
+                    let o = c * CHUNK;
+                    let k = hs.len();
+                    let (it, dv) = (&itype[o..o + k], &divv[o..o + k]);
+                    for j in 0..k {
+                        hs[j] = grown(hs[j], it[j], dv[j]).0;
+                    }
+                }),
+            }
         }
         self.timers.stop(Pass::Integrate);
     }
@@ -284,18 +310,33 @@ impl Engine {
             d.alphaloc.clear();
         }
         let (amin, amax) = (prm.alpha, prm.alphamax);
-        let oal = DisjointSlice::new(&mut d.alphaloc);
+        // by chunks of plain slices, the EOS picked once a chunk: these loops vectorise (one
+        // branchy loop over every particle cost 1.3 ms a substep on 10⁵ particles, one thread)
+        const CHUNK: usize = 4096;
+        let energy = ph.energy;
         d.pressure
-            .par_iter_mut()
-            .zip(d.cs.par_iter_mut())
+            .par_chunks_mut(CHUNK)
+            .zip(d.cs.par_chunks_mut(CHUNK))
             .enumerate()
-            .for_each(|(i, (pr, cs))| {
-                (*pr, *cs) = eos.pressure_cs(rho[i], if ph.energy { u[i] } else { 0.0 });
-                if ph.switch {
-                    // SAFETY: index i belongs to this iteration alone
-                    unsafe { oal.set(i, alpha_loc_of(src[i], h[i], *cs, amin, amax)) };
-                }
+            .for_each(|(c, (pr, cs))| {
+                let r = c * CHUNK..c * CHUNK + pr.len();
+                let u = energy.then(|| &u[r.clone()]);
+                eos.pressure_cs_into(&rho[r], u, pr, cs);
             });
+        if ph.switch {
+            let cs = &d.cs;
+            d.alphaloc
+                .par_chunks_mut(CHUNK)
+                .enumerate()
+                .for_each(|(c, al)| {
+                    let o = c * CHUNK;
+                    let n = al.len();
+                    let (src, h, cs) = (&src[o..o + n], &h[o..o + n], &cs[o..o + n]);
+                    for j in 0..n {
+                        al[j] = alpha_loc_of(src[j], h[j], cs[j], amin, amax);
+                    }
+                });
+        }
         self.timers.stop(Pass::Density);
         guard::check_set(st, Stage::Density, self.active.as_ref())?;
         guard::check_periodic_support(st, prm.kernel.radkern())?;
