@@ -46,6 +46,9 @@ pub const MAX_BIN: u8 = 30;
 /// Ticks to a block.
 const TICKS: u64 = 1 << MAX_BIN;
 
+/// Particles to a task in the loops over every particle.
+const CHUNK: usize = 4096;
+
 /// Ticks in a step of bin k.
 #[inline]
 fn period(k: u8) -> u64 {
@@ -343,28 +346,39 @@ impl Engine {
             let (itype, h) = (&p.itype, &p.h);
             let ou = ph.energy.then(|| DisjointSlice::new(&mut p.u));
             let dom = &st.domain;
+            // by chunks, each array sliced to the chunk (no bounds check per particle)
             p.vel
-                .par_iter_mut()
-                .zip(p.pos.par_iter_mut())
-                .zip(set.mask.par_iter_mut())
+                .par_chunks_mut(CHUNK)
+                .zip(p.pos.par_chunks_mut(CHUNK))
+                .zip(set.mask.par_chunks_mut(CHUNK))
                 .enumerate()
-                .with_min_len(1024)
-                .map(|(i, ((v, x), m))| {
-                    let live = itype[i] == crate::particles::IGAS && h[i] > 0.0;
-                    if live {
-                        if let Some(ds) = drift {
-                            // (as step::drift)
-                            *x += vhalf[i] * ds;
-                            dom.wrap(x);
+                .map(|(c, ((v, x), m))| {
+                    let o = c * CHUNK;
+                    let k = v.len();
+                    let r = o..o + k;
+                    let (x, m) = (&mut x[..k], &mut m[..k]);
+                    let (it, hh, ib) = (&itype[r.clone()], &h[r.clone()], &ibin[r.clone()]);
+                    let (vh, tw, acc) = (&vhalf[r.clone()], &twas[r.clone()], &d.acc[r]);
+                    let mut alive = 0;
+                    for j in 0..k {
+                        let live = it[j] == crate::particles::IGAS && hh[j] > 0.0;
+                        if live {
+                            if let Some(ds) = drift {
+                                // (as step::drift)
+                                x[j] += vh[j] * ds;
+                                dom.wrap(&mut x[j]);
+                            }
+                            v[j] = vh[j] + acc[j] * (t - tw[j]);
+                            if let Some(ou) = &ou {
+                                let i = o + j;
+                                // SAFETY: index i belongs to this iteration alone
+                                unsafe { ou.set(i, uhalf[i] + d.dudt[i] * (t - tw[j])) };
+                            }
                         }
-                        *v = vhalf[i] + d.acc[i] * (t - twas[i]);
-                        if let Some(ou) = &ou {
-                            // SAFETY: index i belongs to this iteration alone
-                            unsafe { ou.set(i, uhalf[i] + d.dudt[i] * (t - twas[i])) };
-                        }
+                        m[j] = live && tick.is_multiple_of(period(ib[j]));
+                        alive += live as usize;
                     }
-                    *m = live && tick.is_multiple_of(period(ibin[i]));
-                    live as usize
+                    alive
                 })
                 .sum()
         };
@@ -619,15 +633,18 @@ impl Engine {
         flagged.clear();
         // the bins now in use
         let (kmin, kmax) = ibin
-            .par_iter()
+            .par_chunks(CHUNK)
             .enumerate()
-            .with_min_len(4096)
-            .map(|(i, &b)| {
-                if p.is_live_gas(i) {
-                    (b, b)
-                } else {
-                    (MAX_BIN, 0u8)
+            .map(|(c, b)| {
+                let r = c * CHUNK..c * CHUNK + b.len();
+                let (it, hh) = (&p.itype[r.clone()], &p.h[r]);
+                let mut k = (MAX_BIN, 0u8);
+                for j in 0..b.len() {
+                    if it[j] == crate::particles::IGAS && hh[j] > 0.0 {
+                        k = (k.0.min(b[j]), k.1.max(b[j]));
+                    }
                 }
+                k
             })
             .reduce(|| (MAX_BIN, 0u8), |a, b| (a.0.min(b.0), a.1.max(b.1)));
         ind.nbinmax = kmax;
