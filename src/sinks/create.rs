@@ -153,20 +153,33 @@ pub fn candidate(
     sp: &SinkParams,
 ) -> Option<usize> {
     let rc2 = sp.r_crit * sp.r_crit;
-    (0..p.len())
+    // the densest, the lowest index on a tie: the same pick whatever the grouping, so by
+    // chunks of plain loops (a rayon filter over every particle, once a substep with
+    // individual timesteps, cost 25 instructions a particle)
+    const CHUNK: usize = 4096;
+    let better = |a: usize, b: usize| match d.rho[b].total_cmp(&d.rho[a]) {
+        std::cmp::Ordering::Greater => b,
+        std::cmp::Ordering::Less => a,
+        std::cmp::Ordering::Equal => a.min(b),
+    };
+    let n = p.len();
+    (0..n.div_ceil(CHUNK))
         .into_par_iter()
-        .filter(|&i| {
-            p.is_live_gas(i)
-                && d.rho[i] > sp.rho_crit
-                && !sinks
-                    .iter()
-                    .any(|s| s.mass > 0.0 && (s.pos - p.pos[i]).norm_squared() < rc2)
+        .filter_map(|c| {
+            let mut best: Option<usize> = None;
+            for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                if d.rho[i] > sp.rho_crit
+                    && p.is_live_gas(i)
+                    && !sinks
+                        .iter()
+                        .any(|s| s.mass > 0.0 && (s.pos - p.pos[i]).norm_squared() < rc2)
+                {
+                    best = Some(best.map_or(i, |b| better(b, i)));
+                }
+            }
+            best
         })
-        .reduce_with(|a, b| match d.rho[b].total_cmp(&d.rho[a]) {
-            std::cmp::Ordering::Greater => b,
-            std::cmp::Ordering::Less => a,
-            std::cmp::Ordering::Equal => a.min(b),
-        })
+        .reduce_with(better)
 }
 
 /// Test candidate `i` (Phantom's checks, in its order); on success return the clump: the
