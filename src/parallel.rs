@@ -45,6 +45,18 @@ impl<'a, T> DisjointSlice<'a, T> {
     }
 }
 
+/// Entries to a task in the plain loops over every particle.
+pub const CHUNK: usize = 4096;
+
+/// `f(range, chunk)` for each [`CHUNK`] entries of `out`, in parallel; `range` is the chunk's
+/// place in `out`, to slice the arrays read beside it (a loop over sliced arrays has no bounds
+/// check per entry, and vectorises).
+pub fn for_chunks<T: Send>(out: &mut [T], f: impl Fn(std::ops::Range<usize>, &mut [T]) + Sync) {
+    out.par_chunks_mut(CHUNK)
+        .enumerate()
+        .for_each(|(c, s)| f(c * CHUNK..c * CHUNK + s.len(), s));
+}
+
 /// Sum of `f(i)` over 0..n in a fixed order whatever the thread count: fixed-size chunks summed
 /// in parallel, then the chunk sums added in order.
 pub fn det_sum<F: Fn(usize) -> f64 + Sync>(n: usize, f: F) -> f64 {

@@ -13,7 +13,7 @@ use crate::gravity::moments::{self, Moments};
 use crate::hydro::density::{DensityIn, DensityOut, SwitchIn, density};
 use crate::hydro::force::{ForceIn, ForceOpts, ForceOut, force};
 use crate::hydro::switch::{alpha_loc_of, relaxed};
-use crate::parallel::DisjointSlice;
+use crate::parallel::{CHUNK, DisjointSlice, for_chunks};
 use crate::params::Params;
 use crate::particles::V3;
 use crate::physics::Physics;
@@ -156,22 +156,16 @@ impl Engine {
         // α (from the h it had), then h: two loops by chunks of plain slices, branch-free, so
         // that they vectorise (one loop with both cost 1.2 ms a substep on 10⁵ particles, one
         // thread)
-        const CHUNK: usize = 4096;
         if relax {
             let (h, aloc, cs) = (&p.h, &d.alphaloc, &d.cs);
             let avdecay = prm.avdecayconst;
-            p.alpha
-                .par_chunks_mut(CHUNK)
-                .enumerate()
-                .for_each(|(c, al)| {
-                    let o = c * CHUNK;
-                    let n = al.len();
-                    let (h, aloc, cs) = (&h[o..o + n], &aloc[o..o + n], &cs[o..o + n]);
-                    for j in 0..n {
-                        let r = relaxed(al[j], aloc[j], cs[j], h[j], dt, avdecay);
-                        al[j] = if h[j] > 0.0 { r } else { al[j] };
-                    }
-                });
+            for_chunks(&mut p.alpha, |r, al| {
+                let (h, aloc, cs) = (&h[r.clone()], &aloc[r.clone()], &cs[r]);
+                for j in 0..al.len() {
+                    let r = relaxed(al[j], aloc[j], cs[j], h[j], dt, avdecay);
+                    al[j] = if h[j] > 0.0 { r } else { al[j] };
+                }
+            });
         }
         if grow {
             use crate::particles::IGAS;
@@ -200,11 +194,9 @@ impl Engine {
                             }
                         })
                 }
-                _ => p.h.par_chunks_mut(CHUNK).enumerate().for_each(|(c, hs)| {
-                    let o = c * CHUNK;
-                    let k = hs.len();
-                    let (it, dv) = (&itype[o..o + k], &divv[o..o + k]);
-                    for j in 0..k {
+                _ => for_chunks(&mut p.h, |r, hs| {
+                    let (it, dv) = (&itype[r.clone()], &divv[r]);
+                    for j in 0..hs.len() {
                         hs[j] = grown(hs[j], it[j], dv[j]).0;
                     }
                 }),
@@ -312,7 +304,6 @@ impl Engine {
         let (amin, amax) = (prm.alpha, prm.alphamax);
         // by chunks of plain slices, the EOS picked once a chunk: these loops vectorise (one
         // branchy loop over every particle cost 1.3 ms a substep on 10⁵ particles, one thread)
-        const CHUNK: usize = 4096;
         let energy = ph.energy;
         d.pressure
             .par_chunks_mut(CHUNK)
@@ -325,17 +316,12 @@ impl Engine {
             });
         if ph.switch {
             let cs = &d.cs;
-            d.alphaloc
-                .par_chunks_mut(CHUNK)
-                .enumerate()
-                .for_each(|(c, al)| {
-                    let o = c * CHUNK;
-                    let n = al.len();
-                    let (src, h, cs) = (&src[o..o + n], &h[o..o + n], &cs[o..o + n]);
-                    for j in 0..n {
-                        al[j] = alpha_loc_of(src[j], h[j], cs[j], amin, amax);
-                    }
-                });
+            for_chunks(&mut d.alphaloc, |r, al| {
+                let (src, h, cs) = (&src[r.clone()], &h[r.clone()], &cs[r]);
+                for j in 0..al.len() {
+                    al[j] = alpha_loc_of(src[j], h[j], cs[j], amin, amax);
+                }
+            });
         }
         self.timers.stop(Pass::Density);
         guard::check_set(st, Stage::Density, self.active.as_ref())?;

@@ -156,7 +156,7 @@ pub fn candidate(
     // the densest, the lowest index on a tie: the same pick whatever the grouping, so by
     // chunks of plain loops (a rayon filter over every particle, once a substep with
     // individual timesteps, cost 25 instructions a particle)
-    const CHUNK: usize = 4096;
+    use crate::parallel::CHUNK;
     let better = |a: usize, b: usize| match d.rho[b].total_cmp(&d.rho[a]) {
         std::cmp::Ordering::Greater => b,
         std::cmp::Ordering::Less => a,

@@ -30,7 +30,7 @@ use super::Engine;
 use super::guard::{self, Stage};
 use crate::error::{Error, Result};
 use crate::hydro::force::Bins;
-use crate::parallel::DisjointSlice;
+use crate::parallel::{CHUNK, DisjointSlice};
 use crate::params::Params;
 use crate::particles::V3;
 use crate::physics::Physics;
@@ -45,9 +45,6 @@ use std::sync::atomic::{AtomicU8, Ordering};
 pub const MAX_BIN: u8 = 30;
 /// Ticks to a block.
 const TICKS: u64 = 1 << MAX_BIN;
-
-/// Particles to a task in the loops over every particle.
-const CHUNK: usize = 4096;
 
 /// Ticks in a step of bin k.
 #[inline]
