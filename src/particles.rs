@@ -9,6 +9,12 @@ pub type V3 = Vector3<f64>;
 
 /// Phantom particle types (phantom-formats.md §2).
 pub const IGAS: u8 = 1;
+
+/// [`Particles::is_live_gas`] from a particle's type and h (for loops over sliced arrays).
+#[inline(always)]
+pub fn live_gas(itype: u8, h: f64) -> bool {
+    itype == IGAS && h > 0.0
+}
 pub const IBOUNDARY: u8 = 3;
 
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -55,7 +61,7 @@ impl Particles {
     /// fixed). Not "active", which with individual timesteps means "on this substep".
     #[inline]
     pub fn is_live_gas(&self, i: usize) -> bool {
-        self.itype[i] == IGAS && self.h[i] > 0.0
+        live_gas(self.itype[i], self.h[i])
     }
     /// Not accreted (gas or a fixed boundary particle): what Phantom's `.ev` totals count.
     #[inline]

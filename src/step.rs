@@ -173,7 +173,7 @@ impl Engine {
             // (ρ is written for gas alone, all of one mass)
             let (m, hfact) = (p.massoftype[IGAS as usize - 1], st.hfact);
             let grown = |h: f64, it: u8, dv: f64| {
-                let ok = h > 0.0 && it == IGAS;
+                let ok = crate::particles::live_gas(it, h);
                 (if ok { h * (1.0 + dt * dv / 3.0) } else { h }, ok)
             };
             match active {

@@ -244,7 +244,7 @@ pub fn check_periodic_support(st: &State, radkern: f64) -> Result<()> {
     // test on every element: 2 ms a call on 10⁵ particles, once per individual substep);
     // the first offender is looked for only when there is one
     let hmax =
-        p.h.par_chunks(1 << 14)
+        p.h.par_chunks(crate::parallel::CHUNK)
             .map(|c| c.iter().fold(0.0f64, |m, &h| m.max(h)))
             .reduce(|| 0.0, f64::max);
     if radkern * hmax < lim {

@@ -358,7 +358,7 @@ impl Engine {
                     let (vh, tw, acc) = (&vhalf[r.clone()], &twas[r.clone()], &d.acc[r]);
                     let mut alive = 0;
                     for j in 0..k {
-                        let live = it[j] == crate::particles::IGAS && hh[j] > 0.0;
+                        let live = crate::particles::live_gas(it[j], hh[j]);
                         if live {
                             if let Some(ds) = drift {
                                 // (as step::drift)
@@ -637,7 +637,7 @@ impl Engine {
                 let (it, hh) = (&p.itype[r.clone()], &p.h[r]);
                 let mut k = (MAX_BIN, 0u8);
                 for j in 0..b.len() {
-                    if it[j] == crate::particles::IGAS && hh[j] > 0.0 {
+                    if crate::particles::live_gas(it[j], hh[j]) {
                         k = (k.0.min(b[j]), k.1.max(b[j]));
                     }
                 }
