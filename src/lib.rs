@@ -21,6 +21,7 @@ pub mod params;
 pub mod particles;
 pub mod physics;
 pub mod plot;
+pub mod ranks;
 pub mod render;
 pub mod rng;
 pub mod setup;

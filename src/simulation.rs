@@ -93,6 +93,10 @@ fn crash(
         return err;
     };
     let path = out.dir.join(format!("{}_crash", out.prefix));
+    if !crate::ranks::world().is_root() {
+        // (rank 0 writes it: every rank has the same state and the same error)
+        return Error::Run(msg);
+    }
     let d = snapshot::to_dump(
         st,
         hp,
@@ -164,7 +168,9 @@ struct Run {
     hp: HeaderParams,
     eng: Engine,
     out: Outputs,
-    ev: EvWriter,
+    /// The `.ev` (rank 0 alone writes files).
+    ev: Option<EvWriter>,
+    root: bool,
     sink_out: crate::io::sinkfile::SinkOutput,
     summary: RunSummary,
     clock: Clock,
@@ -206,8 +212,11 @@ impl Run {
         })?;
         let mut eng = Engine::default();
         let (st, ph) = start(&dump_path, &prm, &mut eng)?;
+        // with several ranks, rank 0 alone prints and writes files
+        let root = crate::ranks::world().is_root();
+        let quiet = opts.quiet || !root;
         if let Some(note) = crate::eos::warm_medium_note(&st, &prm)
-            && !opts.quiet
+            && !quiet
         {
             println!("{note}");
         }
@@ -226,14 +235,19 @@ impl Run {
             logfile_bumped: false,
             fresh,
         };
-        let mut ev = EvWriter::create(&ev_path, &energies::labels(&st, prm.calc_erot))?;
-        ev.write(&energies::row(
-            &st,
-            &energies::totals(&st),
-            0.0,
-            prm.mu,
-            prm.calc_erot,
-        ))?;
+        let ev = if root {
+            let mut ev = EvWriter::create(&ev_path, &energies::labels(&st, prm.calc_erot))?;
+            ev.write(&energies::row(
+                &st,
+                &energies::totals(&st),
+                0.0,
+                prm.mu,
+                prm.calc_erot,
+            ))?;
+            Some(ev)
+        } else {
+            None
+        };
         let summary = RunSummary {
             steps: 0,
             wall: 0.0,
@@ -247,7 +261,8 @@ impl Run {
         };
         let now = Instant::now();
         Ok(Run {
-            quiet: opts.quiet,
+            quiet,
+            root,
             hp: prm.header_params(),
             tnext: 0.0,
             t_start: st.time,
@@ -368,7 +383,7 @@ impl Run {
     /// The sinks' line of this step.
     fn write_sinks(&mut self) -> Result<()> {
         let st = &self.st;
-        if self.ph.sinks && !st.sinks.is_empty() {
+        if self.ph.sinks && !st.sinks.is_empty() && self.root {
             self.eng.timers.start();
             self.sink_out.write(
                 st.time,
@@ -401,12 +416,13 @@ impl Run {
         if self.updates_since_ev as f64 >= 1.99 * st.parts.len() as f64 || at_dump || finished {
             self.eng.timers.start();
             let totals = energies::totals(st);
-            self.ev
-                .write(&energies::row(st, &totals, dt, prm.mu, prm.calc_erot))?;
+            if let Some(ev) = &mut self.ev {
+                ev.write(&energies::row(st, &totals, dt, prm.mu, prm.calc_erot))?;
+            }
             // (with individual timesteps the totals are exact only where every particle is
             // synchronised: in between, a particle not updated since contributes the potential
             // of its last update, so the watch looks only there)
-            if self.synced() {
+            if self.synced() && self.root {
                 self.watch.check(st, &totals, &self.ph, prm);
             }
             self.eng.timers.stop(Pass::Output);
@@ -424,12 +440,21 @@ impl Run {
         let synced = self.synced();
         let prm = &mut self.prm;
         let c = &mut self.clock;
-        let used = c.wall0.elapsed().as_secs_f64();
+        // (rank 0's clock for every rank, so that all stop at the same step)
+        let mut clocks = [
+            c.wall0.elapsed().as_secs_f64(),
+            c.last_dump.elapsed().as_secs_f64(),
+            c.per_dump,
+        ];
+        if prm.twallmax > 0.0 || prm.dtwallmax > 0.0 {
+            crate::ranks::world().from_root(&mut clocks);
+        }
+        let [used, since_dump, per_dump] = clocks;
+        c.per_dump = per_dump;
         // past twallmax between dumps, or longer than dtwallmax since the last dump, the state
         // goes to a full (restart) dump now
         let wall_over = synced && prm.twallmax > 0.0 && used > prm.twallmax;
-        let interval_over =
-            synced && prm.dtwallmax > 0.0 && c.last_dump.elapsed().as_secs_f64() > prm.dtwallmax;
+        let interval_over = synced && prm.dtwallmax > 0.0 && since_dump > prm.dtwallmax;
         if !(at_dump || finished || wall_over || interval_over) {
             return Ok(false);
         }
@@ -716,7 +741,10 @@ fn write_dump(
         full,
         &snapshot::fileid(full, st.gravity, &timestamp()),
     );
-    atomic::write_with(&path, |f| d.write_to(f))?;
+    let ranks = crate::ranks::world();
+    if ranks.is_root() {
+        atomic::write_with(&path, |f| d.write_to(f))?;
+    }
     summary.dumps.push(path);
     out.next_dump += 1;
     if full {
@@ -730,11 +758,15 @@ fn write_dump(
             gravity: st.gravity,
             sinks_section: st.gravity || !st.sinks.is_empty(),
         };
-        atomic::write(
-            &out.in_path,
-            prm.to_in_string(layout, &timestamp()).as_bytes(),
-        )?;
+        if ranks.is_root() {
+            atomic::write(
+                &out.in_path,
+                prm.to_in_string(layout, &timestamp()).as_bytes(),
+            )?;
+        }
     }
+    // (the other ranks read the dump and the .in back on going on past it)
+    ranks.barrier();
     eng.timers.stop(Pass::Output);
     Ok(())
 }

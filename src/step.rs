@@ -24,6 +24,7 @@ mod corrector;
 mod global;
 pub mod guard;
 pub mod individual;
+mod shares;
 mod substeps;
 use crate::state::State;
 use crate::timing::{Pass, Timers, timed};
@@ -65,6 +66,10 @@ pub struct Engine {
     vpred: Vec<V3>,
     /// The particles the passes update (individual timesteps; None: all).
     active: Option<ActiveSet>,
+    /// With several ranks (src/ranks.rs): this rank's share of them, and each rank's particle
+    /// range, from the last [`Engine::derivs`].
+    owned: Option<ActiveSet>,
+    shares: Vec<std::ops::Range<usize>>,
     /// The individual-timestep integrator's state (None: the global timestep).
     pub ind: Option<individual::IndSteps>,
     /// Self-gravity of the active particles, computed beside the force pass (individual
@@ -232,6 +237,7 @@ impl Engine {
         self.timers.start();
         self.tree.refit(&st.parts.pos, &st.parts.h);
         self.timers.stop(Pass::Tree);
+        self.share_out(st);
 
         self.timers.start();
         // the density pass rewrites every entry, so it writes into the state's own arrays
@@ -253,9 +259,9 @@ impl Engine {
                 acc: &d.acc,
                 ext: &d.ext_acc,
             }),
-            active: self.active.as_ref(),
+            active: self.owned.as_ref().or(self.active.as_ref()),
         };
-        let res = match (&self.active, ph.gravity) {
+        let res = match (din.active, ph.gravity) {
             (Some(_), true) => {
                 // few particles active: the gravity's node moments (positions alone) are
                 // built beside the density pass, which does not fill both cores alone
@@ -276,8 +282,8 @@ impl Engine {
         d.omega = std::mem::take(&mut dens.omega);
         d.divv = std::mem::take(&mut dens.divv);
         d.curlv = std::mem::take(&mut dens.curlv);
-        res?;
-        match &self.active {
+        crate::ranks::world().agree(res)?;
+        match self.owned.as_ref().or(self.active.as_ref()) {
             None => st.parts.h.copy_from_slice(&dens.h),
             Some(a) => {
                 for &i in &a.list {
@@ -285,6 +291,8 @@ impl Engine {
                 }
             }
         }
+        self.share_density(st)?;
+        let (d, dens) = (&mut st.derived, &self.dens);
         // equation of state: every particle, also those not updated now (from their predicted ρ
         // and u, as Phantom's cons2prim), so that the pressure an active particle feels from a
         // neighbour is its present one
@@ -336,7 +344,7 @@ impl Engine {
     fn forces(&mut self, st: &mut State, prm: &Params, ph: &Physics) -> Result<()> {
         let d = &mut st.derived;
         self.timers.start();
-        match &self.active {
+        match self.owned.as_ref().or(self.active.as_ref()) {
             // (only the active particles' h has changed since derivs refitted the tree)
             Some(set) => self.tree.refit_h(&st.parts.h, set),
             None => self.tree.refit(&st.parts.pos, &st.parts.h),
@@ -349,7 +357,7 @@ impl Engine {
             cs: &d.cs,
             zeta: &self.dens.zeta,
             gradv: &self.dens.gradv,
-            active: self.active.as_ref(),
+            active: self.owned.as_ref().or(self.active.as_ref()),
             bins: self.ind.as_ref().and_then(|ind| ind.bins()),
         };
         let g = st.units.g_code();
@@ -368,7 +376,7 @@ impl Engine {
         fout.dudt = std::mem::take(&mut d.dudt);
         fout.vsigmax = std::mem::take(&mut d.vsigmax);
         let theta = prm.tree_accuracy;
-        match (&self.active, ph.gravity) {
+        match (fin.active, ph.gravity) {
             (Some(set), true) => {
                 // few particles active: neither pass fills both cores alone (the gravity
                 // walk's top is serial, its tasks few), so they run side by side, the
@@ -376,6 +384,11 @@ impl Engine {
                 // (hydro, then + gravity), so the results are the same
                 let (p, tree, dom) = (&st.parts, &self.tree, &st.domain);
                 let (gacc, phi, gmom) = (&mut self.gacc, &mut d.phi, &self.gmom);
+                if self.active.is_none() {
+                    // a rank's share of a global step: Φ anew for all, as the walk over every
+                    // particle makes it (0 where accreted; the other ranks' shares follow)
+                    phi.clear();
+                }
                 gacc.resize(p.len(), V3::zeros());
                 self.timers.start();
                 // (the gravity on this thread at once: its walk's top is serial)
@@ -417,7 +430,7 @@ impl Engine {
             // the kernel-softening part of the potential, from the neighbour loop
             let p = &st.parts;
             if self.fout.dpot.len() == p.len() {
-                match &self.active {
+                match self.owned.as_ref().or(self.active.as_ref()) {
                     None => {
                         for (phi, dp) in d.phi.iter_mut().zip(&self.fout.dpot) {
                             *phi += dp;
@@ -432,6 +445,7 @@ impl Engine {
             }
             self.timers.stop(Pass::Gravity);
         }
+        self.share_forces(st, ph)?;
         if ph.sinks {
             self.timers.start();
             self.sink_forces(st, prm, g);

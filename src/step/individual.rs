@@ -172,6 +172,21 @@ impl IndSteps {
         })
     }
 
+    /// With several ranks: the neighbours each rank's force pass flagged for waking, to
+    /// every rank (the largest flag of each), and the list of the flagged made anew from
+    /// them in index order (the woken are visited one by one, each on its own, so the order
+    /// does not matter).
+    pub fn share_wake(&mut self) {
+        // SAFETY: AtomicU8 has the in-memory representation of u8, and no pass is running
+        let flags = unsafe {
+            std::slice::from_raw_parts_mut(self.wake.as_mut_ptr().cast::<u8>(), self.wake.len())
+        };
+        crate::ranks::world().max_u8(flags);
+        let f = self.flagged.get_mut().unwrap_or_else(|e| e.into_inner());
+        f.clear();
+        f.extend((0..flags.len() as u32).filter(|&i| flags[i as usize] > 0));
+    }
+
     pub fn permute(&mut self, order: &[u32]) {
         permute_per_particle(&mut self.ibin, order);
         permute_per_particle(&mut self.twas, order);

@@ -1,0 +1,314 @@
+//! Several processes on one run (MPI through rsmpi, cargo feature `mpi`; issue 18, first
+//! stage). Every rank holds every particle (replicated data); what is split is the work of the
+//! three passes that cost (density, forces, self-gravity): rank r does the sums of a run of
+//! consecutive tree leaves, and then every rank receives every other rank's results, an
+//! all-gather of contiguous particle ranges (the particles are in tree order). The runs are
+//! chosen so that each rank's share of the cost — the particles to update, weighted by their
+//! neighbour counts — is even. A particle's sums are those of the one-rank run (the same tree,
+//! the same partners in the same order), so the answers do not depend on the number of ranks,
+//! bit for bit. Everything else (drift, kicks, EOS, timesteps, sinks) every rank does in full,
+//! the same on each; rank 0 alone writes files and prints.
+//!
+//! Without the feature, or without `mpirun`, there is one rank and every call here is free.
+
+#[cfg(feature = "mpi")]
+use crate::error::Error;
+use crate::error::Result;
+use crate::tree::Tree;
+use std::ops::Range;
+use std::sync::OnceLock;
+
+/// This process's place among the ranks of the run.
+pub struct Ranks {
+    rank: usize,
+    size: usize,
+    #[cfg(feature = "mpi")]
+    comm: Option<mpi::topology::SimpleCommunicator>,
+}
+
+// SAFETY: MPI is initialised with MPI_THREAD_SERIALIZED, and the engine calls it from one
+// thread at a time (the one running the command); the communicator is only a handle.
+#[cfg(feature = "mpi")]
+unsafe impl Sync for Ranks {}
+#[cfg(feature = "mpi")]
+unsafe impl Send for Ranks {}
+
+static WORLD: OnceLock<Ranks> = OnceLock::new();
+
+/// The ranks of this run (one, until [`init`] finds more).
+pub fn world() -> &'static Ranks {
+    WORLD.get_or_init(|| Ranks {
+        rank: 0,
+        size: 1,
+        #[cfg(feature = "mpi")]
+        comm: None,
+    })
+}
+
+/// Held by `main` for the whole run: MPI is finalised when it is dropped.
+pub struct Session {
+    #[cfg(feature = "mpi")]
+    _universe: Option<mpi::environment::Universe>,
+}
+
+/// Start MPI when built with it (a process started without `mpirun` is a run of one rank).
+pub fn init() -> Session {
+    #[cfg(feature = "mpi")]
+    {
+        use mpi::traits::Communicator;
+        if let Some((universe, _)) = mpi::initialize_with_threading(mpi::Threading::Serialized) {
+            let comm = universe.world();
+            let r = Ranks {
+                rank: comm.rank() as usize,
+                size: comm.size() as usize,
+                comm: Some(comm),
+            };
+            let _ = WORLD.set(r);
+            return Session {
+                _universe: Some(universe),
+            };
+        }
+        Session { _universe: None }
+    }
+    #[cfg(not(feature = "mpi"))]
+    Session {}
+}
+
+/// A slice's bytes.
+#[cfg(feature = "mpi")]
+fn bytes<T: Copy>(s: &[T]) -> &[u8] {
+    // SAFETY: T is plain data (Copy, no padding read as anything but bytes to be sent back)
+    unsafe { std::slice::from_raw_parts(s.as_ptr().cast::<u8>(), std::mem::size_of_val(s)) }
+}
+
+#[cfg(feature = "mpi")]
+fn bytes_mut<T: Copy>(s: &mut [T]) -> &mut [u8] {
+    // SAFETY: as `bytes`; the bytes written back are those of values of T
+    unsafe { std::slice::from_raw_parts_mut(s.as_mut_ptr().cast::<u8>(), std::mem::size_of_val(s)) }
+}
+
+impl Ranks {
+    pub fn rank(&self) -> usize {
+        self.rank
+    }
+    pub fn size(&self) -> usize {
+        self.size
+    }
+    /// Rank 0: the one that writes files and prints.
+    pub fn is_root(&self) -> bool {
+        self.rank == 0
+    }
+
+    /// Each rank's particles for the passes: runs of consecutive leaves of `tree` (so
+    /// contiguous particle ranges, in rank order, covering all particles), of as near equal
+    /// total `weight` as leaf boundaries allow. Every rank computes the same split from the same
+    /// (replicated) data, in the same order.
+    pub fn split(&self, tree: &Tree, n: usize, weight: impl Fn(usize) -> f64) -> Vec<Range<usize>> {
+        let r = self.size;
+        let leaves = &tree.leaves;
+        let w: Vec<f64> = leaves
+            .iter()
+            .map(|&k| {
+                let nd = &tree.nodes[k as usize];
+                (nd.start as usize..(nd.start + nd.count) as usize)
+                    .map(&weight)
+                    .sum::<f64>()
+            })
+            .collect();
+        let total: f64 = w.iter().sum();
+        // the first leaf of each rank: where the running total passes k × total / R
+        let mut first = vec![0usize; r + 1];
+        first[r] = leaves.len();
+        let mut acc = 0.0;
+        let mut k = 1;
+        for (l, &wl) in w.iter().enumerate() {
+            while k < r && acc >= total * k as f64 / r as f64 {
+                first[k] = l;
+                k += 1;
+            }
+            acc += wl;
+        }
+        while k < r {
+            first[k] = leaves.len();
+            k += 1;
+        }
+        let start = |l: usize| {
+            if l >= leaves.len() {
+                n
+            } else {
+                tree.nodes[leaves[l] as usize].start as usize
+            }
+        };
+        (0..r)
+            .map(|q| start(first[q])..start(first[q + 1]))
+            .collect()
+    }
+
+    /// Every rank's entries `parts[q]` of `data` from rank q, to every rank (an all-gather).
+    #[allow(unused_variables)]
+    pub fn share<T: Copy>(&self, data: &mut [T], parts: &[Range<usize>]) -> Result<()> {
+        if self.size == 1 || data.is_empty() {
+            return Ok(());
+        }
+        #[cfg(feature = "mpi")]
+        {
+            use mpi::datatype::PartitionMut;
+            use mpi::traits::CommunicatorCollectives;
+            let sz = std::mem::size_of::<T>();
+            let too_big = || {
+                Error::Run(format!(
+                    "rank {}: an exchange of {} bytes is more than MPI's 2^31 a message (more ranks are needed)",
+                    self.rank,
+                    std::mem::size_of_val(data)
+                ))
+            };
+            let count = |r: &Range<usize>| i32::try_from(r.len() * sz).map_err(|_| too_big());
+            let counts: Vec<i32> = parts.iter().map(count).collect::<Result<_>>()?;
+            let displs: Vec<i32> = parts
+                .iter()
+                .map(|r| i32::try_from(r.start * sz).map_err(|_| too_big()))
+                .collect::<Result<_>>()?;
+            let mine = bytes(&data[parts[self.rank].clone()]).to_vec();
+            let comm = self.comm.as_ref().expect("more than one rank");
+            let mut recv = PartitionMut::new(bytes_mut(data), &counts[..], &displs[..]);
+            comm.all_gather_varcount_into(&mine[..], &mut recv);
+        }
+        Ok(())
+    }
+
+    /// The largest of every rank's value of each entry, to every rank.
+    #[allow(unused_variables)]
+    pub fn max_u8(&self, data: &mut [u8]) {
+        #[cfg(feature = "mpi")]
+        if self.size > 1 && !data.is_empty() {
+            use mpi::collective::SystemOperation;
+            use mpi::traits::CommunicatorCollectives;
+            let mine = data.to_vec();
+            let comm = self.comm.as_ref().expect("more than one rank");
+            comm.all_reduce_into(&mine[..], data, SystemOperation::max());
+        }
+    }
+
+    /// Rank 0's values, to every rank (for what each rank would otherwise measure on its own
+    /// clock: the wall-time limits must stop every rank at the same step).
+    #[allow(unused_variables)]
+    pub fn from_root(&self, x: &mut [f64]) {
+        #[cfg(feature = "mpi")]
+        if self.size > 1 {
+            use mpi::traits::{Communicator, Root};
+            let comm = self.comm.as_ref().expect("more than one rank");
+            comm.process_at_rank(0).broadcast_into(x);
+        }
+    }
+
+    /// Wait for every rank (after rank 0 has written a file the others read).
+    pub fn barrier(&self) {
+        #[cfg(feature = "mpi")]
+        if self.size > 1 {
+            use mpi::traits::CommunicatorCollectives;
+            self.comm.as_ref().expect("more than one rank").barrier();
+        }
+    }
+
+    /// The same outcome on every rank: if any rank's `res` is an error, every rank returns the
+    /// error of the lowest such rank (its message, naming the rank when there are several),
+    /// so that all stop together rather than wait for one another.
+    pub fn agree(&self, res: Result<()>) -> Result<()> {
+        if self.size == 1 {
+            return res;
+        }
+        #[cfg(feature = "mpi")]
+        {
+            use mpi::datatype::PartitionMut;
+            use mpi::traits::CommunicatorCollectives;
+            let comm = self.comm.as_ref().expect("more than one rank");
+            let (code, msg) = match &res {
+                Ok(()) => (0u8, String::new()),
+                Err(e) => (e.exit_code() as u8, format!("rank {}: {e}", self.rank)),
+            };
+            let mut codes = vec![0u8; self.size];
+            comm.all_gather_into(&code, &mut codes[..]);
+            let Some(q) = codes.iter().position(|&c| c != 0) else {
+                return Ok(());
+            };
+            let len = msg.len() as i32;
+            let mut lens = vec![0i32; self.size];
+            comm.all_gather_into(&len, &mut lens[..]);
+            let mut displs = vec![0i32; self.size];
+            for k in 1..self.size {
+                displs[k] = displs[k - 1] + lens[k - 1];
+            }
+            let mut all = vec![0u8; lens.iter().map(|&l| l as usize).sum()];
+            {
+                let mut recv = PartitionMut::new(&mut all[..], &lens[..], &displs[..]);
+                comm.all_gather_varcount_into(msg.as_bytes(), &mut recv);
+            }
+            let s = displs[q] as usize;
+            let text = String::from_utf8_lossy(&all[s..s + lens[q] as usize]).into_owned();
+            return Err(if codes[q] == 1 {
+                Error::Run(text)
+            } else {
+                Error::Input(text)
+            });
+        }
+        #[allow(unreachable_code)]
+        res
+    }
+
+    /// Stop every rank after an error that not every rank may have seen (MPI_Abort).
+    pub fn abort(&self, code: i32) {
+        #[cfg(feature = "mpi")]
+        if self.size > 1 {
+            use mpi::traits::Communicator;
+            self.comm.as_ref().expect("more than one rank").abort(code);
+        }
+        let _ = code;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::error::Error;
+    use crate::particles::V3;
+
+    #[test]
+    fn splits_into_contiguous_even_runs_of_leaves() {
+        let pos: Vec<V3> = (0..1000)
+            .map(|i| V3::new((i % 10) as f64, ((i / 10) % 10) as f64, (i / 100) as f64))
+            .collect();
+        let (tree, _) = Tree::build(&pos);
+        for r in 1..=5 {
+            let ranks = Ranks {
+                rank: 0,
+                size: r,
+                #[cfg(feature = "mpi")]
+                comm: None,
+            };
+            let parts = ranks.split(&tree, pos.len(), |_| 1.0);
+            assert_eq!(parts.len(), r);
+            assert_eq!(parts[0].start, 0);
+            assert_eq!(parts[r - 1].end, pos.len());
+            for q in 1..r {
+                assert_eq!(parts[q].start, parts[q - 1].end);
+            }
+            // within a leaf or two of an even share
+            let leaf = crate::tree::LEAF_SIZE * 2;
+            for p in &parts {
+                assert!(p.len().abs_diff(pos.len() / r) <= leaf, "{parts:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn one_rank_agrees_with_itself() {
+        let w = world();
+        assert_eq!((w.rank(), w.size()), (0, 1));
+        assert!(w.agree(Ok(())).is_ok());
+        assert!(w.agree(Err(Error::Run("x".into()))).is_err());
+        let mut v = vec![1.0, 2.0];
+        let whole = [Range { start: 0, end: 2 }];
+        w.share(&mut v, &whole).unwrap();
+        assert_eq!(v, vec![1.0, 2.0]);
+    }
+}

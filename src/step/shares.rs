@@ -1,0 +1,93 @@
+//! The passes' work split among ranks (src/ranks.rs): which particles this rank updates, and
+//! the exchange of every rank's results after the density pass and after the forces, so that
+//! each rank goes on with the same state as a run of one rank.
+
+use super::Engine;
+use crate::error::Result;
+use crate::physics::Physics;
+use crate::state::State;
+
+impl Engine {
+    /// This rank's share of the particles the passes update (all, or the active set):
+    /// consecutive leaves, weighted by 1 + the neighbour count of the last density pass.
+    /// With one rank there is no share and the passes take the active set as it is.
+    pub(super) fn share_out(&mut self, st: &State) {
+        let ranks = crate::ranks::world();
+        if ranks.size() == 1 {
+            self.owned = None;
+            return;
+        }
+        let n = st.parts.len();
+        let active = self.active.as_ref();
+        let nn = &self.dens.nneigh;
+        let on = |i: usize| active.is_none_or(|a| a.mask[i]);
+        let weight = |i: usize| {
+            if on(i) {
+                1.0 + nn.get(i).map_or(0.0, |&k| k as f64)
+            } else {
+                0.0
+            }
+        };
+        let parts = ranks.split(&self.tree, n, weight);
+        let mut set = self.owned.take().unwrap_or_default();
+        set.mask.clear();
+        set.mask.resize(n, false);
+        for i in parts[ranks.rank()].clone() {
+            set.mask[i] = on(i);
+        }
+        set.mark_nodes(&self.tree);
+        self.owned = Some(set);
+        self.shares = parts;
+    }
+
+    /// After the density pass: every rank's h, ρ, Ω, ∇·v, ∇×v, neighbour counts, ζ, velocity
+    /// gradients and switch sources to every rank, and the tree's h_max refitted to them.
+    pub(super) fn share_density(&mut self, st: &mut State) -> Result<()> {
+        if self.owned.is_none() {
+            return Ok(());
+        }
+        let (r, parts) = (crate::ranks::world(), &self.shares);
+        r.share(&mut st.parts.h, parts)?;
+        let d = &mut st.derived;
+        r.share(&mut d.rho, parts)?;
+        r.share(&mut d.omega, parts)?;
+        r.share(&mut d.divv, parts)?;
+        r.share(&mut d.curlv, parts)?;
+        let dn = &mut self.dens;
+        r.share(&mut dn.nneigh, parts)?;
+        r.share(&mut dn.zeta, parts)?;
+        r.share(&mut dn.gradv, parts)?;
+        r.share(&mut dn.switch_src, parts)?;
+        self.tree.refit(&st.parts.pos, &st.parts.h);
+        Ok(())
+    }
+
+    /// After the forces (hydro and self-gravity): accelerations, du/dt, signal speeds and
+    /// potentials to every rank; with individual timesteps also the limiter's neighbour bins
+    /// and the neighbours it flagged.
+    pub(super) fn share_forces(&mut self, st: &mut State, ph: &Physics) -> Result<()> {
+        if self.owned.is_none() {
+            return Ok(());
+        }
+        let (r, parts) = (crate::ranks::world(), &self.shares);
+        let n = st.parts.len();
+        let d = &mut st.derived;
+        r.share(&mut d.acc, parts)?;
+        if ph.energy {
+            r.share(&mut d.dudt, parts)?;
+        }
+        r.share(&mut d.vsigmax, parts)?;
+        if d.phi.len() == n {
+            r.share(&mut d.phi, parts)?;
+        }
+        if let Some(ind) = &mut self.ind
+            && ind.limiter
+        {
+            if self.fout.nbin.len() == n {
+                r.share(&mut self.fout.nbin, parts)?;
+            }
+            ind.share_wake();
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,141 @@
+//! Several ranks (MPI, `--features mpi`; issue 18, first stage: replicated data, the passes'
+//! work split among the ranks, src/ranks.rs): a run on 2 ranks of one thread each writes the
+//! dumps, `.ev` and `.sink` of a run on one rank, bit for bit — global and individual
+//! timesteps, hydro alone, self-gravity and a sink. The MPI build is `$SPH_MPI_BIN`
+//! (scripts/test.sh builds it with OpenMPI); where it or `mpirun` is missing the tests skip with
+//! a message, except under CI (`CI=true`), where that is a failure.
+
+mod common;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn mpi_bin() -> Option<PathBuf> {
+    let found = std::env::var("SPH_MPI_BIN")
+        .ok()
+        .map(PathBuf::from)
+        .filter(|p| p.is_file())
+        .filter(|_| Command::new("mpirun").arg("--version").output().is_ok());
+    if found.is_none() {
+        assert!(
+            std::env::var("CI").as_deref() != Ok("true"),
+            "SPH_MPI_BIN (the --features mpi build) or mpirun missing under CI"
+        );
+        eprintln!("SKIP: no MPI build (set SPH_MPI_BIN, see scripts/test.sh) or no mpirun");
+    }
+    found
+}
+
+/// `mpirun -np R` on this machine whatever its cores and user (OpenMPI refuses root and more
+/// ranks than cores unless told).
+fn mpirun(bin: &Path, ranks: usize) -> Command {
+    let mut c = Command::new("mpirun");
+    c.args(["-np", &ranks.to_string(), "--oversubscribe"])
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .env("OMPI_MCA_btl_vader_single_copy_mechanism", "none")
+        .arg(bin);
+    c
+}
+
+/// Set up `scene` in two directories, run it on one rank (two threads) and on 2 ranks (one
+/// thread each), and compare every dump, the `.ev` and the `.sink` byte for byte.
+fn same_on_two_ranks(
+    name: &str,
+    scene: &str,
+    over: &[(&str, &str)],
+    keys: &[&str],
+) -> Option<PathBuf> {
+    let bin = mpi_bin()?;
+    let dirs = [
+        common::scratch(&format!("ranks-{name}-1")),
+        common::scratch(&format!("ranks-{name}-2")),
+    ];
+    for (k, dir) in dirs.iter().enumerate() {
+        let inp = common::setup_scene(dir, scene, "c", over);
+        common::add_keys(&inp, keys);
+        let mut cmd = if k == 0 {
+            common::sph()
+        } else {
+            mpirun(&bin, 2)
+        };
+        let threads = if k == 0 { "2" } else { "1" };
+        common::ok(cmd.args(["run", "-q", "--threads", threads]).arg(&inp));
+    }
+    let mut files: Vec<String> = std::fs::read_dir(&dirs[0])
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|f| f.starts_with("c_") || f.ends_with(".ev") || f.ends_with(".sink"))
+        .collect();
+    files.sort();
+    assert!(files.iter().filter(|f| f.starts_with("c_")).count() >= 2);
+    for f in &files {
+        let (a, b) = (dirs[0].join(f), dirs[1].join(f));
+        assert!(b.exists(), "{name}: {f} not written on 2 ranks");
+        if f.starts_with("c_") {
+            assert!(
+                common::dump_body(&a) == common::dump_body(&b),
+                "{name}: {f} differs between 1 and 2 ranks"
+            );
+        } else {
+            assert_eq!(
+                std::fs::read(&a).unwrap(),
+                std::fs::read(&b).unwrap(),
+                "{name}: {f} differs between 1 and 2 ranks"
+            );
+        }
+    }
+    Some(dirs[1].clone())
+}
+
+#[test]
+fn sod_global_same_on_two_ranks() {
+    let over = [
+        ("nx", "16"),
+        ("ny", "16"),
+        ("tmax", "0.05"),
+        ("dtmax", "0.025"),
+    ];
+    same_on_two_ranks("sod", "sod", &over, &[]);
+}
+
+#[test]
+fn sedov_individual_same_on_two_ranks() {
+    let over = [("nx", "12"), ("tmax", "0.02"), ("dtmax", "0.01")];
+    same_on_two_ranks("sedov", "sedov", &over, &["ind_timesteps = T"]);
+}
+
+/// Self-gravity and a sink that forms and accretes, with both integrators.
+#[test]
+fn r2sphere_with_a_sink_same_on_two_ranks() {
+    let over = [
+        ("n_particles", "2500"),
+        ("tmax_tff", "0.05"),
+        ("dtmax_tff", "0.025"),
+    ];
+    same_on_two_ranks("r2ind", "r2sphere", &over, &["ind_timesteps = T"]);
+    let Some(dir) = same_on_two_ranks("r2glob", "r2sphere", &over, &[]) else {
+        return;
+    };
+    let rows = sph::io::sinkfile::read(&dir.join("c01.sink")).unwrap();
+    assert!(rows.len() > 2, "no sink formed");
+}
+
+/// Bad input on 2 ranks: one error line naming the file, and a failed exit.
+#[test]
+fn bad_input_on_two_ranks_is_one_line() {
+    let Some(bin) = mpi_bin() else { return };
+    let dir = common::scratch("ranks-bad");
+    let inp = common::setup_scene(&dir, "sod", "c", &[("nx", "8"), ("ny", "8")]);
+    let text = std::fs::read_to_string(&inp).unwrap();
+    std::fs::write(&inp, text.replace("c_00000.tmp", "missing_00000.tmp")).unwrap();
+    let out = mpirun(&bin, 2)
+        .args(["run", "-q"])
+        .arg(&inp)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    let ours: Vec<&str> = err.lines().filter(|l| l.starts_with("error:")).collect();
+    assert_eq!(ours.len(), 1, "{err}");
+    assert!(ours[0].contains("missing_00000.tmp"), "{err}");
+}
