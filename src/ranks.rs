@@ -17,11 +17,14 @@ use crate::error::Result;
 use crate::tree::Tree;
 use std::ops::Range;
 use std::sync::OnceLock;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// This process's place among the ranks of the run.
 pub struct Ranks {
     rank: usize,
     size: usize,
+    /// What the exchanges cost this rank so far (counted, not estimated).
+    stats: Counters,
     #[cfg(feature = "mpi")]
     comm: Option<mpi::topology::SimpleCommunicator>,
 }
@@ -33,6 +36,25 @@ unsafe impl Sync for Ranks {}
 #[cfg(feature = "mpi")]
 unsafe impl Send for Ranks {}
 
+/// Bytes this rank sent, nanoseconds it spent in the exchanges, and nanoseconds of those it
+/// spent waiting for the slowest rank to reach them (the imbalance).
+#[derive(Default)]
+struct Counters {
+    sent: AtomicU64,
+    exchange_ns: AtomicU64,
+    wait_ns: AtomicU64,
+}
+
+/// [`Ranks::stats`]: this rank's exchanges so far.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ExchangeStats {
+    pub bytes_sent: u64,
+    /// Seconds in the exchanges, the waits included.
+    pub exchange: f64,
+    /// Seconds of those waiting for the slowest rank.
+    pub waiting: f64,
+}
+
 static WORLD: OnceLock<Ranks> = OnceLock::new();
 
 /// The ranks of this run (one, until [`init`] finds more).
@@ -40,6 +62,7 @@ pub fn world() -> &'static Ranks {
     WORLD.get_or_init(|| Ranks {
         rank: 0,
         size: 1,
+        stats: Counters::default(),
         #[cfg(feature = "mpi")]
         comm: None,
     })
@@ -61,6 +84,7 @@ pub fn init() -> Session {
             let r = Ranks {
                 rank: comm.rank() as usize,
                 size: comm.size() as usize,
+                stats: Counters::default(),
                 comm: Some(comm),
             };
             let _ = WORLD.set(r);
@@ -94,6 +118,16 @@ impl Ranks {
     pub fn size(&self) -> usize {
         self.size
     }
+    /// This rank's exchanges so far.
+    pub fn stats(&self) -> ExchangeStats {
+        let st = &self.stats;
+        ExchangeStats {
+            bytes_sent: st.sent.load(Ordering::Relaxed),
+            exchange: st.exchange_ns.load(Ordering::Relaxed) as f64 * 1e-9,
+            waiting: st.wait_ns.load(Ordering::Relaxed) as f64 * 1e-9,
+        }
+    }
+
     /// Rank 0: the one that writes files and prints.
     pub fn is_root(&self) -> bool {
         self.rank == 0
@@ -168,10 +202,21 @@ impl Ranks {
                 .iter()
                 .map(|r| i32::try_from(r.start * sz).map_err(|_| too_big()))
                 .collect::<Result<_>>()?;
-            let mine = bytes(&data[parts[self.rank].clone()]).to_vec();
+            let t0 = std::time::Instant::now();
             let comm = self.comm.as_ref().expect("more than one rank");
+            // (the wait for the slowest rank, timed apart from the exchange itself)
+            comm.barrier();
+            let waited = t0.elapsed();
+            let mine = bytes(&data[parts[self.rank].clone()]).to_vec();
             let mut recv = PartitionMut::new(bytes_mut(data), &counts[..], &displs[..]);
             comm.all_gather_varcount_into(&mine[..], &mut recv);
+            let st = &self.stats;
+            st.sent
+                .fetch_add((mine.len() * (self.size - 1)) as u64, Ordering::Relaxed);
+            st.exchange_ns
+                .fetch_add(t0.elapsed().as_nanos() as u64, Ordering::Relaxed);
+            st.wait_ns
+                .fetch_add(waited.as_nanos() as u64, Ordering::Relaxed);
         }
         Ok(())
     }
@@ -282,6 +327,7 @@ mod tests {
             let ranks = Ranks {
                 rank: 0,
                 size: r,
+                stats: Counters::default(),
                 #[cfg(feature = "mpi")]
                 comm: None,
             };

@@ -634,6 +634,21 @@ impl Run {
             }
         }
         println!("{}", eng.timers.table(s.wall));
+        let ranks = crate::ranks::world();
+        if ranks.size() > 1 {
+            // (rank 0's own figures: the shares are even, so the others' are alike)
+            let x = ranks.stats();
+            println!(
+                "ranks: {}, {} thread(s) each; rank 0 spent {:.3} s in the exchanges ({:.1}% of the wall; of it {:.3} s waiting for the slowest rank) and sent {:.3e} bytes, {:.3e} a step",
+                ranks.size(),
+                rayon::current_num_threads(),
+                x.exchange,
+                100.0 * x.exchange / s.wall.max(1e-9),
+                x.waiting,
+                x.bytes_sent as f64,
+                x.bytes_sent as f64 / (nsteps.max(1)) as f64
+            );
+        }
         self.summary
     }
 

@@ -139,3 +139,28 @@ fn bad_input_on_two_ranks_is_one_line() {
     assert_eq!(ours.len(), 1, "{err}");
     assert!(ours[0].contains("missing_00000.tmp"), "{err}");
 }
+
+/// A run stopped on 2 ranks (`nmaxdumps`) and restarted on one ends with the dumps of a run
+/// never stopped (each rank reads the whole dump; the answers do not depend on R).
+#[test]
+fn stopped_on_two_ranks_restarted_on_one() {
+    let Some(bin) = mpi_bin() else { return };
+    let over = [("nx", "12"), ("tmax", "0.02"), ("dtmax", "0.005")];
+    let (a, b) = (
+        common::scratch("ranks-restart-a"),
+        common::scratch("ranks-restart-b"),
+    );
+    let ina = common::setup_scene(&a, "sedov", "c", &over);
+    common::add_keys(&ina, &["ind_timesteps = T"]);
+    common::ok(common::sph().args(["run", "-q"]).arg(&ina));
+    let inb = common::setup_scene(&b, "sedov", "c", &over);
+    common::add_keys(&inb, &["ind_timesteps = T", "nmaxdumps = 2"]);
+    common::ok(
+        mpirun(&bin, 2)
+            .args(["run", "-q", "--threads", "1"])
+            .arg(&inb),
+    );
+    assert!(b.join("c_00002").exists() && !b.join("c_00003").exists());
+    common::ok(common::sph().args(["run", "-q"]).arg(&inb));
+    common::assert_same_dumps(&a, &b, "c", 1..=4);
+}
