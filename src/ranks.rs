@@ -98,6 +98,33 @@ pub fn init() -> Session {
     Session {}
 }
 
+/// The cuts (R + 1 fractions of the running weight, from 0 to 1) at which each rank would have
+/// taken the same time, from the last cuts and each rank's seconds over them, as if each
+/// rank's cost per unit weight were even over its run: the cost's running total is then
+/// piecewise linear in the weight's, and the new cuts split it evenly.
+pub fn rebalanced(cuts: &[f64], secs: &[f64]) -> Vec<f64> {
+    let r = secs.len();
+    let total: f64 = secs.iter().sum();
+    let measured = |t: f64| t.is_finite() && t > 0.0;
+    if !measured(total) || !secs.iter().all(|&t| measured(t)) {
+        return cuts.to_vec();
+    }
+    let mut out = vec![0.0; r + 1];
+    out[r] = 1.0;
+    // walk the runs, placing cut k where the running cost reaches k/R of the total
+    let (mut q, mut before) = (0usize, 0.0);
+    for (k, o) in out.iter_mut().enumerate().take(r).skip(1) {
+        let want = total * k as f64 / r as f64;
+        while q < r - 1 && before + secs[q] < want {
+            before += secs[q];
+            q += 1;
+        }
+        let f = ((want - before) / secs[q]).clamp(0.0, 1.0);
+        *o = cuts[q] + f * (cuts[q + 1] - cuts[q]);
+    }
+    out
+}
+
 /// A slice's bytes.
 #[cfg(feature = "mpi")]
 fn bytes<T: Copy>(s: &[T]) -> &[u8] {
@@ -134,11 +161,19 @@ impl Ranks {
     }
 
     /// Each rank's particles for the passes: runs of consecutive leaves of `tree` (so
-    /// contiguous particle ranges, in rank order, covering all particles), of as near equal
-    /// total `weight` as leaf boundaries allow. Every rank computes the same split from the same
-    /// (replicated) data, in the same order.
-    pub fn split(&self, tree: &Tree, n: usize, weight: impl Fn(usize) -> f64) -> Vec<Range<usize>> {
+    /// contiguous particle ranges, in rank order, covering all particles), rank q's from where
+    /// the running total of `weight` passes `cuts[q]` of the whole (cuts: R + 1 ascending
+    /// fractions from 0 to 1; even ones give as near equal totals as leaf boundaries allow).
+    /// Every rank computes the same split from the same (replicated) data, in the same order.
+    pub fn split(
+        &self,
+        tree: &Tree,
+        n: usize,
+        weight: impl Fn(usize) -> f64,
+        cuts: &[f64],
+    ) -> Vec<Range<usize>> {
         let r = self.size;
+        debug_assert_eq!(cuts.len(), r + 1);
         let leaves = &tree.leaves;
         let w: Vec<f64> = leaves
             .iter()
@@ -156,7 +191,7 @@ impl Ranks {
         let mut acc = 0.0;
         let mut k = 1;
         for (l, &wl) in w.iter().enumerate() {
-            while k < r && acc >= total * k as f64 / r as f64 {
+            while k < r && acc >= total * cuts[k] {
                 first[k] = l;
                 k += 1;
             }
@@ -246,6 +281,19 @@ impl Ranks {
         }
     }
 
+    /// Every rank's `x` (all of one length), in rank order, to every rank.
+    pub fn gather(&self, x: &[f64]) -> Vec<f64> {
+        #[cfg(feature = "mpi")]
+        if self.size > 1 {
+            use mpi::traits::CommunicatorCollectives;
+            let mut all = vec![0.0; x.len() * self.size];
+            let comm = self.comm.as_ref().expect("more than one rank");
+            comm.all_gather_into(x, &mut all[..]);
+            return all;
+        }
+        x.to_vec()
+    }
+
     /// Wait for every rank (after rank 0 has written a file the others read).
     pub fn barrier(&self) {
         #[cfg(feature = "mpi")]
@@ -331,7 +379,8 @@ mod tests {
                 #[cfg(feature = "mpi")]
                 comm: None,
             };
-            let parts = ranks.split(&tree, pos.len(), |_| 1.0);
+            let even: Vec<f64> = (0..=r).map(|q| q as f64 / r as f64).collect();
+            let parts = ranks.split(&tree, pos.len(), |_| 1.0, &even);
             assert_eq!(parts.len(), r);
             assert_eq!(parts[0].start, 0);
             assert_eq!(parts[r - 1].end, pos.len());
@@ -344,6 +393,26 @@ mod tests {
                 assert!(p.len().abs_diff(pos.len() / r) <= leaf, "{parts:?}");
             }
         }
+    }
+
+    #[test]
+    fn rebalancing_evens_out_the_time() {
+        // rank 0 took three times as long as rank 1 over even cuts: its run shrinks so that
+        // the cost, taken as even within each run, is halved
+        let c = rebalanced(&[0.0, 0.5, 1.0], &[3.0, 1.0]);
+        assert!((c[1] - 1.0 / 3.0).abs() < 1e-12, "{c:?}");
+        // balanced: unchanged
+        let c = rebalanced(&[0.0, 0.3, 0.7, 1.0], &[2.0, 2.0, 2.0]);
+        assert!(
+            c.iter()
+                .zip([0.0, 0.3, 0.7, 1.0])
+                .all(|(a, b)| (a - b).abs() < 1e-12)
+        );
+        // nothing measured: unchanged
+        assert_eq!(
+            rebalanced(&[0.0, 0.5, 1.0], &[0.0, 1.0]),
+            vec![0.0, 0.5, 1.0]
+        );
     }
 
     #[test]

@@ -527,8 +527,18 @@ impl Run {
                 String::new(),
             ),
         };
+        let ranks = crate::ranks::world();
+        let split = if ranks.size() > 1 {
+            format!(
+                "  ranks {} (imbalance {:.1}%)",
+                ranks.size(),
+                100.0 * self.eng.balance.imbalance
+            )
+        } else {
+            String::new()
+        };
         println!(
-            "t = {:<12.6e} {:>5.1}% of tmax  step {:>7}  dt = {:.3e} ({why}){occupancy}  wall {:>8.1} s  ~{togo} to go  {:.3e} particle-updates/s",
+            "t = {:<12.6e} {:>5.1}% of tmax  step {:>7}  dt = {:.3e} ({why}){occupancy}{split}  wall {:>8.1} s  ~{togo} to go  {:.3e} particle-updates/s",
             st.time,
             100.0 * progress(st, &self.prm, self.t_start),
             self.nsteps,
@@ -563,6 +573,12 @@ impl Run {
 
     /// The summary, and the report printed at the end of a run.
     fn finish(mut self) -> RunSummary {
+        // (every rank's time in the split passes, for the imbalance: a collective, so before
+        // the quiet ranks return)
+        let ranks = crate::ranks::world();
+        let t = &self.eng.timers;
+        let work =
+            ranks.gather(&[t.get(Pass::Density) + t.get(Pass::Force) + t.get(Pass::Gravity)]);
         let (eng, nsteps) = (&self.eng, self.nsteps);
         let s = &mut self.summary;
         s.steps = nsteps;
@@ -634,10 +650,18 @@ impl Run {
             }
         }
         println!("{}", eng.timers.table(s.wall));
-        let ranks = crate::ranks::world();
         if ranks.size() > 1 {
             // (rank 0's own figures: the shares are even, so the others' are alike)
             let x = ranks.stats();
+            let mean = work.iter().sum::<f64>() / work.len() as f64;
+            let max = work.iter().fold(0.0, |m: f64, &w| m.max(w));
+            println!(
+                "ranks' work in the split passes: {:?} s, the slowest {:.1}% above the mean",
+                work.iter()
+                    .map(|w| (w * 1000.0).round() / 1000.0)
+                    .collect::<Vec<_>>(),
+                100.0 * (max / mean.max(1e-12) - 1.0)
+            );
             println!(
                 "ranks: {}, {} thread(s) each; rank 0 spent {:.3} s in the exchanges ({:.1}% of the wall; of it {:.3} s waiting for the slowest rank) and sent {:.3e} bytes, {:.3e} a step",
                 ranks.size(),

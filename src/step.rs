@@ -70,6 +70,7 @@ pub struct Engine {
     /// range, from the last [`Engine::derivs`].
     owned: Option<ActiveSet>,
     shares: Vec<std::ops::Range<usize>>,
+    pub balance: shares::Balance,
     /// The individual-timestep integrator's state (None: the global timestep).
     pub ind: Option<individual::IndSteps>,
     /// Self-gravity of the active particles, computed beside the force pass (individual

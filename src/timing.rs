@@ -11,9 +11,12 @@ pub enum Pass {
     Sinks,
     Integrate,
     Output,
+    /// The exchanges between ranks (src/ranks.rs), with the waits for the slowest rank;
+    /// shown only for runs on several ranks.
+    Exchange,
 }
 
-pub const PASSES: [(Pass, &str); 7] = [
+pub const PASSES: [(Pass, &str); 8] = [
     (Pass::Tree, "tree"),
     (Pass::Density, "density"),
     (Pass::Force, "force"),
@@ -21,6 +24,7 @@ pub const PASSES: [(Pass, &str); 7] = [
     (Pass::Sinks, "sinks"),
     (Pass::Integrate, "integrate"),
     (Pass::Output, "output"),
+    (Pass::Exchange, "exchange"),
 ];
 
 /// `f`'s result and its own wall seconds (for work run beside other work, see
@@ -36,7 +40,7 @@ pub fn timed<R>(f: impl FnOnce() -> R) -> (R, f64) {
 /// and the shares add up to the wall time of what was timed.
 #[derive(Clone, Debug, Default)]
 pub struct Timers {
-    secs: [f64; 7],
+    secs: [f64; 8],
     /// The open timings, innermost last: seconds already counted to each, and since when it
     /// has been running.
     open: Vec<(f64, Option<Instant>)>,
@@ -90,6 +94,9 @@ impl Timers {
         let mut s = String::from("pass          wall [s]   share\n");
         for (p, name) in PASSES {
             let t = self.get(p);
+            if p == Pass::Exchange && t == 0.0 {
+                continue;
+            }
             s += &format!(
                 "{name:<12} {t:>9.3}  {:>5.1}%\n",
                 100.0 * t / total.max(1e-300)

@@ -6,17 +6,61 @@ use super::Engine;
 use crate::error::Result;
 use crate::physics::Physics;
 use crate::state::State;
+use crate::timing::Pass;
+
+/// Rebalance when the slowest rank took longer than the mean by more than this.
+const REBALANCE_ABOVE: f64 = 0.05;
+
+/// The split's balance between ranks: where it cuts the running weight, and this rank's time
+/// in the split passes since the last split (the exchanges and their waits left out).
+#[derive(Default)]
+pub struct Balance {
+    cuts: Vec<f64>,
+    busy: f64,
+    since: Option<std::time::Instant>,
+    /// The slowest rank's time over the mean, − 1, at the last split.
+    pub imbalance: f64,
+}
+
+impl Balance {
+    fn clock_in(&mut self) {
+        self.since = Some(std::time::Instant::now());
+    }
+    fn clock_out(&mut self) {
+        if let Some(t) = self.since.take() {
+            self.busy += t.elapsed().as_secs_f64();
+        }
+    }
+}
 
 impl Engine {
     /// This rank's share of the particles the passes update (all, or the active set):
-    /// consecutive leaves, weighted by 1 + the neighbour count of the last density pass.
-    /// With one rank there is no share and the passes take the active set as it is.
+    /// consecutive leaves, weighted by 1 + the neighbour count of the last density pass, cut
+    /// where each rank's time over the last split would have been even (measured: every
+    /// rank's seconds gathered to every rank, so all cut alike) once the slowest rank is more
+    /// than [`REBALANCE_ABOVE`] above the mean. With one rank there is no share and the passes
+    /// take the active set as it is.
     pub(super) fn share_out(&mut self, st: &State) {
         let ranks = crate::ranks::world();
         if ranks.size() == 1 {
             self.owned = None;
             return;
         }
+        let b = &mut self.balance;
+        b.clock_out();
+        let r = ranks.size();
+        if b.cuts.len() != r + 1 {
+            b.cuts = (0..=r).map(|q| q as f64 / r as f64).collect();
+        }
+        let secs = ranks.gather(&[b.busy]);
+        let mean = secs.iter().sum::<f64>() / r as f64;
+        if mean > 0.0 {
+            b.imbalance = secs.iter().fold(0.0, |m: f64, &t| m.max(t)) / mean - 1.0;
+            if b.imbalance > REBALANCE_ABOVE {
+                b.cuts = crate::ranks::rebalanced(&b.cuts, &secs);
+            }
+        }
+        b.busy = 0.0;
         let n = st.parts.len();
         let active = self.active.as_ref();
         let nn = &self.dens.nneigh;
@@ -28,7 +72,7 @@ impl Engine {
                 0.0
             }
         };
-        let parts = ranks.split(&self.tree, n, weight);
+        let parts = ranks.split(&self.tree, n, weight, &self.balance.cuts);
         let mut set = self.owned.take().unwrap_or_default();
         set.mask.clear();
         set.mask.resize(n, false);
@@ -38,6 +82,7 @@ impl Engine {
         set.mark_nodes(&self.tree);
         self.owned = Some(set);
         self.shares = parts;
+        self.balance.clock_in();
     }
 
     /// After the density pass: every rank's h, ρ, Ω, ∇·v, ∇×v, neighbour counts, ζ, velocity
@@ -46,6 +91,15 @@ impl Engine {
         if self.owned.is_none() {
             return Ok(());
         }
+        self.balance.clock_out();
+        self.timers.start();
+        let res = self.share_density_arrays(st);
+        self.timers.stop(Pass::Exchange);
+        self.balance.clock_in();
+        res
+    }
+
+    fn share_density_arrays(&mut self, st: &mut State) -> Result<()> {
         let (r, parts) = (crate::ranks::world(), &self.shares);
         r.share(&mut st.parts.h, parts)?;
         let d = &mut st.derived;
@@ -69,6 +123,16 @@ impl Engine {
         if self.owned.is_none() {
             return Ok(());
         }
+        self.balance.clock_out();
+        self.timers.start();
+        let res = self.share_force_arrays(st, ph);
+        self.timers.stop(Pass::Exchange);
+        // (the corrector's iterations on tolv call the forces again without a new split)
+        self.balance.clock_in();
+        res
+    }
+
+    fn share_force_arrays(&mut self, st: &mut State, ph: &Physics) -> Result<()> {
         let (r, parts) = (crate::ranks::world(), &self.shares);
         let n = st.parts.len();
         let d = &mut st.derived;
