@@ -66,10 +66,11 @@ pub struct Engine {
     vpred: Vec<V3>,
     /// The particles the passes update (individual timesteps; None: all).
     active: Option<ActiveSet>,
-    /// With several ranks (src/ranks.rs): this rank's share of them, and each rank's particle
-    /// range, from the last [`Engine::derivs`].
-    owned: Option<ActiveSet>,
-    shares: Vec<std::ops::Range<usize>>,
+    /// With several ranks (src/ranks.rs): this rank's share of them for the density pass
+    /// and for the forces (each split on its own measured time), and each rank's particle
+    /// range for each, from the last [`Engine::derivs`].
+    owned: [Option<ActiveSet>; 2],
+    shares: [Vec<std::ops::Range<usize>>; 2],
     pub balance: shares::Balance,
     /// The individual-timestep integrator's state (None: the global timestep).
     pub ind: Option<individual::IndSteps>,
@@ -260,7 +261,7 @@ impl Engine {
                 acc: &d.acc,
                 ext: &d.ext_acc,
             }),
-            active: self.owned.as_ref().or(self.active.as_ref()),
+            active: self.owned[0].as_ref().or(self.active.as_ref()),
         };
         let res = match (din.active, ph.gravity) {
             (Some(_), true) => {
@@ -284,7 +285,7 @@ impl Engine {
         d.divv = std::mem::take(&mut dens.divv);
         d.curlv = std::mem::take(&mut dens.curlv);
         crate::ranks::world().agree(res)?;
-        match self.owned.as_ref().or(self.active.as_ref()) {
+        match self.owned[0].as_ref().or(self.active.as_ref()) {
             None => st.parts.h.copy_from_slice(&dens.h),
             Some(a) => {
                 for &i in &a.list {
@@ -345,7 +346,7 @@ impl Engine {
     fn forces(&mut self, st: &mut State, prm: &Params, ph: &Physics) -> Result<()> {
         let d = &mut st.derived;
         self.timers.start();
-        match self.owned.as_ref().or(self.active.as_ref()) {
+        match self.owned[1].as_ref().or(self.active.as_ref()) {
             // (only the active particles' h has changed since derivs refitted the tree)
             Some(set) => self.tree.refit_h(&st.parts.h, set),
             None => self.tree.refit(&st.parts.pos, &st.parts.h),
@@ -358,7 +359,7 @@ impl Engine {
             cs: &d.cs,
             zeta: &self.dens.zeta,
             gradv: &self.dens.gradv,
-            active: self.owned.as_ref().or(self.active.as_ref()),
+            active: self.owned[1].as_ref().or(self.active.as_ref()),
             bins: self.ind.as_ref().and_then(|ind| ind.bins()),
         };
         let g = st.units.g_code();
@@ -431,7 +432,7 @@ impl Engine {
             // the kernel-softening part of the potential, from the neighbour loop
             let p = &st.parts;
             if self.fout.dpot.len() == p.len() {
-                match self.owned.as_ref().or(self.active.as_ref()) {
+                match self.owned[1].as_ref().or(self.active.as_ref()) {
                     None => {
                         for (phi, dp) in d.phi.iter_mut().zip(&self.fout.dpot) {
                             *phi += dp;

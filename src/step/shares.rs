@@ -13,29 +13,30 @@ const REBALANCE_ABOVE: f64 = 0.05;
 
 /// The split's balance between ranks: where it cuts the running weight, and this rank's time
 /// in the split passes since the last split (the exchanges and their waits left out).
+/// Each of the two splits (the density pass; the forces with self-gravity) has its own.
 #[derive(Default)]
 pub struct Balance {
-    cuts: Vec<f64>,
-    busy: f64,
-    since: Option<std::time::Instant>,
-    /// The slowest rank's time over the mean, − 1, at the last split.
+    cuts: [Vec<f64>; 2],
+    busy: [f64; 2],
+    since: Option<(usize, std::time::Instant)>,
+    /// The slowest rank's time over the mean, − 1, at the last split (the larger of the two).
     pub imbalance: f64,
 }
 
 impl Balance {
-    fn clock_in(&mut self) {
-        self.since = Some(std::time::Instant::now());
+    fn clock_in(&mut self, k: usize) {
+        self.since = Some((k, std::time::Instant::now()));
     }
     fn clock_out(&mut self) {
-        if let Some(t) = self.since.take() {
-            self.busy += t.elapsed().as_secs_f64();
+        if let Some((k, t)) = self.since.take() {
+            self.busy[k] += t.elapsed().as_secs_f64();
         }
     }
 }
 
 impl Engine {
-    /// This rank's share of the particles the passes update (all, or the active set):
-    /// consecutive leaves, weighted by 1 + the neighbour count of the last density pass, cut
+    /// This rank's shares of the particles the passes update (all, or the active set), one for
+    /// the density pass and one for the forces: consecutive leaves, weighted by 1 + the neighbour count of the last density pass, cut
     /// where each rank's time over the last split would have been even (measured: every
     /// rank's seconds gathered to every rank, so all cut alike) once the slowest rank is more
     /// than [`REBALANCE_ABOVE`] above the mean. With one rank there is no share and the passes
@@ -43,24 +44,29 @@ impl Engine {
     pub(super) fn share_out(&mut self, st: &State) {
         let ranks = crate::ranks::world();
         if ranks.size() == 1 {
-            self.owned = None;
+            self.owned = [None, None];
             return;
         }
         let b = &mut self.balance;
         b.clock_out();
         let r = ranks.size();
-        if b.cuts.len() != r + 1 {
-            b.cuts = (0..=r).map(|q| q as f64 / r as f64).collect();
-        }
-        let secs = ranks.gather(&[b.busy]);
-        let mean = secs.iter().sum::<f64>() / r as f64;
-        if mean > 0.0 {
-            b.imbalance = secs.iter().fold(0.0, |m: f64, &t| m.max(t)) / mean - 1.0;
-            if b.imbalance > REBALANCE_ABOVE {
-                b.cuts = crate::ranks::rebalanced(&b.cuts, &secs);
+        let all = ranks.gather(&b.busy);
+        b.imbalance = 0.0;
+        for k in 0..2 {
+            if b.cuts[k].len() != r + 1 {
+                b.cuts[k] = (0..=r).map(|q| q as f64 / r as f64).collect();
+            }
+            let secs: Vec<f64> = (0..r).map(|q| all[2 * q + k]).collect();
+            let mean = secs.iter().sum::<f64>() / r as f64;
+            if mean > 0.0 {
+                let over = secs.iter().fold(0.0, |m: f64, &t| m.max(t)) / mean - 1.0;
+                b.imbalance = b.imbalance.max(over);
+                if over > REBALANCE_ABOVE {
+                    b.cuts[k] = crate::ranks::rebalanced(&b.cuts[k], &secs);
+                }
             }
         }
-        b.busy = 0.0;
+        b.busy = [0.0; 2];
         let n = st.parts.len();
         let active = self.active.as_ref();
         let nn = &self.dens.nneigh;
@@ -72,35 +78,37 @@ impl Engine {
                 0.0
             }
         };
-        let parts = ranks.split(&self.tree, n, weight, &self.balance.cuts);
-        let mut set = self.owned.take().unwrap_or_default();
-        set.mask.clear();
-        set.mask.resize(n, false);
-        for i in parts[ranks.rank()].clone() {
-            set.mask[i] = on(i);
+        for k in 0..2 {
+            let parts = ranks.split(&self.tree, n, &weight, &self.balance.cuts[k]);
+            let mut set = self.owned[k].take().unwrap_or_default();
+            set.mask.clear();
+            set.mask.resize(n, false);
+            for i in parts[ranks.rank()].clone() {
+                set.mask[i] = on(i);
+            }
+            set.mark_nodes(&self.tree);
+            self.owned[k] = Some(set);
+            self.shares[k] = parts;
         }
-        set.mark_nodes(&self.tree);
-        self.owned = Some(set);
-        self.shares = parts;
-        self.balance.clock_in();
+        self.balance.clock_in(0);
     }
 
     /// After the density pass: every rank's h, ρ, Ω, ∇·v, ∇×v, neighbour counts, ζ, velocity
     /// gradients and switch sources to every rank, and the tree's h_max refitted to them.
     pub(super) fn share_density(&mut self, st: &mut State) -> Result<()> {
-        if self.owned.is_none() {
+        if self.owned[0].is_none() {
             return Ok(());
         }
         self.balance.clock_out();
         self.timers.start();
         let res = self.share_density_arrays(st);
         self.timers.stop(Pass::Exchange);
-        self.balance.clock_in();
+        self.balance.clock_in(1);
         res
     }
 
     fn share_density_arrays(&mut self, st: &mut State) -> Result<()> {
-        let (r, parts) = (crate::ranks::world(), &self.shares);
+        let (r, parts) = (crate::ranks::world(), &self.shares[0]);
         r.share(&mut st.parts.h, parts)?;
         let d = &mut st.derived;
         r.share(&mut d.rho, parts)?;
@@ -120,7 +128,7 @@ impl Engine {
     /// potentials to every rank; with individual timesteps also the limiter's neighbour bins
     /// and the neighbours it flagged.
     pub(super) fn share_forces(&mut self, st: &mut State, ph: &Physics) -> Result<()> {
-        if self.owned.is_none() {
+        if self.owned[1].is_none() {
             return Ok(());
         }
         self.balance.clock_out();
@@ -128,12 +136,12 @@ impl Engine {
         let res = self.share_force_arrays(st, ph);
         self.timers.stop(Pass::Exchange);
         // (the corrector's iterations on tolv call the forces again without a new split)
-        self.balance.clock_in();
+        self.balance.clock_in(1);
         res
     }
 
     fn share_force_arrays(&mut self, st: &mut State, ph: &Physics) -> Result<()> {
-        let (r, parts) = (crate::ranks::world(), &self.shares);
+        let (r, parts) = (crate::ranks::world(), &self.shares[1]);
         let n = st.parts.len();
         let d = &mut st.derived;
         r.share(&mut d.acc, parts)?;
