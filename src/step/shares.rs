@@ -79,7 +79,7 @@ impl Engine {
             }
         };
         for k in 0..2 {
-            let parts = ranks.split(&self.tree, n, &weight, &self.balance.cuts[k]);
+            let parts = ranks.split(&self.tree, n, weight, &self.balance.cuts[k]);
             let mut set = self.owned[k].take().unwrap_or_default();
             set.mask.clear();
             set.mask.resize(n, false);
