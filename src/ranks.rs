@@ -125,17 +125,30 @@ pub fn rebalanced(cuts: &[f64], secs: &[f64]) -> Vec<f64> {
     out
 }
 
-/// A slice's bytes.
-#[cfg(feature = "mpi")]
-fn bytes<T: Copy>(s: &[T]) -> &[u8] {
-    // SAFETY: T is plain data (Copy, no padding read as anything but bytes to be sent back)
-    unsafe { std::slice::from_raw_parts(s.as_ptr().cast::<u8>(), std::mem::size_of_val(s)) }
+/// Per-particle arrays to exchange together ([`Ranks::share`]), as bytes with their entries'
+/// sizes (arrays left empty, e.g. ζ without self-gravity, are left out).
+#[derive(Default)]
+pub struct Group<'a> {
+    arrays: Vec<(&'a mut [u8], usize)>,
 }
 
-#[cfg(feature = "mpi")]
-fn bytes_mut<T: Copy>(s: &mut [T]) -> &mut [u8] {
-    // SAFETY: as `bytes`; the bytes written back are those of values of T
-    unsafe { std::slice::from_raw_parts_mut(s.as_mut_ptr().cast::<u8>(), std::mem::size_of_val(s)) }
+impl<'a> Group<'a> {
+    /// Add `v` (plain data: its bytes are sent as they are and written back as they came).
+    pub fn with<T: Copy>(mut self, v: &'a mut [T]) -> Self {
+        if !v.is_empty() {
+            let sz = std::mem::size_of::<T>();
+            // SAFETY: T is Copy plain data (f64, u8, u32, arrays and vectors of f64); the
+            // bytes written back are those of values of T from the same build on another rank
+            let b = unsafe {
+                std::slice::from_raw_parts_mut(
+                    v.as_mut_ptr().cast::<u8>(),
+                    std::mem::size_of_val(v),
+                )
+            };
+            self.arrays.push((b, sz));
+        }
+        self
+    }
 }
 
 impl Ranks {
@@ -213,38 +226,62 @@ impl Ranks {
             .collect()
     }
 
-    /// Every rank's entries `parts[q]` of `data` from rank q, to every rank (an all-gather).
-    #[allow(unused_variables)]
-    pub fn share<T: Copy>(&self, data: &mut [T], parts: &[Range<usize>]) -> Result<()> {
-        if self.size == 1 || data.is_empty() {
+    /// Every rank's entries `parts[q]` of each array of `group` from rank q, to every rank: one
+    /// all-gather of them all packed together (one message per rank and pass, not one per
+    /// array: on a busy machine each collective costs a wake-up of every rank).
+    #[allow(unused_variables, unused_mut)]
+    pub fn share(&self, mut group: Group<'_>, parts: &[Range<usize>]) -> Result<()> {
+        if self.size == 1 || group.arrays.is_empty() {
             return Ok(());
         }
         #[cfg(feature = "mpi")]
         {
             use mpi::datatype::PartitionMut;
             use mpi::traits::CommunicatorCollectives;
-            let sz = std::mem::size_of::<T>();
+            let arrays = &mut group.arrays;
+            // bytes from rank q: its range of each array in turn
+            let sizes: Vec<usize> = (0..self.size)
+                .map(|q| arrays.iter().map(|(_, sz)| parts[q].len() * sz).sum())
+                .collect();
+            let total: usize = sizes.iter().sum();
             let too_big = || {
                 Error::Run(format!(
-                    "rank {}: an exchange of {} bytes is more than MPI's 2^31 a message (more ranks are needed)",
-                    self.rank,
-                    std::mem::size_of_val(data)
+                    "rank {}: an exchange of {total} bytes is more than MPI's 2^31 a message (more ranks are needed)",
+                    self.rank
                 ))
             };
-            let count = |r: &Range<usize>| i32::try_from(r.len() * sz).map_err(|_| too_big());
-            let counts: Vec<i32> = parts.iter().map(count).collect::<Result<_>>()?;
-            let displs: Vec<i32> = parts
-                .iter()
-                .map(|r| i32::try_from(r.start * sz).map_err(|_| too_big()))
-                .collect::<Result<_>>()?;
+            i32::try_from(total).map_err(|_| too_big())?;
+            let counts: Vec<i32> = sizes.iter().map(|&c| c as i32).collect();
+            let mut displs = vec![0i32; self.size];
+            for q in 1..self.size {
+                displs[q] = displs[q - 1] + counts[q - 1];
+            }
+            let me = parts[self.rank].clone();
+            let mut mine = Vec::with_capacity(sizes[self.rank]);
+            for (a, sz) in arrays.iter() {
+                mine.extend_from_slice(&a[me.start * sz..me.end * sz]);
+            }
             let t0 = std::time::Instant::now();
             let comm = self.comm.as_ref().expect("more than one rank");
             // (the wait for the slowest rank, timed apart from the exchange itself)
             comm.barrier();
             let waited = t0.elapsed();
-            let mine = bytes(&data[parts[self.rank].clone()]).to_vec();
-            let mut recv = PartitionMut::new(bytes_mut(data), &counts[..], &displs[..]);
-            comm.all_gather_varcount_into(&mine[..], &mut recv);
+            let mut all = vec![0u8; total];
+            {
+                let mut recv = PartitionMut::new(&mut all[..], &counts[..], &displs[..]);
+                comm.all_gather_varcount_into(&mine[..], &mut recv);
+            }
+            for (q, r) in parts.iter().enumerate() {
+                if q == self.rank {
+                    continue;
+                }
+                let mut at = displs[q] as usize;
+                for (a, sz) in arrays.iter_mut() {
+                    let len = r.len() * *sz;
+                    a[r.start * *sz..r.end * *sz].copy_from_slice(&all[at..at + len]);
+                    at += len;
+                }
+            }
             let st = &self.stats;
             st.sent
                 .fetch_add((mine.len() * (self.size - 1)) as u64, Ordering::Relaxed);
@@ -423,7 +460,7 @@ mod tests {
         assert!(w.agree(Err(Error::Run("x".into()))).is_err());
         let mut v = vec![1.0, 2.0];
         let whole = [Range { start: 0, end: 2 }];
-        w.share(&mut v, &whole).unwrap();
+        w.share(Group::default().with(&mut v), &whole).unwrap();
         assert_eq!(v, vec![1.0, 2.0]);
     }
 }

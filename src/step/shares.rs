@@ -5,6 +5,7 @@
 use super::Engine;
 use crate::error::Result;
 use crate::physics::Physics;
+use crate::ranks::Group;
 use crate::state::State;
 use crate::timing::Pass;
 
@@ -109,17 +110,19 @@ impl Engine {
 
     fn share_density_arrays(&mut self, st: &mut State) -> Result<()> {
         let (r, parts) = (crate::ranks::world(), &self.shares[0]);
-        r.share(&mut st.parts.h, parts)?;
         let d = &mut st.derived;
-        r.share(&mut d.rho, parts)?;
-        r.share(&mut d.omega, parts)?;
-        r.share(&mut d.divv, parts)?;
-        r.share(&mut d.curlv, parts)?;
         let dn = &mut self.dens;
-        r.share(&mut dn.nneigh, parts)?;
-        r.share(&mut dn.zeta, parts)?;
-        r.share(&mut dn.gradv, parts)?;
-        r.share(&mut dn.switch_src, parts)?;
+        let group = Group::default()
+            .with(&mut st.parts.h)
+            .with(&mut d.rho)
+            .with(&mut d.omega)
+            .with(&mut d.divv)
+            .with(&mut d.curlv)
+            .with(&mut dn.nneigh)
+            .with(&mut dn.zeta)
+            .with(&mut dn.gradv)
+            .with(&mut dn.switch_src);
+        r.share(group, parts)?;
         self.tree.refit(&st.parts.pos, &st.parts.h);
         Ok(())
     }
@@ -144,20 +147,19 @@ impl Engine {
         let (r, parts) = (crate::ranks::world(), &self.shares[1]);
         let n = st.parts.len();
         let d = &mut st.derived;
-        r.share(&mut d.acc, parts)?;
+        let mut group = Group::default().with(&mut d.acc).with(&mut d.vsigmax);
         if ph.energy {
-            r.share(&mut d.dudt, parts)?;
+            group = group.with(&mut d.dudt);
         }
-        r.share(&mut d.vsigmax, parts)?;
         if d.phi.len() == n {
-            r.share(&mut d.phi, parts)?;
+            group = group.with(&mut d.phi);
         }
-        if let Some(ind) = &mut self.ind
-            && ind.limiter
-        {
-            if self.fout.nbin.len() == n {
-                r.share(&mut self.fout.nbin, parts)?;
-            }
+        let limiter = self.ind.as_ref().is_some_and(|i| i.limiter);
+        if limiter && self.fout.nbin.len() == n {
+            group = group.with(&mut self.fout.nbin);
+        }
+        r.share(group, parts)?;
+        if limiter && let Some(ind) = &mut self.ind {
             ind.share_wake();
         }
         Ok(())
