@@ -125,6 +125,50 @@ pub fn rebalanced(cuts: &[f64], secs: &[f64]) -> Vec<f64> {
     out
 }
 
+/// The entries of one rank in an exchange: a range of particles, or listed ones.
+#[cfg(feature = "mpi")]
+enum Pick<'a> {
+    Range(Range<usize>),
+    List(&'a [u32]),
+}
+
+#[cfg(feature = "mpi")]
+impl Pick<'_> {
+    fn len(&self) -> usize {
+        match self {
+            Pick::Range(r) => r.len(),
+            Pick::List(l) => l.len(),
+        }
+    }
+    /// Append the picked entries (of `sz` bytes each) of `a` to `out`.
+    fn pack(&self, a: &[u8], sz: usize, out: &mut Vec<u8>) {
+        match self {
+            Pick::Range(r) => out.extend_from_slice(&a[r.start * sz..r.end * sz]),
+            Pick::List(l) => {
+                for &i in *l {
+                    let i = i as usize;
+                    out.extend_from_slice(&a[i * sz..(i + 1) * sz]);
+                }
+            }
+        }
+    }
+    /// Write the picked entries of `a` from `buf` at `at`; returns where they end.
+    fn unpack(&self, a: &mut [u8], sz: usize, buf: &[u8], at: usize) -> usize {
+        let len = self.len() * sz;
+        let src = &buf[at..at + len];
+        match self {
+            Pick::Range(r) => a[r.start * sz..r.end * sz].copy_from_slice(src),
+            Pick::List(l) => {
+                for (k, &i) in l.iter().enumerate() {
+                    let i = i as usize;
+                    a[i * sz..(i + 1) * sz].copy_from_slice(&src[k * sz..(k + 1) * sz]);
+                }
+            }
+        }
+        at + len
+    }
+}
+
 /// Per-particle arrays to exchange together ([`Ranks::share`]), as bytes with their entries'
 /// sizes (arrays left empty, e.g. ζ without self-gravity, are left out).
 #[derive(Default)]
@@ -175,28 +219,14 @@ impl Ranks {
 
     /// Each rank's particles for the passes: runs of consecutive leaves of `tree` (so
     /// contiguous particle ranges, in rank order, covering all particles), rank q's from where
-    /// the running total of `weight` passes `cuts[q]` of the whole (cuts: R + 1 ascending
+    /// the running total of the leaves' weights `w` passes `cuts[q]` of the whole (cuts: R + 1 ascending
     /// fractions from 0 to 1; even ones give as near equal totals as leaf boundaries allow).
     /// Every rank computes the same split from the same (replicated) data, in the same order.
-    pub fn split(
-        &self,
-        tree: &Tree,
-        n: usize,
-        weight: impl Fn(usize) -> f64,
-        cuts: &[f64],
-    ) -> Vec<Range<usize>> {
+    pub fn split(&self, tree: &Tree, n: usize, w: &[f64], cuts: &[f64]) -> Vec<Range<usize>> {
         let r = self.size;
         debug_assert_eq!(cuts.len(), r + 1);
+        debug_assert_eq!(w.len(), tree.leaves.len());
         let leaves = &tree.leaves;
-        let w: Vec<f64> = leaves
-            .iter()
-            .map(|&k| {
-                let nd = &tree.nodes[k as usize];
-                (nd.start as usize..(nd.start + nd.count) as usize)
-                    .map(&weight)
-                    .sum::<f64>()
-            })
-            .collect();
         let total: f64 = w.iter().sum();
         // the first leaf of each rank: where the running total passes k × total / R
         let mut first = vec![0usize; r + 1];
@@ -228,9 +258,16 @@ impl Ranks {
 
     /// Every rank's entries `parts[q]` of each array of `group` from rank q, to every rank: one
     /// all-gather of them all packed together (one message per rank and pass, not one per
-    /// array: on a busy machine each collective costs a wake-up of every rank).
+    /// array: on a busy machine each collective costs a wake-up of every rank). With `only`
+    /// (the particles updated now, ascending), just those entries of each range: the others
+    /// have not changed and are the same on every rank already.
     #[allow(unused_variables, unused_mut)]
-    pub fn share(&self, mut group: Group<'_>, parts: &[Range<usize>]) -> Result<()> {
+    pub fn share(
+        &self,
+        mut group: Group<'_>,
+        parts: &[Range<usize>],
+        only: Option<&[u32]>,
+    ) -> Result<()> {
         if self.size == 1 || group.arrays.is_empty() {
             return Ok(());
         }
@@ -239,10 +276,20 @@ impl Ranks {
             use mpi::datatype::PartitionMut;
             use mpi::traits::CommunicatorCollectives;
             let arrays = &mut group.arrays;
-            // bytes from rank q: its range of each array in turn
-            let sizes: Vec<usize> = (0..self.size)
-                .map(|q| arrays.iter().map(|(_, sz)| parts[q].len() * sz).sum())
+            // rank q's entries: its range, or the listed particles in it
+            let picks: Vec<Pick<'_>> = parts
+                .iter()
+                .map(|r| match only {
+                    None => Pick::Range(r.clone()),
+                    Some(list) => {
+                        let a = list.partition_point(|&i| (i as usize) < r.start);
+                        let b = list.partition_point(|&i| (i as usize) < r.end);
+                        Pick::List(&list[a..b])
+                    }
+                })
                 .collect();
+            let per: usize = arrays.iter().map(|(_, sz)| *sz).sum();
+            let sizes: Vec<usize> = picks.iter().map(|p| p.len() * per).collect();
             let total: usize = sizes.iter().sum();
             let too_big = || {
                 Error::Run(format!(
@@ -251,15 +298,18 @@ impl Ranks {
                 ))
             };
             i32::try_from(total).map_err(|_| too_big())?;
+            if total == 0 {
+                // (nothing to send anywhere: every rank knows it alike)
+                return Ok(());
+            }
             let counts: Vec<i32> = sizes.iter().map(|&c| c as i32).collect();
             let mut displs = vec![0i32; self.size];
             for q in 1..self.size {
                 displs[q] = displs[q - 1] + counts[q - 1];
             }
-            let me = parts[self.rank].clone();
             let mut mine = Vec::with_capacity(sizes[self.rank]);
             for (a, sz) in arrays.iter() {
-                mine.extend_from_slice(&a[me.start * sz..me.end * sz]);
+                picks[self.rank].pack(a, *sz, &mut mine);
             }
             let t0 = std::time::Instant::now();
             let comm = self.comm.as_ref().expect("more than one rank");
@@ -271,15 +321,13 @@ impl Ranks {
                 let mut recv = PartitionMut::new(&mut all[..], &counts[..], &displs[..]);
                 comm.all_gather_varcount_into(&mine[..], &mut recv);
             }
-            for (q, r) in parts.iter().enumerate() {
+            for (q, p) in picks.iter().enumerate() {
                 if q == self.rank {
                     continue;
                 }
                 let mut at = displs[q] as usize;
                 for (a, sz) in arrays.iter_mut() {
-                    let len = r.len() * *sz;
-                    a[r.start * *sz..r.end * *sz].copy_from_slice(&all[at..at + len]);
-                    at += len;
+                    at = p.unpack(a, *sz, &all, at);
                 }
             }
             let st = &self.stats;
@@ -417,7 +465,12 @@ mod tests {
                 comm: None,
             };
             let even: Vec<f64> = (0..=r).map(|q| q as f64 / r as f64).collect();
-            let parts = ranks.split(&tree, pos.len(), |_| 1.0, &even);
+            let w: Vec<f64> = tree
+                .leaves
+                .iter()
+                .map(|&k| tree.nodes[k as usize].count as f64)
+                .collect();
+            let parts = ranks.split(&tree, pos.len(), &w, &even);
             assert_eq!(parts.len(), r);
             assert_eq!(parts[0].start, 0);
             assert_eq!(parts[r - 1].end, pos.len());
@@ -460,7 +513,8 @@ mod tests {
         assert!(w.agree(Err(Error::Run("x".into()))).is_err());
         let mut v = vec![1.0, 2.0];
         let whole = [Range { start: 0, end: 2 }];
-        w.share(Group::default().with(&mut v), &whole).unwrap();
+        w.share(Group::default().with(&mut v), &whole, None)
+            .unwrap();
         assert_eq!(v, vec![1.0, 2.0]);
     }
 }

@@ -11,6 +11,8 @@ use crate::timing::Pass;
 
 /// Rebalance when the slowest rank took longer than the mean by more than this.
 const REBALANCE_ABOVE: f64 = 0.05;
+/// Seconds of a pass's work (the mean over ranks) to judge the balance over.
+const MEASURE_OVER: f64 = 0.02;
 
 /// The split's balance between ranks: where it cuts the running weight, and this rank's time
 /// in the split passes since the last split (the exchanges and their waits left out).
@@ -25,6 +27,11 @@ pub struct Balance {
 }
 
 impl Balance {
+    /// End the timing of this rank's share of a pass (before anything that waits for the
+    /// other ranks).
+    pub(super) fn stop(&mut self) {
+        self.clock_out();
+    }
     fn clock_in(&mut self, k: usize) {
         self.since = Some((k, std::time::Instant::now()));
     }
@@ -52,42 +59,74 @@ impl Engine {
         b.clock_out();
         let r = ranks.size();
         let all = ranks.gather(&b.busy);
-        b.imbalance = 0.0;
         for k in 0..2 {
             if b.cuts[k].len() != r + 1 {
                 b.cuts[k] = (0..=r).map(|q| q as f64 / r as f64).collect();
             }
             let secs: Vec<f64> = (0..r).map(|q| all[2 * q + k]).collect();
             let mean = secs.iter().sum::<f64>() / r as f64;
-            if mean > 0.0 {
-                let over = secs.iter().fold(0.0, |m: f64, &t| m.max(t)) / mean - 1.0;
-                b.imbalance = b.imbalance.max(over);
-                if over > REBALANCE_ABOVE {
-                    b.cuts[k] = crate::ranks::rebalanced(&b.cuts[k], &secs);
+            // (judged over at least MEASURE_OVER of work: a substep of a few particles is
+            // timed mostly by its noise, and each substep's active set is another)
+            if mean < MEASURE_OVER {
+                continue;
+            }
+            let over = secs.iter().fold(0.0, |m: f64, &t| m.max(t)) / mean - 1.0;
+            b.imbalance = if k == 0 { over } else { b.imbalance.max(over) };
+            if over > REBALANCE_ABOVE {
+                // half way to the cuts that would have evened the time: the cost moves with
+                // the particles and the active set, and a full step would chase the noise
+                let to = crate::ranks::rebalanced(&b.cuts[k], &secs);
+                for (c, t) in b.cuts[k].iter_mut().zip(to) {
+                    *c += 0.5 * (t - *c);
+                }
+            }
+            b.busy[k] = 0.0;
+        }
+        let n = st.parts.len();
+        let tree = &self.tree;
+        let nn = &self.dens.nneigh;
+        let weight = |i: usize| 1.0 + nn.get(i).map_or(0.0, |&k| k as f64);
+        // each leaf's weight: of all its particles, or of its active ones alone (walking the
+        // active leaves and the active list, both in the tree's order, so that a substep with
+        // few active costs little)
+        let mut w = vec![0.0; tree.leaves.len()];
+        match self.active.as_ref() {
+            None => {
+                for (wl, &k) in w.iter_mut().zip(&tree.leaves) {
+                    let nd = &tree.nodes[k as usize];
+                    *wl = (nd.start as usize..(nd.start + nd.count) as usize)
+                        .map(weight)
+                        .sum();
+                }
+            }
+            Some(a) => {
+                let (mut l, mut j) = (0, 0);
+                for &k in &a.leaves {
+                    while tree.leaves[l] != k {
+                        l += 1;
+                    }
+                    let nd = &tree.nodes[k as usize];
+                    let end = nd.start + nd.count;
+                    while j < a.list.len() && a.list[j] < end {
+                        w[l] += weight(a.list[j] as usize);
+                        j += 1;
+                    }
                 }
             }
         }
-        b.busy = [0.0; 2];
-        let n = st.parts.len();
-        let active = self.active.as_ref();
-        let nn = &self.dens.nneigh;
-        let on = |i: usize| active.is_none_or(|a| a.mask[i]);
-        let weight = |i: usize| {
-            if on(i) {
-                1.0 + nn.get(i).map_or(0.0, |&k| k as f64)
-            } else {
-                0.0
-            }
-        };
         for k in 0..2 {
-            let parts = ranks.split(&self.tree, n, weight, &self.balance.cuts[k]);
+            let parts = ranks.split(tree, n, &w, &self.balance.cuts[k]);
             let mut set = self.owned[k].take().unwrap_or_default();
-            set.mask.clear();
-            set.mask.resize(n, false);
-            for i in parts[ranks.rank()].clone() {
-                set.mask[i] = on(i);
+            let mine = parts[ranks.rank()].clone();
+            match self.active.as_ref() {
+                None => {
+                    set.mask.clear();
+                    set.mask.resize(n, false);
+                    set.mask[mine].iter_mut().for_each(|m| *m = true);
+                    set.mark_nodes(tree);
+                }
+                Some(a) => a.restrict(tree, mine, &mut set),
             }
-            set.mark_nodes(&self.tree);
             self.owned[k] = Some(set);
             self.shares[k] = parts;
         }
@@ -122,8 +161,14 @@ impl Engine {
             .with(&mut dn.zeta)
             .with(&mut dn.gradv)
             .with(&mut dn.switch_src);
-        r.share(group, parts)?;
-        self.tree.refit(&st.parts.pos, &st.parts.h);
+        // (with individual timesteps only the active particles' entries have changed)
+        let only = self.active.as_ref().map(|a| &a.list[..]);
+        r.share(group, parts, only)?;
+        // the leaves' h_max of every rank's updated particles
+        match &self.active {
+            Some(a) => self.tree.refit_h(&st.parts.h, a),
+            None => self.tree.refit(&st.parts.pos, &st.parts.h),
+        }
         Ok(())
     }
 
@@ -158,7 +203,8 @@ impl Engine {
         if limiter && self.fout.nbin.len() == n {
             group = group.with(&mut self.fout.nbin);
         }
-        r.share(group, parts)?;
+        let only = self.active.as_ref().map(|a| &a.list[..]);
+        r.share(group, parts, only)?;
         if limiter && let Some(ind) = &mut self.ind {
             ind.share_wake();
         }

@@ -62,6 +62,47 @@ impl ActiveSet {
         self.count = self.list.len();
     }
 
+    /// This set's particles within `range` (a run of whole leaves), into `out`: the mask, the
+    /// list, the leaves and the node flags, in time proportional to this set's particles and
+    /// the tree's nodes, not to all particles (a rank's share of a substep: src/ranks.rs).
+    pub fn restrict(&self, tree: &Tree, range: std::ops::Range<usize>, out: &mut ActiveSet) {
+        let n = self.mask.len();
+        if out.mask.len() == n {
+            // clear what the last share set
+            for &i in &out.list {
+                out.mask[i as usize] = false;
+            }
+        } else {
+            out.mask.clear();
+            out.mask.resize(n, false);
+        }
+        let (lo, hi) = (range.start as u32, range.end as u32);
+        let a = self.list.partition_point(|&i| i < lo);
+        let b = self.list.partition_point(|&i| i < hi);
+        out.list.clear();
+        out.list.extend_from_slice(&self.list[a..b]);
+        for &i in &out.list {
+            out.mask[i as usize] = true;
+        }
+        out.count = out.list.len();
+        out.leaves.clear();
+        out.leaves.extend(self.leaves.iter().copied().filter(|&k| {
+            let s = tree.nodes[k as usize].start;
+            s >= lo && s < hi
+        }));
+        let nodes = &tree.nodes;
+        out.node.clear();
+        out.node.resize(nodes.len(), false);
+        for &k in &out.leaves {
+            out.node[k as usize] = true;
+        }
+        for k in (0..nodes.len()).rev() {
+            if !nodes[k].is_leaf() {
+                out.node[k] = out.node[k + 1] || out.node[nodes[k].right as usize];
+            }
+        }
+    }
+
     #[inline]
     pub fn has(&self, i: usize) -> bool {
         self.mask[i]
