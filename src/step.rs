@@ -285,7 +285,7 @@ impl Engine {
         d.divv = std::mem::take(&mut dens.divv);
         d.curlv = std::mem::take(&mut dens.curlv);
         // (this rank's share of the pass is done: what follows waits for the others)
-        self.balance.stop();
+        self.balance.clock_out();
         crate::ranks::world().agree(res)?;
         match self.owned[0].as_ref().or(self.active.as_ref()) {
             None => st.parts.h.copy_from_slice(&dens.h),

@@ -22,20 +22,19 @@ pub struct Balance {
     cuts: [Vec<f64>; 2],
     busy: [f64; 2],
     since: Option<(usize, std::time::Instant)>,
+    /// The leaves' weights of the last split (kept: one entry a leaf, every substep).
+    weights: Vec<f64>,
     /// The slowest rank's time over the mean, − 1, at the last split (the larger of the two).
     pub imbalance: f64,
 }
 
 impl Balance {
-    /// End the timing of this rank's share of a pass (before anything that waits for the
-    /// other ranks).
-    pub(super) fn stop(&mut self) {
-        self.clock_out();
-    }
     fn clock_in(&mut self, k: usize) {
         self.since = Some((k, std::time::Instant::now()));
     }
-    fn clock_out(&mut self) {
+    /// End the timing of this rank's share of a pass (before anything that waits for the
+    /// other ranks).
+    pub(super) fn clock_out(&mut self) {
         if let Some((k, t)) = self.since.take() {
             self.busy[k] += t.elapsed().as_secs_f64();
         }
@@ -89,7 +88,9 @@ impl Engine {
         // each leaf's weight: of all its particles, or of its active ones alone (walking the
         // active leaves and the active list, both in the tree's order, so that a substep with
         // few active costs little)
-        let mut w = vec![0.0; tree.leaves.len()];
+        let mut w = std::mem::take(&mut self.balance.weights);
+        w.clear();
+        w.resize(tree.leaves.len(), 0.0);
         match self.active.as_ref() {
             None => {
                 for (wl, &k) in w.iter_mut().zip(&tree.leaves) {
@@ -130,6 +131,7 @@ impl Engine {
             self.owned[k] = Some(set);
             self.shares[k] = parts;
         }
+        self.balance.weights = w;
         self.balance.clock_in(0);
     }
 

@@ -47,11 +47,7 @@ impl ActiveSet {
                 .copied()
                 .filter(|&k| self.node[k as usize]),
         );
-        for k in (0..nodes.len()).rev() {
-            if !nodes[k].is_leaf() {
-                self.node[k] = self.node[k + 1] || self.node[nodes[k].right as usize];
-            }
-        }
+        flag_parents(&mut self.node, nodes);
         self.list.clear();
         for &k in &self.leaves {
             let nd = &nodes[k as usize];
@@ -96,11 +92,7 @@ impl ActiveSet {
         for &k in &out.leaves {
             out.node[k as usize] = true;
         }
-        for k in (0..nodes.len()).rev() {
-            if !nodes[k].is_leaf() {
-                out.node[k] = out.node[k + 1] || out.node[nodes[k].right as usize];
-            }
-        }
+        flag_parents(&mut out.node, nodes);
     }
 
     #[inline]
@@ -111,6 +103,16 @@ impl ActiveSet {
     #[inline]
     pub fn node_has(&self, k: usize) -> bool {
         self.node[k]
+    }
+}
+
+/// Flag every inner node with a flagged child, from the leaves' flags (one backward sweep:
+/// children follow their parents in the node array).
+fn flag_parents(node: &mut [bool], nodes: &[super::Node]) {
+    for k in (0..nodes.len()).rev() {
+        if !nodes[k].is_leaf() {
+            node[k] = node[k + 1] || node[nodes[k].right as usize];
+        }
     }
 }
 
