@@ -1,7 +1,7 @@
 //! Several ranks (MPI, `--features mpi`; issue 18, first stage: replicated data, the passes'
-//! work split among the ranks, src/ranks.rs): a run on 2 ranks of one thread each writes the
-//! dumps, `.ev` and `.sink` of a run on one rank, bit for bit — global and individual
-//! timesteps, hydro alone, self-gravity and a sink. The MPI build is `$SPH_MPI_BIN`
+//! work split among the ranks, src/ranks.rs): a run on 2 or 4 ranks of one thread each writes
+//! the dumps, `.ev` and `.sink` of a run on one rank, bit for bit — global and individual
+//! timesteps, hydro alone (Sod, Sedov), self-gravity (Evrard) and a sink (r2sphere). The MPI build is `$SPH_MPI_BIN`
 //! (scripts/test.sh builds it with OpenMPI); where it or `mpirun` is missing the tests skip with
 //! a message, except under CI (`CI=true`), where that is a failure.
 
@@ -37,87 +37,94 @@ fn mpirun(bin: &Path, ranks: usize) -> Command {
     c
 }
 
-/// Set up `scene` in two directories, run it on one rank (two threads) and on 2 ranks (one
-/// thread each), and compare every dump, the `.ev` and the `.sink` byte for byte.
-fn same_on_two_ranks(
+/// Set up `scene` once per run, run it on one rank (two threads) and on each of `ranks` ranks
+/// (one thread each), and compare every dump, the `.ev` and the `.sink` of each with the
+/// one-rank run's byte for byte. Returns the directory of the last several-rank run.
+fn same_on_ranks(
     name: &str,
     scene: &str,
     over: &[(&str, &str)],
     keys: &[&str],
+    ranks: &[usize],
 ) -> Option<PathBuf> {
     let bin = mpi_bin()?;
-    let dirs = [
-        common::scratch(&format!("ranks-{name}-1")),
-        common::scratch(&format!("ranks-{name}-2")),
-    ];
-    for (k, dir) in dirs.iter().enumerate() {
+    let one = common::scratch(&format!("ranks-{name}-1"));
+    let run = |dir: &Path, r: usize| {
         let inp = common::setup_scene(dir, scene, "c", over);
         common::add_keys(&inp, keys);
-        let mut cmd = if k == 0 {
-            common::sph()
+        let (mut cmd, threads) = if r == 1 {
+            (common::sph(), "2")
         } else {
-            mpirun(&bin, 2)
+            (mpirun(&bin, r), "1")
         };
-        let threads = if k == 0 { "2" } else { "1" };
         common::ok(cmd.args(["run", "-q", "--threads", threads]).arg(&inp));
-    }
-    let mut files: Vec<String> = std::fs::read_dir(&dirs[0])
+    };
+    run(&one, 1);
+    let mut files: Vec<String> = std::fs::read_dir(&one)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .filter(|f| f.starts_with("c_") || f.ends_with(".ev") || f.ends_with(".sink"))
         .collect();
     files.sort();
     assert!(files.iter().filter(|f| f.starts_with("c_")).count() >= 2);
-    for f in &files {
-        let (a, b) = (dirs[0].join(f), dirs[1].join(f));
-        assert!(b.exists(), "{name}: {f} not written on 2 ranks");
-        if f.starts_with("c_") {
-            assert!(
-                common::dump_body(&a) == common::dump_body(&b),
-                "{name}: {f} differs between 1 and 2 ranks"
-            );
-        } else {
-            assert_eq!(
-                std::fs::read(&a).unwrap(),
-                std::fs::read(&b).unwrap(),
-                "{name}: {f} differs between 1 and 2 ranks"
-            );
+    let mut last = None;
+    for &r in ranks {
+        let dir = common::scratch(&format!("ranks-{name}-{r}"));
+        run(&dir, r);
+        for f in &files {
+            let (a, b) = (one.join(f), dir.join(f));
+            assert!(b.exists(), "{name}: {f} not written on {r} ranks");
+            let same = if f.starts_with("c_") {
+                common::dump_body(&a) == common::dump_body(&b)
+            } else {
+                std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap()
+            };
+            assert!(same, "{name}: {f} differs between 1 and {r} ranks");
         }
+        last = Some(dir);
     }
-    Some(dirs[1].clone())
+    last
 }
 
 #[test]
-fn sod_global_same_on_two_ranks() {
+fn sod_global_same_on_two_and_four_ranks() {
     let over = [
         ("nx", "16"),
         ("ny", "16"),
         ("tmax", "0.05"),
         ("dtmax", "0.025"),
     ];
-    same_on_two_ranks("sod", "sod", &over, &[]);
+    same_on_ranks("sod", "sod", &over, &[], &[2, 4]);
 }
 
 #[test]
-fn sedov_individual_same_on_two_ranks() {
+fn sedov_individual_same_on_two_and_four_ranks() {
     let over = [("nx", "12"), ("tmax", "0.02"), ("dtmax", "0.01")];
-    same_on_two_ranks("sedov", "sedov", &over, &["ind_timesteps = T"]);
+    same_on_ranks("sedov", "sedov", &over, &["ind_timesteps = T"], &[2, 4]);
 }
 
-/// Self-gravity and a sink that forms and accretes, with both integrators.
+/// Self-gravity and a sink that forms and accretes, with both integrators (the global one also
+/// on 4 ranks).
 #[test]
-fn r2sphere_with_a_sink_same_on_two_ranks() {
+fn r2sphere_with_a_sink_same_on_two_and_four_ranks() {
     let over = [
         ("n_particles", "2500"),
         ("tmax_tff", "0.05"),
         ("dtmax_tff", "0.025"),
     ];
-    same_on_two_ranks("r2ind", "r2sphere", &over, &["ind_timesteps = T"]);
-    let Some(dir) = same_on_two_ranks("r2glob", "r2sphere", &over, &[]) else {
+    same_on_ranks("r2ind", "r2sphere", &over, &["ind_timesteps = T"], &[2]);
+    let Some(dir) = same_on_ranks("r2glob", "r2sphere", &over, &[], &[2, 4]) else {
         return;
     };
     let rows = sph::io::sinkfile::read(&dir.join("c01.sink")).unwrap();
     assert!(rows.len() > 2, "no sink formed");
+}
+
+/// Self-gravity with an adiabatic gas: the start of Evrard's collapse, global timestep.
+#[test]
+fn evrard_same_on_two_and_four_ranks() {
+    let over = [("n_particles", "2000"), ("tmax", "0.2"), ("dtmax", "0.1")];
+    same_on_ranks("evrard", "evrard", &over, &[], &[2, 4]);
 }
 
 /// Bad input on 2 ranks: one error line naming the file, and a failed exit.
