@@ -6,6 +6,7 @@ pub mod analysis;
 pub mod astro;
 pub mod boundary;
 pub mod cli;
+pub mod domains;
 pub mod energies;
 pub mod eos;
 pub mod error;

@@ -23,6 +23,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 pub struct Ranks {
     rank: usize,
     size: usize,
+    /// Ranks sharing this one's node (its memory): each holds the whole run.
+    on_node: usize,
     /// What the exchanges cost this rank so far (counted, not estimated).
     stats: Counters,
     #[cfg(feature = "mpi")]
@@ -62,6 +64,7 @@ pub fn world() -> &'static Ranks {
     WORLD.get_or_init(|| Ranks {
         rank: 0,
         size: 1,
+        on_node: 1,
         stats: Counters::default(),
         #[cfg(feature = "mpi")]
         comm: None,
@@ -81,9 +84,11 @@ pub fn init() -> Session {
         use mpi::traits::Communicator;
         if let Some((universe, _)) = mpi::initialize_with_threading(mpi::Threading::Serialized) {
             let comm = universe.world();
+            let node = comm.split_shared(comm.rank());
             let r = Ranks {
                 rank: comm.rank() as usize,
                 size: comm.size() as usize,
+                on_node: node.size() as usize,
                 stats: Counters::default(),
                 comm: Some(comm),
             };
@@ -199,6 +204,10 @@ impl Ranks {
     pub fn rank(&self) -> usize {
         self.rank
     }
+    /// How many ranks share this rank's node, and so its memory (1 without MPI).
+    pub fn on_node(&self) -> usize {
+        self.on_node
+    }
     pub fn size(&self) -> usize {
         self.size
     }
@@ -223,37 +232,8 @@ impl Ranks {
     /// fractions from 0 to 1; even ones give as near equal totals as leaf boundaries allow).
     /// Every rank computes the same split from the same (replicated) data, in the same order.
     pub fn split(&self, tree: &Tree, n: usize, w: &[f64], cuts: &[f64]) -> Vec<Range<usize>> {
-        let r = self.size;
-        debug_assert_eq!(cuts.len(), r + 1);
-        debug_assert_eq!(w.len(), tree.leaves.len());
-        let leaves = &tree.leaves;
-        let total: f64 = w.iter().sum();
-        // the first leaf of each rank: where the running total passes k × total / R
-        let mut first = vec![0usize; r + 1];
-        first[r] = leaves.len();
-        let mut acc = 0.0;
-        let mut k = 1;
-        for (l, &wl) in w.iter().enumerate() {
-            while k < r && acc >= total * cuts[k] {
-                first[k] = l;
-                k += 1;
-            }
-            acc += wl;
-        }
-        while k < r {
-            first[k] = leaves.len();
-            k += 1;
-        }
-        let start = |l: usize| {
-            if l >= leaves.len() {
-                n
-            } else {
-                tree.nodes[leaves[l] as usize].start as usize
-            }
-        };
-        (0..r)
-            .map(|q| start(first[q])..start(first[q + 1]))
-            .collect()
+        debug_assert_eq!(cuts.len(), self.size + 1);
+        crate::domains::split_leaves(tree, n, w, cuts)
     }
 
     /// Every rank's entries `parts[q]` of each array of `group` from rank q, to every rank: one
@@ -460,6 +440,7 @@ mod tests {
             let ranks = Ranks {
                 rank: 0,
                 size: r,
+                on_node: r,
                 stats: Counters::default(),
                 #[cfg(feature = "mpi")]
                 comm: None,

@@ -147,6 +147,46 @@ fn bad_input_on_two_ranks_is_one_line() {
     assert!(ours[0].contains("missing_00000.tmp"), "{err}");
 }
 
+/// A dump that fits one rank's memory but not two ranks' on one node (each holds the whole
+/// run) is refused on 2 ranks with one line that says so, before anything is allocated.
+#[test]
+fn a_dump_too_large_for_two_ranks_on_a_node_is_refused() {
+    let Some(bin) = mpi_bin() else { return };
+    let dir = common::scratch("ranks-memory");
+    let over = [
+        ("nx", "16"),
+        ("ny", "16"),
+        ("tmax", "0.025"),
+        ("dtmax", "0.025"),
+    ];
+    let inp = common::setup_scene(&dir, "sod", "c", &over);
+    let (n, len) = sph::io::fits::declared_particles(&dir.join("c_00000.tmp")).unwrap();
+    // just short of two ranks' need: ample for one (which also reads back its own, larger,
+    // full dumps)
+    let avail = (2 * sph::io::fits::needed(n, len, 2) - 1).to_string();
+    let out = mpirun(&bin, 2)
+        .env("SPH_MEMORY_AVAILABLE", &avail)
+        .args(["run", "-q", "--threads", "1"])
+        .arg(&inp)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    let ours: Vec<&str> = err.lines().filter(|l| l.starts_with("error:")).collect();
+    assert_eq!(ours.len(), 1, "{err}");
+    assert!(
+        ours[0].contains("on each of the 2 ranks on this node"),
+        "{err}"
+    );
+    // the same memory is enough for one rank
+    common::ok(
+        common::sph()
+            .env("SPH_MEMORY_AVAILABLE", &avail)
+            .args(["run", "-q"])
+            .arg(&inp),
+    );
+}
+
 /// A run stopped on 2 ranks (`nmaxdumps`) and restarted on one ends with the dumps of a run
 /// never stopped (each rank reads the whole dump; the answers do not depend on R).
 #[test]

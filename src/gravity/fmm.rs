@@ -255,7 +255,7 @@ fn add_far(l: &mut Local, za: &[f64; 3], far: &[(u32, u32)], mom: &[Moments]) {
 }
 
 /// What the walk decides for an ordered pair (target A, source B).
-enum Visit {
+pub(crate) enum Visit {
     /// Either node is empty (all its particles accreted).
     Skip,
     /// Well separated: B's expansion is added to A's.
@@ -275,7 +275,7 @@ enum Visit {
 /// far and near pairs of the walk come in mirrored couples and the force of A on B is minus
 /// that of B on A.
 #[inline]
-fn decide(tree: &Tree, mom: &[Moments], theta2: f64, a: u32, b: u32) -> Visit {
+pub(crate) fn decide(tree: &Tree, mom: &[Moments], theta2: f64, a: u32, b: u32) -> Visit {
     let (ma, mb) = (&mom[a as usize], &mom[b as usize]);
     if ma.m == 0.0 || mb.m == 0.0 {
         return Visit::Skip;
@@ -304,7 +304,7 @@ fn decide(tree: &Tree, mom: &[Moments], theta2: f64, a: u32, b: u32) -> Visit {
 
 /// Push the child pairs of a split onto the walk's stack, the first to be taken last.
 #[inline]
-fn open(tree: &Tree, split: Visit, (a, b): (u32, u32), stack: &mut Vec<(u32, u32)>) {
+pub(crate) fn open(tree: &Tree, split: Visit, (a, b): (u32, u32), stack: &mut Vec<(u32, u32)>) {
     match split {
         Visit::SplitA => {
             stack.push((tree.nodes[a as usize].right, b));

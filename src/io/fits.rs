@@ -8,6 +8,10 @@ use std::path::Path;
 
 /// Bytes a particle costs a run at its peak, beside the dump's own bytes (an upper estimate).
 pub const BYTES_PER_PARTICLE: u64 = 450;
+/// The same for each rank of a several-rank run, which holds the whole run too, plus the
+/// exchange buffers (560 bytes a particle measured at 1.03×10⁶ on 2 ranks, README "Several
+/// ranks").
+pub const BYTES_PER_PARTICLE_RANKS: u64 = 600;
 
 /// The memory available to this process in bytes: `SPH_MEMORY_AVAILABLE` (bytes) when set,
 /// else the kernel's MemAvailable; `None` where neither can be read (then nothing is refused).
@@ -26,25 +30,57 @@ pub fn available() -> Option<u64> {
     Some(kb * 1024)
 }
 
-/// What reading `n` particles from a file of `file_len` bytes and running them needs.
-pub fn needed(n: u64, file_len: u64) -> u64 {
+/// Bytes a particle costs one process: on one rank, or on each of several.
+fn per_particle(ranks: usize) -> u64 {
+    if ranks > 1 {
+        BYTES_PER_PARTICLE_RANKS
+    } else {
+        BYTES_PER_PARTICLE
+    }
+}
+
+/// What reading `n` particles from a file of `file_len` bytes and running them needs, in one
+/// process of a run on `ranks` ranks.
+pub fn needed(n: u64, file_len: u64, ranks: usize) -> u64 {
     file_len
         .saturating_mul(2)
-        .saturating_add(n.saturating_mul(BYTES_PER_PARTICLE))
+        .saturating_add(n.saturating_mul(per_particle(ranks)))
 }
 
 /// Err with a one-line reason when `n` particles from a file of `file_len` bytes would not fit
-/// in `avail` bytes.
-pub fn check(n: u64, file_len: u64, avail: u64) -> Result<(), String> {
-    let need = needed(n, file_len);
+/// in `avail` bytes, shared by `on_node` processes of a run on `ranks` ranks (every rank holds
+/// the whole run, so each of those on one node needs it all).
+pub fn check(
+    n: u64,
+    file_len: u64,
+    avail: u64,
+    ranks: usize,
+    on_node: usize,
+) -> Result<(), String> {
+    let one = needed(n, file_len, ranks);
+    let need = one.saturating_mul(on_node.max(1) as u64);
     if need <= avail {
         return Ok(());
     }
+    let who = if on_node > 1 {
+        format!(
+            " on each of the {on_node} ranks on this node ({} in all)",
+            size(need)
+        )
+    } else {
+        String::new()
+    };
     Err(format!(
-        "holds {n} particles: reading and running them needs about {} (2 x the file's {} + {BYTES_PER_PARTICLE} bytes a particle), and {} is available (MemAvailable, or SPH_MEMORY_AVAILABLE); use a machine with more memory",
-        size(need),
+        "holds {n} particles: reading and running them needs about {}{who} (2 x the file's {} + {} bytes a particle), and {} is available (MemAvailable, or SPH_MEMORY_AVAILABLE); use a machine with more memory{}",
+        size(one),
         size(file_len),
-        size(avail)
+        per_particle(ranks),
+        size(avail),
+        if on_node > 1 {
+            ", or fewer ranks a node"
+        } else {
+            ""
+        }
     ))
 }
 
@@ -79,12 +115,17 @@ mod tests {
     #[test]
     fn a_dump_too_large_for_the_memory_is_refused_with_the_numbers() {
         // 10⁸ particles from a 9 GB file against 16 GiB: 18 GB + 45 GB needed
-        let e = check(100_000_000, 9_000_000_000, 16 << 30).unwrap_err();
+        let e = check(100_000_000, 9_000_000_000, 16 << 30, 1, 1).unwrap_err();
         assert!(
             e.contains("holds 100000000 particles") && e.contains("16.00 GiB is available"),
             "{e}"
         );
-        assert!(check(1_000_000, 90_000_000, 16 << 30).is_ok());
-        assert_eq!(needed(10, 1000), 2000 + 10 * BYTES_PER_PARTICLE);
+        assert!(check(1_000_000, 90_000_000, 16 << 30, 1, 1).is_ok());
+        assert_eq!(needed(10, 1000, 1), 2000 + 10 * BYTES_PER_PARTICLE);
+        // 10⁷ particles fit one rank in 8 GiB (0.9 + 4.5 GB), not four ranks on that node
+        assert!(check(10_000_000, 450_000_000, 8 << 30, 1, 1).is_ok());
+        let e = check(10_000_000, 450_000_000, 8 << 30, 4, 4).unwrap_err();
+        assert!(e.contains("on each of the 4 ranks on this node"), "{e}");
+        assert!(e.contains("fewer ranks a node"), "{e}");
     }
 }

@@ -308,7 +308,9 @@ pub fn read_dump(path: &Path) -> Result<Dump> {
         super::fits::declared_particles(path),
         super::fits::available(),
     ) {
-        super::fits::check(n, len, avail).map_err(|m| Error::dump(path, m))?;
+        let ranks = crate::ranks::world();
+        super::fits::check(n, len, avail, ranks.size(), ranks.on_node())
+            .map_err(|m| Error::dump(path, m))?;
     }
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     Dump::from_bytes(&bytes).map_err(|m| Error::dump(path, m))

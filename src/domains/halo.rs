@@ -1,0 +1,199 @@
+//! The hydro halo of each domain: the particles of other domains that its own particles'
+//! sums reach. The density solve gathers over 2h_a of each particle a (R h_a, R the
+//! kernel's support radius), the forces over R max(h_a, h_b) (Price 2012 eq. 35 sums both
+//! kernels), so a domain needs every other particle b with |r_ab| < R max(h_a, h_b) for one
+//! of its a; of those, the ones within R h_a are already needed for the density solve.
+//! Counted pair by pair on a real state (exact, not a surface estimate).
+
+use super::{Partners, owners};
+use crate::boundary::Domain;
+use crate::particles::Particles;
+use crate::tree::{Tree, candidates};
+use rayon::prelude::*;
+use std::ops::Range;
+
+/// What one domain imports for its hydro.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Halo {
+    /// Particles of other domains within R max(h_a, h_b) of one of this domain's (the
+    /// force pass's halo; it holds the density solve's).
+    pub force: u64,
+    /// Of those, the ones within R h_a of one of this domain's a (the density solve's).
+    pub density: u64,
+    /// How many domains it receives from.
+    pub partners: u64,
+}
+
+/// Each domain's halo. `p` and `tree` in tree order with h_max refitted (`Tree::refit`),
+/// `ranges` the domains (covering every particle in order), `radkern` the kernel's support
+/// radius in units of h.
+pub fn count(
+    p: &Particles,
+    dom: &Domain,
+    tree: &Tree,
+    ranges: &[Range<usize>],
+    radkern: f64,
+) -> Vec<Halo> {
+    let n = p.len();
+    let r = ranges.len();
+    let own = owners(ranges, n);
+    // each leaf in turn as the source: which other domains need each of its particles
+    let (counts, partners) = tree
+        .leaves
+        .par_iter()
+        .fold(
+            || {
+                (
+                    vec![[0u64; 2]; r],
+                    Partners::new(r),
+                    (Vec::new(), Vec::new(), Vec::new()),
+                )
+            },
+            |(mut counts, mut partners, (mut stack, mut cand, mut need)), &l| {
+                let nd = &tree.nodes[l as usize];
+                let home = own[nd.start as usize];
+                let c = nd.centre();
+                let hw = nd.half();
+                candidates(
+                    tree,
+                    dom,
+                    &c,
+                    &hw,
+                    radkern * nd.hmax,
+                    radkern,
+                    &mut stack,
+                    &mut cand,
+                );
+                // the candidates come in particle order: all at home when the first and the
+                // last are (the domains are contiguous ranges)
+                match (cand.first(), cand.last()) {
+                    (Some(&f), Some(&e)) if own[f as usize] != home || own[e as usize] != home => {}
+                    _ => return (counts, partners, (stack, cand, need)),
+                }
+                for b in nd.start as usize..(nd.start + nd.count) as usize {
+                    let hb = p.h[b];
+                    if hb <= 0.0 {
+                        continue;
+                    }
+                    need.clear();
+                    for &a in &cand {
+                        let a = a as usize;
+                        let (oa, ha) = (own[a], p.h[a]);
+                        if oa == home || ha <= 0.0 {
+                            continue;
+                        }
+                        let d = dom.sep(&p.pos[a], &p.pos[b]);
+                        let r2 = d.norm_squared();
+                        let reach = radkern * ha.max(hb);
+                        if r2 < reach * reach {
+                            let gather = r2 < (radkern * ha) * (radkern * ha);
+                            need.push((oa, gather));
+                        }
+                    }
+                    // each needing domain once; needed for density if any of its a gathers b
+                    need.sort_unstable_by_key(|&(q, g)| (q, !g));
+                    need.dedup_by_key(|x| x.0);
+                    for &(q, g) in &need {
+                        counts[q as usize][0] += 1;
+                        counts[q as usize][1] += g as u64;
+                        partners.set(q as usize, home as usize);
+                    }
+                }
+                (counts, partners, (stack, cand, need))
+            },
+        )
+        .map(|(c, p, _)| (c, p))
+        .reduce(
+            || (vec![[0u64; 2]; r], Partners::new(r)),
+            |(mut a, pa), (b, pb)| {
+                for (x, y) in a.iter_mut().zip(&b) {
+                    x[0] += y[0];
+                    x[1] += y[1];
+                }
+                (a, pa.merge(&pb))
+            },
+        );
+    (0..r)
+        .map(|q| Halo {
+            force: counts[q][0],
+            density: counts[q][1],
+            partners: partners.count(q) as u64,
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::domains::{even_cuts, split_leaves};
+    use crate::particles::V3;
+
+    /// A 32 × 8 × 8 lattice of unit spacing cut in two across x (the tree's first median
+    /// split): with h = 1.2 (2h = 2.4) each half needs the other's two nearest layers.
+    #[test]
+    fn two_halves_of_a_lattice_need_each_others_two_nearest_layers() {
+        let mut p = Particles::default();
+        p.massoftype[0] = 1.0;
+        for i in 0..32 {
+            for j in 0..8 {
+                for k in 0..8 {
+                    let x = V3::new(i as f64, j as f64, k as f64);
+                    p.push(x, V3::zeros(), 1.2, crate::particles::IGAS);
+                }
+            }
+        }
+        let (mut tree, order) = Tree::build(&p.pos);
+        p.permute(&order);
+        tree.refit(&p.pos, &p.h);
+        let w = vec![1.0; tree.leaves.len()];
+        let ranges = split_leaves(&tree, p.len(), &w, &even_cuts(2));
+        assert_eq!(ranges[0].len(), 1024);
+        let dom = Domain::open();
+        let halo = count(&p, &dom, &tree, &ranges, 2.0);
+        let want = Halo {
+            force: 128,
+            density: 128,
+            partners: 1,
+        };
+        assert_eq!(halo, vec![want; 2]);
+        // h = 2 in the upper half (x ≥ 16): its kernels reach 3 layers into the lower half,
+        // which needs those 3 for its forces but only its own 2h = 2.4 for its densities
+        for i in 0..p.len() {
+            if p.pos[i].x >= 16.0 {
+                p.h[i] = 2.0;
+            }
+        }
+        tree.refit(&p.pos, &p.h);
+        let halo = count(&p, &dom, &tree, &ranges, 2.0);
+        let (lower, upper) = if p.pos[ranges[0].start].x < 16.0 {
+            (0, 1)
+        } else {
+            (1, 0)
+        };
+        assert_eq!(
+            halo[lower],
+            Halo {
+                force: 192,
+                density: 128,
+                partners: 1
+            }
+        );
+        assert_eq!(
+            halo[upper],
+            Halo {
+                force: 192,
+                density: 192,
+                partners: 1
+            }
+        );
+        // one domain: nothing to import
+        let one = count(
+            &p,
+            &dom,
+            &tree,
+            &split_leaves(&tree, p.len(), &w, &even_cuts(1)),
+            2.0,
+        );
+        assert_eq!(one, vec![Halo::default()]);
+    }
+}
