@@ -235,9 +235,11 @@ fn bandwidth() -> f64 {
     NODE_BANDWIDTH / RANKS_PER_NODE
 }
 
-/// Seconds of a global reduction of `bytes` over `r` ranks (recursive doubling).
+/// Seconds of a global reduction of `bytes` over `r` ranks: a reduce-scatter and an
+/// all-gather (Rabenseifner's algorithm; Thakur, Rabenseifner & Gropp 2005), 2 log₂ R
+/// latencies and twice the message through each rank's link.
 fn reduction(r: f64, bytes: f64) -> f64 {
-    r.log2().ceil() * (LATENCY + bytes / bandwidth())
+    2.0 * r.log2().ceil() * LATENCY + 2.0 * (r - 1.0) / r * bytes / bandwidth()
 }
 
 /// Modelled step of the decomposed run from a census point; (total, comm).
@@ -255,9 +257,16 @@ fn decomposed(m: &Measured, c: &Census) -> (f64, f64) {
 /// results of every pass: `b2` bytes a step counted on 2 ranks is half of what one rank's
 /// results weigh.
 fn replicated(m: &Measured, b2: f64, r: f64) -> (f64, f64) {
+    replicated_at(m, b2, m.n as f64, r)
+}
+
+/// [`replicated`] for `n` particles in all, compute and bytes scaled from the measured N in
+/// proportion.
+fn replicated_at(m: &Measured, b2: f64, n: f64, r: f64) -> (f64, f64) {
     let t = m.threads as f64;
-    let compute = m.split * t / r + m.rest * t;
-    let whole = 2.0 * b2;
+    let scale = n / m.n as f64;
+    let compute = (m.split * t / r + m.rest * t) * scale;
+    let whole = 2.0 * b2 * scale;
     let comm = 4.0 * r.log2().ceil() * LATENCY + whole * (r - 1.0) / r / bandwidth();
     (compute + comm, comm)
 }
@@ -460,7 +469,7 @@ fn main() {
 
     // weak scaling: n particles a rank, N = nR
     let mut weak_series = Vec::new();
-    println!("\nweak scaling (decomposed; the replicated stage's step grows as R)");
+    println!("\nweak scaling (decomposed, and today's replicated data at 1e5 a rank)");
     println!("| n a rank | R | N | step | comm | efficiency |");
     println!("|---|---|---|---|---|---|");
     for (k, &n) in [1e4, 1e5].iter().enumerate() {
@@ -508,9 +517,30 @@ fn main() {
             line: true,
         });
     }
+    // today's replicated data at 10⁵ a rank, for contrast: every rank does N's O(N) passes
+    // and receives every result
+    let rep_weak: Vec<(f64, f64)> = [1usize, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024]
+        .iter()
+        .map(|&r| {
+            let (t, _) = replicated_at(m, b2, 1e5 * r as f64, r as f64);
+            if [64, 1024].contains(&r) {
+                println!(
+                    "| 1e5 | {r} | {:.1e} | {t:.3} s (replicated data) | | |",
+                    1e5 * r as f64
+                );
+            }
+            (r as f64, t)
+        })
+        .collect();
+    weak_series.push(Series {
+        label: "1e5 a rank, replicated data (today)".into(),
+        points: rep_weak,
+        color: (30, 30, 200),
+        line: true,
+    });
     loglog(
         &out.join("rank_model_weak.png"),
-        "weak scaling, r2sphere, domain decomposition (model from counted imports)",
+        "weak scaling, r2sphere (model from counted imports)",
         "ranks R (one core each)",
         "time a step [s]",
         &weak_series,

@@ -211,3 +211,85 @@ fn stopped_on_two_ranks_restarted_on_one() {
     common::ok(common::sph().args(["run", "-q"]).arg(&inb));
     common::assert_same_dumps(&a, &b, "c", 1..=4);
 }
+
+/// The pid of the process of rank `rank` of a run started by mpirun from `bin` (OpenMPI sets
+/// OMPI_COMM_WORLD_RANK in each rank's environment).
+fn pid_of_rank(bin: &Path, rank: usize) -> Option<u32> {
+    let want = format!("OMPI_COMM_WORLD_RANK={rank}");
+    let exe = std::fs::canonicalize(bin).ok()?;
+    std::fs::read_dir("/proc").ok()?.find_map(|e| {
+        let e = e.ok()?;
+        let pid: u32 = e.file_name().to_str()?.parse().ok()?;
+        let path = e.path();
+        (std::fs::read_link(path.join("exe")).ok()? == exe).then_some(())?;
+        let env = std::fs::read(path.join("environ")).ok()?;
+        env.split(|&b| b == 0)
+            .any(|v| v == want.as_bytes())
+            .then_some(pid)
+    })
+}
+
+/// A rank killed mid-run (SIGKILL) stops every rank; the dumps already written are whole, and
+/// the run started again from its `.in` (on one rank) ends with the dumps of a run never
+/// stopped.
+#[test]
+fn a_rank_killed_stops_the_run_and_its_last_dump_goes_on() {
+    let Some(bin) = mpi_bin() else { return };
+    let over = [("nx", "20"), ("tmax", "0.06"), ("dtmax", "0.01")];
+    let (a, b) = (
+        common::scratch("ranks-killed-a"),
+        common::scratch("ranks-killed-b"),
+    );
+    let ina = common::setup_scene(&a, "sedov", "s", &over);
+    common::ok(common::sph().args(["run", "-q"]).arg(&ina));
+    let inb = common::setup_scene(&b, "sedov", "s", &over);
+    let mut child = mpirun(&bin, 2)
+        .args(["run", "-q", "--threads", "1"])
+        .arg(&inb)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    while !b.join("s_00002").exists() {
+        assert!(t0.elapsed().as_secs() < 120, "no dump s_00002");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let pid = pid_of_rank(&bin, 1).expect("rank 1's process");
+    assert!(
+        Command::new("kill")
+            .args(["-9", &pid.to_string()])
+            .status()
+            .unwrap()
+            .success()
+    );
+    // every rank stops, and the run fails
+    let t1 = std::time::Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(t1.elapsed().as_secs() < 60, "the other rank went on");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    assert!(!status.success());
+    assert!(
+        !b.join("s_00006").exists(),
+        "the run finished before it was killed: the test proves nothing"
+    );
+    let mut err = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+    assert!(
+        err.contains("rank 1"),
+        "mpirun did not name the rank: {err}"
+    );
+    // what was written is whole, and goes on to the uninterrupted run's dumps
+    for k in 0..6 {
+        let f = b.join(format!("s_{k:05}"));
+        if f.exists() {
+            sph::io::snapshot::read_state(&f).unwrap();
+        }
+    }
+    common::ok(common::sph().args(["run", "-q"]).arg(&inb));
+    common::assert_same_dumps(&a, &b, "s", 3..=6);
+}
