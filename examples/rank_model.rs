@@ -100,6 +100,24 @@ impl Census {
     fn messages(&self) -> f64 {
         2.0 * self.hpart + self.gpart
     }
+    /// The CSV row of this point, with its modelled step and communication seconds.
+    fn row(&self, kind: &str, t: f64, comm: f64) -> String {
+        format!(
+            "{kind},{},{},{},{},{},{},{},{},{},{},{:.4e},{},{t:.4e},{comm:.4e}\n",
+            self.n,
+            self.r,
+            self.nmax,
+            self.dens,
+            self.force,
+            self.hpart,
+            self.nodes,
+            self.near,
+            self.gpart,
+            self.top,
+            self.bytes(),
+            self.messages()
+        )
+    }
 }
 
 fn pass_seconds(table: &str, pass: &str) -> f64 {
@@ -372,21 +390,7 @@ fn main() {
         let cs = census(&m.dump);
         for c in &cs {
             let (t, comm) = decomposed(&m, c);
-            csv += &format!(
-                "decomposed_counted,{},{},{},{},{},{},{},{},{},{},{:.4e},{},{t:.4e},{comm:.4e}\n",
-                c.n,
-                c.r,
-                c.nmax,
-                c.dens,
-                c.force,
-                c.hpart,
-                c.nodes,
-                c.near,
-                c.gpart,
-                c.top,
-                c.bytes(),
-                c.messages()
-            );
+            csv += &c.row("decomposed_counted", t, comm);
         }
         measured.push(m);
         points.push(cs);
@@ -493,19 +497,7 @@ fn main() {
                         100.0 * t1 / t
                     );
                 }
-                csv += &format!(
-                    "weak_model,{},{r},{n},{},{},{},{},{},{},{},{:.4e},{},{t:.4e},{comm:.4e}\n",
-                    c.n,
-                    c.dens,
-                    c.force,
-                    c.hpart,
-                    c.nodes,
-                    c.near,
-                    c.gpart,
-                    c.top,
-                    c.bytes(),
-                    c.messages()
-                );
+                csv += &c.row("weak_model", t, comm);
                 t
             };
             pts.push((r as f64, t));
