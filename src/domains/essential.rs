@@ -27,7 +27,8 @@ pub struct Essential {
     pub particles: u64,
     /// How many domains it receives from.
     pub partners: u64,
-    /// Nodes spanning more than one domain (the tree's top, the same for every domain).
+    /// Nodes of the tree's top: those spanning more than one domain, and their children (the
+    /// same for every domain).
     pub top: u64,
 }
 
