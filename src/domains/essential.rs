@@ -32,31 +32,50 @@ pub struct Essential {
     pub top: u64,
 }
 
-/// Each domain's locally essential import. `tree` and `mom` as the walk uses them, `theta`
-/// its opening angle, `ranges` the domains (covering the particles in order).
-pub fn count(tree: &Tree, mom: &[Moments], theta: f64, ranges: &[Range<usize>]) -> Vec<Essential> {
+/// What one domain must receive for its gravity: the nodes of other domains whose expansions
+/// its targets take (`far`) and the leaves of other domains they sum directly (`near`), each
+/// by node index, ascending.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Import {
+    pub far: Vec<u32>,
+    pub near: Vec<u32>,
+}
+
+/// The tree's top: the nodes spanning several domains, and their children (the roots of the
+/// domains' own subtrees), flagged by node index.
+pub fn top(tree: &Tree, ranges: &[Range<usize>]) -> Vec<bool> {
     let n = ranges.last().map_or(0, |r| r.end);
     let own = owners(ranges, n);
     let nodes = &tree.nodes;
-    if nodes.is_empty() {
-        return vec![Essential::default(); ranges.len()];
-    }
-    // the domain holding all of node k, or None where it spans several
-    let holder = |k: usize| {
-        let nd = &nodes[k];
-        let (f, l) = (nd.start as usize, (nd.start + nd.count) as usize - 1);
-        (own[f] == own[l]).then_some(own[f])
-    };
-    // the top: spanning nodes and their children (a parent precedes its children)
     let mut in_top = vec![false; nodes.len()];
+    // (a parent precedes its children)
     for k in 0..nodes.len() {
-        if holder(k).is_none() {
+        if holder(tree, &own, k).is_none() {
             in_top[k] = true;
             in_top[k + 1] = true;
             in_top[nodes[k].right as usize] = true;
         }
     }
-    let top = in_top.iter().filter(|&&t| t).count() as u64;
+    in_top
+}
+
+/// The domain holding all of node k, or None where it spans several.
+fn holder(tree: &Tree, own: &[u32], k: usize) -> Option<u32> {
+    let nd = &tree.nodes[k];
+    let (f, l) = (nd.start as usize, (nd.start + nd.count) as usize - 1);
+    (own[f] == own[l]).then_some(own[f])
+}
+
+/// Each domain's locally essential import. `tree` and `mom` as the walk uses them, `theta`
+/// its opening angle, `ranges` the domains (covering the particles in order).
+pub fn imports(tree: &Tree, mom: &[Moments], theta: f64, ranges: &[Range<usize>]) -> Vec<Import> {
+    let n = ranges.last().map_or(0, |r| r.end);
+    let own = owners(ranges, n);
+    let nodes = &tree.nodes;
+    if nodes.is_empty() {
+        return vec![Import::default(); ranges.len()];
+    }
+    let in_top = top(tree, ranges);
     let theta2 = theta * theta;
     ranges
         .par_iter()
@@ -65,7 +84,6 @@ pub fn count(tree: &Tree, mom: &[Moments], theta: f64, ranges: &[Range<usize>]) 
             let q = q as u32;
             let mut far = vec![false; nodes.len()];
             let mut near = vec![false; nodes.len()];
-            let mut from = vec![false; ranges.len()];
             let mut stack = vec![(0u32, 0u32)];
             while let Some((a, b)) = stack.pop() {
                 let na = &nodes[a as usize];
@@ -73,34 +91,50 @@ pub fn count(tree: &Tree, mom: &[Moments], theta: f64, ranges: &[Range<usize>]) 
                 if e <= d.start || s >= d.end {
                     continue; // not one of this domain's targets
                 }
-                let remote = holder(b as usize).filter(|&o| o != q);
+                let remote = holder(tree, &own, b as usize).is_some_and(|o| o != q);
                 match decide(tree, mom, theta2, a, b) {
                     Visit::Skip => {}
                     // a far pair with a target in the top is summed where its source is
                     // held, into the top's expansions that are then reduced over the ranks
                     Visit::Far if in_top[a as usize] => {}
-                    Visit::Far => {
-                        if let Some(o) = remote.filter(|_| !in_top[b as usize]) {
-                            far[b as usize] = true;
-                            from[o as usize] = true;
-                        }
-                    }
-                    Visit::Near => {
-                        if let Some(o) = remote {
-                            near[b as usize] = true;
-                            from[o as usize] = true;
-                        }
-                    }
+                    Visit::Far => far[b as usize] |= remote && !in_top[b as usize],
+                    Visit::Near => near[b as usize] |= remote,
                     split => open(tree, split, (a, b), &mut stack),
                 }
             }
-            Essential {
-                nodes: far.iter().filter(|&&f| f).count() as u64,
-                particles: near
-                    .iter()
+            let list = |f: Vec<bool>| {
+                f.iter()
                     .enumerate()
-                    .filter(|(_, f)| **f)
-                    .map(|(k, _)| nodes[k].count as u64)
+                    .filter(|(_, x)| **x)
+                    .map(|(k, _)| k as u32)
+                    .collect()
+            };
+            Import {
+                far: list(far),
+                near: list(near),
+            }
+        })
+        .collect()
+}
+
+/// Each domain's locally essential import, counted from [`imports`].
+pub fn count(tree: &Tree, mom: &[Moments], theta: f64, ranges: &[Range<usize>]) -> Vec<Essential> {
+    let n = ranges.last().map_or(0, |r| r.end);
+    let own = owners(ranges, n);
+    let top = top(tree, ranges).iter().filter(|&&t| t).count() as u64;
+    imports(tree, mom, theta, ranges)
+        .iter()
+        .map(|im| {
+            let mut from = vec![false; ranges.len()];
+            for &k in im.far.iter().chain(&im.near) {
+                from[own[tree.nodes[k as usize].start as usize] as usize] = true;
+            }
+            Essential {
+                nodes: im.far.len() as u64,
+                particles: im
+                    .near
+                    .iter()
+                    .map(|&k| tree.nodes[k as usize].count as u64)
                     .sum(),
                 partners: from.iter().filter(|&&f| f).count() as u64,
                 top,

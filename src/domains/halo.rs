@@ -24,32 +24,41 @@ pub struct Halo {
     pub partners: u64,
 }
 
-/// Each domain's halo. `p` and `tree` in tree order with h_max refitted (`Tree::refit`),
-/// `ranges` the domains (covering every particle in order), `radkern` the kernel's support
-/// radius in units of h.
-pub fn count(
+/// What one domain must receive for its hydro: the particles of other domains it needs for
+/// its forces, ascending (so in the order of their domains, each domain's run ascending), and
+/// for each whether its density solve needs it already (the first exchange of a step; the
+/// rest follow with the force pass's).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Import {
+    pub force: Vec<u32>,
+    pub density: Vec<bool>,
+}
+
+/// Each domain's import list. `p` and `tree` in tree order with h_max refitted
+/// (`Tree::refit`), `ranges` the domains (covering every particle in order), `radkern` the
+/// kernel's support radius in units of h.
+pub fn imports(
     p: &Particles,
     dom: &Domain,
     tree: &Tree,
     ranges: &[Range<usize>],
     radkern: f64,
-) -> Vec<Halo> {
+) -> Vec<Import> {
     let n = p.len();
     let r = ranges.len();
     let own = owners(ranges, n);
-    // each leaf in turn as the source: which other domains need each of its particles
-    let (counts, partners) = tree
-        .leaves
+    // each leaf in turn as the source: which other domains need each of its particles (the
+    // leaves in order, and rayon's reduce keeps that order, so every list comes ascending)
+    tree.leaves
         .par_iter()
         .fold(
             || {
                 (
-                    vec![[0u64; 2]; r],
-                    Partners::new(r),
+                    vec![Import::default(); r],
                     (Vec::new(), Vec::new(), Vec::new()),
                 )
             },
-            |(mut counts, mut partners, (mut stack, mut cand, mut need)), &l| {
+            |(mut lists, (mut stack, mut cand, mut need)), &l| {
                 let nd = &tree.nodes[l as usize];
                 let home = own[nd.start as usize];
                 let c = nd.centre();
@@ -68,7 +77,7 @@ pub fn count(
                 // last are (the domains are contiguous ranges)
                 match (cand.first(), cand.last()) {
                     (Some(&f), Some(&e)) if own[f as usize] != home || own[e as usize] != home => {}
-                    _ => return (counts, partners, (stack, cand, need)),
+                    _ => return (lists, (stack, cand, need)),
                 }
                 for b in nd.start as usize..(nd.start + nd.count) as usize {
                     let hb = p.h[b];
@@ -94,30 +103,49 @@ pub fn count(
                     need.sort_unstable_by_key(|&(q, g)| (q, !g));
                     need.dedup_by_key(|x| x.0);
                     for &(q, g) in &need {
-                        counts[q as usize][0] += 1;
-                        counts[q as usize][1] += g as u64;
-                        partners.set(q as usize, home as usize);
+                        let list = &mut lists[q as usize];
+                        list.force.push(b as u32);
+                        list.density.push(g);
                     }
                 }
-                (counts, partners, (stack, cand, need))
+                (lists, (stack, cand, need))
             },
         )
-        .map(|(c, p, _)| (c, p))
+        .map(|(lists, _)| lists)
         .reduce(
-            || (vec![[0u64; 2]; r], Partners::new(r)),
-            |(mut a, pa), (b, pb)| {
-                for (x, y) in a.iter_mut().zip(&b) {
-                    x[0] += y[0];
-                    x[1] += y[1];
+            || vec![Import::default(); r],
+            |mut a, b| {
+                for (x, y) in a.iter_mut().zip(b) {
+                    x.force.extend(y.force);
+                    x.density.extend(y.density);
                 }
-                (a, pa.merge(&pb))
+                a
             },
-        );
-    (0..r)
-        .map(|q| Halo {
-            force: counts[q][0],
-            density: counts[q][1],
-            partners: partners.count(q) as u64,
+        )
+}
+
+/// Each domain's halo, counted from [`imports`].
+pub fn count(
+    p: &Particles,
+    dom: &Domain,
+    tree: &Tree,
+    ranges: &[Range<usize>],
+    radkern: f64,
+) -> Vec<Halo> {
+    let own = owners(ranges, p.len());
+    let mut partners = Partners::new(ranges.len());
+    imports(p, dom, tree, ranges, radkern)
+        .iter()
+        .enumerate()
+        .map(|(q, im)| {
+            for &b in &im.force {
+                partners.set(q, own[b as usize] as usize);
+            }
+            Halo {
+                force: im.force.len() as u64,
+                density: im.density.iter().filter(|&&g| g).count() as u64,
+                partners: partners.count(q) as u64,
+            }
         })
         .collect()
 }
@@ -195,5 +223,53 @@ mod tests {
             2.0,
         );
         assert_eq!(one, vec![Halo::default()]);
+    }
+
+    /// The import lists against every pair of particles, in a periodic box with h varying
+    /// fourfold: exactly the particles within either kernel, ascending.
+    #[test]
+    fn imports_are_every_particle_within_either_kernel() {
+        let mut rng = crate::rng::XorShift(0x5DEE_CE66_D1CE_4E5B);
+        let mut p = Particles::default();
+        p.massoftype[0] = 1.0;
+        for _ in 0..3000 {
+            let x = V3::new(rng.next_f64(), rng.next_f64(), rng.next_f64());
+            let h = 0.03 + 0.09 * rng.next_f64();
+            p.push(x, V3::zeros(), h, crate::particles::IGAS);
+        }
+        let (mut tree, order) = Tree::build(&p.pos);
+        p.permute(&order);
+        tree.refit(&p.pos, &p.h);
+        let mut dom = Domain::open();
+        dom.min = V3::zeros();
+        dom.max = V3::new(1.0, 1.0, 1.0);
+        dom.periodic = [true; 3];
+        let w = vec![1.0; tree.leaves.len()];
+        for r in [3, 5] {
+            let ranges = split_leaves(&tree, p.len(), &w, &even_cuts(r));
+            let got = imports(&p, &dom, &tree, &ranges, 2.0);
+            let own = crate::domains::owners(&ranges, p.len());
+            for (q, d) in ranges.iter().enumerate() {
+                let mut want = Import::default();
+                for b in 0..p.len() {
+                    if own[b] as usize == q {
+                        continue;
+                    }
+                    let (mut force, mut density) = (false, false);
+                    for a in d.clone() {
+                        let r2 = dom.sep(&p.pos[a], &p.pos[b]).norm_squared();
+                        let reach = 2.0 * p.h[a].max(p.h[b]);
+                        force |= r2 < reach * reach;
+                        density |= r2 < 4.0 * p.h[a] * p.h[a];
+                    }
+                    if force {
+                        want.force.push(b as u32);
+                        want.density.push(density);
+                    }
+                }
+                assert!(!want.force.is_empty());
+                assert_eq!(got[q], want, "{r} domains, domain {q}");
+            }
+        }
     }
 }

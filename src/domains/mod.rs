@@ -2,10 +2,11 @@
 //! (issue 18). A domain is a run of consecutive leaves of the kd-tree — a contiguous range of
 //! particles, since the particles are held in tree order — cut so that the domains' weights
 //! (particles to update, weighted by their neighbour counts) are even: the split the several-
-//! rank run uses today ([`crate::ranks::Ranks::split`]). The census here counts, on a real
-//! state, what a distributed-memory run would exchange with that split: the hydro halo
-//! ([`halo`]) and the gravity tree's locally essential part ([`essential`]). It is the input
-//! of the scaling model (`examples/rank_model.rs`) and the plan of the exchanges to come.
+//! rank run uses today ([`crate::ranks::Ranks::split`]). Here, on a real state, is what a
+//! distributed-memory run would exchange with that split: each domain's import lists — the
+//! hydro halo ([`halo::imports`]) and the gravity tree's locally essential part
+//! ([`essential::imports`]) — and their counts, the input of the scaling model
+//! (`examples/rank_model.rs`). The lists are the plan of the exchanges to come.
 
 pub mod essential;
 pub mod halo;
