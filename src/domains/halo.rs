@@ -251,8 +251,8 @@ mod tests {
             let own = crate::domains::owners(&ranges, p.len());
             for (q, d) in ranges.iter().enumerate() {
                 let mut want = Import::default();
-                for b in 0..p.len() {
-                    if own[b] as usize == q {
+                for (b, &ob) in own.iter().enumerate() {
+                    if ob as usize == q {
                         continue;
                     }
                     let (mut force, mut density) = (false, false);
