@@ -187,21 +187,34 @@ fn a_dump_too_large_for_two_ranks_on_a_node_is_refused() {
     );
 }
 
+/// A Sedov run set up and run to its end on one rank in `<name>-a`, and the same set up (not
+/// run) in `<name>-b`: the directories and the twin's `.in`.
+fn sedov_and_twin(
+    name: &str,
+    prefix: &str,
+    over: &[(&str, &str)],
+    keys: &[&str],
+) -> (PathBuf, PathBuf, PathBuf) {
+    let (a, b) = (
+        common::scratch(&format!("{name}-a")),
+        common::scratch(&format!("{name}-b")),
+    );
+    let ina = common::setup_scene(&a, "sedov", prefix, over);
+    common::add_keys(&ina, keys);
+    common::ok(common::sph().args(["run", "-q"]).arg(&ina));
+    let inb = common::setup_scene(&b, "sedov", prefix, over);
+    common::add_keys(&inb, keys);
+    (a, b, inb)
+}
+
 /// A run stopped on 2 ranks (`nmaxdumps`) and restarted on one ends with the dumps of a run
 /// never stopped (each rank reads the whole dump; the answers do not depend on R).
 #[test]
 fn stopped_on_two_ranks_restarted_on_one() {
     let Some(bin) = mpi_bin() else { return };
     let over = [("nx", "12"), ("tmax", "0.02"), ("dtmax", "0.005")];
-    let (a, b) = (
-        common::scratch("ranks-restart-a"),
-        common::scratch("ranks-restart-b"),
-    );
-    let ina = common::setup_scene(&a, "sedov", "c", &over);
-    common::add_keys(&ina, &["ind_timesteps = T"]);
-    common::ok(common::sph().args(["run", "-q"]).arg(&ina));
-    let inb = common::setup_scene(&b, "sedov", "c", &over);
-    common::add_keys(&inb, &["ind_timesteps = T", "nmaxdumps = 2"]);
+    let (a, b, inb) = sedov_and_twin("ranks-restart", "c", &over, &["ind_timesteps = T"]);
+    common::add_keys(&inb, &["nmaxdumps = 2"]);
     common::ok(
         mpirun(&bin, 2)
             .args(["run", "-q", "--threads", "1"])
@@ -236,13 +249,7 @@ fn pid_of_rank(bin: &Path, rank: usize) -> Option<u32> {
 fn a_rank_killed_stops_the_run_and_its_last_dump_goes_on() {
     let Some(bin) = mpi_bin() else { return };
     let over = [("nx", "20"), ("tmax", "0.06"), ("dtmax", "0.01")];
-    let (a, b) = (
-        common::scratch("ranks-killed-a"),
-        common::scratch("ranks-killed-b"),
-    );
-    let ina = common::setup_scene(&a, "sedov", "s", &over);
-    common::ok(common::sph().args(["run", "-q"]).arg(&ina));
-    let inb = common::setup_scene(&b, "sedov", "s", &over);
+    let (a, b, inb) = sedov_and_twin("ranks-killed", "s", &over, &[]);
     let mut child = mpirun(&bin, 2)
         .args(["run", "-q", "--threads", "1"])
         .arg(&inb)

@@ -5,7 +5,7 @@
 //! of its a; of those, the ones within R h_a are already needed for the density solve.
 //! Counted pair by pair on a real state (exact, not a surface estimate).
 
-use super::{Partners, owners};
+use super::owners;
 use crate::boundary::Domain;
 use crate::particles::Particles;
 use crate::tree::{Tree, candidates};
@@ -133,18 +133,16 @@ pub fn count(
     radkern: f64,
 ) -> Vec<Halo> {
     let own = owners(ranges, p.len());
-    let mut partners = Partners::new(ranges.len());
     imports(p, dom, tree, ranges, radkern)
         .iter()
-        .enumerate()
-        .map(|(q, im)| {
-            for &b in &im.force {
-                partners.set(q, own[b as usize] as usize);
-            }
+        .map(|im| {
+            // the list is ascending and the domains contiguous: one run per sending domain
+            let mut from: Vec<u32> = im.force.iter().map(|&b| own[b as usize]).collect();
+            from.dedup();
             Halo {
                 force: im.force.len() as u64,
                 density: im.density.iter().filter(|&&g| g).count() as u64,
-                partners: partners.count(q) as u64,
+                partners: from.len() as u64,
             }
         })
         .collect()

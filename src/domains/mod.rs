@@ -64,46 +64,6 @@ pub fn owners(ranges: &[Range<usize>], n: usize) -> Vec<u32> {
     own
 }
 
-/// Which domains each domain receives from: an R × R bit matrix (row = the receiver).
-#[derive(Clone, Debug)]
-pub struct Partners {
-    r: usize,
-    words: usize,
-    bits: Vec<u64>,
-}
-
-impl Partners {
-    pub fn new(r: usize) -> Self {
-        let words = r.div_ceil(64);
-        Partners {
-            r,
-            words,
-            bits: vec![0; r * words],
-        }
-    }
-    pub fn set(&mut self, to: usize, from: usize) {
-        self.bits[to * self.words + from / 64] |= 1 << (from % 64);
-    }
-    /// Both sets together.
-    pub fn merge(mut self, o: &Partners) -> Self {
-        for (a, b) in self.bits.iter_mut().zip(&o.bits) {
-            *a |= b;
-        }
-        self
-    }
-    /// How many domains `to` receives from.
-    pub fn count(&self, to: usize) -> usize {
-        let row = &self.bits[to * self.words..(to + 1) * self.words];
-        row.iter().map(|w| w.count_ones() as usize).sum()
-    }
-    pub fn len(&self) -> usize {
-        self.r
-    }
-    pub fn is_empty(&self) -> bool {
-        self.r == 0
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
