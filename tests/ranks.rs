@@ -127,6 +127,16 @@ fn evrard_same_on_two_and_four_ranks() {
     same_on_ranks("evrard", "evrard", &over, &[], &[2, 4]);
 }
 
+/// Run a command that must fail with exactly one `error:` line on stderr; that line.
+fn one_error_line(cmd: &mut Command) -> String {
+    let out = cmd.output().unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    let ours: Vec<&str> = err.lines().filter(|l| l.starts_with("error:")).collect();
+    assert_eq!(ours.len(), 1, "{err}");
+    ours[0].to_string()
+}
+
 /// Bad input on 2 ranks: one error line naming the file, and a failed exit.
 #[test]
 fn bad_input_on_two_ranks_is_one_line() {
@@ -135,16 +145,8 @@ fn bad_input_on_two_ranks_is_one_line() {
     let inp = common::setup_scene(&dir, "sod", "c", &[("nx", "8"), ("ny", "8")]);
     let text = std::fs::read_to_string(&inp).unwrap();
     std::fs::write(&inp, text.replace("c_00000.tmp", "missing_00000.tmp")).unwrap();
-    let out = mpirun(&bin, 2)
-        .args(["run", "-q"])
-        .arg(&inp)
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
-    let ours: Vec<&str> = err.lines().filter(|l| l.starts_with("error:")).collect();
-    assert_eq!(ours.len(), 1, "{err}");
-    assert!(ours[0].contains("missing_00000.tmp"), "{err}");
+    let line = one_error_line(mpirun(&bin, 2).args(["run", "-q"]).arg(&inp));
+    assert!(line.contains("missing_00000.tmp"), "{line}");
 }
 
 /// A dump that fits one rank's memory but not two ranks' on one node (each holds the whole
@@ -164,19 +166,15 @@ fn a_dump_too_large_for_two_ranks_on_a_node_is_refused() {
     // just short of two ranks' need: ample for one (which also reads back its own, larger,
     // full dumps)
     let avail = (2 * sph::io::fits::needed(n, len, 2) - 1).to_string();
-    let out = mpirun(&bin, 2)
-        .env("SPH_MEMORY_AVAILABLE", &avail)
-        .args(["run", "-q", "--threads", "1"])
-        .arg(&inp)
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
-    let ours: Vec<&str> = err.lines().filter(|l| l.starts_with("error:")).collect();
-    assert_eq!(ours.len(), 1, "{err}");
+    let line = one_error_line(
+        mpirun(&bin, 2)
+            .env("SPH_MEMORY_AVAILABLE", &avail)
+            .args(["run", "-q", "--threads", "1"])
+            .arg(&inp),
+    );
     assert!(
-        ours[0].contains("on each of the 2 ranks on this node"),
-        "{err}"
+        line.contains("on each of the 2 ranks on this node"),
+        "{line}"
     );
     // the same memory is enough for one rank
     common::ok(
