@@ -8,8 +8,10 @@
 //! ([`essential::imports`]) — and their counts, the input of the scaling model
 //! (`examples/rank_model.rs`). The lists are the plan of the exchanges to come.
 
+pub mod comm;
 pub mod essential;
 pub mod halo;
+pub mod tree;
 
 use crate::tree::Tree;
 use std::ops::Range;

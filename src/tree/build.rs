@@ -52,7 +52,7 @@ pub struct Tree {
 }
 
 /// Number of nodes of a subtree of `n` particles.
-fn node_count(n: usize) -> usize {
+pub(crate) fn node_count(n: usize) -> usize {
     if n <= LEAF_SIZE {
         1
     } else {
@@ -73,10 +73,23 @@ fn bbox(pos: &[V3], idx: &[u32]) -> ([f64; 3], [f64; 3]) {
     (lo, hi)
 }
 
-fn build_rec(pos: &[V3], idx: &mut [u32], nodes: &mut [Node], start: usize, base: usize) {
+/// Build the subtree of the particles `idx` (indices into `pos`) into `nodes` (its slice of
+/// the node array, whose first entry is node `base`, its particles from `start`), permuting
+/// `idx` into tree order. A pure function of the positions and of the indices' values: ties
+/// are broken by index, and each leaf's particles are put in ascending index order (the order
+/// a partial sort leaves them in depends on how they came in; a canonical one lets a build
+/// from the same particles held in another order, as across ranks, give the same tree).
+pub(crate) fn build_rec(
+    pos: &[V3],
+    idx: &mut [u32],
+    nodes: &mut [Node],
+    start: usize,
+    base: usize,
+) {
     let n = idx.len();
     let (lo, hi) = bbox(pos, idx);
     if n <= LEAF_SIZE {
+        idx.sort_unstable();
         nodes[0] = Node {
             lo,
             hi,
