@@ -11,6 +11,7 @@
 pub mod comm;
 pub mod essential;
 pub mod halo;
+pub mod local;
 pub mod tree;
 
 use crate::tree::Tree;

@@ -1,0 +1,439 @@
+//! A rank's own view of the tree built across ranks ([`super::tree::build`]): the global
+//! tree's top, every rank's units (as summaries), this rank's own subtrees in full, and those
+//! parts of other ranks' subtrees that its kernels reach — their nodes down to the leaves in
+//! reach, whose particles are imported (the hydro halo). What is not imported is a *stub*: a
+//! leaf with its box and h_max but no particles.
+//!
+//! The local nodes are the global tree's in the same (depth-first) order, and the local
+//! particles — the imported and the own — are in ascending global order, so a walk of this
+//! tree visits what the one-rank walk visits, in the same order: a neighbour search gives the
+//! one-rank candidate list, and the sums over it are the same, bit for bit. A walk that comes
+//! within reach of a stub has not been given everything ([`Local::reaches_stub`]): the density
+//! solve's h has grown past what the halo was chosen for, and the halo must be widened.
+//!
+//! Which of its nodes each other rank needs, a rank decides itself, from that rank's unit
+//! summaries: a node is opened for rank A if it is within R max(g h_max(U), h_max(node)) of
+//! one of A's units U (R the kernel's support radius, g ≥ 1 a margin for h to grow) — the
+//! reach of the density gather (R h_a) and of the symmetric force pass (R h_b) from anywhere in U.
+
+use super::comm::{Collective, as_bytes, from_bytes};
+use super::tree::Distributed;
+use crate::boundary::Domain;
+use crate::particles::V3;
+use crate::tree::{Node, Tree, box_gap2, node_count};
+use std::ops::Range;
+
+/// A node as sent between ranks (global indices; no padding, so its bytes are all defined).
+#[derive(Clone, Copy, Debug, Default)]
+struct Rec {
+    lo: [f64; 3],
+    hi: [f64; 3],
+    hmax: f64,
+    g: u32,
+    start: u32,
+    count: u32,
+    right: u32,
+    kind: u32,
+    _pad: u32,
+}
+
+/// Opened: its children are sent too (internal) or its particles (a leaf).
+const OPEN: u32 = 0;
+/// Not opened: box and h_max only.
+const STUB: u32 = 1;
+
+impl Rec {
+    fn of(g: u32, nd: &Node, kind: u32) -> Rec {
+        Rec {
+            lo: nd.lo,
+            hi: nd.hi,
+            hmax: nd.hmax,
+            g,
+            start: nd.start,
+            count: nd.count,
+            right: nd.right,
+            kind,
+            _pad: 0,
+        }
+    }
+    fn node(&self) -> Node {
+        Node {
+            lo: self.lo,
+            hi: self.hi,
+            start: self.start,
+            count: self.count,
+            right: self.right,
+            hmax: self.hmax,
+        }
+    }
+}
+
+/// One rank's local tree and halo.
+pub struct Local {
+    /// Local nodes (the global tree's, in its order; starts and children local).
+    pub tree: Tree,
+    /// Each local node's global index.
+    pub global: Vec<u32>,
+    /// Local nodes standing for remote subtrees not imported.
+    pub stub: Vec<bool>,
+    /// Each local particle's global index (ascending).
+    pub gidx: Vec<u64>,
+    /// Where this rank's own particles are among the local ones.
+    pub own: Range<usize>,
+    /// Per rank: this rank's own particles (from its first) that rank imports, ascending.
+    exports: Vec<Vec<u32>>,
+}
+
+/// Boxes and h_max of a subtree's `nodes` (global node `base` first; particle k of the
+/// rank at global `first + k`): a backward sweep, children after parents.
+fn refit_subtree(nodes: &mut [Node], base: u32, first: u64, pos: &[V3], h: &[f64]) {
+    for k in (0..nodes.len()).rev() {
+        let nd = nodes[k];
+        if nd.is_leaf() {
+            let a = nd.start as usize - first as usize;
+            let (mut lo, mut hi, mut hm) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3], 0.0f64);
+            for i in a..a + nd.count as usize {
+                for d in 0..3 {
+                    lo[d] = lo[d].min(pos[i][d]);
+                    hi[d] = hi[d].max(pos[i][d]);
+                }
+                hm = hm.max(h[i].abs());
+            }
+            (nodes[k].lo, nodes[k].hi, nodes[k].hmax) = (lo, hi, hm);
+        } else {
+            let (l, r) = (nodes[k + 1], nodes[(nd.right - base) as usize]);
+            let nd = &mut nodes[k];
+            for d in 0..3 {
+                nd.lo[d] = l.lo[d].min(r.lo[d]);
+                nd.hi[d] = l.hi[d].max(r.hi[d]);
+            }
+            nd.hmax = l.hmax.max(r.hmax);
+        }
+    }
+}
+
+impl Local {
+    /// Build this rank's local tree from the distributed build `d`, its own particles'
+    /// positions and smoothing lengths (in `d`'s order), for a kernel of support `radkern` h
+    /// with margin `grow` ≥ 1 for h to grow. Collective.
+    pub fn build<C: Collective>(
+        c: &C,
+        d: &Distributed,
+        pos: &[V3],
+        h: &[f64],
+        dom: &Domain,
+        radkern: f64,
+        grow: f64,
+    ) -> Local {
+        let (me, r) = (c.rank(), c.size());
+        // own subtrees refitted with h
+        let mut nodes = d.nodes.clone();
+        let mine: Vec<_> = d.units.iter().filter(|u| u.owner as usize == me).collect();
+        for u in &mine {
+            let k = (u.node - d.node_lo) as usize;
+            let sub = &mut nodes[k..k + node_count(u.count as usize)];
+            refit_subtree(sub, u.node, d.first, pos, h);
+        }
+        let own_node = |g: u32| nodes[(g - d.node_lo) as usize];
+        let owner = |g: u32| {
+            let k = d
+                .units
+                .binary_search_by_key(&g, |u| u.node)
+                .expect("a unit");
+            d.units[k].owner as usize
+        };
+        // every rank's unit summaries, to every rank
+        let summary: Vec<Rec> = mine
+            .iter()
+            .map(|u| Rec::of(u.node, &own_node(u.node), STUB))
+            .collect();
+        let send = vec![as_bytes(&summary).to_vec(); r];
+        let units: Vec<Rec> = c
+            .all_to_all(&send)
+            .iter()
+            .flat_map(|b| from_bytes::<Rec>(b))
+            .collect();
+        // the top's h_max from its children (the top is in tree order: children after parents)
+        let mut top: Vec<Rec> = d.top.iter().map(|(g, nd)| Rec::of(*g, nd, OPEN)).collect();
+        let hmax_of = |top: &[Rec], g: u32| match top.binary_search_by_key(&g, |t| t.g) {
+            Ok(k) => top[k].hmax,
+            Err(_) => units[units.binary_search_by_key(&g, |u| u.g).expect("a unit")].hmax,
+        };
+        for k in (0..top.len()).rev() {
+            let (l, rr) = (top[k].g + 1, top[k].right);
+            top[k].hmax = hmax_of(&top, l).max(hmax_of(&top, rr));
+        }
+
+        // what each other rank needs of this one's subtrees
+        let reach = |a: &Node, u: &Rec| {
+            let rr = radkern * (grow * u.hmax).max(a.hmax);
+            let ub = u.node();
+            box_gap2(dom, &a.centre(), &a.half(), &ub.centre(), &ub.half()) < rr * rr
+        };
+        let mut exports = vec![Vec::new(); r];
+        let mut sent: Vec<Vec<Rec>> = vec![Vec::new(); r];
+        let mut stack = Vec::new();
+        for q in (0..r).filter(|&q| q != me) {
+            let theirs: Vec<&Rec> = units.iter().filter(|u| owner(u.g) == q).collect();
+            for u in &mine {
+                stack.clear();
+                stack.push(u.node);
+                while let Some(g) = stack.pop() {
+                    let nd = own_node(g);
+                    if !theirs.iter().any(|t| reach(&nd, t)) {
+                        sent[q].push(Rec::of(g, &nd, STUB));
+                        continue;
+                    }
+                    sent[q].push(Rec::of(g, &nd, OPEN));
+                    if nd.is_leaf() {
+                        let a = (nd.start as u64 - d.first) as u32;
+                        exports[q].extend(a..a + nd.count);
+                    } else {
+                        stack.push(nd.right);
+                        stack.push(g + 1);
+                    }
+                }
+            }
+        }
+        let bytes: Vec<Vec<u8>> = sent.iter().map(|s| as_bytes(s).to_vec()).collect();
+        let got: Vec<Rec> = c
+            .all_to_all(&bytes)
+            .iter()
+            .flat_map(|b| from_bytes::<Rec>(b))
+            .collect();
+
+        // the local nodes: the top, the units (stubs unless own or opened), own nodes, imports
+        let mut recs: Vec<Rec> = top;
+        recs.extend(units.iter().filter(|u| owner(u.g) != me));
+        recs.extend(got);
+        for u in &mine {
+            let k = (u.node - d.node_lo) as usize;
+            for (j, nd) in nodes[k..k + node_count(u.count as usize)]
+                .iter()
+                .enumerate()
+            {
+                recs.push(Rec::of(u.node + j as u32, nd, OPEN));
+            }
+        }
+        // one record per node, an opened one before a stub
+        recs.sort_unstable_by_key(|x| (x.g, x.kind));
+        recs.dedup_by_key(|x| x.g);
+        let index = |g: u32| {
+            recs.binary_search_by_key(&g, |x| x.g)
+                .expect("a child sent with its parent") as u32
+        };
+        let m = recs.len();
+        let mut local = vec![Node::default(); m];
+        let mut stub = vec![false; m];
+        let mut global = vec![0u32; m];
+        let mut gidx = Vec::new();
+        for (k, x) in recs.iter().enumerate() {
+            global[k] = x.g;
+            let mut nd = x.node();
+            // a stub (an unopened remote node, internal or not), a leaf, or an internal node
+            // (whose children, opened, were sent with it)
+            if x.kind == STUB {
+                stub[k] = true;
+                nd.right = 0;
+                nd.count = 0;
+                nd.start = gidx.len() as u32;
+            } else if nd.is_leaf() {
+                nd.start = gidx.len() as u32;
+                gidx.extend(x.start as u64..(x.start + x.count) as u64);
+            } else {
+                nd.right = index(x.right);
+            }
+            local[k] = nd;
+        }
+        // internal nodes' local particle runs, from their children
+        for k in (0..m).rev() {
+            if !local[k].is_leaf() {
+                let (l, rr) = (local[k + 1], local[local[k].right as usize]);
+                local[k].start = l.start;
+                local[k].count = l.count + rr.count;
+            }
+        }
+        let end = d.first + d.n_local as u64;
+        let own = gidx.partition_point(|&g| g < d.first)..gidx.partition_point(|&g| g < end);
+        let leaves = (0..m as u32)
+            .filter(|&k| local[k as usize].is_leaf() && !stub[k as usize])
+            .collect();
+        Local {
+            tree: Tree {
+                nodes: local,
+                leaves,
+            },
+            global,
+            stub,
+            gidx,
+            own,
+            exports,
+        }
+    }
+
+    /// The local array of a per-particle quantity: the own values `own` (in the distributed
+    /// build's order) with the imported ones around them. Collective.
+    pub fn halo<C: Collective, T: Copy + Default>(&self, c: &C, own: &[T]) -> Vec<T> {
+        let send: Vec<Vec<u8>> = self
+            .exports
+            .iter()
+            .map(|e| {
+                let v: Vec<T> = e.iter().map(|&i| own[i as usize]).collect();
+                as_bytes(&v).to_vec()
+            })
+            .collect();
+        let got = c.all_to_all(&send);
+        let mut out = Vec::with_capacity(self.gidx.len());
+        for (q, b) in got.iter().enumerate() {
+            if q == c.rank() {
+                out.extend_from_slice(own);
+            } else {
+                out.extend(from_bytes::<T>(b));
+            }
+        }
+        debug_assert_eq!(out.len(), self.gidx.len());
+        out
+    }
+
+    /// Whether a walk for the box (centre `c`, half-widths `hw`) with `radius` (and
+    /// `node_h_factor` h_max of each node, as [`crate::tree::candidates`]) comes within reach
+    /// of a stub: the halo does not hold everything that search needs.
+    pub fn reaches_stub(
+        &self,
+        dom: &Domain,
+        c: &[f64; 3],
+        hw: &[f64; 3],
+        radius: f64,
+        node_h_factor: f64,
+        stack: &mut Vec<u32>,
+    ) -> bool {
+        let nodes = &self.tree.nodes;
+        if nodes.is_empty() {
+            return false;
+        }
+        stack.clear();
+        stack.push(0);
+        while let Some(k) = stack.pop() {
+            let nd = &nodes[k as usize];
+            let r = radius.max(node_h_factor * nd.hmax);
+            if box_gap2(dom, c, hw, &nd.centre(), &nd.half()) >= r * r {
+                continue;
+            }
+            if self.stub[k as usize] {
+                return true;
+            }
+            if !nd.is_leaf() {
+                stack.push(nd.right);
+                stack.push(k + 1);
+            }
+        }
+        false
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::comm::on_threads;
+    use super::super::tree::build;
+    use super::*;
+    use crate::tree::candidates;
+
+    /// On `r` thread-ranks: each own leaf's neighbour candidates from the local tree, in
+    /// global indices, against the one-rank tree's, for searches `scale` × the reach the
+    /// halo was built for; returns (leaves compared, leaves whose search reached a stub).
+    fn compare(pos: &[V3], h: &[f64], dom: &Domain, r: usize, scale: f64) -> (usize, usize) {
+        let n = pos.len();
+        let (mut serial, order) = Tree::build(pos);
+        let sp: Vec<V3> = order.iter().map(|&k| pos[k as usize]).collect();
+        let sh: Vec<f64> = order.iter().map(|&k| h[k as usize]).collect();
+        serial.refit(&sp, &sh);
+        let radkern = 2.0;
+        let out = on_threads(r, |c| {
+            let mine: Vec<usize> = (0..n).filter(|&i| i % r == c.rank()).collect();
+            let p: Vec<V3> = mine.iter().map(|&i| pos[i]).collect();
+            let g: Vec<u64> = mine.iter().map(|&i| i as u64).collect();
+            let hh: Vec<f64> = mine.iter().map(|&i| h[i]).collect();
+            let d = build(c, &p, &g, &vec![1; p.len()]);
+            let (p, hh) = (d.migrate(c, &p), d.migrate(c, &hh));
+            let loc = Local::build(c, &d, &p, &hh, dom, radkern, 1.0);
+            // the halo's positions are the one-rank run's
+            let lp = loc.halo(c, &p);
+            for (x, &gi) in lp.iter().zip(&loc.gidx) {
+                assert_eq!(*x, sp[gi as usize]);
+            }
+            let (mut stack, mut got, mut want) = (Vec::new(), Vec::new(), Vec::new());
+            let (mut compared, mut short) = (0, 0);
+            for &k in &loc.tree.leaves {
+                let nd = loc.tree.nodes[k as usize];
+                if !loc.own.contains(&(nd.start as usize)) {
+                    continue;
+                }
+                let sn = &serial.nodes[loc.global[k as usize] as usize];
+                assert_eq!((nd.lo, nd.hi, nd.hmax), (sn.lo, sn.hi, sn.hmax));
+                let radius = scale * radkern * nd.hmax;
+                let (cc, hw) = (nd.centre(), nd.half());
+                for f in [0.0, scale * radkern] {
+                    if loc.reaches_stub(dom, &cc, &hw, radius, f, &mut stack) {
+                        short += 1;
+                        continue;
+                    }
+                    candidates(&loc.tree, dom, &cc, &hw, radius, f, &mut stack, &mut got);
+                    candidates(&serial, dom, &cc, &hw, radius, f, &mut stack, &mut want);
+                    let got_g: Vec<u32> =
+                        got.iter().map(|&i| loc.gidx[i as usize] as u32).collect();
+                    assert_eq!(
+                        got_g,
+                        want,
+                        "rank {} of {r}: leaf {}",
+                        c.rank(),
+                        loc.global[k as usize]
+                    );
+                    compared += 1;
+                }
+            }
+            (compared, short)
+        });
+        out.iter().fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1))
+    }
+
+    fn cloud(n: usize, seed: u64) -> (Vec<V3>, Vec<f64>) {
+        let mut rng = crate::rng::XorShift(seed);
+        let pos: Vec<V3> = (0..n)
+            .map(|_| V3::new(rng.next_f64(), rng.next_f64(), rng.next_f64()))
+            .collect();
+        // h about 1.2 interparticle spacings, varying fourfold
+        let dx = (1.0 / n as f64).cbrt();
+        let h = (0..n)
+            .map(|_| 0.6 * dx * (1.0 + 3.0 * rng.next_f64()))
+            .collect();
+        (pos, h)
+    }
+
+    #[test]
+    fn own_leaves_find_the_one_rank_candidates_in_the_halo() {
+        let (pos, h) = cloud(12_000, 0x51_7CC1_B727_220A);
+        let open = Domain::open();
+        let periodic = Domain {
+            min: V3::zeros(),
+            max: V3::new(1.0, 1.0, 1.0),
+            periodic: [true; 3],
+        };
+        for dom in [&open, &periodic] {
+            for r in [1, 2, 3, 5] {
+                // the reach the halo was built for: never short
+                let (compared, short) = compare(&pos, &h, dom, r, 1.0);
+                assert_eq!(short, 0, "{r} ranks");
+                assert!(compared > 0);
+                // h grown far past it: the searches that would miss particles say so, and
+                // those that do not find the one-rank candidates (in the periodic box a few
+                // domains are within reach of each other everywhere: all is imported there)
+                let (_, short) = compare(&pos, &h, dom, r, 10.0);
+                if r == 1 {
+                    assert_eq!(short, 0);
+                } else if !dom.any_periodic() {
+                    assert!(short > 0, "{r} ranks at 10 × h: none short");
+                }
+            }
+        }
+    }
+}
