@@ -242,6 +242,13 @@ fn print_lines(lines: Vec<String>) {
 
 #[derive(Subcommand, Debug)]
 pub enum Analyse {
+    /// A dump's particles decomposed across this run's ranks as the distributed-memory stage
+    /// will hold them (run it under mpirun): the kd-tree built across the ranks, each rank's
+    /// halo, checked against one rank's tree; each rank's particles, halo and bytes sent.
+    Domains {
+        /// A Phantom dump (ours or Phantom's own).
+        dump: PathBuf,
+    },
     /// Discs around sinks: gas rotation v_phi against Keplerian v_K = sqrt(G M(<r)/r).
     ///
     /// For each sink: the plane normal to the angular momentum of the gas within --rmax of it
@@ -348,6 +355,13 @@ fn dispatch(command: Command) -> Result<()> {
         }
         Command::Info { dump } => {
             print!("{}", crate::info::info(&dump)?);
+            Ok(())
+        }
+        Command::Analyse(Analyse::Domains { dump }) => {
+            let s = crate::domains::check::report(&dump)?;
+            if crate::ranks::world().is_root() {
+                print!("{s}");
+            }
             Ok(())
         }
         Command::Analyse(Analyse::Disc {

@@ -424,6 +424,101 @@ impl Ranks {
     }
 }
 
+/// The distributed-memory stage's collectives (src/domains) on the MPI ranks: sums and minima
+/// by `MPI_Allreduce` (exact operations: every rank gets the same bits), messages by
+/// `MPI_Alltoallv`; the bytes sent to other ranks are counted with the rest.
+impl crate::domains::comm::Collective for Ranks {
+    fn rank(&self) -> usize {
+        self.rank
+    }
+    fn size(&self) -> usize {
+        self.size
+    }
+    #[allow(unused_variables)]
+    fn sum_u64(&self, v: &mut [u64]) {
+        #[cfg(feature = "mpi")]
+        if self.size > 1 && !v.is_empty() {
+            use mpi::collective::SystemOperation;
+            use mpi::traits::CommunicatorCollectives;
+            let mine = v.to_vec();
+            let comm = self.comm.as_ref().expect("more than one rank");
+            comm.all_reduce_into(&mine[..], v, SystemOperation::sum());
+            self.count_sent(std::mem::size_of_val(v));
+        }
+    }
+    #[allow(unused_variables)]
+    fn min_f64(&self, v: &mut [f64]) {
+        #[cfg(feature = "mpi")]
+        if self.size > 1 && !v.is_empty() {
+            use mpi::collective::SystemOperation;
+            use mpi::traits::CommunicatorCollectives;
+            let mine = v.to_vec();
+            let comm = self.comm.as_ref().expect("more than one rank");
+            comm.all_reduce_into(&mine[..], v, SystemOperation::min());
+            self.count_sent(std::mem::size_of_val(v));
+        }
+    }
+    fn all_to_all(&self, send: &[Vec<u8>]) -> Vec<Vec<u8>> {
+        assert_eq!(send.len(), self.size);
+        if self.size == 1 {
+            return send.to_vec();
+        }
+        #[cfg(feature = "mpi")]
+        {
+            use mpi::datatype::{Partition, PartitionMut};
+            use mpi::traits::CommunicatorCollectives;
+            let comm = self.comm.as_ref().expect("more than one rank");
+            let t0 = std::time::Instant::now();
+            let counts: Vec<i32> = send
+                .iter()
+                .map(|m| i32::try_from(m.len()).expect("a message under 2^31 bytes"))
+                .collect();
+            let mut got = vec![0i32; self.size];
+            comm.all_to_all_into(&counts[..], &mut got[..]);
+            let displs = |c: &[i32]| {
+                let mut d = vec![0i32; c.len()];
+                for q in 1..c.len() {
+                    d[q] = d[q - 1] + c[q - 1];
+                }
+                d
+            };
+            let (sd, rd) = (displs(&counts), displs(&got));
+            let flat: Vec<u8> = send.concat();
+            let total: usize = got.iter().map(|&c| c as usize).sum();
+            let mut all = vec![0u8; total];
+            {
+                let sbuf = Partition::new(&flat[..], &counts[..], &sd[..]);
+                let mut rbuf = PartitionMut::new(&mut all[..], &got[..], &rd[..]);
+                comm.all_to_all_varcount_into(&sbuf, &mut rbuf);
+            }
+            let out = (0..self.size)
+                .map(|q| all[rd[q] as usize..(rd[q] + got[q]) as usize].to_vec())
+                .collect();
+            let others: usize = send
+                .iter()
+                .enumerate()
+                .filter(|(q, _)| *q != self.rank)
+                .map(|(_, m)| m.len())
+                .sum();
+            self.count_sent(others);
+            self.stats
+                .exchange_ns
+                .fetch_add(t0.elapsed().as_nanos() as u64, Ordering::Relaxed);
+            out
+        }
+        #[cfg(not(feature = "mpi"))]
+        unreachable!("one rank without MPI")
+    }
+}
+
+impl Ranks {
+    /// Count `bytes` sent to the other ranks.
+    #[cfg(feature = "mpi")]
+    fn count_sent(&self, bytes: usize) {
+        self.stats.sent.fetch_add(bytes as u64, Ordering::Relaxed);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -11,10 +11,11 @@
 //! within reach of a stub has not been given everything ([`Local::reaches_stub`]): the density
 //! solve's h has grown past what the halo was chosen for, and the halo must be widened.
 //!
-//! Which of its nodes each other rank needs, a rank decides itself, from that rank's unit
-//! summaries: a node is opened for rank A if it is within R max(g h_max(U), h_max(node)) of
-//! one of A's units U (R the kernel's support radius, g ≥ 1 a margin for h to grow) — the
-//! reach of the density gather (R h_a) and of the symmetric force pass (R h_b) from anywhere in U.
+//! Which of its nodes each other rank needs, a rank decides itself, from that rank's
+//! summaries: the boxes and h_max of its nodes [`REACH_DEPTH`] levels below its units. A node
+//! is opened for rank A if it is within R max(g h_max(U), h_max(node)) of one of those nodes U
+//! of A (R the kernel's support radius, g ≥ 1 a margin for h to grow): the reach of the density
+//! gather (R h_a) and of the symmetric force pass (R h_b) from anywhere in U.
 
 use super::comm::{Collective, as_bytes, from_bytes};
 use super::tree::Distributed;
@@ -36,6 +37,10 @@ struct Rec {
     kind: u32,
     _pad: u32,
 }
+
+/// Levels below each unit at which its boxes are given to the other ranks for them to
+/// choose its halo from.
+const REACH_DEPTH: u32 = 4;
 
 /// Opened: its children are sent too (internal) or its particles (a leaf).
 const OPEN: u32 = 0;
@@ -153,6 +158,29 @@ impl Local {
             .iter()
             .flat_map(|b| from_bytes::<Rec>(b))
             .collect();
+        // and finer ones for the halo's choice: each unit's nodes REACH_DEPTH levels below
+        // it (or its leaves above that), so that the reach is judged from boxes and h_max
+        // of about 1/2^REACH_DEPTH of a unit (a unit's h_max may be many times its typical h)
+        let mut fine = Vec::new();
+        let mut stack = Vec::new();
+        for u in &mine {
+            stack.push((u.node, 0));
+            while let Some((g, depth)) = stack.pop() {
+                let nd = own_node(g);
+                if depth == REACH_DEPTH || nd.is_leaf() {
+                    fine.push(Rec::of(g, &nd, STUB));
+                } else {
+                    stack.push((nd.right, depth + 1));
+                    stack.push((g + 1, depth + 1));
+                }
+            }
+        }
+        let send = vec![as_bytes(&fine).to_vec(); r];
+        let fine: Vec<Rec> = c
+            .all_to_all(&send)
+            .iter()
+            .flat_map(|b| from_bytes::<Rec>(b))
+            .collect();
         // the top's h_max from its children (the top is in tree order: children after parents)
         let mut top: Vec<Rec> = d.top.iter().map(|(g, nd)| Rec::of(*g, nd, OPEN)).collect();
         let hmax_of = |top: &[Rec], g: u32| match top.binary_search_by_key(&g, |t| t.g) {
@@ -174,7 +202,9 @@ impl Local {
         let mut sent: Vec<Vec<Rec>> = vec![Vec::new(); r];
         let mut stack = Vec::new();
         for q in (0..r).filter(|&q| q != me) {
-            let theirs: Vec<&Rec> = units.iter().filter(|u| owner(u.g) == q).collect();
+            // (a fine node's unit: the last unit at or before it in tree order)
+            let unit_of = |g: u32| units[units.partition_point(|u| u.g <= g) - 1].g;
+            let theirs: Vec<&Rec> = fine.iter().filter(|f| owner(unit_of(f.g)) == q).collect();
             for u in &mine {
                 stack.clear();
                 stack.push(u.node);

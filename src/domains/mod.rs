@@ -8,6 +8,7 @@
 //! ([`essential::imports`]) — and their counts, the input of the scaling model
 //! (`examples/rank_model.rs`). The lists are the plan of the exchanges to come.
 
+pub mod check;
 pub mod comm;
 pub mod essential;
 pub mod halo;
