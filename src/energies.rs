@@ -1,8 +1,8 @@
 //! Global quantities for the `.ev` file, with Phantom's column labels (phantom-formats.md §4).
 //! Sums run in a fixed order so the file is the same whatever the thread count.
 
+use crate::parallel::det_sum3;
 use crate::eos::Eos;
-use crate::parallel::{det_sum, det_sum3};
 use crate::particles::{IBOUNDARY, IGAS};
 use crate::state::State;
 
@@ -109,47 +109,56 @@ impl Totals {
 }
 
 pub fn totals(st: &State) -> Totals {
+    totals_of(st, &crate::parallel::chunk_sums(st.parts.len(), |i| columns(st, i)))
+}
+
+/// Particle i's terms of [`totals`]: mass, kinetic, thermal and potential energy, momentum,
+/// angular momentum — what Phantom's energies count: every particle not accreted, fixed walls
+/// included (the cloud analysis, analysis::energies, takes the live gas alone).
+pub fn columns(st: &State, i: usize) -> [f64; 10] {
     let p = &st.parts;
-    let n = p.len();
-    // what Phantom's energies count: every particle not accreted, fixed walls included (the
-    // cloud analysis, analysis::energies, takes the live gas alone)
-    let live = |i: usize| p.is_alive(i);
-    let mass = det_sum(n, |i| if live(i) { p.mass(i) } else { 0.0 });
-    let ekin = det_sum(n, |i| {
-        if live(i) {
-            0.5 * p.mass(i) * p.vel[i].norm_squared()
-        } else {
-            0.0
-        }
-    });
+    if !p.is_alive(i) {
+        return [0.0; 10];
+    }
+    let m = p.mass(i);
+    let (v, x) = (p.vel[i], p.pos[i]);
+    // Phantom writes the constant 1.5 polyk for isothermal-type builds (not Σ m u)
     let etherm = match st.eos {
-        Eos::Adiabatic { .. } => det_sum(n, |i| if live(i) { p.mass(i) * p.u[i] } else { 0.0 }),
-        // Phantom writes the constant 1.5 polyk for isothermal-type builds (not Σ m u)
+        Eos::Adiabatic { .. } => m * p.u[i],
+        _ => 0.0,
+    };
+    let poten = st.derived.poten.get(i).copied().unwrap_or(0.0);
+    let l = x.cross(&v) * m;
+    [
+        m,
+        0.5 * m * v.norm_squared(),
+        etherm,
+        poten,
+        m * v[0],
+        m * v[1],
+        m * v[2],
+        l[0],
+        l[1],
+        l[2],
+    ]
+}
+
+/// [`totals`] from the partial sums of its [`columns`] (in the order of
+/// [`crate::parallel::chunk_sums`]; each column totalled as [`crate::parallel::det_sum`] and
+/// [`crate::parallel::det_sum3`] would).
+pub fn totals_of(st: &State, parts: &[[f64; 10]]) -> Totals {
+    use crate::parallel::{total, total3};
+    let col = |k: usize| total(&parts.iter().map(|p| [p[k]]).collect::<Vec<_>>());
+    let vec3 = |k: usize| total3(&parts.iter().map(|p| [p[k], p[k + 1], p[k + 2]]).collect::<Vec<_>>());
+    let mass = col(0);
+    let ekin = col(1);
+    let etherm = match st.eos {
+        Eos::Adiabatic { .. } => col(2),
         _ => 1.5 * st.eos.polyk(),
     };
-    let epot = det_sum(n, |i| {
-        if live(i) && !st.derived.poten.is_empty() {
-            st.derived.poten[i]
-        } else {
-            0.0
-        }
-    });
-    let mut mom = det_sum3(n, |i| {
-        if live(i) {
-            let m = p.mass(i);
-            [m * p.vel[i][0], m * p.vel[i][1], m * p.vel[i][2]]
-        } else {
-            [0.0; 3]
-        }
-    });
-    let mut angmom = det_sum3(n, |i| {
-        if live(i) {
-            let l = p.pos[i].cross(&p.vel[i]) * p.mass(i);
-            [l[0], l[1], l[2]]
-        } else {
-            [0.0; 3]
-        }
-    });
+    let epot = col(3);
+    let mut mom = vec3(4);
+    let mut angmom = vec3(7);
     for s in &st.sinks {
         for (k, m) in mom.iter_mut().enumerate() {
             *m += s.mass * s.vel[k];

@@ -60,39 +60,47 @@ pub fn for_chunks<T: Send>(out: &mut [T], f: impl Fn(std::ops::Range<usize>, &mu
 /// Sum of `f(i)` over 0..n in a fixed order whatever the thread count: fixed-size chunks summed
 /// in parallel, then the chunk sums added in order.
 pub fn det_sum<F: Fn(usize) -> f64 + Sync>(n: usize, f: F) -> f64 {
-    const CHUNK: usize = 4096;
-    let nchunks = n.div_ceil(CHUNK);
-    let parts: Vec<f64> = (0..nchunks)
+    total(&chunk_sums(n, |i| [f(i)]))
+}
+
+/// Particles a partial sum of [`det_sum`] runs over, in index order.
+pub const SUM_CHUNK: usize = 4096;
+
+/// The partial sums [`det_sum`] and [`det_sum3`] are made of: over each run of [`SUM_CHUNK`]
+/// consecutive indices, in index order, from zero (each component alone).
+pub fn chunk_sums<const K: usize, F: Fn(usize) -> [f64; K] + Sync>(
+    n: usize,
+    f: F,
+) -> Vec<[f64; K]> {
+    let nchunks = n.div_ceil(SUM_CHUNK);
+    (0..nchunks)
         .into_par_iter()
         .map(|c| {
-            let mut s = 0.0;
-            for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                s += f(i);
+            let mut s = [0.0; K];
+            for i in c * SUM_CHUNK..((c + 1) * SUM_CHUNK).min(n) {
+                let v = f(i);
+                for k in 0..K {
+                    s[k] += v[k];
+                }
             }
             s
         })
-        .collect();
-    parts.iter().sum()
+        .collect()
+}
+
+/// [`det_sum`]'s total of its partial sums.
+pub fn total(parts: &[[f64; 1]]) -> f64 {
+    parts.iter().map(|p| p[0]).sum()
+}
+
+/// [`det_sum3`]'s total of its partial sums.
+pub fn total3(parts: &[[f64; 3]]) -> [f64; 3] {
+    parts
+        .iter()
+        .fold([0.0; 3], |a, b| [a[0] + b[0], a[1] + b[1], a[2] + b[2]])
 }
 
 /// Vector version of [`det_sum`] for 3-vectors.
 pub fn det_sum3<F: Fn(usize) -> [f64; 3] + Sync>(n: usize, f: F) -> [f64; 3] {
-    const CHUNK: usize = 4096;
-    let nchunks = n.div_ceil(CHUNK);
-    let parts: Vec<[f64; 3]> = (0..nchunks)
-        .into_par_iter()
-        .map(|c| {
-            let mut s = [0.0; 3];
-            for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                let v = f(i);
-                s[0] += v[0];
-                s[1] += v[1];
-                s[2] += v[2];
-            }
-            s
-        })
-        .collect();
-    parts
-        .iter()
-        .fold([0.0; 3], |a, b| [a[0] + b[0], a[1] + b[1], a[2] + b[2]])
+    total3(&chunk_sums(n, f))
 }

@@ -483,12 +483,18 @@ impl crate::domains::comm::Collective for Ranks {
                 d
             };
             let (sd, rd) = (displs(&counts), displs(&got));
-            let flat: Vec<u8> = send.concat();
+            // (two empty buffers must not share the dangling address of an empty Vec: MPI
+            // refuses a send buffer that is the receive buffer; at least a byte each)
+            let sent: usize = counts.iter().map(|&c| c as usize).sum();
+            let mut flat: Vec<u8> = Vec::with_capacity(sent.max(1));
+            for m in send {
+                flat.extend_from_slice(m);
+            }
             let total: usize = got.iter().map(|&c| c as usize).sum();
-            let mut all = vec![0u8; total];
+            let mut all = vec![0u8; total.max(1)];
             {
                 let sbuf = Partition::new(&flat[..], &counts[..], &sd[..]);
-                let mut rbuf = PartitionMut::new(&mut all[..], &got[..], &rd[..]);
+                let mut rbuf = PartitionMut::new(&mut all[..total], &got[..], &rd[..]);
                 comm.all_to_all_varcount_into(&sbuf, &mut rbuf);
             }
             let out = (0..self.size)

@@ -66,6 +66,9 @@ fn load(dump_path: &Path, prm: &Params) -> Result<(State, Physics)> {
 pub fn start(dump_path: &Path, prm: &Params, eng: &mut Engine) -> Result<(State, Physics)> {
     let (mut st, ph) = load(dump_path, prm)?;
     eng.forget_history();
+    // (a state read whole: distributed anew)
+    eng.dist = None;
+    eng.distribute = distribute(&ph, prm).then(|| prm.kernel.radkern());
     eng.rebuild(&mut st);
     eng.initial_derivs(&mut st, prm, &ph)?;
     if prm.ind_timesteps {
@@ -74,16 +77,28 @@ pub fn start(dump_path: &Path, prm: &Params, eng: &mut Engine) -> Result<(State,
         eng.start_individual(&mut st, prm, blocks, prm.ind_limiter)?;
     }
     if st.fresh_start {
-        let t = energies::totals(&st);
+        let t = eng.totals(&st);
         st.conserv_in = [t.mass, t.etot, t.angtot(), t.totmom()];
     }
     Ok((st, ph))
+}
+
+/// Whether a run holds its particles distributed across the ranks (step/distributed.rs):
+/// with several ranks, asked for by `SPH_DISTRIBUTED=1`, for what that stage serves today —
+/// no self-gravity, no sinks, the global timestep. Otherwise every rank holds every particle.
+fn distribute(ph: &Physics, prm: &Params) -> bool {
+    crate::ranks::world().size() > 1
+        && std::env::var("SPH_DISTRIBUTED").is_ok_and(|v| v == "1")
+        && !ph.gravity
+        && !ph.sinks
+        && !prm.ind_timesteps
 }
 
 /// A run that failed mid-way: its state goes to `<prefix>_crash` (a full dump, for Splash or
 /// `sph info`), and the message says so and names the last good dump.
 fn crash(
     st: &mut State,
+    whole: bool,
     hp: &HeaderParams,
     out: &Outputs,
     last_good: Option<&PathBuf>,
@@ -92,6 +107,13 @@ fn crash(
     let Error::Run(msg) = err else {
         return err;
     };
+    let good = last_good.map_or("none this run".to_string(), |p| p.display().to_string());
+    if !whole {
+        // (each rank holds only its part of the state, and the error may be one rank's)
+        return Error::Run(format!(
+            "{msg}; no crash dump (the state is distributed across the ranks); last good dump: {good}"
+        ));
+    }
     let path = out.dir.join(format!("{}_crash", out.prefix));
     if !crate::ranks::world().is_root() {
         // (rank 0 writes it: every rank has the same state and the same error)
@@ -107,7 +129,6 @@ fn crash(
         Ok(()) => format!("state written to {}", path.display()),
         Err(e) => format!("crash dump not written ({e})"),
     };
-    let good = last_good.map_or("none this run".to_string(), |p| p.display().to_string());
     Error::Run(format!("{msg}; {wrote}; last good dump: {good}"))
 }
 
@@ -235,15 +256,12 @@ impl Run {
             logfile_bumped: false,
             fresh,
         };
+        let totals = eng.totals(&st);
+        let full = eng.assemble(&st);
         let ev = if root {
-            let mut ev = EvWriter::create(&ev_path, &energies::labels(&st, prm.calc_erot))?;
-            ev.write(&energies::row(
-                &st,
-                &energies::totals(&st),
-                0.0,
-                prm.mu,
-                prm.calc_erot,
-            ))?;
+            let whole = full.as_ref().unwrap_or(&st);
+            let mut ev = EvWriter::create(&ev_path, &energies::labels(whole, prm.calc_erot))?;
+            ev.write(&energies::row(whole, &totals, 0.0, prm.mu, prm.calc_erot))?;
             Some(ev)
         } else {
             None
@@ -251,7 +269,7 @@ impl Run {
         let summary = RunSummary {
             steps: 0,
             wall: 0.0,
-            npart: st.parts.len(),
+            npart: eng.dist.as_ref().map_or(st.parts.len(), |d| d.n_total()),
             dumps: Vec::new(),
             final_time: st.time,
             timing: String::new(),
@@ -314,7 +332,10 @@ impl Run {
             .step_individual(st, prm, &self.ph, stops(prm, self.tnext))
         {
             Ok(s) => s,
-            Err(e) => return Err(crash(st, &self.hp, &self.out, self.summary.dumps.last(), e)),
+            Err(e) => {
+                let last = self.summary.dumps.last();
+                return Err(crash(st, true, &self.hp, &self.out, last, e));
+            }
         };
         *self.limits.entry(sub.why).or_insert(0) += 1;
         self.last_substep = Some(sub);
@@ -369,12 +390,14 @@ impl Run {
                 (dtc, who, why),
                 prm.dt_floor(),
             ));
-            return Err(crash(st, &self.hp, &self.out, self.summary.dumps.last(), e));
+            let whole = !self.eng.distributed();
+            return Err(crash(st, whole, &self.hp, &self.out, self.summary.dumps.last(), e));
         }
         if let Err(e) = self.eng.step(st, prm, &self.ph, dt) {
-            return Err(crash(st, &self.hp, &self.out, self.summary.dumps.last(), e));
+            let whole = !self.eng.distributed();
+            return Err(crash(st, whole, &self.hp, &self.out, self.summary.dumps.last(), e));
         }
-        self.updates_since_ev += self.st.parts.len() as u64;
+        self.updates_since_ev += self.summary.npart as u64;
         self.write_sinks()?;
         self.nsteps += 1;
         Ok((dt, why))
@@ -401,21 +424,29 @@ impl Run {
     fn record(&mut self, dt: f64) -> Result<(bool, bool)> {
         let (st, prm) = (&self.st, &self.prm);
         let at_dump = st.time >= self.tnext - self.eps();
-        let dense = prm.rhofinal_cgs > 0.0 && rho_max_cgs(st) >= prm.rhofinal_cgs;
+        let rho_max = if prm.rhofinal_cgs > 0.0 {
+            rho_max_cgs(st, self.eng.dist.as_ref().map(|d| d.own()))
+        } else {
+            0.0
+        };
+        let dense = prm.rhofinal_cgs > 0.0 && rho_max >= prm.rhofinal_cgs;
         if dense && !self.quiet {
             println!(
                 "rho_max = {:.3e} g/cm^3 reached rhofinal_cgs = {:.3e}; stopping",
-                rho_max_cgs(st),
-                prm.rhofinal_cgs
+                rho_max, prm.rhofinal_cgs
             );
         }
         // (with individual timesteps a run stops early only where every particle is
         // synchronised, so that its last dump is a restart point)
         let finished = st.time >= prm.tmax - self.eps()
             || (self.synced() && ((prm.nmax > 0 && self.nsteps as i64 >= prm.nmax) || dense));
-        if self.updates_since_ev as f64 >= 1.99 * st.parts.len() as f64 || at_dump || finished {
+        if self.updates_since_ev as f64 >= 1.99 * self.summary.npart as f64 || at_dump || finished
+        {
             self.eng.timers.start();
-            let totals = energies::totals(st);
+            let totals = self.eng.totals(st);
+            // (distributed: the whole state on rank 0, which writes)
+            let full = self.eng.assemble(st);
+            let st = full.as_ref().unwrap_or(st);
             if let Some(ev) = &mut self.ev {
                 ev.write(&energies::row(st, &totals, dt, prm.mu, prm.calc_erot))?;
             }
@@ -724,14 +755,21 @@ fn progress(st: &State, prm: &Params, t_start: f64) -> f64 {
     }
 }
 
-/// The largest density of a moving gas particle, g cm⁻³.
-fn rho_max_cgs(st: &State) -> f64 {
+/// The largest density of a moving gas particle, g cm⁻³ (distributed: of every rank's `own`).
+fn rho_max_cgs(st: &State, own: Option<std::ops::Range<usize>>) -> f64 {
     let p = &st.parts;
     let rho = &st.derived.rho;
-    let m = (0..p.len())
+    let mut m = own
+        .clone()
+        .unwrap_or(0..p.len())
         .filter(|&i| p.is_live_gas(i))
         .map(|i| rho[i])
         .fold(0.0, f64::max);
+    if own.is_some() {
+        let mut x = [-m];
+        crate::domains::comm::Collective::min_f64(crate::ranks::world(), &mut x);
+        m = -x[0];
+    }
     m * st.units.unit_density()
 }
 
@@ -774,14 +812,17 @@ fn write_dump(
     let name = dump_name(&out.prefix, out.next_dump);
     st.idumpfile = out.next_dump;
     let path = out.dir.join(&name);
-    let d = snapshot::to_dump(
-        st,
-        hp,
-        full,
-        &snapshot::fileid(full, st.gravity, &timestamp()),
-    );
     let ranks = crate::ranks::world();
+    // (distributed: the whole state on rank 0, which writes)
+    let whole = eng.assemble(st);
     if ranks.is_root() {
+        let st = whole.as_ref().unwrap_or(st);
+        let d = snapshot::to_dump(
+            st,
+            hp,
+            full,
+            &snapshot::fileid(full, st.gravity, &timestamp()),
+        );
         atomic::write_with(&path, |f| d.write_to(f))?;
     }
     summary.dumps.push(path);

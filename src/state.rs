@@ -70,22 +70,54 @@ pub fn permute_per_particle<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
     }
 }
 
+/// Something done to each per-particle array in turn (every type the state's arrays have):
+/// the one list of them is [`Particles::each_array`] and [`Derived::each_array`], so that
+/// what follows the particles (a reordering, a move between ranks) misses none.
+pub trait EachArray {
+    fn each<T: Copy + Send + Sync>(&mut self, v: &mut Vec<T>);
+}
+
+/// [`permute_per_particle`] as an [`EachArray`].
+struct Permute<'a>(&'a [u32]);
+
+impl EachArray for Permute<'_> {
+    fn each<T: Copy + Send + Sync>(&mut self, v: &mut Vec<T>) {
+        permute_per_particle(v, self.0);
+    }
+}
+
 impl Derived {
     pub fn permute(&mut self, order: &[u32]) {
-        permute_per_particle(&mut self.rho, order);
-        permute_per_particle(&mut self.omega, order);
-        permute_per_particle(&mut self.divv, order);
-        permute_per_particle(&mut self.alphaloc, order);
-        permute_per_particle(&mut self.curlv, order);
-        permute_per_particle(&mut self.pressure, order);
-        permute_per_particle(&mut self.cs, order);
-        permute_per_particle(&mut self.acc, order);
-        permute_per_particle(&mut self.ext_acc, order);
-        permute_per_particle(&mut self.dudt, order);
-        permute_per_particle(&mut self.vsigmax, order);
-        permute_per_particle(&mut self.poten, order);
-        permute_per_particle(&mut self.phi, order);
-        permute_per_particle(&mut self.dtstep, order);
+        self.each_array(&mut Permute(order));
+    }
+
+    pub fn each_array(&mut self, f: &mut impl EachArray) {
+        f.each(&mut self.rho);
+        f.each(&mut self.omega);
+        f.each(&mut self.divv);
+        f.each(&mut self.alphaloc);
+        f.each(&mut self.curlv);
+        f.each(&mut self.pressure);
+        f.each(&mut self.cs);
+        f.each(&mut self.acc);
+        f.each(&mut self.ext_acc);
+        f.each(&mut self.dudt);
+        f.each(&mut self.vsigmax);
+        f.each(&mut self.poten);
+        f.each(&mut self.phi);
+        f.each(&mut self.dtstep);
+    }
+}
+
+impl Particles {
+    pub fn each_array(&mut self, f: &mut impl EachArray) {
+        f.each(&mut self.pos);
+        f.each(&mut self.vel);
+        f.each(&mut self.h);
+        f.each(&mut self.u);
+        f.each(&mut self.alpha);
+        f.each(&mut self.itype);
+        f.each(&mut self.iorig);
     }
 }
 

@@ -21,6 +21,7 @@ use crate::sinks::create::{CreateIn, create};
 use crate::sinks::gravity::{SinkField, sink_gravity, sink_timestep};
 
 mod corrector;
+pub mod distributed;
 mod global;
 pub mod guard;
 pub mod individual;
@@ -79,6 +80,10 @@ pub struct Engine {
     /// from, built beside the density pass.
     gacc: Vec<V3>,
     gmom: Vec<Moments>,
+    /// Hold the particles distributed across the ranks (step/distributed.rs), for a kernel
+    /// of this support radius (in h), and this rank's part of them once they are.
+    pub distribute: Option<f64>,
+    pub dist: Option<distributed::Dist>,
 }
 
 /// Largest leading-order energy error allowed per step, relative to the total energy (adiabatic
@@ -87,17 +92,21 @@ pub struct Engine {
 /// it matters only while accelerations change fast, e.g. the first steps of a blast wave.
 pub const ENERGY_TOL_PER_STEP: f64 = 1e-5;
 
-/// Σ m |a|² in a fixed order.
-fn sum_ma2(st: &State) -> f64 {
+/// Σ m |a|² in a fixed order (distributed: over every rank's own particles, as one rank).
+fn sum_ma2(eng: &Engine, st: &State) -> f64 {
     let p = &st.parts;
     let a = &st.derived.acc;
-    crate::parallel::det_sum(p.len(), |i| {
+    let f = |i: usize| {
         if p.is_live_gas(i) {
-            p.mass(i) * a[i].norm_squared()
+            [p.mass(i) * a[i].norm_squared()]
         } else {
-            0.0
+            [0.0]
         }
-    })
+    };
+    match eng.sums_across(f) {
+        Some(parts) => crate::parallel::total(&parts),
+        None => crate::parallel::det_sum(p.len(), |i| f(i)[0]),
+    }
 }
 
 impl Engine {
@@ -215,6 +224,11 @@ impl Engine {
     /// Rebuild the tree and reorder the particles (and every derived array) along it.
     pub fn rebuild(&mut self, st: &mut State) {
         self.timers.start();
+        if let Some(radkern) = self.distribute {
+            self.rebuild_distributed(st, radkern);
+            self.timers.stop(Pass::Tree);
+            return;
+        }
         let (tree, order) = Tree::build(&st.parts.pos);
         st.parts.permute(&order);
         st.derived.permute(&order);
@@ -235,13 +249,41 @@ impl Engine {
     /// All derivatives at the current positions and velocities: h–ρ, EOS, the switch's α_loc,
     /// forces. α itself is not changed here (see [`Engine::predict`]).
     pub fn derivs(&mut self, st: &mut State, prm: &Params, ph: &Physics) -> Result<()> {
-        let n = st.parts.len();
         self.timers.start();
-        self.tree.refit(&st.parts.pos, &st.parts.h);
+        self.refit(st);
         self.timers.stop(Pass::Tree);
         self.share_out(st);
+        loop {
+            if self.density_pass(st, prm, ph)? {
+                break;
+            }
+            // (distributed: the halo did not hold every search; chosen again, the pass redone
+            // from the same h)
+            self.refit(st);
+            self.share_out(st);
+        }
+        self.after_density(st, prm, ph)
+    }
 
+    /// The tree's boxes and h_max refitted to the particles (distributed: its stubs kept).
+    fn refit(&mut self, st: &State) {
+        if self.dist.is_some() {
+            self.refit_distributed(&st.parts.pos, &st.parts.h);
+        } else {
+            self.tree.refit(&st.parts.pos, &st.parts.h);
+        }
+    }
+
+    /// The density pass over the particles this rank updates, its h into the state. Returns
+    /// false if, distributed, the halo did not hold every search (it has then been chosen
+    /// again and the pass must be redone).
+    fn density_pass(&mut self, st: &mut State, prm: &Params, ph: &Physics) -> Result<bool> {
         self.timers.start();
+        if self.dist.is_some() {
+            // (each own search's radius, for the halo's check)
+            self.dens.searched.clear();
+            self.dens.searched.resize(st.parts.len(), 0.0);
+        }
         // the density pass rewrites every entry, so it writes into the state's own arrays
         // (lent to its output for the call) rather than into a second copy of them
         let d = &mut st.derived;
@@ -287,6 +329,16 @@ impl Engine {
         // (this rank's share of the pass is done: what follows waits for the others)
         self.balance.clock_out();
         crate::ranks::world().agree(res)?;
+        if self.dist.is_some() {
+            let (h, searched) = (&self.dens.h, &self.dens.searched);
+            if !self.halo_held(st, h, searched) {
+                let h = std::mem::take(&mut self.dens.h);
+                self.rechoose_halo(st, &h);
+                self.timers.stop(Pass::Density);
+                return Ok(false);
+            }
+        }
+        let dens = &self.dens;
         match self.owned[0].as_ref().or(self.active.as_ref()) {
             None => st.parts.h.copy_from_slice(&dens.h),
             Some(a) => {
@@ -296,6 +348,13 @@ impl Engine {
             }
         }
         self.share_density(st)?;
+        Ok(true)
+    }
+
+    /// All of [`Engine::derivs`] after the density pass: the EOS, the switch's α_loc, forces.
+    fn after_density(&mut self, st: &mut State, prm: &Params, ph: &Physics) -> Result<()> {
+        let n = st.parts.len();
+        self.timers.start();
         let (d, dens) = (&mut st.derived, &self.dens);
         // equation of state: every particle, also those not updated now (from their predicted ρ
         // and u, as Phantom's cons2prim), so that the pressure an active particle feels from a
@@ -336,8 +395,8 @@ impl Engine {
             });
         }
         self.timers.stop(Pass::Density);
-        guard::check_set(st, Stage::Density, self.active.as_ref())?;
-        guard::check_periodic_support(st, prm.kernel.radkern())?;
+        self.agreed(guard::check_set(st, Stage::Density, self.active.as_ref()))?;
+        self.agreed(guard::check_periodic_support(st, prm.kernel.radkern()))?;
         self.forces(st, prm, ph)
     }
 
@@ -456,7 +515,7 @@ impl Engine {
             self.timers.stop(Pass::Sinks);
         }
         self.set_poten(st);
-        guard::check_set(st, Stage::Force, self.active.as_ref())
+        self.agreed(guard::check_set(st, Stage::Force, self.active.as_ref()))
     }
 
     /// Sink–gas and sink–sink gravity: the gas's acceleration by the sinks to
@@ -532,7 +591,9 @@ impl Engine {
         };
         let none = (f64::INFINITY, usize::MAX, "none");
         // (the smallest of all criteria, the smallest of Courant and force alone)
-        let (best, dtcf) = (0..p.len())
+        // (distributed: over the own particles, then the least of every rank's)
+        let range = self.dist.as_ref().map_or(0..p.len(), |d| d.own());
+        let (best, dtcf) = range
             .into_par_iter()
             .filter(|&i| p.is_live_gas(i))
             .map(|i| {
@@ -541,7 +602,11 @@ impl Engine {
                 (min(cf, (dtu, i, "energy")), cf)
             })
             .reduce(|| (none, none), |a, b| (min(a.0, b.0), min(a.1, b.1)));
-        if best.1 == usize::MAX {
+        let (best, dtcf) = match &self.dist {
+            Some(d) => (d.least_dt(best), d.least_dt(dtcf)),
+            None => (best, dtcf),
+        };
+        if best.2 == "none" {
             // no moving gas left to set it: the sinks' own criterion
             return if st.sinks.is_empty() {
                 (f64::INFINITY, 0, "none")

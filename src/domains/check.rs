@@ -81,7 +81,7 @@ pub fn report(path: &Path) -> Result<String> {
         leaves += 1;
         let (cc, hw, radius) = (nd.centre(), nd.half(), kern * nd.hmax);
         for f in [0.0, kern] {
-            if loc.reaches_stub(&st.domain, &cc, &hw, radius, f, &mut stack) {
+            if loc.reaches_stub(&loc.tree, &st.domain, &cc, &hw, radius, f, &mut stack) {
                 short += 1;
                 continue;
             }

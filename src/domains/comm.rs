@@ -30,14 +30,16 @@ pub fn as_bytes<T: Copy>(v: &[T]) -> &[u8] {
 
 /// Bytes received by [`Collective::all_to_all`] back as the values of T another rank of the
 /// same build sent.
-pub fn from_bytes<T: Copy + Default>(b: &[u8]) -> Vec<T> {
+pub fn from_bytes<T: Copy>(b: &[u8]) -> Vec<T> {
     let sz = std::mem::size_of::<T>();
     assert_eq!(b.len() % sz, 0, "a message of whole entries");
-    let mut out = vec![T::default(); b.len() / sz];
-    // SAFETY: the bytes are those of values of T (sent by the same build), copied into
-    // properly aligned storage of exactly their size
+    let n = b.len() / sz;
+    let mut out: Vec<T> = Vec::with_capacity(n);
+    // SAFETY: the bytes are those of n values of T (Copy plain data, sent by the same build),
+    // copied into the vector's own aligned storage, which then holds n initialised values
     unsafe {
         std::ptr::copy_nonoverlapping(b.as_ptr(), out.as_mut_ptr().cast::<u8>(), b.len());
+        out.set_len(n);
     }
     out
 }

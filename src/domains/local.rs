@@ -303,7 +303,7 @@ impl Local {
 
     /// The local array of a per-particle quantity: the own values `own` (in the distributed
     /// build's order) with the imported ones around them. Collective.
-    pub fn halo<C: Collective, T: Copy + Default>(&self, c: &C, own: &[T]) -> Vec<T> {
+    pub fn halo<C: Collective, T: Copy>(&self, c: &C, own: &[T]) -> Vec<T> {
         let send: Vec<Vec<u8>> = self
             .exports
             .iter()
@@ -325,11 +325,13 @@ impl Local {
         out
     }
 
-    /// Whether a walk for the box (centre `c`, half-widths `hw`) with `radius` (and
+    /// Whether a walk of `tree` (this local tree, maybe refitted: its stubs as they were) for
+    /// the box (centre `c`, half-widths `hw`) with `radius` (and
     /// `node_h_factor` h_max of each node, as [`crate::tree::candidates`]) comes within reach
     /// of a stub: the halo does not hold everything that search needs.
     pub fn reaches_stub(
         &self,
+        tree: &Tree,
         dom: &Domain,
         c: &[f64; 3],
         hw: &[f64; 3],
@@ -337,7 +339,7 @@ impl Local {
         node_h_factor: f64,
         stack: &mut Vec<u32>,
     ) -> bool {
-        let nodes = &self.tree.nodes;
+        let nodes = &tree.nodes;
         if nodes.is_empty() {
             return false;
         }
@@ -403,7 +405,7 @@ mod tests {
                 let radius = scale * radkern * nd.hmax;
                 let (cc, hw) = (nd.centre(), nd.half());
                 for f in [0.0, scale * radkern] {
-                    if loc.reaches_stub(dom, &cc, &hw, radius, f, &mut stack) {
+                    if loc.reaches_stub(&loc.tree, dom, &cc, &hw, radius, f, &mut stack) {
                         short += 1;
                         continue;
                     }

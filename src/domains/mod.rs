@@ -13,6 +13,7 @@ pub mod comm;
 pub mod essential;
 pub mod halo;
 pub mod local;
+pub mod sums;
 pub mod tree;
 
 use crate::tree::Tree;

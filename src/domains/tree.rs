@@ -339,7 +339,7 @@ pub fn build<C: Collective>(c: &C, pos: &[V3], gidx: &[u64], w: &[u64]) -> Distr
 
 /// Send each of this rank's entries `v[i]` to rank `dest[i]`; returns what this rank got,
 /// senders in rank order, each sender's entries in its order.
-fn scatter_as<C: Collective, T: Copy + Default>(c: &C, dest: &[u32], v: &[T]) -> Vec<T> {
+fn scatter_as<C: Collective, T: Copy>(c: &C, dest: &[u32], v: &[T]) -> Vec<T> {
     let mut send = vec![Vec::new(); c.size()];
     for (x, &q) in v.iter().zip(dest) {
         send[q as usize].extend_from_slice(as_bytes(std::slice::from_ref(x)));
@@ -358,7 +358,7 @@ fn scatter<C: Collective>(c: &C, dest: &[u32], vs: &[&[u32]]) -> Vec<Vec<u32>> {
 impl Distributed {
     /// This rank's values of a per-particle array after the build, from its values before
     /// (collective: every rank sends its particles' values to their new owners).
-    pub fn migrate<C: Collective, T: Copy + Default>(&self, c: &C, v: &[T]) -> Vec<T> {
+    pub fn migrate<C: Collective, T: Copy>(&self, c: &C, v: &[T]) -> Vec<T> {
         let got = scatter_as(c, &self.dest, v);
         self.order.iter().map(|&k| got[k as usize]).collect()
     }

@@ -115,6 +115,10 @@ pub struct DensityOut {
     /// The switch's source A = ξ max(−d(∇·v)/dt, 0) (Cullen & Dehnen 2010 eq. 13; Price et
     /// al. 2018 eq. 46); empty unless [`DensityIn::switch`].
     pub switch_src: Vec<f64>,
+    /// The radius of each particle's own neighbour search, beyond its leaf's list (0: the
+    /// list served): written only when sized to the particles (by a distributed run, which
+    /// checks that its halo held every search).
+    pub searched: Vec<f64>,
 }
 
 impl DensityOut {
@@ -542,6 +546,8 @@ fn density_k<K: Kernel, const GRAD: bool, const ACC: bool>(
     let want_gradv = din.gradv;
     let ogradv = DisjointSlice::new(&mut out.gradv);
     let osrc = DisjointSlice::new(&mut out.switch_src);
+    let want_searched = out.searched.len() == p.len();
+    let osearched = DisjointSlice::new(&mut out.searched);
     let acc = din.switch.as_ref();
     let active = din.active;
     let failed: Option<usize> = leaves(tree, active)
@@ -589,12 +595,16 @@ fn density_k<K: Kernel, const GRAD: bool, const ACC: bool>(
                     let xi = [d[0], d[1], d[2]];
                     let vi = [p.vel[i][0], p.vel[i][1], p.vel[i][2]];
                     let m = p.mass(i);
-                    let Some((h, s)) = solve_h::<K, ACC>(
+                    let Some((h, s, searched)) = solve_h::<K, ACC>(
                         p, dom, tree, i, &xi, &vi, m, hfact, tolh, radius, grav, cache, own, near,
                         acc,
                     ) else {
                         return Some(i);
                     };
+                    if want_searched {
+                        // SAFETY: particle i belongs to this leaf only
+                        unsafe { osearched.set(i, searched) };
+                    }
                     let rho = m * (hfact / h).powi(3);
                     let omega = 1.0 + h / (3.0 * rho) * s.drhodh;
                     let f = -1.0 / (omega * rho);
@@ -671,7 +681,7 @@ fn solve_h<K: Kernel, const ACC: bool>(
     own: &mut Cache,
     near: &mut Near,
     acc: Option<&SwitchIn<'_>>,
-) -> Option<(f64, Sums)> {
+) -> Option<(f64, Sums, f64)> {
     let hf3 = m * hfact * hfact * hfact;
     // the leaf cache serves while 2h fits in its radius; beyond, a search of our own
     let mut own_radius = 0.0;
@@ -705,7 +715,7 @@ fn solve_h<K: Kernel, const ACC: bool>(
         }
         let hnew = (h - g / dg).clamp(0.5 * h, 2.0 * h);
         if ((hnew - h) / h).abs() < tolh {
-            return Some((h, s));
+            return Some((h, s, own_radius));
         }
         h = hnew;
     }
@@ -741,5 +751,6 @@ fn solve_h<K: Kernel, const ACC: bool>(
         }
     }
     let h = 0.5 * (lo + hi);
-    Some((h, eval(h, own, &mut own_radius)))
+    let s = eval(h, own, &mut own_radius);
+    Some((h, s, own_radius))
 }

@@ -26,7 +26,7 @@ impl Engine {
         dt: f64,
     ) -> Result<()> {
         self.timers.stop(crate::timing::Pass::Integrate);
-        super::guard::check(st, super::guard::Stage::Integrate)?;
+        self.agreed(super::guard::check(st, super::guard::Stage::Integrate))?;
         self.predict(st, prm, ph, dt, None);
         self.derivs(st, prm, ph)?;
         self.timers.start();
@@ -64,7 +64,7 @@ impl Engine {
         }
         let mut last = f64::INFINITY;
         for its in 1..=MAX_TOLV_ITERATIONS {
-            let err = velocity_error(&st.parts.vel, &self.vpred, active);
+            let err = velocity_error(self, &st.parts.vel, &self.vpred, active);
             if its == 1 {
                 (self.tolv_err, self.tolv_dt) = (err, dt);
             }
@@ -108,16 +108,32 @@ impl Engine {
 }
 
 /// Phantom's velocity error of a corrector: max over moving particles of |v − v*|², over the
-/// root mean square of |v| (0 when nothing moves); fixed-order sums.
-fn velocity_error(v: &[V3], vpred: &[V3], active: &[bool]) -> f64 {
+/// root mean square of |v| (0 when nothing moves); fixed-order sums (distributed: over every
+/// rank's own particles, as one rank).
+fn velocity_error(eng: &Engine, v: &[V3], vpred: &[V3], active: &[bool]) -> f64 {
     let n = v.len();
-    let errmax = (0..n)
+    let range = eng.dist.as_ref().map_or(0..n, |d| d.own());
+    let mut errmax = range
+        .clone()
         .into_par_iter()
         .filter(|&i| active[i])
         .map(|i| (v[i] - vpred[i]).norm_squared())
         .reduce(|| 0.0, f64::max);
-    let np = active.iter().filter(|&&a| a).count();
-    let v2 = crate::parallel::det_sum(n, |i| if active[i] { v[i].norm_squared() } else { 0.0 });
+    let mut np = active[range].iter().filter(|&&a| a).count();
+    let f = |i: usize| [if active[i] { v[i].norm_squared() } else { 0.0 }];
+    let v2 = match eng.sums_across(f) {
+        Some(parts) => {
+            let c = crate::ranks::world();
+            let mut m = [-errmax];
+            crate::domains::comm::Collective::min_f64(c, &mut m);
+            errmax = -m[0];
+            let mut k = [np as u64];
+            crate::domains::comm::Collective::sum_u64(c, &mut k);
+            np = k[0] as usize;
+            crate::parallel::total(&parts)
+        }
+        None => crate::parallel::det_sum(n, |i| f(i)[0]),
+    };
     let v2mean = if np > 0 { v2 / np as f64 } else { 0.0 };
     if v2mean > f64::MIN_POSITIVE {
         errmax / v2mean.sqrt()

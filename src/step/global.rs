@@ -22,7 +22,7 @@ impl Engine {
         }
         self.rebuild(st);
         self.timers.start();
-        let ma2_old = if ph.energy { sum_ma2(st) } else { 0.0 };
+        let ma2_old = if ph.energy { sum_ma2(self, st) } else { 0.0 };
         let hdt = 0.5 * dt;
         let n = st.parts.len();
         let p = &mut st.parts;
@@ -63,12 +63,12 @@ impl Engine {
         st.time += dt;
         self.new_forces_and_correct(st, prm, ph, &active, dt)?;
         if ph.energy {
-            let e = crate::energies::totals(st);
+            let e = self.totals(st);
             let scale = (e.ekin + e.etherm + e.epot.abs()).max(1e-300);
-            self.last_energy_err = 0.125 * dt * dt * (sum_ma2(st) - ma2_old).abs() / scale;
+            self.last_energy_err = 0.125 * dt * dt * (sum_ma2(self, st) - ma2_old).abs() / scale;
             self.last_dt = dt;
         }
         self.timers.stop(Pass::Integrate);
-        guard::check(st, Stage::Integrate)
+        self.agreed(guard::check(st, Stage::Integrate))
     }
 }

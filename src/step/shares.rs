@@ -54,6 +54,11 @@ impl Engine {
             self.owned = [None, None];
             return;
         }
+        if self.dist.is_some() {
+            // (distributed: each rank's share is its own particles, balanced by the build)
+            self.share_out_distributed();
+            return;
+        }
         let b = &mut self.balance;
         b.clock_out();
         let r = ranks.size();
@@ -150,6 +155,28 @@ impl Engine {
     }
 
     fn share_density_arrays(&mut self, st: &mut State) -> Result<()> {
+        if self.dist.is_some() {
+            let (d, dn) = (&mut st.derived, &mut self.dens);
+            let (mut nn, mut zeta, mut gradv, mut src) = (
+                std::mem::take(&mut dn.nneigh),
+                std::mem::take(&mut dn.zeta),
+                std::mem::take(&mut dn.gradv),
+                std::mem::take(&mut dn.switch_src),
+            );
+            self.refresh_halo(&mut st.parts.h);
+            self.refresh_halo(&mut d.rho);
+            self.refresh_halo(&mut d.omega);
+            self.refresh_halo(&mut d.divv);
+            self.refresh_halo(&mut d.curlv);
+            self.refresh_halo(&mut nn);
+            self.refresh_halo(&mut zeta);
+            self.refresh_halo(&mut gradv);
+            self.refresh_halo(&mut src);
+            let dn = &mut self.dens;
+            (dn.nneigh, dn.zeta, dn.gradv, dn.switch_src) = (nn, zeta, gradv, src);
+            self.refit_distributed(&st.parts.pos, &st.parts.h);
+            return Ok(());
+        }
         let (r, parts) = (crate::ranks::world(), &self.shares[0]);
         let d = &mut st.derived;
         let dn = &mut self.dens;
@@ -191,8 +218,20 @@ impl Engine {
     }
 
     fn share_force_arrays(&mut self, st: &mut State, ph: &Physics) -> Result<()> {
-        let (r, parts) = (crate::ranks::world(), &self.shares[1]);
         let n = st.parts.len();
+        if self.dist.is_some() {
+            let d = &mut st.derived;
+            self.refresh_halo(&mut d.acc);
+            self.refresh_halo(&mut d.vsigmax);
+            if ph.energy {
+                self.refresh_halo(&mut d.dudt);
+            }
+            if d.phi.len() == n {
+                self.refresh_halo(&mut d.phi);
+            }
+            return Ok(());
+        }
+        let (r, parts) = (crate::ranks::world(), &self.shares[1]);
         let d = &mut st.derived;
         let mut group = Group::default().with(&mut d.acc).with(&mut d.vsigmax);
         if ph.energy {

@@ -1,0 +1,106 @@
+//! Sums over every rank's particles with the bits of the one-rank sum
+//! ([`crate::parallel::det_sum`]): that sum is made of partial sums over fixed runs of
+//! [`SUM_CHUNK`] consecutive particles (of the global order), added in order. Each rank makes
+//! those of the runs that start among its particles; the values of a run's particles held by
+//! the next ranks are sent to it first (at most one run a rank straddles its start). Every
+//! rank then has every partial sum, in order, and totals them as the one-rank sum does.
+
+use super::comm::{Collective, as_bytes, from_bytes};
+use crate::parallel::SUM_CHUNK;
+use rayon::prelude::*;
+use std::ops::Range;
+
+/// The partial sums of [`crate::parallel::chunk_sums`] over the particles of all ranks, in
+/// global order, to every rank: `ranges` are every rank's global ranges (in rank order,
+/// contiguous from 0), `f(k)` this rank's own particle k's values. Collective.
+pub fn chunk_sums_across<C: Collective, const K: usize>(
+    c: &C,
+    ranges: &[Range<u64>],
+    f: impl Fn(usize) -> [f64; K] + Sync,
+) -> Vec<[f64; K]> {
+    let me = c.rank();
+    let own = ranges[me].clone();
+    let chunk = SUM_CHUNK as u64;
+    // the rank holding a global index
+    let owner = |g: u64| ranges.partition_point(|r| r.end <= g);
+    // own particles in a run that starts before this rank's first: to that run's rank
+    let head_end = own.start.next_multiple_of(chunk).min(own.end);
+    let mut send = vec![Vec::new(); c.size()];
+    if head_end > own.start && own.start % chunk != 0 {
+        let to = owner(own.start - own.start % chunk);
+        let v: Vec<[f64; K]> = (0..(head_end - own.start) as usize).map(&f).collect();
+        send[to] = as_bytes(&v).to_vec();
+    }
+    let got = c.all_to_all(&send);
+    // what the next ranks sent: the tail of this rank's last run, in global order
+    let tail: Vec<[f64; K]> = got
+        .iter()
+        .enumerate()
+        .filter(|&(q, _)| q != me)
+        .flat_map(|(_, b)| from_bytes::<[f64; K]>(b))
+        .collect();
+    // the runs that start here
+    let first_run = own.start.next_multiple_of(chunk);
+    let runs: Vec<u64> = (first_run..own.end).step_by(SUM_CHUNK).collect();
+    let mine: Vec<[f64; K]> = runs
+        .par_iter()
+        .map(|&s| {
+            let mut acc = [0.0; K];
+            for g in s..(s + chunk).min(own.end + tail.len() as u64) {
+                let v = if g < own.end {
+                    f((g - own.start) as usize)
+                } else {
+                    tail[(g - own.end) as usize]
+                };
+                for k in 0..K {
+                    acc[k] += v[k];
+                }
+            }
+            acc
+        })
+        .collect();
+    // every rank's, to every rank, in rank (and so global) order
+    let all = c.all_to_all(&vec![as_bytes(&mine).to_vec(); c.size()]);
+    all.iter().flat_map(|b| from_bytes::<[f64; K]>(b)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::comm::on_threads;
+    use super::*;
+    use crate::parallel::{chunk_sums, det_sum, det_sum3, total, total3};
+
+    #[test]
+    fn sums_across_ranks_have_the_one_rank_bits() {
+        let n = 3 * SUM_CHUNK + 1234;
+        let f = |g: usize| {
+            let x = (g as f64 * 0.618_033_988_7).sin() * 10f64.powi((g % 13) as i32 - 6);
+            [x, 1.0 / (1.0 + g as f64), x * x]
+        };
+        let whole = det_sum(n, |g| f(g)[0]);
+        let whole3 = det_sum3(n, f);
+        // even ranges; ranges smaller than a run; an empty one; one straddling two runs
+        let cuts: [&[u64]; 4] = [
+            &[0, n as u64 / 2, n as u64],
+            &[0, 100, 200, 4000, 4100, n as u64],
+            &[0, 5000, 5000, n as u64],
+            &[0, 4095, 8193, n as u64],
+        ];
+        for cut in cuts {
+            let ranges: Vec<Range<u64>> = cut.windows(2).map(|w| w[0]..w[1]).collect();
+            let out = on_threads(ranges.len(), |c| {
+                let first = ranges[c.rank()].start as usize;
+                chunk_sums_across(c, &ranges, |k| f(first + k))
+            });
+            for parts in out {
+                assert_eq!(parts.len(), chunk_sums(n, f).len());
+                let one: Vec<[f64; 1]> = parts.iter().map(|p| [p[0]]).collect();
+                assert_eq!(total(&one).to_bits(), whole.to_bits(), "{cut:?}");
+                let t3 = total3(&parts);
+                for k in 0..3 {
+                    assert_eq!(t3[k].to_bits(), whole3[k].to_bits(), "{cut:?}");
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,467 @@
+//! The distributed-memory step (issue 18): each rank holds its own particles — a contiguous
+//! run of the one-rank tree order — and a halo of other ranks' particles its kernels reach,
+//! all in global order, instead of every particle. At each rebuild the tree is built across
+//! the ranks (src/domains/tree.rs: the one-rank tree, node for node), the particles move to
+//! their new owners, and each rank's local tree and halo are made (src/domains/local.rs).
+//! The passes then run over the own particles, as a rank's share of the replicated stage does,
+//! reading the halo; after the density pass and after the forces the halo's entries are
+//! refreshed from their owners. Sums over particles are made across the ranks with the
+//! one-rank bits (src/domains/sums.rs), so every number is the one-rank run's.
+//!
+//! The halo is checked after each density pass: every search the pass made (each own leaf's
+//! list, each particle's own search beyond it) must stay clear of the parts of other ranks'
+//! trees not imported, and no h may have grown past the margin the halo was chosen with (the
+//! force pass's reach is 2 max(h_a, h_b)). If either fails on any rank, the halo is chosen
+//! again from the new h and the pass is redone from the same starting h: the same answer.
+//!
+//! Today this serves runs without self-gravity and sinks, on the global timestep.
+
+use super::Engine;
+use crate::domains::local::Local;
+use crate::domains::sums::chunk_sums_across;
+use crate::domains::tree::{Distributed, build};
+use crate::particles::V3;
+use crate::ranks::Ranks;
+use crate::state::{EachArray, State};
+use crate::tree::Tree;
+use std::ops::Range;
+
+/// Margin for h to grow, between a halo's choice and the forces, that the halo covers.
+const GROW: f64 = 1.3;
+
+/// A rank's part of a distributed run.
+pub struct Dist {
+    build: Distributed,
+    local: Local,
+    /// Every rank's particles' global range.
+    ranges: Vec<Range<u64>>,
+    /// The own particles' h when the halo was chosen.
+    h_chosen: Vec<f64>,
+    /// The local tree's stubs (index, node): kept through refits, which know nothing of them.
+    stubs: Vec<(u32, crate::tree::Node)>,
+    /// Halo choices redone after a density pass (h grown past the halo).
+    pub rechosen: u64,
+    /// The kernel's support radius in h.
+    radkern: f64,
+}
+
+impl Dist {
+    /// This rank's own particles among its local ones.
+    pub fn own(&self) -> Range<usize> {
+        self.local.own.clone()
+    }
+    /// Particles on all ranks.
+    pub fn n_total(&self) -> usize {
+        self.build.n_total as usize
+    }
+    /// Local particle k's place in the global (one-rank) order.
+    pub fn global(&self, k: usize) -> u64 {
+        self.local.gidx[k]
+    }
+
+    /// The least of every rank's (dt, local particle, criterion), ties to the particle first
+    /// in the global order, as one rank's minimum (collective); the particle is
+    /// `usize::MAX` where it is not local.
+    pub fn least_dt(&self, mine: (f64, usize, &'static str)) -> (f64, usize, &'static str) {
+        const WHY: [&str; 4] = ["none", "Courant", "force", "energy"];
+        let code = WHY.iter().position(|&w| w == mine.2).unwrap_or(0) as u64;
+        let g = self.local.gidx.get(mine.1).copied().unwrap_or(u64::MAX);
+        let rec = [mine.0.to_bits(), g, code];
+        let c = ranks();
+        let send = vec![crate::domains::comm::as_bytes(&rec).to_vec(); c.size()];
+        let all = crate::domains::comm::Collective::all_to_all(c, &send);
+        let best = all
+            .iter()
+            .map(|b| crate::domains::comm::from_bytes::<u64>(b))
+            .min_by(|a, b| {
+                f64::from_bits(a[0])
+                    .total_cmp(&f64::from_bits(b[0]))
+                    .then(a[1].cmp(&b[1]))
+            })
+            .expect("a rank");
+        let local = self.local.gidx.binary_search(&best[1]).unwrap_or(usize::MAX);
+        (f64::from_bits(best[0]), local, WHY[best[2] as usize])
+    }
+}
+
+fn ranks() -> &'static Ranks {
+    crate::ranks::world()
+}
+
+/// Which per-particle arrays the run uses now: those with an entry for each local particle
+/// on every rank (collective; the others are empty).
+fn used_arrays(st: &mut State) -> Vec<bool> {
+    let n_loc = st.parts.len() as u64;
+    let mut probe = Probe(Vec::new());
+    st.parts.each_array(&mut probe);
+    st.derived.each_array(&mut probe);
+    let mut lens: Vec<u64> = probe.0.iter().map(|&l| u64::from(l == n_loc)).collect();
+    lens.push(1);
+    crate::domains::comm::Collective::sum_u64(ranks(), &mut lens);
+    let all = *lens.last().expect("the rank count");
+    lens[..lens.len() - 1].iter().map(|&u| u == all).collect()
+}
+
+/// Each array's length into a list, to decide which are used.
+struct Probe(Vec<u64>);
+impl EachArray for Probe {
+    fn each<T: Copy + Send + Sync>(&mut self, v: &mut Vec<T>) {
+        self.0.push(v.len() as u64);
+    }
+}
+
+/// Keep an array's `range` (used arrays), or empty it.
+struct Keep<'a> {
+    used: &'a [bool],
+    k: usize,
+    range: Range<usize>,
+}
+impl EachArray for Keep<'_> {
+    fn each<T: Copy + Send + Sync>(&mut self, v: &mut Vec<T>) {
+        if self.used[self.k] {
+            *v = v[self.range.clone()].to_vec();
+        } else {
+            v.clear();
+        }
+        self.k += 1;
+    }
+}
+
+/// Move a used array's entries to their new owners (collective).
+struct Migrate<'a> {
+    used: &'a [bool],
+    k: usize,
+    build: &'a Distributed,
+}
+impl EachArray for Migrate<'_> {
+    fn each<T: Copy + Send + Sync>(&mut self, v: &mut Vec<T>) {
+        if self.used[self.k] {
+            *v = self.build.migrate(ranks(), v);
+        }
+        self.k += 1;
+    }
+}
+
+/// A used array's own entries (`own` of it) with the halo around them (collective).
+struct Halo<'a> {
+    used: &'a [bool],
+    k: usize,
+    local: &'a Local,
+    own: Range<usize>,
+}
+impl EachArray for Halo<'_> {
+    fn each<T: Copy + Send + Sync>(&mut self, v: &mut Vec<T>) {
+        if self.used[self.k] {
+            *v = self.local.halo(ranks(), &v[self.own.clone()]);
+        }
+        self.k += 1;
+    }
+}
+
+/// A used array's own entries from every rank, in rank (global) order, to rank 0; emptied
+/// on the others (collective).
+struct Gather<'a> {
+    used: &'a [bool],
+    k: usize,
+    own: Range<usize>,
+}
+impl EachArray for Gather<'_> {
+    fn each<T: Copy + Send + Sync>(&mut self, v: &mut Vec<T>) {
+        if self.used[self.k] {
+            let c = ranks();
+            let mut send = vec![Vec::new(); c.size()];
+            send[0] = crate::domains::comm::as_bytes(&v[self.own.clone()]).to_vec();
+            let got = crate::domains::comm::Collective::all_to_all(c, &send);
+            *v = got
+                .iter()
+                .flat_map(|b| crate::domains::comm::from_bytes::<T>(b))
+                .collect();
+        } else {
+            v.clear();
+        }
+        self.k += 1;
+    }
+}
+
+/// Write a refreshed halo into `v` (its own entries unchanged): collective.
+fn refresh<T: Copy>(local: &Local, v: &mut [T]) {
+    let own = local.own.clone();
+    let new = local.halo(ranks(), &v[own]);
+    v.copy_from_slice(&new);
+}
+
+impl Engine {
+    /// Whether this run holds its particles distributed across the ranks.
+    pub fn distributed(&self) -> bool {
+        self.dist.is_some()
+    }
+
+    /// The distributed rebuild: the tree built across the ranks from the own particles (all
+    /// of a freshly loaded state on the first call, each rank taking an even run of it), the
+    /// particles moved to their owners, the local tree and halo made.
+    pub(super) fn rebuild_distributed(&mut self, st: &mut State, radkern: f64) {
+        let c = ranks();
+        let n_loc = st.parts.len();
+        let (own, gidx): (Range<usize>, Vec<u64>) = match &self.dist {
+            Some(d) => (d.own(), d.local.gidx[d.own()].to_vec()),
+            None => {
+                let (me, r) = (c.rank(), c.size());
+                let own = n_loc * me / r..n_loc * (me + 1) / r;
+                (own.clone(), (own.start as u64..own.end as u64).collect())
+            }
+        };
+        let used = used_arrays(st);
+        // the work: 1 + the neighbour count of the last density pass
+        let nn = &self.dens.nneigh;
+        let w: Vec<u64> = own
+            .clone()
+            .map(|i| 1 + nn.get(i).map_or(0, |&k| u64::from(k)))
+            .collect();
+        let mut keep = Keep {
+            used: &used,
+            k: 0,
+            range: own,
+        };
+        st.parts.each_array(&mut keep);
+        st.derived.each_array(&mut keep);
+        let b = build(c, &st.parts.pos, &gidx, &w);
+        let mut mig = Migrate {
+            used: &used,
+            k: 0,
+            build: &b,
+        };
+        st.parts.each_array(&mut mig);
+        st.derived.each_array(&mut mig);
+        let rechosen = self.dist.as_ref().map_or(0, |d| d.rechosen);
+        self.dens = Default::default();
+        self.choose_halo(st, b, &used, &st.parts.h.clone(), radkern);
+        if let Some(d) = &mut self.dist {
+            d.rechosen = rechosen;
+        }
+    }
+
+    /// Make the local tree and halo of the own particles (`st` holding them alone) from the
+    /// build `b`, the halo's reach from `h_reach` (the own particles' h), and import every used
+    /// array's halo entries.
+    fn choose_halo(
+        &mut self,
+        st: &mut State,
+        b: Distributed,
+        used: &[bool],
+        h_reach: &[f64],
+        radkern: f64,
+    ) {
+        let c = ranks();
+        let n_own = b.n_local;
+        let local = Local::build(c, &b, &st.parts.pos, h_reach, &st.domain, radkern, GROW);
+        let mut halo = Halo {
+            used,
+            k: 0,
+            local: &local,
+            own: 0..n_own,
+        };
+        st.parts.each_array(&mut halo);
+        st.derived.each_array(&mut halo);
+        let mut ranges = vec![u64::MAX..0; c.size()];
+        for u in &b.units {
+            let r = &mut ranges[u.owner as usize];
+            (r.start, r.end) = (r.start.min(u.start), r.end.max(u.start + u.count));
+        }
+        let ranges = fix_empty(ranges, b.n_total);
+        let stubs = (0..local.stub.len())
+            .filter(|&k| local.stub[k])
+            .map(|k| (k as u32, local.tree.nodes[k]))
+            .collect();
+        let mut local = local;
+        self.tree = std::mem::take(&mut local.tree);
+        let own = local.own.clone();
+        self.dist = Some(Dist {
+            build: b,
+            local,
+            ranges,
+            h_chosen: st.parts.h[own].to_vec(),
+            stubs,
+            rechosen: 0,
+            radkern,
+        });
+    }
+
+    /// The tree refitted to the local particles, its stubs kept as they came.
+    pub(super) fn refit_distributed(&mut self, pos: &[V3], h: &[f64]) {
+        let Some(d) = &self.dist else { return };
+        restore_stubs(&mut self.tree, &d.stubs, pos, h);
+    }
+
+    /// The whole state, on rank 0 (None on the others, and when not distributed): every
+    /// rank's own particles gathered in the global order — the one-rank run's state, for the
+    /// `.ev`, the dumps and the conservation watch. Collective.
+    pub fn assemble(&self, st: &State) -> Option<State> {
+        let d = self.dist.as_ref()?;
+        let mut full = st.clone();
+        let used = used_arrays(&mut full);
+        let mut g = Gather {
+            used: &used,
+            k: 0,
+            own: d.own(),
+        };
+        full.parts.each_array(&mut g);
+        full.derived.each_array(&mut g);
+        ranks().is_root().then_some(full)
+    }
+
+    /// A guard's outcome, the same on every rank when distributed (each checks its own
+    /// particles and halo; replicated, every rank checks the same state).
+    pub(super) fn agreed(&self, res: crate::error::Result<()>) -> crate::error::Result<()> {
+        if self.dist.is_some() {
+            ranks().agree(res)
+        } else {
+            res
+        }
+    }
+
+    /// This rank's share: its own particles.
+    pub(super) fn share_out_distributed(&mut self) {
+        let Some(d) = &self.dist else { return };
+        let n = d.local.gidx.len();
+        let mut set = self.owned[0].take().unwrap_or_default();
+        set.mask.clear();
+        set.mask.resize(n, false);
+        set.mask[d.own()].iter_mut().for_each(|m| *m = true);
+        set.mark_nodes(&self.tree);
+        self.owned = [Some(set.clone()), Some(set)];
+    }
+
+    /// After a density pass: whether the halo held every search it made and covers the new
+    /// h for the forces, on every rank (collective). `h_new` the pass's h, `searched` each
+    /// particle's own search radius.
+    pub(super) fn halo_held(&self, st: &State, h_new: &[f64], searched: &[f64]) -> bool {
+        let Some(d) = &self.dist else { return true };
+        let own = d.own();
+        let dom = &st.domain;
+        let kern = d.radkern;
+        let tree = &self.tree;
+        let mut stack = Vec::new();
+        let mut short = false;
+        for &k in &tree.leaves {
+            let nd = &tree.nodes[k as usize];
+            if !own.contains(&(nd.start as usize)) {
+                continue;
+            }
+            // (the leaf's list: 2 h_max × ENLARGE of the h the pass started from)
+            let radius = kern * nd.hmax * crate::hydro::density::ENLARGE;
+            if d.local.reaches_stub(tree, dom, &nd.centre(), &nd.half(), radius, 0.0, &mut stack) {
+                short = true;
+                break;
+            }
+        }
+        if !short {
+            for i in own.clone() {
+                let r = searched.get(i).copied().unwrap_or(0.0);
+                let x = st.parts.pos[i];
+                if r > 0.0
+                    && d.local.reaches_stub(tree, dom, &[x[0], x[1], x[2]], &[0.0; 3], r, 0.0, &mut stack)
+                {
+                    short = true;
+                    break;
+                }
+            }
+        }
+        let grown = own
+            .clone()
+            .zip(&d.h_chosen)
+            .any(|(i, &h0)| h_new[i].abs() > GROW * h0.abs());
+        let mut bad = [u64::from(short || grown)];
+        crate::domains::comm::Collective::sum_u64(ranks(), &mut bad);
+        bad[0] == 0
+    }
+
+    /// Choose the halo again (after [`Engine::halo_held`] failed) with the own particles' h
+    /// `h_start` restored for the pass to be redone, its reach from the larger of that and
+    /// `h_new`.
+    pub(super) fn rechoose_halo(&mut self, st: &mut State, h_new: &[f64]) {
+        let Some(d) = self.dist.take() else { return };
+        let own = d.own();
+        let reach: Vec<f64> = own
+            .clone()
+            .map(|i| st.parts.h[i].abs().max(h_new[i].abs()))
+            .collect();
+        let used = used_arrays(st);
+        let mut keep = Keep {
+            used: &used,
+            k: 0,
+            range: own,
+        };
+        st.parts.each_array(&mut keep);
+        st.derived.each_array(&mut keep);
+        let rechosen = d.rechosen + 1;
+        self.choose_halo(st, d.build, &used, &reach, d.radkern);
+        if let Some(d) = &mut self.dist {
+            d.rechosen = rechosen;
+        }
+    }
+
+    /// The halo's entries of these arrays from their owners.
+    pub(super) fn refresh_halo<T: Copy>(&self, v: &mut [T]) {
+        if let Some(d) = &self.dist
+            && v.len() == d.local.gidx.len()
+        {
+            refresh(&d.local, v);
+        }
+    }
+
+    /// [`crate::energies::totals`] of the whole run (distributed: across the ranks).
+    pub fn totals(&self, st: &State) -> crate::energies::Totals {
+        match self.sums_across(|i| crate::energies::columns(st, i)) {
+            Some(parts) => crate::energies::totals_of(st, &parts),
+            None => crate::energies::totals(st),
+        }
+    }
+
+    /// The partial sums of `f` over every rank's own particles, in the one-rank order.
+    pub fn sums_across<const K: usize>(
+        &self,
+        f: impl Fn(usize) -> [f64; K] + Sync,
+    ) -> Option<Vec<[f64; K]>> {
+        let d = self.dist.as_ref()?;
+        let first = d.own().start;
+        Some(chunk_sums_across(ranks(), &d.ranges, |k| f(first + k)))
+    }
+}
+
+/// Ranges of ranks with no unit (empty) placed where the next rank's start.
+fn fix_empty(mut r: Vec<Range<u64>>, n: u64) -> Vec<Range<u64>> {
+    let mut next = n;
+    for x in r.iter_mut().rev() {
+        if x.start >= x.end {
+            *x = next..next;
+        }
+        next = x.start;
+    }
+    r
+}
+
+/// Refit `tree` to `pos`, `h`, keeping the stubs' boxes and h_max (a refit would empty them:
+/// they hold no particles) and so their ancestors'.
+fn restore_stubs(tree: &mut Tree, stubs: &[(u32, crate::tree::Node)], pos: &[V3], h: &[f64]) {
+    tree.refit(pos, h);
+    if stubs.is_empty() {
+        return;
+    }
+    let nodes = &mut tree.nodes;
+    for (k, nd) in stubs {
+        let s = &mut nodes[*k as usize];
+        (s.lo, s.hi, s.hmax) = (nd.lo, nd.hi, nd.hmax);
+    }
+    for k in (0..nodes.len()).rev() {
+        if nodes[k].is_leaf() {
+            continue;
+        }
+        let (l, r) = (nodes[k + 1], nodes[nodes[k].right as usize]);
+        let nd = &mut nodes[k];
+        for d in 0..3 {
+            nd.lo[d] = l.lo[d].min(r.lo[d]);
+            nd.hi[d] = l.hi[d].max(r.hi[d]);
+        }
+        nd.hmax = l.hmax.max(r.hmax);
+    }
+}
