@@ -1,8 +1,8 @@
 //! Global quantities for the `.ev` file, with Phantom's column labels (phantom-formats.md §4).
 //! Sums run in a fixed order so the file is the same whatever the thread count.
 
-use crate::parallel::det_sum3;
 use crate::eos::Eos;
+use crate::parallel::det_sum3;
 use crate::particles::{IBOUNDARY, IGAS};
 use crate::state::State;
 
@@ -109,7 +109,10 @@ impl Totals {
 }
 
 pub fn totals(st: &State) -> Totals {
-    totals_of(st, &crate::parallel::chunk_sums(st.parts.len(), |i| columns(st, i)))
+    totals_of(
+        st,
+        &crate::parallel::chunk_sums(st.parts.len(), |i| columns(st, i)),
+    )
 }
 
 /// Particle i's terms of [`totals`]: mass, kinetic, thermal and potential energy, momentum,
@@ -149,7 +152,14 @@ pub fn columns(st: &State, i: usize) -> [f64; 10] {
 pub fn totals_of(st: &State, parts: &[[f64; 10]]) -> Totals {
     use crate::parallel::{total, total3};
     let col = |k: usize| total(&parts.iter().map(|p| [p[k]]).collect::<Vec<_>>());
-    let vec3 = |k: usize| total3(&parts.iter().map(|p| [p[k], p[k + 1], p[k + 2]]).collect::<Vec<_>>());
+    let vec3 = |k: usize| {
+        total3(
+            &parts
+                .iter()
+                .map(|p| [p[k], p[k + 1], p[k + 2]])
+                .collect::<Vec<_>>(),
+        )
+    };
     let mass = col(0);
     let ekin = col(1);
     let etherm = match st.eos {

@@ -257,7 +257,7 @@ impl Run {
             fresh,
         };
         let totals = eng.totals(&st);
-        let full = eng.assemble(&st);
+        let full = eng.assemble_for_ev(&st);
         let ev = if root {
             let whole = full.as_ref().unwrap_or(&st);
             let mut ev = EvWriter::create(&ev_path, &energies::labels(whole, prm.calc_erot))?;
@@ -391,11 +391,25 @@ impl Run {
                 prm.dt_floor(),
             ));
             let whole = !self.eng.distributed();
-            return Err(crash(st, whole, &self.hp, &self.out, self.summary.dumps.last(), e));
+            return Err(crash(
+                st,
+                whole,
+                &self.hp,
+                &self.out,
+                self.summary.dumps.last(),
+                e,
+            ));
         }
         if let Err(e) = self.eng.step(st, prm, &self.ph, dt) {
             let whole = !self.eng.distributed();
-            return Err(crash(st, whole, &self.hp, &self.out, self.summary.dumps.last(), e));
+            return Err(crash(
+                st,
+                whole,
+                &self.hp,
+                &self.out,
+                self.summary.dumps.last(),
+                e,
+            ));
         }
         self.updates_since_ev += self.summary.npart as u64;
         self.write_sinks()?;
@@ -440,12 +454,11 @@ impl Run {
         // synchronised, so that its last dump is a restart point)
         let finished = st.time >= prm.tmax - self.eps()
             || (self.synced() && ((prm.nmax > 0 && self.nsteps as i64 >= prm.nmax) || dense));
-        if self.updates_since_ev as f64 >= 1.99 * self.summary.npart as f64 || at_dump || finished
-        {
+        if self.updates_since_ev as f64 >= 1.99 * self.summary.npart as f64 || at_dump || finished {
             self.eng.timers.start();
             let totals = self.eng.totals(st);
-            // (distributed: the whole state on rank 0, which writes)
-            let full = self.eng.assemble(st);
+            // (distributed: on rank 0, which writes, what the row reads of every particle)
+            let full = self.eng.assemble_for_ev(st);
             let st = full.as_ref().unwrap_or(st);
             if let Some(ev) = &mut self.ev {
                 ev.write(&energies::row(st, &totals, dt, prm.mu, prm.calc_erot))?;
@@ -681,6 +694,12 @@ impl Run {
             }
         }
         println!("{}", eng.timers.table(s.wall));
+        if let Some(d) = &eng.dist {
+            println!(
+                "distributed memory: each rank held its own particles and the halo its kernels reach ({} halo choices redone for h grown past them)",
+                d.rechosen
+            );
+        }
         if ranks.size() > 1 {
             // (rank 0's own figures: the shares are even, so the others' are alike)
             let x = ranks.stats();

@@ -348,6 +348,7 @@ impl Engine {
             }
         }
         self.share_density(st)?;
+        self.timers.stop(Pass::Density);
         Ok(true)
     }
 

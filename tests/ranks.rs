@@ -1,7 +1,8 @@
 //! Several ranks (MPI, `--features mpi`; issue 18, first stage: replicated data, the passes'
 //! work split among the ranks, src/ranks.rs): a run on 2 or 4 ranks of one thread each writes
 //! the dumps, `.ev` and `.sink` of a run on one rank, bit for bit — global and individual
-//! timesteps, hydro alone (Sod, Sedov), self-gravity (Evrard) and a sink (r2sphere). The MPI build is `$SPH_MPI_BIN`
+//! timesteps, hydro alone (Sod, Sedov), self-gravity (Evrard) and a sink (r2sphere); and with
+//! the particles held distributed across the ranks (Sod, Sedov). The MPI build is `$SPH_MPI_BIN`
 //! (scripts/test.sh builds it with OpenMPI); where it or `mpirun` is missing the tests skip with
 //! a message, except under CI (`CI=true`), where that is a failure.
 
@@ -47,17 +48,43 @@ fn same_on_ranks(
     keys: &[&str],
     ranks: &[usize],
 ) -> Option<PathBuf> {
+    same_on_ranks_held(name, scene, over, keys, ranks, false)
+}
+
+/// [`same_on_ranks`], the several-rank runs holding their particles distributed across the
+/// ranks (`distributed`: SPH_DISTRIBUTED=1, step/distributed.rs; checked from the run's
+/// report) or replicated.
+fn same_on_ranks_held(
+    name: &str,
+    scene: &str,
+    over: &[(&str, &str)],
+    keys: &[&str],
+    ranks: &[usize],
+    distributed: bool,
+) -> Option<PathBuf> {
     let bin = mpi_bin()?;
     let one = common::scratch(&format!("ranks-{name}-1"));
     let run = |dir: &Path, r: usize| {
         let inp = common::setup_scene(dir, scene, "c", over);
         common::add_keys(&inp, keys);
-        let (mut cmd, threads) = if r == 1 {
-            (common::sph(), "2")
-        } else {
-            (mpirun(&bin, r), "1")
-        };
-        common::ok(cmd.args(["run", "-q", "--threads", threads]).arg(&inp));
+        if r == 1 {
+            common::ok(
+                common::sph()
+                    .args(["run", "-q", "--threads", "2"])
+                    .arg(&inp),
+            );
+            return;
+        }
+        let mut cmd = mpirun(&bin, r);
+        if distributed {
+            cmd.env("SPH_DISTRIBUTED", "1");
+        }
+        let out = common::ok(cmd.args(["run", "--threads", "1"]).arg(&inp));
+        assert_eq!(
+            out.contains("distributed memory:"),
+            distributed,
+            "{name} on {r} ranks: the particles not held as asked\n{out}"
+        );
     };
     run(&one, 1);
     let mut files: Vec<String> = std::fs::read_dir(&one)
@@ -95,6 +122,21 @@ fn sod_global_same_on_two_and_four_ranks() {
         ("dtmax", "0.025"),
     ];
     same_on_ranks("sod", "sod", &over, &[], &[2, 4]);
+}
+
+/// The distributed-memory stage: each rank holds its own particles and a halo, the tree
+/// built across the ranks (hydro alone, global timestep).
+#[test]
+fn distributed_sod_and_sedov_same_on_two_and_four_ranks() {
+    let sod = [
+        ("nx", "16"),
+        ("ny", "16"),
+        ("tmax", "0.05"),
+        ("dtmax", "0.025"),
+    ];
+    same_on_ranks_held("dsod", "sod", &sod, &[], &[2, 4], true);
+    let sedov = [("nx", "16"), ("tmax", "0.02"), ("dtmax", "0.01")];
+    same_on_ranks_held("dsedov", "sedov", &sedov, &[], &[2, 4], true);
 }
 
 #[test]

@@ -329,6 +329,7 @@ impl Local {
     /// the box (centre `c`, half-widths `hw`) with `radius` (and
     /// `node_h_factor` h_max of each node, as [`crate::tree::candidates`]) comes within reach
     /// of a stub: the halo does not hold everything that search needs.
+    #[allow(clippy::too_many_arguments)]
     pub fn reaches_stub(
         &self,
         tree: &Tree,

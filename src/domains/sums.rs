@@ -26,7 +26,7 @@ pub fn chunk_sums_across<C: Collective, const K: usize>(
     // own particles in a run that starts before this rank's first: to that run's rank
     let head_end = own.start.next_multiple_of(chunk).min(own.end);
     let mut send = vec![Vec::new(); c.size()];
-    if head_end > own.start && own.start % chunk != 0 {
+    if head_end > own.start && !own.start.is_multiple_of(chunk) {
         let to = owner(own.start - own.start % chunk);
         let v: Vec<[f64; K]> = (0..(head_end - own.start) as usize).map(&f).collect();
         send[to] = as_bytes(&v).to_vec();

@@ -79,7 +79,11 @@ impl Dist {
                     .then(a[1].cmp(&b[1]))
             })
             .expect("a rank");
-        let local = self.local.gidx.binary_search(&best[1]).unwrap_or(usize::MAX);
+        let local = self
+            .local
+            .gidx
+            .binary_search(&best[1])
+            .unwrap_or(usize::MAX);
         (f64::from_bits(best[0]), local, WHY[best[2] as usize])
     }
 }
@@ -262,12 +266,15 @@ impl Engine {
         };
         st.parts.each_array(&mut halo);
         st.derived.each_array(&mut halo);
-        let mut ranges = vec![u64::MAX..0; c.size()];
-        for u in &b.units {
-            let r = &mut ranges[u.owner as usize];
-            (r.start, r.end) = (r.start.min(u.start), r.end.max(u.start + u.count));
+        // every rank's run: its units', in rank order (a rank with none has an empty one)
+        let mut ranges = Vec::with_capacity(c.size());
+        let mut at = 0;
+        for q in 0..c.size() as u32 {
+            let units = b.units.iter().filter(|u| u.owner == q);
+            let end = units.map(|u| u.start + u.count).max().unwrap_or(at);
+            ranges.push(at..end);
+            at = end;
         }
-        let ranges = fix_empty(ranges, b.n_total);
         let stubs = (0..local.stub.len())
             .filter(|&k| local.stub[k])
             .map(|k| (k as u32, local.tree.nodes[k]))
@@ -307,6 +314,30 @@ impl Engine {
         full.parts.each_array(&mut g);
         full.derived.each_array(&mut g);
         ranks().is_root().then_some(full)
+    }
+
+    /// [`Engine::assemble`] of what a `.ev` row reads (the particles, ρ and c_s), not of
+    /// every derived array. Collective.
+    pub fn assemble_for_ev(&self, st: &State) -> Option<State> {
+        let d = self.dist.as_ref()?;
+        let mut part = State {
+            parts: st.parts.clone(),
+            derived: crate::state::Derived {
+                rho: st.derived.rho.clone(),
+                cs: st.derived.cs.clone(),
+                ..Default::default()
+            },
+            ..st.clone_without_particles()
+        };
+        let used = used_arrays(&mut part);
+        let mut g = Gather {
+            used: &used,
+            k: 0,
+            own: d.own(),
+        };
+        part.parts.each_array(&mut g);
+        part.derived.each_array(&mut g);
+        ranks().is_root().then_some(part)
     }
 
     /// A guard's outcome, the same on every rank when distributed (each checks its own
@@ -349,7 +380,9 @@ impl Engine {
             }
             // (the leaf's list: 2 h_max × ENLARGE of the h the pass started from)
             let radius = kern * nd.hmax * crate::hydro::density::ENLARGE;
-            if d.local.reaches_stub(tree, dom, &nd.centre(), &nd.half(), radius, 0.0, &mut stack) {
+            if d.local
+                .reaches_stub(tree, dom, &nd.centre(), &nd.half(), radius, 0.0, &mut stack)
+            {
                 short = true;
                 break;
             }
@@ -359,7 +392,15 @@ impl Engine {
                 let r = searched.get(i).copied().unwrap_or(0.0);
                 let x = st.parts.pos[i];
                 if r > 0.0
-                    && d.local.reaches_stub(tree, dom, &[x[0], x[1], x[2]], &[0.0; 3], r, 0.0, &mut stack)
+                    && d.local.reaches_stub(
+                        tree,
+                        dom,
+                        &[x[0], x[1], x[2]],
+                        &[0.0; 3],
+                        r,
+                        0.0,
+                        &mut stack,
+                    )
                 {
                     short = true;
                     break;
@@ -426,18 +467,6 @@ impl Engine {
         let first = d.own().start;
         Some(chunk_sums_across(ranks(), &d.ranges, |k| f(first + k)))
     }
-}
-
-/// Ranges of ranks with no unit (empty) placed where the next rank's start.
-fn fix_empty(mut r: Vec<Range<u64>>, n: u64) -> Vec<Range<u64>> {
-    let mut next = n;
-    for x in r.iter_mut().rev() {
-        if x.start >= x.end {
-            *x = next..next;
-        }
-        next = x.start;
-    }
-    r
 }
 
 /// Refit `tree` to `pos`, `h`, keeping the stubs' boxes and h_max (a refit would empty them:
