@@ -390,31 +390,22 @@ impl Run {
                 (dtc, who, why),
                 prm.dt_floor(),
             ));
-            let whole = !self.eng.distributed();
-            return Err(crash(
-                st,
-                whole,
-                &self.hp,
-                &self.out,
-                self.summary.dumps.last(),
-                e,
-            ));
+            return Err(self.crashed(e));
         }
         if let Err(e) = self.eng.step(st, prm, &self.ph, dt) {
-            let whole = !self.eng.distributed();
-            return Err(crash(
-                st,
-                whole,
-                &self.hp,
-                &self.out,
-                self.summary.dumps.last(),
-                e,
-            ));
+            return Err(self.crashed(e));
         }
         self.updates_since_ev += self.summary.npart as u64;
         self.write_sinks()?;
         self.nsteps += 1;
         Ok((dt, why))
+    }
+
+    /// [`crash`] of this run's state (not written where it is distributed across the ranks).
+    fn crashed(&mut self, e: Error) -> Error {
+        let whole = !self.eng.distributed();
+        let last = self.summary.dumps.last();
+        crash(&mut self.st, whole, &self.hp, &self.out, last, e)
     }
 
     /// The sinks' line of this step.

@@ -265,16 +265,22 @@ fn stopped_on_two_ranks_restarted_on_one() {
     common::assert_same_dumps(&a, &b, "c", 1..=4);
 }
 
-/// The pid of the process of rank `rank` of a run started by mpirun from `bin` (OpenMPI sets
-/// OMPI_COMM_WORLD_RANK in each rank's environment).
-fn pid_of_rank(bin: &Path, rank: usize) -> Option<u32> {
+/// The pid of the process of rank `rank` of the run of `infile` started by mpirun from `bin`
+/// (OpenMPI sets OMPI_COMM_WORLD_RANK in each rank's environment).
+fn pid_of_rank(bin: &Path, rank: usize, infile: &Path) -> Option<u32> {
     let want = format!("OMPI_COMM_WORLD_RANK={rank}");
     let exe = std::fs::canonicalize(bin).ok()?;
+    let inf = infile.to_string_lossy().into_owned();
     std::fs::read_dir("/proc").ok()?.find_map(|e| {
         let e = e.ok()?;
         let pid: u32 = e.file_name().to_str()?.parse().ok()?;
         let path = e.path();
         (std::fs::read_link(path.join("exe")).ok()? == exe).then_some(())?;
+        // (this run's rank, not one of another test's runs beside it)
+        let cmd = std::fs::read(path.join("cmdline")).ok()?;
+        cmd.split(|&b| b == 0)
+            .any(|a| a == inf.as_bytes())
+            .then_some(())?;
         let env = std::fs::read(path.join("environ")).ok()?;
         env.split(|&b| b == 0)
             .any(|v| v == want.as_bytes())
@@ -302,7 +308,7 @@ fn a_rank_killed_stops_the_run_and_its_last_dump_goes_on() {
         assert!(t0.elapsed().as_secs() < 120, "no dump s_00002");
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
-    let pid = pid_of_rank(&bin, 1).expect("rank 1's process");
+    let pid = pid_of_rank(&bin, 1, &inb).expect("rank 1's process");
     assert!(
         Command::new("kill")
             .args(["-9", &pid.to_string()])

@@ -114,76 +114,60 @@ impl EachArray for Probe {
     }
 }
 
-/// Keep an array's `range` (used arrays), or empty it.
-struct Keep<'a> {
+/// What [`OnUsed`] does to each used array.
+enum Op<'a> {
+    /// Keep the entries of this range.
+    Keep(Range<usize>),
+    /// Move the entries to their new owners.
+    Migrate(&'a Distributed),
+    /// The own entries (this range of the array) with the halo around them.
+    Halo(&'a Local, Range<usize>),
+    /// This range's entries from every rank, in rank (global) order, to rank 0 (the other
+    /// ranks' emptied).
+    Gather(Range<usize>),
+}
+
+/// [`Op`] on each array the run uses (`used`, in [`EachArray`] order: Particles then
+/// Derived); the unused ones are emptied. Every op but `Keep` is collective, and every rank
+/// visits the same arrays.
+struct OnUsed<'a> {
     used: &'a [bool],
     k: usize,
-    range: Range<usize>,
+    op: Op<'a>,
 }
-impl EachArray for Keep<'_> {
+
+impl<'a> OnUsed<'a> {
+    fn new(used: &'a [bool], op: Op<'a>) -> Self {
+        OnUsed { used, k: 0, op }
+    }
+    fn state(mut self, st: &mut State) {
+        st.parts.each_array(&mut self);
+        st.derived.each_array(&mut self);
+    }
+}
+
+impl EachArray for OnUsed<'_> {
     fn each<T: Copy + Send + Sync>(&mut self, v: &mut Vec<T>) {
-        if self.used[self.k] {
-            *v = v[self.range.clone()].to_vec();
-        } else {
+        let used = self.used[self.k];
+        self.k += 1;
+        if !used {
             v.clear();
+            return;
         }
-        self.k += 1;
-    }
-}
-
-/// Move a used array's entries to their new owners (collective).
-struct Migrate<'a> {
-    used: &'a [bool],
-    k: usize,
-    build: &'a Distributed,
-}
-impl EachArray for Migrate<'_> {
-    fn each<T: Copy + Send + Sync>(&mut self, v: &mut Vec<T>) {
-        if self.used[self.k] {
-            *v = self.build.migrate(ranks(), v);
-        }
-        self.k += 1;
-    }
-}
-
-/// A used array's own entries (`own` of it) with the halo around them (collective).
-struct Halo<'a> {
-    used: &'a [bool],
-    k: usize,
-    local: &'a Local,
-    own: Range<usize>,
-}
-impl EachArray for Halo<'_> {
-    fn each<T: Copy + Send + Sync>(&mut self, v: &mut Vec<T>) {
-        if self.used[self.k] {
-            *v = self.local.halo(ranks(), &v[self.own.clone()]);
-        }
-        self.k += 1;
-    }
-}
-
-/// A used array's own entries from every rank, in rank (global) order, to rank 0; emptied
-/// on the others (collective).
-struct Gather<'a> {
-    used: &'a [bool],
-    k: usize,
-    own: Range<usize>,
-}
-impl EachArray for Gather<'_> {
-    fn each<T: Copy + Send + Sync>(&mut self, v: &mut Vec<T>) {
-        if self.used[self.k] {
-            let c = ranks();
-            let mut send = vec![Vec::new(); c.size()];
-            send[0] = crate::domains::comm::as_bytes(&v[self.own.clone()]).to_vec();
-            let got = crate::domains::comm::Collective::all_to_all(c, &send);
-            *v = got
-                .iter()
-                .flat_map(|b| crate::domains::comm::from_bytes::<T>(b))
-                .collect();
-        } else {
-            v.clear();
-        }
-        self.k += 1;
+        let c = ranks();
+        *v = match &self.op {
+            Op::Keep(r) => v[r.clone()].to_vec(),
+            Op::Migrate(b) => b.migrate(c, v),
+            Op::Halo(local, own) => local.halo(c, &v[own.clone()]),
+            Op::Gather(own) => {
+                let mut send = vec![Vec::new(); c.size()];
+                send[0] = crate::domains::comm::as_bytes(&v[own.clone()]).to_vec();
+                let got = crate::domains::comm::Collective::all_to_all(c, &send);
+                got.iter()
+                    .flat_map(|b| crate::domains::comm::from_bytes::<T>(b))
+                    .collect()
+            }
+        };
     }
 }
 
@@ -221,21 +205,9 @@ impl Engine {
             .clone()
             .map(|i| 1 + nn.get(i).map_or(0, |&k| u64::from(k)))
             .collect();
-        let mut keep = Keep {
-            used: &used,
-            k: 0,
-            range: own,
-        };
-        st.parts.each_array(&mut keep);
-        st.derived.each_array(&mut keep);
+        OnUsed::new(&used, Op::Keep(own)).state(st);
         let b = build(c, &st.parts.pos, &gidx, &w);
-        let mut mig = Migrate {
-            used: &used,
-            k: 0,
-            build: &b,
-        };
-        st.parts.each_array(&mut mig);
-        st.derived.each_array(&mut mig);
+        OnUsed::new(&used, Op::Migrate(&b)).state(st);
         let rechosen = self.dist.as_ref().map_or(0, |d| d.rechosen);
         self.dens = Default::default();
         self.choose_halo(st, b, &used, &st.parts.h.clone(), radkern);
@@ -258,14 +230,7 @@ impl Engine {
         let c = ranks();
         let n_own = b.n_local;
         let local = Local::build(c, &b, &st.parts.pos, h_reach, &st.domain, radkern, GROW);
-        let mut halo = Halo {
-            used,
-            k: 0,
-            local: &local,
-            own: 0..n_own,
-        };
-        st.parts.each_array(&mut halo);
-        st.derived.each_array(&mut halo);
+        OnUsed::new(used, Op::Halo(&local, 0..n_own)).state(st);
         // every rank's run: its units', in rank order (a rank with none has an empty one)
         let mut ranges = Vec::with_capacity(c.size());
         let mut at = 0;
@@ -306,13 +271,7 @@ impl Engine {
         let d = self.dist.as_ref()?;
         let mut full = st.clone();
         let used = used_arrays(&mut full);
-        let mut g = Gather {
-            used: &used,
-            k: 0,
-            own: d.own(),
-        };
-        full.parts.each_array(&mut g);
-        full.derived.each_array(&mut g);
+        OnUsed::new(&used, Op::Gather(d.own())).state(&mut full);
         ranks().is_root().then_some(full)
     }
 
@@ -330,13 +289,7 @@ impl Engine {
             ..st.clone_without_particles()
         };
         let used = used_arrays(&mut part);
-        let mut g = Gather {
-            used: &used,
-            k: 0,
-            own: d.own(),
-        };
-        part.parts.each_array(&mut g);
-        part.derived.each_array(&mut g);
+        OnUsed::new(&used, Op::Gather(d.own())).state(&mut part);
         ranks().is_root().then_some(part)
     }
 
@@ -427,13 +380,7 @@ impl Engine {
             .map(|i| st.parts.h[i].abs().max(h_new[i].abs()))
             .collect();
         let used = used_arrays(st);
-        let mut keep = Keep {
-            used: &used,
-            k: 0,
-            range: own,
-        };
-        st.parts.each_array(&mut keep);
-        st.derived.each_array(&mut keep);
+        OnUsed::new(&used, Op::Keep(own)).state(st);
         let rechosen = d.rechosen + 1;
         self.choose_halo(st, d.build, &used, &reach, d.radkern);
         if let Some(d) = &mut self.dist {
