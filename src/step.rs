@@ -92,6 +92,10 @@ pub struct Engine {
 /// it matters only while accelerations change fast, e.g. the first steps of a blast wave.
 pub const ENERGY_TOL_PER_STEP: f64 = 1e-5;
 
+/// Halo choices in one density pass before a distributed run gives up (each is made from the
+/// h the last pass reached, so one or two suffice unless h runs away).
+const MAX_HALO_CHOICES: usize = 8;
+
 /// Σ m |a|² in a fixed order (distributed: over every rank's own particles, as one rank).
 fn sum_ma2(eng: &Engine, st: &State) -> f64 {
     let p = &st.parts;
@@ -253,12 +257,17 @@ impl Engine {
         self.refit(st);
         self.timers.stop(Pass::Tree);
         self.share_out(st);
-        loop {
-            if self.density_pass(st, prm, ph)? {
-                break;
+        let mut tries = 0;
+        while !self.density_pass(st, prm, ph)? {
+            // (distributed: the halo did not hold every search; chosen again from the new h,
+            // the pass redone from the same h)
+            tries += 1;
+            if tries > MAX_HALO_CHOICES {
+                return Err(crate::error::Error::Run(format!(
+                    "t = {:e}: the density pass's h kept growing past the halo chosen for it ({MAX_HALO_CHOICES} times)",
+                    st.time
+                )));
             }
-            // (distributed: the halo did not hold every search; chosen again, the pass redone
-            // from the same h)
             self.refit(st);
             self.share_out(st);
         }

@@ -191,6 +191,24 @@ fn bad_input_on_two_ranks_is_one_line() {
     assert!(line.contains("missing_00000.tmp"), "{line}");
 }
 
+/// A tube too thin for its kernels (3 h beyond half the periodic box), run distributed: the
+/// guard that stops one rank stops every rank with one line naming the rank and the particle
+/// (its density solve, in a halo that can never hold it, once chased h from one choice of the
+/// halo to the next without end).
+#[test]
+fn a_guard_on_distributed_ranks_is_one_line() {
+    let Some(bin) = mpi_bin() else { return };
+    let dir = common::scratch("ranks-thin");
+    let inp = common::setup_scene(&dir, "sod", "c", &[("nx", "8"), ("ny", "4")]);
+    let mut cmd = mpirun(&bin, 2);
+    cmd.env("SPH_DISTRIBUTED", "1");
+    let line = one_error_line(cmd.args(["run", "-q"]).arg(&inp));
+    assert!(
+        line.contains("rank ") && line.contains("particle") && line.contains("periodic box"),
+        "{line}"
+    );
+}
+
 /// A dump that fits one rank's memory but not two ranks' on one node (each holds the whole
 /// run) is refused on 2 ranks with one line that says so, before anything is allocated.
 #[test]

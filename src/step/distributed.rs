@@ -35,7 +35,7 @@ pub struct Dist {
     local: Local,
     /// Every rank's particles' global range.
     ranges: Vec<Range<u64>>,
-    /// The own particles' h when the halo was chosen.
+    /// The own particles' h the halo was chosen for.
     h_chosen: Vec<f64>,
     /// The local tree's stubs (index, node): kept through refits, which know nothing of them.
     stubs: Vec<(u32, crate::tree::Node)>,
@@ -246,12 +246,11 @@ impl Engine {
             .collect();
         let mut local = local;
         self.tree = std::mem::take(&mut local.tree);
-        let own = local.own.clone();
         self.dist = Some(Dist {
             build: b,
             local,
             ranges,
-            h_chosen: st.parts.h[own].to_vec(),
+            h_chosen: h_reach.to_vec(),
             stubs,
             rechosen: 0,
             radkern,
@@ -388,11 +387,15 @@ impl Engine {
         }
     }
 
-    /// The halo's entries of these arrays from their owners.
+    /// The halo's entries of this array from their owners, if the run uses it: it has an
+    /// entry for each local particle on every rank that holds any (collective: a rank that
+    /// holds none, as a tiny run on many ranks may leave, takes part alike).
     pub(super) fn refresh_halo<T: Copy>(&self, v: &mut [T]) {
-        if let Some(d) = &self.dist
-            && v.len() == d.local.gidx.len()
-        {
+        let Some(d) = &self.dist else { return };
+        let n = d.local.gidx.len();
+        let mut k = [u64::from(n > 0 && v.len() == n), u64::from(n > 0)];
+        crate::domains::comm::Collective::sum_u64(ranks(), &mut k);
+        if k[0] > 0 && k[0] == k[1] {
             refresh(&d.local, v);
         }
     }
