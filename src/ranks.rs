@@ -437,26 +437,12 @@ impl crate::domains::comm::Collective for Ranks {
     #[allow(unused_variables)]
     fn sum_u64(&self, v: &mut [u64]) {
         #[cfg(feature = "mpi")]
-        if self.size > 1 && !v.is_empty() {
-            use mpi::collective::SystemOperation;
-            use mpi::traits::CommunicatorCollectives;
-            let mine = v.to_vec();
-            let comm = self.comm.as_ref().expect("more than one rank");
-            comm.all_reduce_into(&mine[..], v, SystemOperation::sum());
-            self.count_sent(std::mem::size_of_val(v));
-        }
+        self.reduce(v, mpi::collective::SystemOperation::sum());
     }
     #[allow(unused_variables)]
     fn min_f64(&self, v: &mut [f64]) {
         #[cfg(feature = "mpi")]
-        if self.size > 1 && !v.is_empty() {
-            use mpi::collective::SystemOperation;
-            use mpi::traits::CommunicatorCollectives;
-            let mine = v.to_vec();
-            let comm = self.comm.as_ref().expect("more than one rank");
-            comm.all_reduce_into(&mine[..], v, SystemOperation::min());
-            self.count_sent(std::mem::size_of_val(v));
-        }
+        self.reduce(v, mpi::collective::SystemOperation::min());
     }
     fn all_to_all(&self, send: &[Vec<u8>]) -> Vec<Vec<u8>> {
         assert_eq!(send.len(), self.size);
@@ -518,6 +504,22 @@ impl crate::domains::comm::Collective for Ranks {
 }
 
 impl Ranks {
+    /// `v` reduced element-wise over the ranks by `op`, in place, to every rank.
+    #[cfg(feature = "mpi")]
+    fn reduce<T: mpi::datatype::Equivalence + Copy>(
+        &self,
+        v: &mut [T],
+        op: mpi::collective::SystemOperation,
+    ) {
+        use mpi::traits::CommunicatorCollectives;
+        if self.size > 1 && !v.is_empty() {
+            let mine = v.to_vec();
+            let comm = self.comm.as_ref().expect("more than one rank");
+            comm.all_reduce_into(&mine[..], v, op);
+            self.count_sent(std::mem::size_of_val(v));
+        }
+    }
+
     /// Count `bytes` sent to the other ranks.
     #[cfg(feature = "mpi")]
     fn count_sent(&self, bytes: usize) {

@@ -44,6 +44,15 @@ pub fn from_bytes<T: Copy>(b: &[u8]) -> Vec<T> {
     out
 }
 
+/// Every rank's `mine`, concatenated in rank order, to every rank (collective).
+pub fn all_gather<C: Collective + ?Sized, T: Copy>(c: &C, mine: &[T]) -> Vec<T> {
+    let send = vec![as_bytes(mine).to_vec(); c.size()];
+    c.all_to_all(&send)
+        .iter()
+        .flat_map(|b| from_bytes::<T>(b))
+        .collect()
+}
+
 /// One rank: every collective is the identity.
 pub struct Alone;
 

@@ -17,7 +17,7 @@
 //! of A (R the kernel's support radius, g ≥ 1 a margin for h to grow): the reach of the density
 //! gather (R h_a) and of the symmetric force pass (R h_b) from anywhere in U.
 
-use super::comm::{Collective, as_bytes, from_bytes};
+use super::comm::{Collective, all_gather, as_bytes, from_bytes};
 use super::tree::Distributed;
 use crate::boundary::Domain;
 use crate::particles::V3;
@@ -152,12 +152,7 @@ impl Local {
             .iter()
             .map(|u| Rec::of(u.node, &own_node(u.node), STUB))
             .collect();
-        let send = vec![as_bytes(&summary).to_vec(); r];
-        let units: Vec<Rec> = c
-            .all_to_all(&send)
-            .iter()
-            .flat_map(|b| from_bytes::<Rec>(b))
-            .collect();
+        let units: Vec<Rec> = all_gather(c, &summary);
         // and finer ones for the halo's choice: each unit's nodes REACH_DEPTH levels below
         // it (or its leaves above that), so that the reach is judged from boxes and h_max
         // of about 1/2^REACH_DEPTH of a unit (a unit's h_max may be many times its typical h)
@@ -175,12 +170,7 @@ impl Local {
                 }
             }
         }
-        let send = vec![as_bytes(&fine).to_vec(); r];
-        let fine: Vec<Rec> = c
-            .all_to_all(&send)
-            .iter()
-            .flat_map(|b| from_bytes::<Rec>(b))
-            .collect();
+        let fine: Vec<Rec> = all_gather(c, &fine);
         // the top's h_max from its children (the top is in tree order: children after parents)
         let mut top: Vec<Rec> = d.top.iter().map(|(g, nd)| Rec::of(*g, nd, OPEN)).collect();
         let hmax_of = |top: &[Rec], g: u32| match top.binary_search_by_key(&g, |t| t.g) {

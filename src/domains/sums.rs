@@ -5,7 +5,7 @@
 //! the next ranks are sent to it first (at most one run a rank straddles its start). Every
 //! rank then has every partial sum, in order, and totals them as the one-rank sum does.
 
-use super::comm::{Collective, as_bytes, from_bytes};
+use super::comm::{Collective, all_gather, as_bytes, from_bytes};
 use crate::parallel::SUM_CHUNK;
 use rayon::prelude::*;
 use std::ops::Range;
@@ -60,8 +60,7 @@ pub fn chunk_sums_across<C: Collective, const K: usize>(
         })
         .collect();
     // every rank's, to every rank, in rank (and so global) order
-    let all = c.all_to_all(&vec![as_bytes(&mine).to_vec(); c.size()]);
-    all.iter().flat_map(|b| from_bytes::<[f64; K]>(b)).collect()
+    all_gather(c, &mine)
 }
 
 #[cfg(test)]

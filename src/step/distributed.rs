@@ -67,12 +67,9 @@ impl Dist {
         let code = WHY.iter().position(|&w| w == mine.2).unwrap_or(0) as u64;
         let g = self.local.gidx.get(mine.1).copied().unwrap_or(u64::MAX);
         let rec = [mine.0.to_bits(), g, code];
-        let c = ranks();
-        let send = vec![crate::domains::comm::as_bytes(&rec).to_vec(); c.size()];
-        let all = crate::domains::comm::Collective::all_to_all(c, &send);
+        let all = crate::domains::comm::all_gather(ranks(), &[rec]);
         let best = all
             .iter()
-            .map(|b| crate::domains::comm::from_bytes::<u64>(b))
             .min_by(|a, b| {
                 f64::from_bits(a[0])
                     .total_cmp(&f64::from_bits(b[0]))
@@ -169,13 +166,6 @@ impl EachArray for OnUsed<'_> {
             }
         };
     }
-}
-
-/// Write a refreshed halo into `v` (its own entries unchanged): collective.
-fn refresh<T: Copy>(local: &Local, v: &mut [T]) {
-    let own = local.own.clone();
-    let new = local.halo(ranks(), &v[own]);
-    v.copy_from_slice(&new);
 }
 
 impl Engine {
@@ -396,7 +386,9 @@ impl Engine {
         let mut k = [u64::from(n > 0 && v.len() == n), u64::from(n > 0)];
         crate::domains::comm::Collective::sum_u64(ranks(), &mut k);
         if k[0] > 0 && k[0] == k[1] {
-            refresh(&d.local, v);
+            // (the own entries come back unchanged)
+            let new = d.local.halo(ranks(), &v[d.own()]);
+            v.copy_from_slice(&new);
         }
     }
 
