@@ -44,8 +44,16 @@ pub struct RunOptions {
 /// The state and the physics of a run from a dump and the `.in`: the one way a run starts,
 /// whether from the setup's dump, on a restart, or on going on past a full dump of its own
 /// (which is what makes a continuation bit-identical to the uninterrupted run).
-fn load(dump_path: &Path, prm: &Params) -> Result<(State, Physics)> {
-    let mut st = snapshot::read_state(dump_path)?;
+/// With `share`, only those particles of the dump are read (a rank's share, distributed).
+fn load(
+    dump_path: &Path,
+    prm: &Params,
+    share: Option<std::ops::Range<usize>>,
+) -> Result<(State, Physics)> {
+    let mut st = match share {
+        Some(r) => snapshot::read_state_part(dump_path, r)?,
+        None => snapshot::read_state(dump_path)?,
+    };
     let header_gamma = st.eos.gamma();
     st.eos = crate::eos::eos_from_params(&st, prm, header_gamma)?;
     st.hfact = prm.hfact;
@@ -64,11 +72,21 @@ fn load(dump_path: &Path, prm: &Params) -> Result<(State, Physics)> {
 /// [`load`], then the first derivatives (and, on a fresh start, the initial totals that the
 /// conservation figures are measured from), with no memory of earlier steps in `eng`.
 pub fn start(dump_path: &Path, prm: &Params, eng: &mut Engine) -> Result<(State, Physics)> {
-    let (mut st, ph) = load(dump_path, prm)?;
+    let share = share_to_read(dump_path, prm);
+    let (mut st, ph) = load(dump_path, prm, share.clone())?;
     eng.forget_history();
-    // (a state read whole: distributed anew)
+    // (a state read anew: distributed anew)
     eng.dist = None;
-    eng.distribute = distribute(&ph, prm).then(|| prm.kernel.radkern());
+    eng.distribute = distribute(ph.gravity, ph.sinks, prm).then(|| prm.kernel.radkern());
+    eng.loaded = None;
+    if let Some(r) = share {
+        if eng.distribute.is_some() {
+            eng.loaded = Some(r.start as u64..(r.start + st.parts.len()) as u64);
+        } else {
+            // (the header promised what the state did not keep: read it whole)
+            (st, _) = load(dump_path, prm, None)?;
+        }
+    }
     eng.rebuild(&mut st);
     eng.initial_derivs(&mut st, prm, &ph)?;
     if prm.ind_timesteps {
@@ -86,12 +104,30 @@ pub fn start(dump_path: &Path, prm: &Params, eng: &mut Engine) -> Result<(State,
 /// Whether a run holds its particles distributed across the ranks (step/distributed.rs):
 /// with several ranks, asked for by `SPH_DISTRIBUTED=1`, for what that stage serves today —
 /// no self-gravity, no sinks, the global timestep. Otherwise every rank holds every particle.
-fn distribute(ph: &Physics, prm: &Params) -> bool {
+fn distribute(gravity: bool, sinks: bool, prm: &Params) -> bool {
     crate::ranks::world().size() > 1
         && std::env::var("SPH_DISTRIBUTED").is_ok_and(|v| v == "1")
-        && !ph.gravity
-        && !ph.sinks
+        && !gravity
+        && !sinks
         && !prm.ind_timesteps
+}
+
+/// The particles of the dump this rank reads, where the run will hold them distributed (an
+/// even run of the file's order; decided from the header as [`Physics::decide`] would from
+/// the state): None to read it whole.
+fn share_to_read(dump_path: &Path, prm: &Params) -> Option<std::ops::Range<usize>> {
+    let d = crate::io::fits::header(dump_path)?;
+    let gravity = prm
+        .selfgravity
+        .unwrap_or_else(|| d.fileid.contains("+grav"));
+    let sinks = d.int("nptmass").unwrap_or(0) > 0 || prm.icreate_sinks > 0;
+    if !distribute(gravity, sinks, prm) {
+        return None;
+    }
+    let n = usize::try_from(d.int("nparttot")?).ok()?;
+    let c = crate::ranks::world();
+    let (me, r) = (c.rank(), c.size());
+    Some(n * me / r..n * (me + 1) / r)
 }
 
 /// A run that failed mid-way: its state goes to `<prefix>_crash` (a full dump, for Splash or
@@ -687,8 +723,9 @@ impl Run {
         println!("{}", eng.timers.table(s.wall));
         if let Some(d) = &eng.dist {
             println!(
-                "distributed memory: each rank held its own particles and the halo its kernels reach ({} halo choices redone for h grown past them)",
-                d.rechosen
+                "distributed memory: each rank read its share of the dump and held its own particles and the halo its kernels reach ({} halo choices redone for h grown past them); rank 0's peak memory {}",
+                d.rechosen,
+                crate::io::fits::peak_memory().map_or("unknown".into(), crate::io::fits::size)
             );
         }
         if ranks.size() > 1 {

@@ -84,6 +84,8 @@ pub struct Engine {
     /// of this support radius (in h), and this rank's part of them once they are.
     pub distribute: Option<f64>,
     pub dist: Option<distributed::Dist>,
+    /// The state just loaded is this rank's share of the dump: these particles of the file.
+    pub loaded: Option<std::ops::Range<u64>>,
 }
 
 /// Largest leading-order energy error allowed per step, relative to the total energy (adiabatic

@@ -4,7 +4,7 @@ mod common;
 use sph::boundary::Domain;
 use sph::eos::Eos;
 use sph::io::dump::Dump;
-use sph::io::snapshot::{HeaderParams, from_dump, read_state, to_dump};
+use sph::io::snapshot::{HeaderParams, from_dump, read_state, read_state_part, to_dump};
 use sph::particles::{IGAS, Particles, Sink, V3};
 use sph::state::State;
 use sph::units::Units;
@@ -155,4 +155,66 @@ fn bad_dumps_give_one_line_errors() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("not finite"), "{e}");
+}
+
+/// A dump read in parts, as the ranks of a distributed run read it (each its share, the rest
+/// of every array passed over unread), gives the particles of the whole read, in order; from
+/// a Phantom dump and from the same dump as Phantom's MPI build would write it on 3 ranks
+/// (shares that straddle the ranks' blocks), and with errors naming the file's particle.
+#[test]
+fn a_dump_read_in_parts_gives_the_whole_dumps_particles() {
+    let Some(dir) = common::reference_dir() else {
+        return;
+    };
+    let path = dir.join("r2sphere_n30k_dump00008_sink");
+    let whole = read_state(&path).unwrap();
+    let n = whole.parts.len();
+    let d = Dump::from_bytes(&std::fs::read(&path).unwrap()).unwrap();
+    let tmp = std::env::temp_dir().join(format!("sph_parts_{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).unwrap();
+    let mpi = tmp.join("mpi3_00008");
+    let mut bytes = Vec::new();
+    d.write_ranks_to(&mut bytes, 3).unwrap();
+    std::fs::write(&mpi, &bytes).unwrap();
+    for file in [&path, &mpi] {
+        // the whole file read record by record is the one read from its bytes
+        let streamed = Dump::read_file(file, None).unwrap();
+        assert!(streamed.to_bytes() == d.to_bytes(), "{}", file.display());
+        for parts in [1, 2, 5, 7] {
+            let mut got = Particles::default();
+            for k in 0..parts {
+                let want = n * k / parts..n * (k + 1) / parts;
+                let st = read_state_part(file, want.clone()).unwrap();
+                assert_eq!(st.parts.len(), want.len());
+                assert_eq!(st.sinks.len(), whole.sinks.len());
+                assert_eq!(st.parts.alpha.len(), want.len());
+                got.pos.extend_from_slice(&st.parts.pos);
+                got.vel.extend_from_slice(&st.parts.vel);
+                got.h.extend_from_slice(&st.parts.h);
+                got.iorig.extend_from_slice(&st.parts.iorig);
+                got.alpha.extend_from_slice(&st.parts.alpha);
+            }
+            assert!(got.pos == whole.parts.pos && got.vel == whole.parts.vel);
+            assert!(got.h == whole.parts.h && got.iorig == whole.parts.iorig);
+            assert!(got.alpha == whole.parts.alpha);
+        }
+        // a share past the end holds none; one running past it is clipped
+        let tail = read_state_part(file, n - 3..n + 10).unwrap();
+        assert_eq!(tail.parts.pos, whole.parts.pos[n - 3..]);
+    }
+    // a bad entry in the second half is named by its place in the file, not in the share
+    let mut bad = d.clone();
+    if let Some((_, sph::io::dump::Data::R4(h))) =
+        bad.blocks[0].arrays.iter_mut().find(|(t, _)| t == "h")
+    {
+        h[20_000] = 0.0;
+    }
+    let badf = tmp.join("bad_00008");
+    std::fs::write(&badf, bad.to_bytes()).unwrap();
+    let e = read_state_part(&badf, n / 2..n).unwrap_err().to_string();
+    assert!(
+        e.contains("particle 20001:") && e.contains("bad_00008"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&tmp).ok();
 }

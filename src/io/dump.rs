@@ -2,8 +2,9 @@
 //! eight typed header blocks of (tag, value) and array blocks of tagged arrays. Reading and
 //! writing here know nothing of SPH; `snapshot.rs` maps the engine's state onto it.
 
-use super::fortran::{RecordReader, RecordWriter, pad, read_tags};
+use super::fortran::{FileRecords, RecordReader, RecordWriter, Records, pad, read_tags};
 use byteorder::{ByteOrder, LittleEndian as LE};
+use std::ops::Range;
 
 /// The eight data types of Phantom's header and array blocks, in file order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
@@ -142,6 +143,16 @@ pub struct Dump {
     /// How many MPI ranks' sets of blocks the file held (its header's `nblocks`; 1 for a
     /// file written here).
     pub ranks: usize,
+    /// Where only some of the particles were read ([`Dump::read_file`]): which, of how many.
+    pub part: Option<Part>,
+}
+
+/// The particles a partly read dump holds: entries `range` of the file's `total`, counted
+/// in the file's order (ranks' blocks one after the other).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Part {
+    pub range: Range<usize>,
+    pub total: usize,
 }
 
 impl Dump {
@@ -152,6 +163,7 @@ impl Dump {
             header: Default::default(),
             blocks: Vec::new(),
             ranks: 1,
+            part: None,
         }
     }
     pub fn push_int(&mut self, ty: DType, tag: &str, v: i64) {
@@ -313,7 +325,17 @@ impl Dump {
     pub fn from_bytes(data: &[u8]) -> Result<Dump, String> {
         let mut r = RecordReader::new(data);
         let mut dump = Self::read_header(&mut r)?;
-        dump.read_body(&mut r)?;
+        dump.read_body(&mut r, None)?;
+        Ok(dump)
+    }
+
+    /// Read a dump file record by record, never holding its bytes whole; with `want`, only
+    /// those particles (in the file's order; clipped to the particles it holds), each array's
+    /// other entries passed over unread. Errors are one-line messages without the file name.
+    pub fn read_file(path: &std::path::Path, want: Option<Range<usize>>) -> Result<Dump, String> {
+        let mut r = FileRecords::open(path).map_err(|e| e.to_string())?;
+        let mut dump = Self::read_header(&mut r)?;
+        dump.read_body(&mut r, want)?;
         Ok(dump)
     }
 
@@ -323,7 +345,7 @@ impl Dump {
         Self::read_header(&mut RecordReader::new(prefix))
     }
 
-    fn read_header(r: &mut RecordReader<'_>) -> Result<Dump, String> {
+    fn read_header(r: &mut impl Records) -> Result<Dump, String> {
         if r.at_end() {
             return Err("empty file, not a Phantom dump".into());
         }
@@ -335,7 +357,7 @@ impl Dump {
             20 => true,
             _ => return Err("not a Phantom dump (first record is not the magic numbers)".into()),
         };
-        let i1 = LE::read_i32(magic);
+        let i1 = LE::read_i32(&magic);
         let (r1, rest) = if single {
             (LE::read_f32(&magic[4..]) as f64, &magic[8..])
         } else {
@@ -344,6 +366,7 @@ impl Dump {
         let i2 = LE::read_i32(rest);
         let iversion = LE::read_i32(&rest[4..]);
         let i3 = LE::read_i32(&rest[8..]);
+        drop(magic);
         if i1 != 60769 || i2 != 60878 || r1 != 60878.0 || i3 != 690706 {
             return Err(
                 "not a Phantom dump (magic numbers 60769/60878/690706 not found; big-endian or 8-byte-int files are not supported)"
@@ -355,7 +378,7 @@ impl Dump {
                 "unsupported dump version {iversion} (only tagged format 1)"
             ));
         }
-        let fileid = String::from_utf8_lossy(r.record().map_err(|e| format!("file id: {e}"))?)
+        let fileid = String::from_utf8_lossy(&r.record().map_err(|e| format!("file id: {e}"))?)
             .trim_end()
             .to_string();
         if !fileid.starts_with('F') && !fileid.starts_with('S')
@@ -369,7 +392,7 @@ impl Dump {
         let mut dump = Dump::new(&fileid, single);
         for ty in DTYPES {
             let what = format!("header block {}", ty.name());
-            let n = LE::read_i32(r.record_of(1, 4, &what)?);
+            let n = LE::read_i32(&r.record_of(1, 4, &what)?);
             if n < 0 {
                 return Err(format!("{what}: negative count {n}"));
             }
@@ -377,7 +400,7 @@ impl Dump {
                 continue;
             }
             let n = n as usize;
-            let tags = read_tags(r.record_of(n, 16, &what)?);
+            let tags = read_tags(&r.record_of(n, 16, &what)?);
             let size = ty.size(single);
             let vals = r.record_of(n, size, &what)?;
             for (k, tag) in tags.into_iter().enumerate() {
@@ -396,10 +419,15 @@ impl Dump {
         Ok(dump)
     }
 
-    /// The array blocks, after [`Dump::read_header`].
-    fn read_body(&mut self, r: &mut RecordReader<'_>) -> Result<(), String> {
+    /// The array blocks, after [`Dump::read_header`]; of the particles (block 1 of each rank's
+    /// set, one after the other), only `want` where given.
+    fn read_body(
+        &mut self,
+        r: &mut impl Records,
+        want: Option<Range<usize>>,
+    ) -> Result<(), String> {
         let single = self.single;
-        let total = LE::read_i32(r.record_of(1, 4, "number of array blocks")?);
+        let total = LE::read_i32(&r.record_of(1, 4, "number of array blocks")?);
         if !(0..=1 << 20).contains(&total) {
             return Err(format!("implausible number of array blocks {total}"));
         }
@@ -415,6 +443,8 @@ impl Dump {
         };
         let nal = total as usize / ranks;
         let mut sets = Vec::with_capacity(ranks);
+        // (particles before this rank's set, in the file's order)
+        let mut before = 0usize;
         for rank in 0..ranks {
             // "array block k" alone in a one-rank file, as before; with ranks, which rank
             let at = |k: usize| {
@@ -427,7 +457,7 @@ impl Dump {
             let mut counts = Vec::new();
             for k in 0..nal {
                 let rec = r.record_of(1, 40, &format!("{} header", at(k)))?;
-                let n = LE::read_i64(rec);
+                let n = LE::read_i64(&rec);
                 if n < 0 {
                     return Err(format!("{}: negative length {n}", at(k)));
                 }
@@ -447,22 +477,38 @@ impl Dump {
             }
             let mut blocks = Vec::with_capacity(nal);
             for (k, (n, nums)) in counts.into_iter().enumerate() {
+                // this set's particles wanted, in its own numbering
+                let take = match (&want, k) {
+                    (Some(w), 0) => {
+                        let lo = w.start.clamp(before, before + n) - before;
+                        lo..w.end.clamp(before + lo, before + n) - before
+                    }
+                    _ => 0..n,
+                };
+                if k == 0 {
+                    before += n;
+                }
                 let mut block = Block {
-                    n,
+                    n: take.len(),
                     arrays: Vec::new(),
                 };
                 if n > 0 {
                     for ty in DTYPES {
                         for _ in 0..nums[ty as usize] {
                             let what = at(k);
-                            let tag = read_tags(r.record_of(1, 16, &format!("{what} tag"))?)
+                            let tag = read_tags(&r.record_of(1, 16, &format!("{what} tag"))?)
                                 .pop()
                                 .unwrap_or_default();
                             let size = ty.size(single);
                             // the record length is checked against the bytes left before any
                             // allocation, so a header claiming 10¹² particles costs nothing
-                            let raw = r.record_of(n, size, &format!("{what} array '{tag}'"))?;
-                            let d = decode(ty, size, raw);
+                            let raw = r.record_part(
+                                n,
+                                size,
+                                take.clone(),
+                                &format!("{what} array '{tag}'"),
+                            )?;
+                            let d = decode(ty, size, &raw);
                             block.arrays.push((tag, d));
                         }
                     }
@@ -477,6 +523,13 @@ impl Dump {
             super::dump_ranks::merge(sets)?
         };
         self.ranks = ranks;
+        if let Some(w) = want {
+            let start = w.start.min(before);
+            self.part = Some(Part {
+                range: start..w.end.clamp(start, before),
+                total: before,
+            });
+        }
         Ok(())
     }
 }

@@ -49,10 +49,14 @@ pub fn merge(ranks: Vec<Vec<Block>>) -> Result<Vec<Block>, String> {
     let mut out: Vec<Block> = vec![Block::default(); nal];
     for (r, blocks) in ranks.into_iter().enumerate() {
         for (k, b) in blocks.into_iter().enumerate() {
+            let o = &mut out[k];
             if b.n == 0 {
+                // (a set read for none of its particles still names their arrays)
+                if o.arrays.is_empty() {
+                    *o = b;
+                }
                 continue;
             }
-            let o = &mut out[k];
             if o.n == 0 {
                 *o = b;
                 continue;

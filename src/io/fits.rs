@@ -30,6 +30,20 @@ pub fn available() -> Option<u64> {
     Some(kb * 1024)
 }
 
+/// This process's peak resident memory in bytes so far (the kernel's VmHWM), where it can
+/// be read.
+pub fn peak_memory() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let kb: u64 = s
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()?;
+    Some(kb * 1024)
+}
+
 /// Bytes a particle costs one process: on one rank, or on each of several.
 fn per_particle(ranks: usize) -> u64 {
     if ranks > 1 {
@@ -85,7 +99,7 @@ pub fn check(
 }
 
 /// Bytes in the largest binary unit that keeps a leading digit.
-fn size(b: u64) -> String {
+pub fn size(b: u64) -> String {
     let units = [("GiB", 1u64 << 30), ("MiB", 1 << 20), ("KiB", 1 << 10)];
     units
         .iter()
@@ -98,14 +112,18 @@ fn size(b: u64) -> String {
 /// The particle count a dump's header declares, from its first bytes (None if they do not
 /// parse as a header: the full read then reports what is wrong).
 pub fn declared_particles(path: &Path) -> Option<(u64, u64)> {
+    let len = std::fs::metadata(path).ok()?.len();
+    let n = header(path)?.int("nparttot")?;
+    Some((u64::try_from(n).ok()?, len))
+}
+
+/// A dump's file id and header, from its first bytes (None if they do not parse).
+pub fn header(path: &Path) -> Option<super::dump::Dump> {
     use std::io::Read;
     let f = std::fs::File::open(path).ok()?;
-    let len = f.metadata().ok()?.len();
     let mut prefix = Vec::new();
     f.take(1 << 20).read_to_end(&mut prefix).ok()?;
-    let d = super::dump::Dump::header_from_bytes(&prefix).ok()?;
-    let n = d.int("nparttot")?;
-    Some((u64::try_from(n).ok()?, len))
+    super::dump::Dump::header_from_bytes(&prefix).ok()
 }
 
 #[cfg(test)]

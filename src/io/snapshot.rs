@@ -304,16 +304,35 @@ pub fn read_state(path: &Path) -> Result<State> {
 /// Read a dump file; one that would not fit in the memory available is refused first
 /// ([`super::fits`]).
 pub fn read_dump(path: &Path) -> Result<Dump> {
+    read_dump_part(path, None)
+}
+
+/// [`read_dump`] of the particles `want` alone (in the file's order), where a rank of a
+/// distributed run reads its share: the memory check counts that share.
+pub fn read_dump_part(path: &Path, want: Option<std::ops::Range<usize>>) -> Result<Dump> {
+    std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
     if let (Some((n, len)), Some(avail)) = (
         super::fits::declared_particles(path),
         super::fits::available(),
     ) {
         let ranks = crate::ranks::world();
+        // (a share: its particles, and as much of the file)
+        let (n, len) = match &want {
+            Some(w) => {
+                let k = (w.end.min(n as usize).saturating_sub(w.start)) as u64;
+                (k, len.saturating_mul(k) / n.max(1))
+            }
+            None => (n, len),
+        };
         super::fits::check(n, len, avail, ranks.size(), ranks.on_node())
             .map_err(|m| Error::dump(path, m))?;
     }
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    Dump::from_bytes(&bytes).map_err(|m| Error::dump(path, m))
+    Dump::read_file(path, want).map_err(|m| Error::dump(path, m))
+}
+
+/// The state of the particles `want` of a dump file (see [`read_dump_part`]).
+pub fn read_state_part(path: &Path, want: std::ops::Range<usize>) -> Result<State> {
+    from_dump(&read_dump_part(path, Some(want))?, path)
 }
 
 pub fn from_dump(d: &Dump, path: &Path) -> Result<State> {
@@ -323,16 +342,20 @@ pub fn from_dump(d: &Dump, path: &Path) -> Result<State> {
         .first()
         .ok_or_else(|| err("no particle block".into()))?;
     let n = gas.n;
+    // (a dump read in part: its particles' place among the file's)
+    let (first, n_file) = d.part.as_ref().map_or((0, n), |p| (p.range.start, p.total));
     if let Some(nt) = d.int("nparttot")
-        && nt as usize != n
+        && nt as usize != n_file
     {
         return Err(err(format!(
-            "header says nparttot = {nt} but the particle block holds {n}"
+            "header says nparttot = {nt} but the particle block holds {n_file}"
         )));
     }
-    if n == 0 {
+    if n_file == 0 {
         return Err(err("the dump holds no particles".into()));
     }
+    // particle numbers in messages are the file's, from 1
+    let no = |i: usize| first + i + 1;
     let real = |tag: &str| -> Result<Vec<f64>> {
         gas.get(tag)
             .map(|a| a.to_f64())
@@ -358,15 +381,15 @@ pub fn from_dump(d: &Dump, path: &Path) -> Result<State> {
         let pos = V3::new(x[i], y[i], z[i]);
         let vel = V3::new(vx[i], vy[i], vz[i]);
         if !(pos.iter().all(|v| v.is_finite())) {
-            return Err(err(format!("particle {}: position is not finite", i + 1)));
+            return Err(err(format!("particle {}: position is not finite", no(i))));
         }
         if !(vel.iter().all(|v| v.is_finite())) {
-            return Err(err(format!("particle {}: velocity is not finite", i + 1)));
+            return Err(err(format!("particle {}: velocity is not finite", no(i))));
         }
         if !h[i].is_finite() || h[i] == 0.0 {
             return Err(err(format!(
                 "particle {}: smoothing length h = {} (must be finite and non-zero)",
-                i + 1,
+                no(i),
                 h[i]
             )));
         }
@@ -374,13 +397,13 @@ pub fn from_dump(d: &Dump, path: &Path) -> Result<State> {
         if !(1..=8).contains(&t) {
             return Err(err(format!(
                 "particle {}: type {t} is not supported",
-                i + 1
+                no(i)
             )));
         }
         if p.massoftype[(t - 1) as usize].is_nan() || p.massoftype[(t - 1) as usize] <= 0.0 {
             return Err(err(format!(
                 "particle {}: massoftype({t}) = {} (must be > 0)",
-                i + 1,
+                no(i),
                 p.massoftype[(t - 1) as usize]
             )));
         }
@@ -400,7 +423,7 @@ pub fn from_dump(d: &Dump, path: &Path) -> Result<State> {
         if let Some(i) = p.u.iter().position(|u| !u.is_finite() || *u < 0.0) {
             return Err(err(format!(
                 "particle {}: u = {} (must be finite and >= 0)",
-                i + 1,
+                no(i),
                 p.u[i]
             )));
         }
@@ -471,7 +494,7 @@ pub fn from_dump(d: &Dump, path: &Path) -> Result<State> {
         {
             return Err(err(format!(
                 "particle {}: acceleration ({}) is not finite",
-                i + 1,
+                no(i),
                 ACC_TAGS.join(", ")
             )));
         }

@@ -174,14 +174,20 @@ impl Engine {
         self.dist.is_some()
     }
 
-    /// The distributed rebuild: the tree built across the ranks from the own particles (all
-    /// of a freshly loaded state on the first call, each rank taking an even run of it), the
+    /// The distributed rebuild: the tree built across the ranks from the own particles (on
+    /// the first call, the share of the dump each rank read, or an even run of a state every
+    /// rank holds whole), the
     /// particles moved to their owners, the local tree and halo made.
     pub(super) fn rebuild_distributed(&mut self, st: &mut State, radkern: f64) {
         let c = ranks();
         let n_loc = st.parts.len();
         let (own, gidx): (Range<usize>, Vec<u64>) = match &self.dist {
             Some(d) => (d.own(), d.local.gidx[d.own()].to_vec()),
+            // (each rank read its share of the dump)
+            None if self.loaded.is_some() => {
+                let r = self.loaded.take().expect("a share");
+                (0..n_loc, r.collect())
+            }
             None => {
                 let (me, r) = (c.rank(), c.size());
                 let own = n_loc * me / r..n_loc * (me + 1) / r;
