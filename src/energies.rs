@@ -2,12 +2,12 @@
 //! Sums run in a fixed order so the file is the same whatever the thread count.
 
 use crate::eos::Eos;
-use crate::parallel::det_sum3;
 use crate::particles::{IBOUNDARY, IGAS};
 use crate::state::State;
 
-/// Column labels for this state (boundary particles and barotropic EOS add columns as in Phantom).
-pub fn labels(st: &State, calc_erot: bool) -> Vec<&'static str> {
+/// Column labels for this state (boundary particles and barotropic EOS add columns as in
+/// Phantom); `c` its [`Census`].
+pub fn labels(st: &State, c: &Census, calc_erot: bool) -> Vec<&'static str> {
     let mut l = vec![
         "time",
         "ekin",
@@ -28,7 +28,7 @@ pub fn labels(st: &State, calc_erot: bool) -> Vec<&'static str> {
         "ycom",
         "zcom",
     ];
-    if st.parts.count_of_type(IBOUNDARY) > 0 {
+    if c.sums[S_BDY] > 0.0 {
         l.extend(["rho gas max", "rho gas ave", "rho bdy max", "rho bdy ave"]);
     }
     l.push("alpha max");
@@ -41,39 +41,49 @@ pub fn labels(st: &State, calc_erot: bool) -> Vec<&'static str> {
     l
 }
 
-/// Phantom's rotational energy columns: per axis ½ Σ m (r × v)_k² / r_⊥k², with r about the
-/// centre of mass (v not relative to it, as Phantom), and their quadrature sum.
-fn erot(st: &State, com: &[f64; 3]) -> [f64; 4] {
+/// Particle i's part of Phantom's rotational energy columns: per axis m (r × v)_k² / r_⊥k²,
+/// with r about the centre of mass `com` (v not relative to it, as Phantom).
+pub fn erot_columns(st: &State, com: &[f64; 3], i: usize) -> [f64; 3] {
     let p = &st.parts;
-    let one = |x: &crate::particles::V3, v: &crate::particles::V3, m: f64| {
-        let d = [x[0] - com[0], x[1] - com[1], x[2] - com[2]];
-        let l = [
-            d[1] * v[2] - d[2] * v[1],
-            d[2] * v[0] - d[0] * v[2],
-            d[0] * v[1] - d[1] * v[0],
-        ];
-        let r2 = [
-            d[1] * d[1] + d[2] * d[2],
-            d[0] * d[0] + d[2] * d[2],
-            d[0] * d[0] + d[1] * d[1],
-        ];
-        let mut e = [0.0; 3];
-        for k in 0..3 {
-            if r2[k] > 0.0 {
-                e[k] = m * l[k] * l[k] / r2[k];
-            }
+    if p.h[i] > 0.0 {
+        erot_one(&p.pos[i], &p.vel[i], p.mass(i), com)
+    } else {
+        [0.0; 3]
+    }
+}
+
+fn erot_one(
+    x: &crate::particles::V3,
+    v: &crate::particles::V3,
+    m: f64,
+    com: &[f64; 3],
+) -> [f64; 3] {
+    let d = [x[0] - com[0], x[1] - com[1], x[2] - com[2]];
+    let l = [
+        d[1] * v[2] - d[2] * v[1],
+        d[2] * v[0] - d[0] * v[2],
+        d[0] * v[1] - d[1] * v[0],
+    ];
+    let r2 = [
+        d[1] * d[1] + d[2] * d[2],
+        d[0] * d[0] + d[2] * d[2],
+        d[0] * d[0] + d[1] * d[1],
+    ];
+    let mut e = [0.0; 3];
+    for k in 0..3 {
+        if r2[k] > 0.0 {
+            e[k] = m * l[k] * l[k] / r2[k];
         }
-        e
-    };
-    let mut e = det_sum3(p.len(), |i| {
-        if p.h[i] > 0.0 {
-            one(&p.pos[i], &p.vel[i], p.mass(i))
-        } else {
-            [0.0; 3]
-        }
-    });
+    }
+    e
+}
+
+/// The rotational energy columns (½ the sums, and their quadrature sum) from the gas's sums
+/// of [`erot_columns`], the sinks added.
+fn erot_of(st: &State, gas: [f64; 3], com: &[f64; 3]) -> [f64; 4] {
+    let mut e = gas;
     for s in &st.sinks {
-        let es = one(&s.pos, &s.vel, s.mass);
+        let es = erot_one(&s.pos, &s.vel, s.mass, com);
         for k in 0..3 {
             e[k] += es[k];
         }
@@ -109,10 +119,12 @@ impl Totals {
 }
 
 pub fn totals(st: &State) -> Totals {
-    totals_of(
-        st,
-        &crate::parallel::chunk_sums(st.parts.len(), |i| columns(st, i)),
-    )
+    totals_over(st, &Whole(st.parts.len()))
+}
+
+/// [`totals`] over `over`'s particles (every rank's, where they are distributed).
+pub fn totals_over(st: &State, over: &impl Over) -> Totals {
+    totals_of(st, &over.chunk_sums(|i| columns(st, i)))
 }
 
 /// Particle i's terms of [`totals`]: mass, kinetic, thermal and potential energy, momentum,
@@ -196,82 +208,205 @@ pub fn totals_of(st: &State, parts: &[[f64; 10]]) -> Totals {
     }
 }
 
-/// One `.ev` row matching [`labels`]; `t` = [`totals`] of the same state (computed once by the caller, who also
-/// hands it to the conservation watch).
-pub fn row(st: &State, t: &Totals, dt: f64, mu: f64, calc_erot: bool) -> Vec<f64> {
+/// Where sums and extremes over the particles are made: one rank's whole state
+/// ([`Whole`]), or every rank's own particles (the distributed run's).
+pub trait Over {
+    /// The particles this rank visits for the extremes.
+    fn range(&self) -> std::ops::Range<usize>;
+    /// Partial sums of `f` over every particle, as [`crate::parallel::chunk_sums`] makes them
+    /// on one rank.
+    fn chunk_sums<const K: usize>(&self, f: impl Fn(usize) -> [f64; K] + Sync) -> Vec<[f64; K]>;
+    /// Each entry, the largest over the ranks.
+    fn max(&self, v: &mut [f64]);
+}
+
+/// A state held whole: its `n` particles.
+pub struct Whole(pub usize);
+
+impl Over for Whole {
+    fn range(&self) -> std::ops::Range<usize> {
+        0..self.0
+    }
+    fn chunk_sums<const K: usize>(&self, f: impl Fn(usize) -> [f64; K] + Sync) -> Vec<[f64; K]> {
+        crate::parallel::chunk_sums(self.0, f)
+    }
+    fn max(&self, _: &mut [f64]) {}
+}
+
+// The sums of a census ([`census_columns`]).
+const S_LIVE: usize = 0;
+const S_RHO: usize = 1;
+const S_ENTROPY: usize = 2;
+const S_V2: usize = 3;
+const S_MACH2: usize = 4;
+const S_MASS: usize = 5;
+const S_MX: usize = 6;
+const S_GAS: usize = 9;
+const S_RHO_GAS: usize = 10;
+const S_BDY: usize = 11;
+const S_RHO_BDY: usize = 12;
+const S_TEMP: usize = 13;
+const S_WALLS: usize = 14;
+const S_MV: usize = 15;
+const NSUM: usize = 16;
+// Its extremes: the largest ρ of the live, gas and boundary particles, α, T, and −T.
+const NMAX: usize = 6;
+
+/// What a `.ev` row and the conservation watch read of the particles beside the
+/// [`Totals`]: sums over them (made in the same fixed order as the totals, so a row is the
+/// same on any number of threads or ranks) and their extremes.
+#[derive(Clone, Debug)]
+pub struct Census {
+    sums: [f64; NSUM],
+    max: [f64; NMAX],
+    /// The rotational energy columns, when asked for.
+    erot: Option<[f64; 4]>,
+}
+
+impl Census {
+    /// Live particles not gas (walls): the watch then does not follow momentum.
+    pub fn walls(&self) -> bool {
+        self.sums[S_WALLS] > 0.0
+    }
+    /// Σ m|v| of the live particles (the sinks not counted).
+    pub fn sum_mv(&self) -> f64 {
+        self.sums[S_MV]
+    }
+}
+
+/// ρ of particle i: the density pass's, or from h before there was one.
+fn rho_of(st: &State, i: usize) -> f64 {
+    if st.derived.rho.len() == st.parts.len() {
+        st.derived.rho[i]
+    } else {
+        st.rho_from_h(i)
+    }
+}
+
+/// T = μ m_u (P/ρ) / k_B in kelvin (barotropic), `tfac` the factor of P/ρ.
+fn temperature(st: &State, i: usize, tfac: f64) -> f64 {
+    let r = rho_of(st, i);
+    tfac * st.eos.pressure_cs(r, 0.0).0 / r
+}
+
+/// Particle i's terms of a census' sums.
+pub fn census_columns(st: &State, i: usize, tfac: f64) -> [f64; NSUM] {
     let p = &st.parts;
+    let mut c = [0.0; NSUM];
+    let r = rho_of(st, i);
+    if p.itype[i] == IBOUNDARY {
+        c[S_BDY] = 1.0;
+        c[S_RHO_BDY] = r;
+    }
+    if p.h[i] <= 0.0 {
+        return c;
+    }
+    if p.itype[i] == IGAS {
+        c[S_GAS] = 1.0;
+        c[S_RHO_GAS] = r;
+    }
     let n = p.len();
-    let rho = |i: usize| {
-        if st.derived.rho.len() == n {
-            st.derived.rho[i]
-        } else {
-            st.rho_from_h(i)
-        }
+    let u = p.u.get(i).copied().unwrap_or(0.0);
+    let (pr, cs0) = st.eos.pressure_cs(r, u);
+    let cs = if st.derived.cs.len() == n {
+        st.derived.cs[i]
+    } else {
+        cs0
     };
-    let gas: Vec<usize> = (0..n)
-        .filter(|&i| p.itype[i] == IGAS && p.h[i] > 0.0)
-        .collect();
-    let bdy: Vec<usize> = (0..n).filter(|&i| p.itype[i] == IBOUNDARY).collect();
-    let live: Vec<usize> = (0..n).filter(|&i| p.h[i] > 0.0).collect();
-    let maxave = |idx: &[usize]| {
-        if idx.is_empty() {
-            return (0.0, 0.0);
-        }
-        let mx = idx.iter().map(|&i| rho(i)).fold(0.0, f64::max);
-        let av = idx.iter().map(|&i| rho(i)).sum::<f64>() / idx.len() as f64;
-        (mx, av)
-    };
-    let (rmax, rave) = maxave(&live);
-    let gamma = st.eos.gamma();
-    let cs = |i: usize| {
-        if st.derived.cs.len() == n {
-            st.derived.cs[i]
-        } else {
-            st.eos
-                .pressure_cs(rho(i), p.u.get(i).copied().unwrap_or(0.0))
-                .1
-        }
-    };
-    let totentrop: f64 = live
-        .iter()
-        .map(|&i| {
-            let r = rho(i);
-            let pr = st.eos.pressure_cs(r, p.u.get(i).copied().unwrap_or(0.0)).0;
-            p.mass(i) * pr / r.powf(gamma)
-        })
-        .sum();
-    let nl = live.len().max(1) as f64;
-    let v2 = live.iter().map(|&i| p.vel[i].norm_squared()).sum::<f64>() / nl;
-    let mach2 = live
-        .iter()
-        .map(|&i| {
-            let c = cs(i);
-            if c > 0.0 {
-                p.vel[i].norm_squared() / (c * c)
-            } else {
-                0.0
-            }
-        })
-        .sum::<f64>()
-        / nl;
-    let mut com = [0.0; 3];
-    let mut mt = 0.0;
-    for &i in &live {
-        let m = p.mass(i);
-        mt += m;
-        for (k, c) in com.iter_mut().enumerate() {
-            *c += m * p.pos[i][k];
+    let m = p.mass(i);
+    let v2 = p.vel[i].norm_squared();
+    c[S_LIVE] = 1.0;
+    c[S_RHO] = r;
+    c[S_ENTROPY] = m * pr / r.powf(st.eos.gamma());
+    c[S_V2] = v2;
+    c[S_MACH2] = if cs > 0.0 { v2 / (cs * cs) } else { 0.0 };
+    c[S_MASS] = m;
+    for k in 0..3 {
+        c[S_MX + k] = m * p.pos[i][k];
+    }
+    if let Eos::Barotropic(_) = st.eos {
+        c[S_TEMP] = temperature(st, i, tfac);
+    }
+    c[S_WALLS] = f64::from(u8::from(!p.is_live_gas(i)));
+    c[S_MV] = m * p.vel[i].norm();
+    c
+}
+
+/// The census of `st` over `over`'s particles (collective where they are distributed).
+pub fn census(st: &State, mu: f64, calc_erot: bool, over: &impl Over) -> Census {
+    let tfac = crate::units::temperature_of_cs2(1.0, mu, &st.units);
+    let parts = over.chunk_sums(|i| census_columns(st, i, tfac));
+    let mut sums = [0.0; NSUM];
+    for p in &parts {
+        for k in 0..NSUM {
+            sums[k] += p[k];
         }
     }
+    let baro = matches!(st.eos, Eos::Barotropic(_));
+    let p = &st.parts;
+    let mut max = [0.0, 0.0, 0.0, 0.0, 0.0, f64::NEG_INFINITY];
+    for i in over.range() {
+        let r = rho_of(st, i);
+        if p.itype[i] == IBOUNDARY {
+            max[2] = max[2].max(r);
+        }
+        if p.h[i] <= 0.0 {
+            continue;
+        }
+        max[0] = max[0].max(r);
+        if p.itype[i] == IGAS {
+            max[1] = max[1].max(r);
+        }
+        max[3] = max[3].max(p.alpha[i]);
+        if baro {
+            let t = temperature(st, i, tfac);
+            max[4] = max[4].max(t);
+            max[5] = max[5].max(-t);
+        }
+    }
+    over.max(&mut max);
+    let mut c = Census {
+        sums,
+        max,
+        erot: None,
+    };
+    if calc_erot {
+        let com = centre_of_mass(st, &c);
+        let parts = over.chunk_sums(|i| erot_columns(st, &com, i));
+        c.erot = Some(erot_of(st, crate::parallel::total3(&parts), &com));
+    }
+    c
+}
+
+/// The centre of mass of the live particles and the sinks.
+fn centre_of_mass(st: &State, c: &Census) -> [f64; 3] {
+    let mut com = [c.sums[S_MX], c.sums[S_MX + 1], c.sums[S_MX + 2]];
+    let mut mt = c.sums[S_MASS];
     for s in &st.sinks {
         mt += s.mass;
-        for (k, c) in com.iter_mut().enumerate() {
-            *c += s.mass * s.pos[k];
+        for (k, x) in com.iter_mut().enumerate() {
+            *x += s.mass * s.pos[k];
         }
     }
     if mt > 0.0 {
-        com.iter_mut().for_each(|c| *c /= mt);
+        com.iter_mut().for_each(|x| *x /= mt);
     }
+    com
+}
+
+/// One `.ev` row matching [`labels`]; `t` = [`totals`] and `c` = [`census`] of the same state
+/// (computed once by the caller, who also hands them to the conservation watch).
+pub fn row(st: &State, t: &Totals, c: &Census, dt: f64) -> Vec<f64> {
+    let s = &c.sums;
+    let mean = |sum: usize, count: usize| {
+        if s[count] > 0.0 {
+            s[sum] / s[count]
+        } else {
+            0.0
+        }
+    };
+    let nl = s[S_LIVE].max(1.0);
+    let com = centre_of_mass(st, c);
     let mut r = vec![
         st.time,
         t.ekin,
@@ -282,36 +417,35 @@ pub fn row(st: &State, t: &Totals, dt: f64, mu: f64, calc_erot: bool) -> Vec<f64
         0.0,
         t.totmom(),
         t.angtot(),
-        rmax,
-        rave,
+        c.max[0],
+        mean(S_RHO, S_LIVE),
         dt,
-        totentrop,
-        mach2.sqrt(),
-        v2.sqrt(),
+        s[S_ENTROPY],
+        (s[S_MACH2] / nl).sqrt(),
+        (s[S_V2] / nl).sqrt(),
         com[0],
         com[1],
         com[2],
     ];
-    if !bdy.is_empty() {
-        let (gm, ga) = maxave(&gas);
-        let (bm, ba) = maxave(&bdy);
-        r.extend([gm, ga, bm, ba]);
+    if s[S_BDY] > 0.0 {
+        r.extend([
+            c.max[1],
+            mean(S_RHO_GAS, S_GAS),
+            c.max[2],
+            mean(S_RHO_BDY, S_BDY),
+        ]);
     }
-    r.push(live.iter().map(|&i| p.alpha[i]).fold(0.0, f64::max));
+    r.push(c.max[3]);
     if let Eos::Barotropic(_) = st.eos {
-        // T = μ m_u (P/ρ) / k_B in kelvin
-        let tfac = crate::units::temperature_of_cs2(1.0, mu, &st.units);
-        let temps: Vec<f64> = live
-            .iter()
-            .map(|&i| tfac * st.eos.pressure_cs(rho(i), 0.0).0 / rho(i))
-            .collect();
-        let tmax = temps.iter().cloned().fold(0.0, f64::max);
-        let tmin = temps.iter().cloned().fold(f64::INFINITY, f64::min);
-        let tave = temps.iter().sum::<f64>() / temps.len().max(1) as f64;
-        r.extend([tmax, tave, if tmin.is_finite() { tmin } else { 0.0 }]);
+        let tmin = -c.max[5];
+        r.extend([
+            c.max[4],
+            s[S_TEMP] / nl,
+            if tmin.is_finite() { tmin } else { 0.0 },
+        ]);
     }
-    if calc_erot {
-        r.extend(erot(st, &com));
+    if let Some(e) = c.erot {
+        r.extend(e);
     }
     r
 }

@@ -293,11 +293,11 @@ impl Run {
             fresh,
         };
         let totals = eng.totals(&st);
-        let full = eng.assemble_for_ev(&st);
+        let census = eng.census(&st, prm.mu, prm.calc_erot);
         let ev = if root {
-            let whole = full.as_ref().unwrap_or(&st);
-            let mut ev = EvWriter::create(&ev_path, &energies::labels(whole, prm.calc_erot))?;
-            ev.write(&energies::row(whole, &totals, 0.0, prm.mu, prm.calc_erot))?;
+            let mut ev =
+                EvWriter::create(&ev_path, &energies::labels(&st, &census, prm.calc_erot))?;
+            ev.write(&energies::row(&st, &totals, &census, 0.0))?;
             Some(ev)
         } else {
             None
@@ -483,18 +483,17 @@ impl Run {
             || (self.synced() && ((prm.nmax > 0 && self.nsteps as i64 >= prm.nmax) || dense));
         if self.updates_since_ev as f64 >= 1.99 * self.summary.npart as f64 || at_dump || finished {
             self.eng.timers.start();
+            // (distributed: both made across the ranks)
             let totals = self.eng.totals(st);
-            // (distributed: on rank 0, which writes, what the row reads of every particle)
-            let full = self.eng.assemble_for_ev(st);
-            let st = full.as_ref().unwrap_or(st);
+            let census = self.eng.census(st, prm.mu, prm.calc_erot);
             if let Some(ev) = &mut self.ev {
-                ev.write(&energies::row(st, &totals, dt, prm.mu, prm.calc_erot))?;
+                ev.write(&energies::row(st, &totals, &census, dt))?;
             }
             // (with individual timesteps the totals are exact only where every particle is
             // synchronised: in between, a particle not updated since contributes the potential
             // of its last update, so the watch looks only there)
             if self.synced() && self.root {
-                self.watch.check(st, &totals, &self.ph, prm);
+                self.watch.check(st, &totals, &census, &self.ph, prm);
             }
             self.eng.timers.stop(Pass::Output);
             self.updates_since_ev = 0;

@@ -6,7 +6,7 @@
 //! Fixed boundary particles (a shock tube's walls) hold the gas with their pressure and so
 //! change its momentum physically: with them the momentum is not watched.
 
-use crate::energies::Totals;
+use crate::energies::{Census, Totals};
 use crate::params::Params;
 use crate::physics::Physics;
 use crate::state::State;
@@ -18,10 +18,17 @@ pub struct Watch {
 }
 
 impl Watch {
-    /// Compare the totals now (`t`, those of the `.ev` row just written) with the initial
-    /// ones; print a warning line the first time a tolerance is exceeded. Returns the warnings
-    /// printed this call (for tests).
-    pub fn check(&mut self, st: &State, t: &Totals, ph: &Physics, prm: &Params) -> Vec<String> {
+    /// Compare the totals now (`t`, with `c` those of the `.ev` row just written) with the
+    /// initial ones; print a warning line the first time a tolerance is exceeded. Returns the
+    /// warnings printed this call (for tests).
+    pub fn check(
+        &mut self,
+        st: &State,
+        t: &Totals,
+        c: &Census,
+        ph: &Physics,
+        prm: &Params,
+    ) -> Vec<String> {
         let mut said = Vec::new();
         let [_, e0, _, p0] = st.conserv_in;
         // energy is conserved by the equations only when it is followed (adiabatic) and no
@@ -36,14 +43,9 @@ impl Watch {
                 ));
             }
         }
-        let p = &st.parts;
-        let walls = (0..p.len()).any(|i| p.h[i] > 0.0 && !p.is_live_gas(i));
-        if !self.warned_momentum && !walls {
-            let scale: f64 = (0..p.len())
-                .filter(|&i| p.h[i] > 0.0)
-                .map(|i| p.mass(i) * p.vel[i].norm())
-                .sum::<f64>()
-                + st.sinks.iter().map(|s| s.mass * s.vel.norm()).sum::<f64>();
+        if !self.warned_momentum && !c.walls() {
+            let scale: f64 =
+                c.sum_mv() + st.sinks.iter().map(|s| s.mass * s.vel.norm()).sum::<f64>();
             let drift = (t.totmom() - p0).abs();
             if scale > 0.0 && drift > prm.tol_momentum * scale {
                 self.warned_momentum = true;

@@ -20,6 +20,7 @@ use super::Engine;
 use crate::domains::local::Local;
 use crate::domains::sums::chunk_sums_across;
 use crate::domains::tree::{Distributed, build};
+use crate::energies::{Over, Whole};
 use crate::particles::V3;
 use crate::ranks::Ranks;
 use crate::state::{EachArray, State};
@@ -270,24 +271,6 @@ impl Engine {
         ranks().is_root().then_some(full)
     }
 
-    /// [`Engine::assemble`] of what a `.ev` row reads (the particles, ρ and c_s), not of
-    /// every derived array. Collective.
-    pub fn assemble_for_ev(&self, st: &State) -> Option<State> {
-        let d = self.dist.as_ref()?;
-        let mut part = State {
-            parts: st.parts.clone(),
-            derived: crate::state::Derived {
-                rho: st.derived.rho.clone(),
-                cs: st.derived.cs.clone(),
-                ..Default::default()
-            },
-            ..st.clone_without_particles()
-        };
-        let used = used_arrays(&mut part);
-        OnUsed::new(&used, Op::Gather(d.own())).state(&mut part);
-        ranks().is_root().then_some(part)
-    }
-
     /// A guard's outcome, the same on every rank when distributed (each checks its own
     /// particles and halo; replicated, every rank checks the same state).
     pub(super) fn agreed(&self, res: crate::error::Result<()>) -> crate::error::Result<()> {
@@ -400,9 +383,17 @@ impl Engine {
 
     /// [`crate::energies::totals`] of the whole run (distributed: across the ranks).
     pub fn totals(&self, st: &State) -> crate::energies::Totals {
-        match self.sums_across(|i| crate::energies::columns(st, i)) {
-            Some(parts) => crate::energies::totals_of(st, &parts),
+        match &self.dist {
+            Some(d) => crate::energies::totals_over(st, &Across(d)),
             None => crate::energies::totals(st),
+        }
+    }
+
+    /// [`crate::energies::census`] of the whole run (distributed: across the ranks).
+    pub fn census(&self, st: &State, mu: f64, calc_erot: bool) -> crate::energies::Census {
+        match &self.dist {
+            Some(d) => crate::energies::census(st, mu, calc_erot, &Across(d)),
+            None => crate::energies::census(st, mu, calc_erot, &Whole(st.parts.len())),
         }
     }
 
@@ -411,9 +402,25 @@ impl Engine {
         &self,
         f: impl Fn(usize) -> [f64; K] + Sync,
     ) -> Option<Vec<[f64; K]>> {
-        let d = self.dist.as_ref()?;
-        let first = d.own().start;
-        Some(chunk_sums_across(ranks(), &d.ranges, |k| f(first + k)))
+        self.dist.as_ref().map(|d| Across(d).chunk_sums(f))
+    }
+}
+
+/// Sums and extremes over every rank's own particles (collective).
+struct Across<'a>(&'a Dist);
+
+impl Over for Across<'_> {
+    fn range(&self) -> Range<usize> {
+        self.0.own()
+    }
+    fn chunk_sums<const K: usize>(&self, f: impl Fn(usize) -> [f64; K] + Sync) -> Vec<[f64; K]> {
+        let first = self.0.own().start;
+        chunk_sums_across(ranks(), &self.0.ranges, |k| f(first + k))
+    }
+    fn max(&self, v: &mut [f64]) {
+        v.iter_mut().for_each(|x| *x = -*x);
+        crate::domains::comm::Collective::min_f64(ranks(), v);
+        v.iter_mut().for_each(|x| *x = -*x);
     }
 }
 
