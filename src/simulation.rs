@@ -859,16 +859,19 @@ fn write_dump(
     st.idumpfile = out.next_dump;
     let path = out.dir.join(&name);
     let ranks = crate::ranks::world();
-    // (distributed: the whole state on rank 0, which writes)
-    let whole = eng.assemble(st);
-    if ranks.is_root() {
-        let st = whole.as_ref().unwrap_or(st);
-        let d = snapshot::to_dump(
+    let make = |st: &State| {
+        snapshot::to_dump(
             st,
             hp,
             full,
             &snapshot::fileid(full, st.gravity, &timestamp()),
-        );
+        )
+    };
+    if eng.distributed() {
+        // (each rank its own particles; rank 0 writes, gathering them a window at a time)
+        eng.write_dump_across(st, &path, make)?;
+    } else if ranks.is_root() {
+        let d = make(st);
         atomic::write_with(&path, |f| d.write_to(f))?;
     }
     summary.dumps.push(path);

@@ -140,25 +140,6 @@ impl State {
             derived: Derived::default(),
         }
     }
-    /// A copy of everything but the per-particle arrays (left empty).
-    pub fn clone_without_particles(&self) -> State {
-        State {
-            parts: Particles {
-                massoftype: self.parts.massoftype,
-                ..Default::default()
-            },
-            derived: Derived {
-                sink_acc: self.derived.sink_acc.clone(),
-                sink_fss: self.derived.sink_fss.clone(),
-                epot_ss: self.derived.epot_ss,
-                ..Default::default()
-            },
-            sinks: self.sinks.clone(),
-            domain: self.domain.clone(),
-            eos: self.eos.clone(),
-            ..*self
-        }
-    }
 
     /// Density from h, as Phantom and Splash recover it: ρ = m (h_fact/|h|)³.
     pub fn rho_from_h(&self, i: usize) -> f64 {

@@ -11,6 +11,7 @@
 pub mod check;
 pub mod comm;
 pub mod essential;
+pub mod files;
 pub mod halo;
 pub mod local;
 pub mod sums;

@@ -238,6 +238,109 @@ impl Dump {
         let ranks = ranks.max(1);
         let single = self.single;
         let mut w = RecordWriter::new(sink);
+        self.write_header(&mut w, ranks);
+        // (one rank: the blocks themselves, not a copy)
+        let split = (ranks > 1).then(|| super::dump_ranks::split(&self.blocks, ranks));
+        let sets: Vec<&[Block]> = match &split {
+            None => vec![&self.blocks],
+            Some(s) => s.iter().map(Vec::as_slice).collect(),
+        };
+        w.i4s(&[(self.blocks.len() * ranks) as i32]);
+        for &blocks in &sets {
+            for b in blocks {
+                block_header(&mut w, b.n, b.arrays.iter().map(|(_, d)| d.dtype()));
+            }
+            for b in blocks {
+                for ty in DTYPES {
+                    for (tag, d) in b.arrays.iter().filter(|(_, d)| d.dtype() == ty) {
+                        w.tags(&[tag]);
+                        match d {
+                            Data::Int(v) | Data::I4(v) => w.i4s(v),
+                            Data::I1(v) => w.i1s(v),
+                            Data::I2(v) => w.i2s(v),
+                            Data::I8(v) => w.i8s(v),
+                            Data::Real(v) if !single => w.f8s(v),
+                            Data::Real(v) => {
+                                w.f4s(&v.iter().map(|&x| x as f32).collect::<Vec<_>>())
+                            }
+                            Data::R4(v) => w.f4s(v),
+                            Data::R8(v) => w.f8s(v),
+                        }
+                    }
+                }
+            }
+        }
+        w.finish()
+    }
+
+    /// This rank's part of a dump whose particles are held across the ranks — the file one
+    /// rank would write, on every rank's `sink` but only rank 0's is written to (the others
+    /// pass `std::io::sink()`). `self` holds particles `first..` of `total` in its first block
+    /// (its header already counting every rank's); `layout` is the particle arrays' tags and
+    /// types (the same on every rank, whatever it holds); each array is gathered window by
+    /// window of `window` particles through `gather` (collective: every rank's bytes in, their concatenation in rank
+    /// order out on rank 0), so no rank ever holds more than a window of another's particles.
+    /// Every rank makes the same calls to `gather`, whatever it holds.
+    pub fn write_parts(
+        &self,
+        sink: &mut dyn std::io::Write,
+        first: usize,
+        total: usize,
+        layout: &[(String, DType)],
+        window: usize,
+        gather: &mut dyn FnMut(Vec<u8>) -> Vec<u8>,
+    ) -> std::io::Result<()> {
+        let single = self.single;
+        let mut w = RecordWriter::new(sink);
+        self.write_header(&mut w, 1);
+        w.i4s(&[self.blocks.len() as i32]);
+        let mine = self.blocks.first().map_or(0, |b| b.n);
+        let own = first..first + mine;
+        for (k, b) in self.blocks.iter().enumerate() {
+            if k == 0 {
+                block_header(&mut w, total, layout.iter().map(|(_, t)| *t));
+            } else {
+                block_header(&mut w, b.n, b.arrays.iter().map(|(_, d)| d.dtype()));
+            }
+        }
+        let particles = self.blocks.first();
+        for ty in DTYPES {
+            for (tag, _) in layout.iter().filter(|(_, t)| *t == ty) {
+                w.tags(&[tag]);
+                let size = ty.size(single);
+                let data = particles.and_then(|b| b.get(tag));
+                w.begin(total * size);
+                for lo in (0..total).step_by(window.max(1)) {
+                    let win = lo..(lo + window.max(1)).min(total);
+                    let part =
+                        own.start.clamp(win.start, win.end)..own.end.clamp(win.start, win.end);
+                    let local = part.start - first..part.end - first;
+                    let bytes = match data {
+                        Some(d) if !local.is_empty() => encode(d, local, single),
+                        _ => Vec::new(),
+                    };
+                    w.part(&gather(bytes));
+                }
+                w.end(total * size);
+            }
+        }
+        for b in self.blocks.iter().skip(1) {
+            for ty in DTYPES {
+                for (tag, d) in b.arrays.iter().filter(|(_, d)| d.dtype() == ty) {
+                    w.tags(&[tag]);
+                    let size = ty.size(single);
+                    w.begin(b.n * size);
+                    w.part(&encode(d, 0..b.n, single));
+                    w.end(b.n * size);
+                }
+            }
+        }
+        w.finish()
+    }
+
+    /// The magic numbers, the file id and the eight header blocks (`nblocks` = `ranks`).
+    fn write_header(&self, w: &mut RecordWriter<'_>, ranks: usize) {
+        let single = self.single;
         let mut magic = Vec::with_capacity(24);
         magic.extend_from_slice(&60769i32.to_le_bytes());
         if single {
@@ -281,44 +384,6 @@ impl Dump {
                 DType::R8 => w.f8s(&reals().collect::<Vec<_>>()),
             }
         }
-        // (one rank: the blocks themselves, not a copy)
-        let split = (ranks > 1).then(|| super::dump_ranks::split(&self.blocks, ranks));
-        let sets: Vec<&[Block]> = match &split {
-            None => vec![&self.blocks],
-            Some(s) => s.iter().map(Vec::as_slice).collect(),
-        };
-        w.i4s(&[(self.blocks.len() * ranks) as i32]);
-        for &blocks in &sets {
-            for b in blocks {
-                let mut rec = Vec::with_capacity(40);
-                rec.extend_from_slice(&(b.n as i64).to_le_bytes());
-                for ty in DTYPES {
-                    let c = b.arrays.iter().filter(|(_, d)| d.dtype() == ty).count();
-                    rec.extend_from_slice(&(c as i32).to_le_bytes());
-                }
-                w.record(&rec);
-            }
-            for b in blocks {
-                for ty in DTYPES {
-                    for (tag, d) in b.arrays.iter().filter(|(_, d)| d.dtype() == ty) {
-                        w.tags(&[tag]);
-                        match d {
-                            Data::Int(v) | Data::I4(v) => w.i4s(v),
-                            Data::I1(v) => w.i1s(v),
-                            Data::I2(v) => w.i2s(v),
-                            Data::I8(v) => w.i8s(v),
-                            Data::Real(v) if !single => w.f8s(v),
-                            Data::Real(v) => {
-                                w.f4s(&v.iter().map(|&x| x as f32).collect::<Vec<_>>())
-                            }
-                            Data::R4(v) => w.f4s(v),
-                            Data::R8(v) => w.f8s(v),
-                        }
-                    }
-                }
-            }
-        }
-        w.finish()
     }
 
     /// Parse a dump from its bytes. Errors are one-line messages without the file name.
@@ -531,6 +596,34 @@ impl Dump {
             });
         }
         Ok(())
+    }
+}
+
+/// An array block's header record: its length and how many arrays of each type it holds.
+fn block_header(w: &mut RecordWriter<'_>, n: usize, types: impl Iterator<Item = DType> + Clone) {
+    let mut rec = Vec::with_capacity(40);
+    rec.extend_from_slice(&(n as i64).to_le_bytes());
+    for ty in DTYPES {
+        let c = types.clone().filter(|&t| t == ty).count();
+        rec.extend_from_slice(&(c as i32).to_le_bytes());
+    }
+    w.record(&rec);
+}
+
+/// Entries `r` of an array as the file holds them (little-endian; default reals in 4 bytes
+/// in a small dump).
+fn encode(d: &Data, r: Range<usize>, single: bool) -> Vec<u8> {
+    fn le<T: Copy, const B: usize>(v: &[T], f: impl Fn(T) -> [u8; B]) -> Vec<u8> {
+        v.iter().flat_map(|&x| f(x)).collect()
+    }
+    match d {
+        Data::Int(v) | Data::I4(v) => le(&v[r], i32::to_le_bytes),
+        Data::I1(v) => le(&v[r], i8::to_le_bytes),
+        Data::I2(v) => le(&v[r], i16::to_le_bytes),
+        Data::I8(v) => le(&v[r], i64::to_le_bytes),
+        Data::Real(v) if single => le(&v[r], |x| (x as f32).to_le_bytes()),
+        Data::Real(v) | Data::R8(v) => le(&v[r], f64::to_le_bytes),
+        Data::R4(v) => le(&v[r], f32::to_le_bytes),
     }
 }
 

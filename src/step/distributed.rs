@@ -120,9 +120,6 @@ enum Op<'a> {
     Migrate(&'a Distributed),
     /// The own entries (this range of the array) with the halo around them.
     Halo(&'a Local, Range<usize>),
-    /// This range's entries from every rank, in rank (global) order, to rank 0 (the other
-    /// ranks' emptied).
-    Gather(Range<usize>),
 }
 
 /// [`Op`] on each array the run uses (`used`, in [`EachArray`] order: Particles then
@@ -157,14 +154,6 @@ impl EachArray for OnUsed<'_> {
             Op::Keep(r) => v[r.clone()].to_vec(),
             Op::Migrate(b) => b.migrate(c, v),
             Op::Halo(local, own) => local.halo(c, &v[own.clone()]),
-            Op::Gather(own) => {
-                let mut send = vec![Vec::new(); c.size()];
-                send[0] = crate::domains::comm::as_bytes(&v[own.clone()]).to_vec();
-                let got = crate::domains::comm::Collective::all_to_all(c, &send);
-                got.iter()
-                    .flat_map(|b| crate::domains::comm::from_bytes::<T>(b))
-                    .collect()
-            }
         };
     }
 }
@@ -260,15 +249,34 @@ impl Engine {
         restore_stubs(&mut self.tree, &d.stubs, pos, h);
     }
 
-    /// The whole state, on rank 0 (None on the others, and when not distributed): every
-    /// rank's own particles gathered in the global order — the one-rank run's state, for the
-    /// `.ev`, the dumps and the conservation watch. Collective.
-    pub fn assemble(&self, st: &State) -> Option<State> {
-        let d = self.dist.as_ref()?;
-        let mut full = st.clone();
-        let used = used_arrays(&mut full);
-        OnUsed::new(&used, Op::Gather(d.own())).state(&mut full);
-        ranks().is_root().then_some(full)
+    /// Write the dump `make` makes of a state to `path`, from every rank's own particles:
+    /// rank 0 writes it, byte for byte the one-rank run's, each array coming to it a window
+    /// at a time (src/domains/files.rs). Collective; the outcome is the same on every rank.
+    pub fn write_dump_across(
+        &self,
+        st: &State,
+        path: &std::path::Path,
+        make: impl Fn(&State) -> crate::io::dump::Dump,
+    ) -> crate::error::Result<()> {
+        let d = self.dist.as_ref().expect("a distributed run");
+        let c = ranks();
+        let mut own = st.clone();
+        let used = used_arrays(&mut own);
+        OnUsed::new(&used, Op::Keep(d.own())).state(&mut own);
+        let mut dump = make(&own);
+        drop(own);
+        let first = d.ranges[c.rank()].start as usize;
+        let res = crate::io::atomic::write_with_collective(path, c.is_root(), |f| {
+            crate::domains::files::write_across(
+                c,
+                &mut dump,
+                first,
+                crate::domains::files::WINDOW,
+                f,
+            )
+            .unwrap_or_else(|m| Err(std::io::Error::other(m)))
+        });
+        c.agree(res)
     }
 
     /// A guard's outcome, the same on every rank when distributed (each checks its own
