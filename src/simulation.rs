@@ -859,19 +859,15 @@ fn write_dump(
     st.idumpfile = out.next_dump;
     let path = out.dir.join(&name);
     let ranks = crate::ranks::world();
-    let make = |st: &State| {
-        snapshot::to_dump(
-            st,
-            hp,
-            full,
-            &snapshot::fileid(full, st.gravity, &timestamp()),
-        )
+    let make = |st: &State, types| {
+        let id = snapshot::fileid(full, st.gravity, &timestamp());
+        snapshot::to_dump_of(st, hp, full, &id, types)
     };
     if eng.distributed() {
         // (each rank its own particles; rank 0 writes, gathering them a window at a time)
         eng.write_dump_across(st, &path, make)?;
     } else if ranks.is_root() {
-        let d = make(st);
+        let d = make(st, snapshot::types_of(st));
         atomic::write_with(&path, |f| d.write_to(f))?;
     }
     summary.dumps.push(path);

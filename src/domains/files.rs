@@ -1,18 +1,18 @@
 //! A dump of particles held across the ranks, written as the one-rank run writes it: each
-//! rank makes the dump of its own particles, the header's counts are summed across the ranks,
-//! the arrays' layout is agreed, and rank 0 writes the file while each array comes to it a
+//! rank makes the dump of its own particles with the whole run's header, the arrays' layout
+//! is agreed, and rank 0 writes the file while each array comes to it a
 //! window at a time (`Dump::write_parts`). So no rank holds more than its own particles and
 //! a window of the others' — the peak memory of a rank falls with R — and the file is byte
 //! for byte the one-rank run's.
 
 use super::comm::Collective;
-use crate::io::dump::{DType, Dump, Value};
+use crate::io::dump::{DType, Dump};
 
 /// Particles a window of the gathered write brings to rank 0 at once (2 MiB of doubles).
 pub const WINDOW: usize = 1 << 18;
 
 /// Write `part` — this rank's particles, number `first` on in the global order, in its first
-/// block; its header counting them alone — as one file to `sink` on rank 0 (the others' sinks
+/// block; its header counting every rank's (`snapshot::to_dump_of`) — as one file to `sink` on rank 0 (the others' sinks
 /// receive the header alone; pass `std::io::sink()`). Collective. Err (the same on every rank)
 /// where ranks holding particles would write different arrays.
 pub fn write_across<C: Collective + ?Sized>(
@@ -23,21 +23,14 @@ pub fn write_across<C: Collective + ?Sized>(
     sink: &mut dyn std::io::Write,
 ) -> Result<std::io::Result<()>, String> {
     let mine = part.blocks.first().map_or(0, |b| b.n);
-    // the header's counts: every rank's
-    let mut counts: Vec<u64> = std::iter::once(mine as u64)
-        .chain(part.array("npartoftype").iter().map(|&x| x as u64))
-        .collect();
-    c.sum_u64(&mut counts);
-    let total = counts[0] as usize;
-    for block in part.header.iter_mut() {
-        let mut types = counts[1..].iter();
-        for (tag, v) in block.iter_mut() {
-            match tag.as_str() {
-                "nparttot" => *v = Value::I(total as i64),
-                "npartoftype" => *v = Value::I(types.next().copied().unwrap_or(0) as i64),
-                _ => {}
-            }
-        }
+    let mut total = [mine as u64];
+    c.sum_u64(&mut total);
+    let total = total[0] as usize;
+    if part.int("nparttot") != Some(total as i64) {
+        return Err(format!(
+            "the ranks hold {total} particles but the dump's header counts {:?}",
+            part.int("nparttot")
+        ));
     }
     // the particle arrays' layout: the first rank with particles', which all others that
     // hold any must share
@@ -82,9 +75,9 @@ mod tests {
     use crate::io::dump::{Block, Data};
 
     /// A dump of `n` particles with arrays of several types, `r` of them held (the header
-    /// counting those alone: all of the first type), and one sink.
+    /// counting all `n`, of the first type), and one sink.
     fn dump(n: usize, r: std::ops::Range<usize>) -> Dump {
-        let k = r.len() as i64;
+        let k = n as i64;
         let mut d = Dump::new("FT:Phantom:test", false);
         d.push_int(DType::Int, "nparttot", k);
         for t in 0..8 {

@@ -48,16 +48,35 @@ pub fn fileid(full: bool, gravity: bool, when: &str) -> String {
 
 /// Build the dump of a state. `full = false` gives a small dump (positions and h only).
 pub fn to_dump(st: &State, hp: &HeaderParams, full: bool, fileid: &str) -> Dump {
+    to_dump_of(st, hp, full, fileid, types_of(st))
+}
+
+/// How many particles of each type the state holds.
+pub fn types_of(st: &State) -> [i64; 8] {
+    let mut npartoftype = [0i64; 8];
+    for &t in &st.parts.itype {
+        npartoftype[(t.clamp(1, 8) - 1) as usize] += 1;
+    }
+    npartoftype
+}
+
+/// [`to_dump`] of a state that is part of a run of `npartoftype` particles of each type (a
+/// rank's own, distributed): the header counts the whole run, and its arrays are those the
+/// whole run's dump holds.
+pub fn to_dump_of(
+    st: &State,
+    hp: &HeaderParams,
+    full: bool,
+    fileid: &str,
+    npartoftype: [i64; 8],
+) -> Dump {
     let p = &st.parts;
     let n = p.len();
     let mut d = Dump::new(fileid, !full);
-    let mut npartoftype = [0i64; 8];
-    for &t in &p.itype {
-        npartoftype[(t.clamp(1, 8) - 1) as usize] += 1;
-    }
+    let ntot: i64 = npartoftype.iter().sum();
     let nsink = st.sinks.len();
     // block 1: default int
-    d.push_int(DType::Int, "nparttot", n as i64);
+    d.push_int(DType::Int, "nparttot", ntot);
     d.push_int(DType::Int, "ntypes", 8);
     for c in npartoftype {
         d.push_int(DType::Int, "npartoftype", c);
@@ -90,7 +109,7 @@ pub fn to_dump(st: &State, hp: &HeaderParams, full: bool, fileid: &str) -> Dump 
             .sum();
         d.push_int(DType::I4, "iperiodic", bits);
     }
-    d.push_int(DType::I8, "nparttot", n as i64);
+    d.push_int(DType::I8, "nparttot", ntot);
     d.push_int(DType::I8, "ntypes", 8);
     for c in npartoftype {
         d.push_int(DType::I8, "npartoftype", c);
