@@ -649,6 +649,7 @@ impl Run {
         let t = &self.eng.timers;
         let work =
             ranks.gather(&[t.get(Pass::Density) + t.get(Pass::Force) + t.get(Pass::Gravity)]);
+        let peaks = ranks.gather(&[crate::io::fits::peak_memory().map_or(0.0, |b| b as f64)]);
         let (eng, nsteps) = (&self.eng, self.nsteps);
         let s = &mut self.summary;
         s.steps = nsteps;
@@ -722,10 +723,26 @@ impl Run {
         println!("{}", eng.timers.table(s.wall));
         if let Some(d) = &eng.dist {
             println!(
-                "distributed memory: each rank read its share of the dump and held its own particles and the halo its kernels reach ({} halo choices redone for h grown past them); rank 0's peak memory {}",
-                d.rechosen,
-                crate::io::fits::peak_memory().map_or("unknown".into(), crate::io::fits::size)
+                "distributed memory: each rank read its share of the dump and held its own particles and the halo its kernels reach ({} halo choices redone for h grown past them)",
+                d.rechosen
             );
+        }
+        if peaks.iter().all(|&b| b > 0.0) {
+            let each: Vec<String> = peaks
+                .iter()
+                .map(|&b| crate::io::fits::size(b as u64))
+                .collect();
+            let most = peaks.iter().fold(0.0, |m: f64, &b| m.max(b));
+            let per = most / s.npart.max(1) as f64;
+            if peaks.len() > 1 {
+                println!(
+                    "peak memory of each rank: {} (the largest: {per:.0} bytes a particle of the run, {:.0} a particle of a rank's even share)",
+                    each.join(", "),
+                    per * peaks.len() as f64
+                );
+            } else {
+                println!("peak memory: {} ({per:.0} bytes a particle)", each[0]);
+            }
         }
         if ranks.size() > 1 {
             // (rank 0's own figures: the shares are even, so the others' are alike)
@@ -859,15 +876,16 @@ fn write_dump(
     st.idumpfile = out.next_dump;
     let path = out.dir.join(&name);
     let ranks = crate::ranks::world();
-    let make = |st: &State, types| {
+    let make = |st: &State, types, r| {
         let id = snapshot::fileid(full, st.gravity, &timestamp());
-        snapshot::to_dump_of(st, hp, full, &id, types)
+        snapshot::to_dump_of(st, hp, full, &id, types, r)
     };
     if eng.distributed() {
         // (each rank its own particles; rank 0 writes, gathering them a window at a time)
         eng.write_dump_across(st, &path, make)?;
     } else if ranks.is_root() {
-        let d = make(st, snapshot::types_of(st));
+        let all = 0..st.parts.len();
+        let d = make(st, snapshot::types_of(st, all.clone()), all);
         atomic::write_with(&path, |f| d.write_to(f))?;
     }
     summary.dumps.push(path);

@@ -8,6 +8,7 @@ use crate::error::{Error, Result};
 use crate::particles::{IGAS, Particles, Sink, V3};
 use crate::state::State;
 use crate::units::Units;
+use std::ops::Range;
 use std::path::Path;
 
 /// Dump-format version we write (the Phantom release whose layout we follow).
@@ -48,30 +49,34 @@ pub fn fileid(full: bool, gravity: bool, when: &str) -> String {
 
 /// Build the dump of a state. `full = false` gives a small dump (positions and h only).
 pub fn to_dump(st: &State, hp: &HeaderParams, full: bool, fileid: &str) -> Dump {
-    to_dump_of(st, hp, full, fileid, types_of(st))
+    let all = 0..st.parts.len();
+    to_dump_of(st, hp, full, fileid, types_of(st, all.clone()), all)
 }
 
-/// How many particles of each type the state holds.
-pub fn types_of(st: &State) -> [i64; 8] {
+/// How many of the particles `r` of the state are of each type.
+pub fn types_of(st: &State, r: Range<usize>) -> [i64; 8] {
     let mut npartoftype = [0i64; 8];
-    for &t in &st.parts.itype {
+    for &t in &st.parts.itype[r] {
         npartoftype[(t.clamp(1, 8) - 1) as usize] += 1;
     }
     npartoftype
 }
 
-/// [`to_dump`] of a state that is part of a run of `npartoftype` particles of each type (a
-/// rank's own, distributed): the header counts the whole run, and its arrays are those the
-/// whole run's dump holds.
+/// [`to_dump`] of the particles `sel` of a state, part of a run of `npartoftype` particles of
+/// each type (a rank's own, distributed): the header counts the whole run, and its arrays are
+/// those the whole run's dump holds.
 pub fn to_dump_of(
     st: &State,
     hp: &HeaderParams,
     full: bool,
     fileid: &str,
     npartoftype: [i64; 8],
+    sel: Range<usize>,
 ) -> Dump {
     let p = &st.parts;
-    let n = p.len();
+    // (an array "of every particle" has an entry for each of the state's, `r` among them)
+    let all = p.len();
+    let n = sel.len();
     let mut d = Dump::new(fileid, !full);
     let ntot: i64 = npartoftype.iter().sum();
     let nsink = st.sinks.len();
@@ -170,12 +175,13 @@ pub fn to_dump_of(
     if npartoftype[1..].iter().any(|&c| c > 0) {
         gas.arrays.push((
             "itype".into(),
-            Data::I1(p.itype.iter().map(|&t| t as i8).collect()),
+            Data::I1(p.itype[sel.clone()].iter().map(|&t| t as i8).collect()),
         ));
     }
-    let comp = |v: &[V3], k: usize| Data::Real(v.iter().map(|x| x[k]).collect());
+    let comp = |v: &[V3], k: usize| Data::Real(v[sel.clone()].iter().map(|x| x[k]).collect());
     if full {
-        gas.arrays.push(("iorig".into(), Data::I8(p.iorig.clone())));
+        gas.arrays
+            .push(("iorig".into(), Data::I8(p.iorig[sel.clone()].to_vec())));
     }
     for (k, tag) in ["x", "y", "z"].iter().enumerate() {
         gas.arrays.push((tag.to_string(), comp(&p.pos, k)));
@@ -185,13 +191,14 @@ pub fn to_dump_of(
             gas.arrays.push((tag.to_string(), comp(&p.vel, k)));
         }
         if st.eos.has_u() {
-            gas.arrays.push(("u".into(), Data::Real(p.u.clone())));
+            gas.arrays
+                .push(("u".into(), Data::Real(p.u[sel.clone()].to_vec())));
         }
         if matches!(st.eos, Eos::Barotropic(_)) {
-            let pr = if st.derived.pressure.len() == n {
-                st.derived.pressure.clone()
+            let pr = if st.derived.pressure.len() == all {
+                st.derived.pressure[sel.clone()].to_vec()
             } else {
-                (0..n)
+                sel.clone()
                     .map(|i| st.eos.pressure_cs(st.rho_from_h(i), 0.0).0)
                     .collect()
             };
@@ -200,12 +207,12 @@ pub fn to_dump_of(
     }
     gas.arrays.push((
         "h".into(),
-        Data::R4(p.h.iter().map(|&x| x as f32).collect()),
+        Data::R4(p.h[sel.clone()].iter().map(|&x| x as f32).collect()),
     ));
     if full {
         let f4 = |v: &[f64]| {
-            Data::R4(if v.len() == n {
-                v.iter().map(|&x| x as f32).collect()
+            Data::R4(if v.len() == all {
+                v[sel.clone()].iter().map(|&x| x as f32).collect()
             } else {
                 vec![0.0; n]
             })
@@ -214,24 +221,29 @@ pub fn to_dump_of(
         gas.arrays.push(("divv".into(), f4(&st.derived.divv)));
         if hp.curlv {
             for (k, tag) in ["curlvx", "curlvy", "curlvz"].iter().enumerate() {
-                let c: Vec<f64> = if st.derived.curlv.len() == n {
-                    st.derived.curlv.iter().map(|v| v[k]).collect()
+                let c: Vec<f32> = if st.derived.curlv.len() == all {
+                    st.derived.curlv[sel.clone()]
+                        .iter()
+                        .map(|v| v[k] as f32)
+                        .collect()
                 } else {
                     vec![0.0; n]
                 };
-                gas.arrays.push((tag.to_string(), f4(&c)));
+                gas.arrays.push((tag.to_string(), Data::R4(c)));
             }
         }
         if st.gravity {
             gas.arrays.push(("poten".into(), f4(&st.derived.poten)));
         }
-        if st.derived.dtstep.len() == n {
+        if st.derived.dtstep.len() == all {
             gas.arrays.push(("dt".into(), f4(&st.derived.dtstep)));
         }
         let (acc, ext) = (&st.derived.acc, &st.derived.ext_acc);
-        if hp.switch && acc.len() == n {
+        if hp.switch && acc.len() == all {
             for (k, tag) in ACC_TAGS.iter().enumerate() {
-                let a = (0..n).map(|i| (acc[i][k] + ext.get(i).map_or(0.0, |e| e[k])) as f32);
+                let a = sel
+                    .clone()
+                    .map(|i| (acc[i][k] + ext.get(i).map_or(0.0, |e| e[k])) as f32);
                 gas.arrays.push((tag.to_string(), Data::R4(a.collect())));
             }
         }

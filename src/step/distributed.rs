@@ -249,26 +249,23 @@ impl Engine {
         restore_stubs(&mut self.tree, &d.stubs, pos, h);
     }
 
-    /// Write the dump `make` makes of a state (and the whole run's counts of each particle
-    /// type) to `path`, from every rank's own particles:
+    /// Write the dump `make` makes of a state's particles (given the whole run's counts of
+    /// each particle type, and which of the state's to take) to `path`, from every rank's own
+    /// particles:
     /// rank 0 writes it, byte for byte the one-rank run's, each array coming to it a window
     /// at a time (src/domains/files.rs). Collective; the outcome is the same on every rank.
     pub fn write_dump_across(
         &self,
         st: &State,
         path: &std::path::Path,
-        make: impl Fn(&State, [i64; 8]) -> crate::io::dump::Dump,
+        make: impl Fn(&State, [i64; 8], Range<usize>) -> crate::io::dump::Dump,
     ) -> crate::error::Result<()> {
         let d = self.dist.as_ref().expect("a distributed run");
         let c = ranks();
-        let mut own = st.clone();
-        let used = used_arrays(&mut own);
-        OnUsed::new(&used, Op::Keep(d.own())).state(&mut own);
         // (the whole run's counts of each type: the header's, and which arrays it holds)
-        let mut types = crate::io::snapshot::types_of(&own).map(|t| t as u64);
+        let mut types = crate::io::snapshot::types_of(st, d.own()).map(|t| t as u64);
         crate::domains::comm::Collective::sum_u64(c, &mut types);
-        let mut dump = make(&own, types.map(|t| t as i64));
-        drop(own);
+        let mut dump = make(st, types.map(|t| t as i64), d.own());
         let first = d.ranges[c.rank()].start as usize;
         let res = crate::io::atomic::write_with_collective(path, c.is_root(), |f| {
             crate::domains::files::write_across(
