@@ -236,7 +236,33 @@ fn a_dump_too_large_for_two_ranks_on_a_node_is_refused() {
         line.contains("on each of the 2 ranks on this node"),
         "{line}"
     );
-    // the same memory is enough for one rank
+    // the same memory is enough for two ranks that hold the particles distributed (each
+    // reads and runs its half), and for one rank
+    let dist = common::scratch("ranks-memory-distributed");
+    let dinp = common::setup_scene(&dist, "sod", "c", &over);
+    common::ok(
+        mpirun(&bin, 2)
+            .env("SPH_MEMORY_AVAILABLE", &avail)
+            .env("SPH_DISTRIBUTED", "1")
+            .args(["run", "-q", "--threads", "1"])
+            .arg(&dinp),
+    );
+    // but not half of it: a share that does not fit is refused by name
+    let half = (sph::io::fits::needed(n / 2, len / 2, 2) - 1).to_string();
+    let line = one_error_line(
+        mpirun(&bin, 2)
+            .env("SPH_MEMORY_AVAILABLE", &half)
+            .env("SPH_DISTRIBUTED", "1")
+            .args(["run", "-q", "--threads", "1"])
+            .arg(&dinp),
+    );
+    assert!(
+        line.contains(&format!(
+            "holds {n} particles, {} of them this rank's share",
+            n / 2
+        )) && line.contains("on each of the 2 ranks on this node"),
+        "{line}"
+    );
     common::ok(
         common::sph()
             .env("SPH_MEMORY_AVAILABLE", &avail)

@@ -8,9 +8,10 @@ use std::path::Path;
 
 /// Bytes a particle costs a run at its peak, beside the dump's own bytes (an upper estimate).
 pub const BYTES_PER_PARTICLE: u64 = 450;
-/// The same for each rank of a several-rank run, which holds the whole run too, plus the
-/// exchange buffers (560 bytes a particle measured at 1.03×10⁶ on 2 ranks, README "Several
-/// ranks").
+/// The same for each rank of a several-rank run, plus the exchange buffers: a replicated run's
+/// rank holds the whole run (560 bytes a particle measured at 1.03×10⁶ on 2 ranks, README
+/// "Several ranks"); a distributed run's its share, for which with its halo 560–630 bytes an
+/// own particle were measured at 3.7×10⁵ on 2 and 4 ranks.
 pub const BYTES_PER_PARTICLE_RANKS: u64 = 600;
 
 /// The memory available to this process in bytes: `SPH_MEMORY_AVAILABLE` (bytes) when set,
@@ -71,6 +72,38 @@ pub fn check(
     ranks: usize,
     on_node: usize,
 ) -> Result<(), String> {
+    check_of(
+        &format!("holds {n} particles"),
+        n,
+        file_len,
+        avail,
+        ranks,
+        on_node,
+    )
+}
+
+/// [`check`] where each rank reads and runs only its share of the dump's `total`
+/// particles: `n` of them, from `file_len` bytes of the file (a distributed run).
+pub fn check_share(
+    total: u64,
+    n: u64,
+    file_len: u64,
+    avail: u64,
+    ranks: usize,
+    on_node: usize,
+) -> Result<(), String> {
+    let what = format!("holds {total} particles, {n} of them this rank's share");
+    check_of(&what, n, file_len, avail, ranks, on_node)
+}
+
+fn check_of(
+    what: &str,
+    n: u64,
+    file_len: u64,
+    avail: u64,
+    ranks: usize,
+    on_node: usize,
+) -> Result<(), String> {
     let one = needed(n, file_len, ranks);
     let need = one.saturating_mul(on_node.max(1) as u64);
     if need <= avail {
@@ -85,13 +118,20 @@ pub fn check(
         String::new()
     };
     Err(format!(
-        "holds {n} particles: reading and running them needs about {}{who} (2 x the file's {} + {} bytes a particle), and {} is available (MemAvailable, or SPH_MEMORY_AVAILABLE); use a machine with more memory{}",
+        "{what}: reading and running them needs about {}{who} (2 x the file's {}{} + {} bytes a particle), and {} is available (MemAvailable, or SPH_MEMORY_AVAILABLE); use a machine with more memory{}",
         size(one),
         size(file_len),
+        if what.contains("share") {
+            " of them"
+        } else {
+            ""
+        },
         per_particle(ranks),
         size(avail),
         if on_node > 1 {
             ", or fewer ranks a node"
+        } else if what.contains("share") {
+            ", or more ranks"
         } else {
             ""
         }
@@ -145,5 +185,13 @@ mod tests {
         let e = check(10_000_000, 450_000_000, 8 << 30, 4, 4).unwrap_err();
         assert!(e.contains("on each of the 4 ranks on this node"), "{e}");
         assert!(e.contains("fewer ranks a node"), "{e}");
+        // a distributed rank needs its share: 10⁸ particles fit 8 ranks of 16 GiB each
+        assert!(check_share(100_000_000, 12_500_000, 1_125_000_000, 16 << 30, 8, 1).is_ok());
+        let e = check_share(100_000_000, 50_000_000, 4_500_000_000, 16 << 30, 2, 1).unwrap_err();
+        assert!(
+            e.contains("holds 100000000 particles, 50000000 of them this rank's share")
+                && e.contains("or more ranks"),
+            "{e}"
+        );
     }
 }

@@ -346,17 +346,20 @@ pub fn read_dump_part(path: &Path, want: Option<std::ops::Range<usize>>) -> Resu
         super::fits::declared_particles(path),
         super::fits::available(),
     ) {
-        let ranks = crate::ranks::world();
+        let (ranks, on) = (
+            crate::ranks::world().size(),
+            crate::ranks::world().on_node(),
+        );
         // (a share: its particles, and as much of the file)
-        let (n, len) = match &want {
+        match &want {
             Some(w) => {
                 let k = (w.end.min(n as usize).saturating_sub(w.start)) as u64;
-                (k, len.saturating_mul(k) / n.max(1))
+                let part = len.saturating_mul(k) / n.max(1);
+                super::fits::check_share(n, k, part, avail, ranks, on)
             }
-            None => (n, len),
-        };
-        super::fits::check(n, len, avail, ranks.size(), ranks.on_node())
-            .map_err(|m| Error::dump(path, m))?;
+            None => super::fits::check(n, len, avail, ranks, on),
+        }
+        .map_err(|m| Error::dump(path, m))?;
     }
     Dump::read_file(path, want).map_err(|m| Error::dump(path, m))
 }
