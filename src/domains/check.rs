@@ -35,7 +35,7 @@ pub fn report(path: &Path) -> Result<String> {
     let g0: Vec<u64> = (mine.start as u64..mine.end as u64).collect();
     let sent0 = c.stats().bytes_sent;
     let t0 = std::time::Instant::now();
-    let d = build(c, &p0, &g0, &vec![1; p0.len()]);
+    let d = build(c, &p0, &g0, &vec![1; p0.len()], &[]);
     let (p1, h1, g1) = (d.migrate(c, &p0), d.migrate(c, &h0), d.migrate(c, &g0));
     let t_build = t0.elapsed().as_secs_f64();
     let sent_build = c.stats().bytes_sent - sent0;

@@ -376,7 +376,7 @@ mod tests {
             let p: Vec<V3> = mine.iter().map(|&i| pos[i]).collect();
             let g: Vec<u64> = mine.iter().map(|&i| i as u64).collect();
             let hh: Vec<f64> = mine.iter().map(|&i| h[i]).collect();
-            let d = build(c, &p, &g, &vec![1; p.len()]);
+            let d = build(c, &p, &g, &vec![1; p.len()], &[]);
             let (p, hh) = (d.migrate(c, &p), d.migrate(c, &hh));
             let loc = Local::build(c, &d, &p, &hh, dom, radkern, 1.0);
             // the halo's positions are the one-rank run's

@@ -121,7 +121,13 @@ fn select<C: Collective>(c: &C, keys: &[u128], of: &[u32], want: &[u64]) -> Vec<
 /// Build the tree over every rank's particles: `pos` this rank's, `gidx` their global indices
 /// (distinct, the order of a one-rank run's array), `w` their costs (for cutting the work into
 /// even runs; all zero counts particles). Collective.
-pub fn build<C: Collective>(c: &C, pos: &[V3], gidx: &[u64], w: &[u64]) -> Distributed {
+pub fn build<C: Collective>(
+    c: &C,
+    pos: &[V3],
+    gidx: &[u64],
+    w: &[u64],
+    cuts: &[f64],
+) -> Distributed {
     const SETTLED: u32 = u32::MAX;
     let r = c.size();
     let nloc = pos.len();
@@ -266,10 +272,20 @@ pub fn build<C: Collective>(c: &C, pos: &[V3], gidx: &[u64], w: &[u64]) -> Distr
     let total: u64 = uw.iter().sum();
     let mut acc = 0u128;
     let mut q = 0usize;
+    // (even cuts in integers, so that every rank sums alike; measured ones, the same on
+    // every rank, as fractions of the total)
+    let even = cuts.len() != r + 1;
+    let reaches = |acc: u128, q: usize| {
+        if even {
+            acc * r as u128 >= u128::from(total) * q as u128
+        } else {
+            acc as f64 >= cuts[q] * total as f64
+        }
+    };
     for (u, &wu) in units.iter_mut().zip(&uw) {
-        // rank q + 1 starts at the first unit the running weight reaches (q + 1) / R of the
-        // total at
-        while q + 1 < r && acc * r as u128 >= u128::from(total) * (q + 1) as u128 {
+        // rank q + 1 starts at the first unit the running weight reaches cut q + 1 (of
+        // (q + 1) / R of the total, where even) at
+        while q + 1 < r && reaches(acc, q + 1) {
             q += 1;
         }
         u.owner = q as u32;
@@ -373,6 +389,11 @@ mod tests {
     /// The distributed build on `r` thread-ranks, the particles dealt out by `deal`, against
     /// the one-rank build over all of them (in gidx order).
     fn agrees(pos: &[V3], r: usize, deal: impl Fn(usize) -> usize + Sync) {
+        agrees_cut(pos, r, deal, &[]);
+    }
+
+    /// [`agrees`] with the work cut at `cuts` (R + 1 fractions; even where empty).
+    fn agrees_cut(pos: &[V3], r: usize, deal: impl Fn(usize) -> usize + Sync, cuts: &[f64]) {
         let n = pos.len();
         let (serial, order) = Tree::build(pos);
         let w: Vec<u64> = (0..n as u64).map(|g| 1 + g % 7).collect();
@@ -381,7 +402,7 @@ mod tests {
             let p: Vec<V3> = mine.iter().map(|&i| pos[i]).collect();
             let g: Vec<u64> = mine.iter().map(|&i| i as u64).collect();
             let wl: Vec<u64> = mine.iter().map(|&i| w[i]).collect();
-            let d = build(c, &p, &g, &wl);
+            let d = build(c, &p, &g, &wl, cuts);
             let g_after = d.migrate(c, &g);
             let w_after: u64 = d.migrate(c, &wl).iter().sum();
             (d, g_after, w_after)
@@ -418,10 +439,13 @@ mod tests {
                     d.node_lo as usize + k
                 );
             }
-            // even work, to within a unit
-            let even = wtotal / r as u64;
+            // even work (or the cuts' share of it), to within a unit
+            let even = match cuts {
+                [] => wtotal / r as u64,
+                c => ((c[q + 1] - c[q]) * wtotal as f64) as u64,
+            };
             assert!(
-                w_after.abs_diff(even) <= wmax_unit,
+                w_after.abs_diff(even) <= wmax_unit + 1,
                 "rank {q} of {r}: weight {w_after} against {even} (units up to {wmax_unit})"
             );
         }
@@ -466,6 +490,14 @@ mod tests {
             let pos = random(n, 0x9E37_79B9_7F4A_7C15 ^ n as u64);
             agrees(&pos, r, |i| (i * 2_654_435_761) % r);
         }
+    }
+
+    /// Cuts moved on measured time give each rank its share of the work, and the same tree.
+    #[test]
+    fn uneven_cuts_share_the_work_as_asked_and_keep_the_tree() {
+        let pos = random(20_000, 7);
+        agrees_cut(&pos, 2, |i| i % 2, &[0.0, 0.7, 1.0]);
+        agrees_cut(&pos, 3, |i| i % 3, &[0.0, 0.2, 0.35, 1.0]);
     }
 
     #[test]

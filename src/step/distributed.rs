@@ -192,7 +192,9 @@ impl Engine {
             .map(|i| 1 + nn.get(i).map_or(0, |&k| u64::from(k)))
             .collect();
         OnUsed::new(&used, Op::Keep(own)).state(st);
-        let b = build(c, &st.parts.pos, &gidx, &w);
+        // (the units shared out where each rank's measured time would have been even)
+        let cuts = self.balance.distributed_cuts();
+        let b = build(c, &st.parts.pos, &gidx, &w, &cuts);
         OnUsed::new(&used, Op::Migrate(&b)).state(st);
         let rechosen = self.dist.as_ref().map_or(0, |d| d.rechosen);
         self.dens = Default::default();
@@ -300,6 +302,7 @@ impl Engine {
         set.mask[d.own()].iter_mut().for_each(|m| *m = true);
         set.mark_nodes(&self.tree);
         self.owned = [Some(set.clone()), Some(set)];
+        self.balance.clock_in(0);
     }
 
     /// After a density pass: whether the halo held every search it made and covers the new

@@ -29,7 +29,52 @@ pub struct Balance {
 }
 
 impl Balance {
-    fn clock_in(&mut self, k: usize) {
+    /// Judge split `k` on every rank's seconds in it since it was last judged (the same on
+    /// every rank): the imbalance, and the cuts moved if the slowest rank is more than
+    /// [`REBALANCE_ABOVE`] above the mean. False where there was too little work to judge
+    /// (the seconds then go on adding up).
+    fn judge(&mut self, k: usize, secs: &[f64]) -> bool {
+        let r = secs.len();
+        if self.cuts[k].len() != r + 1 {
+            self.cuts[k] = (0..=r).map(|q| q as f64 / r as f64).collect();
+        }
+        let mean = secs.iter().sum::<f64>() / r as f64;
+        // (judged over at least MEASURE_OVER of work: a substep of a few particles is
+        // timed mostly by its noise, and each substep's active set is another)
+        if mean < MEASURE_OVER {
+            return false;
+        }
+        let over = secs.iter().fold(0.0, |m: f64, &t| m.max(t)) / mean - 1.0;
+        self.imbalance = if k == 0 {
+            over
+        } else {
+            self.imbalance.max(over)
+        };
+        if over > REBALANCE_ABOVE {
+            // half way to the cuts that would have evened the time: the cost moves with
+            // the particles and the active set, and a full step would chase the noise
+            let to = crate::ranks::rebalanced(&self.cuts[k], secs);
+            for (c, t) in self.cuts[k].iter_mut().zip(to) {
+                *c += 0.5 * (t - *c);
+            }
+        }
+        true
+    }
+
+    /// The cuts of the running weight for the next distributed build, from every rank's time
+    /// in its passes (both splits' together: a distributed rank's share is the same for both)
+    /// since the last build that judged them. Collective.
+    pub(super) fn distributed_cuts(&mut self) -> Vec<f64> {
+        let ranks = crate::ranks::world();
+        self.clock_out();
+        let all = ranks.gather(&[self.busy[0] + self.busy[1]]);
+        if self.judge(0, &all) {
+            self.busy = [0.0; 2];
+        }
+        self.cuts[0].clone()
+    }
+
+    pub(super) fn clock_in(&mut self, k: usize) {
         self.since = Some((k, std::time::Instant::now()));
     }
     /// End the timing of this rank's share of a pass (before anything that waits for the
@@ -64,27 +109,10 @@ impl Engine {
         let r = ranks.size();
         let all = ranks.gather(&b.busy);
         for k in 0..2 {
-            if b.cuts[k].len() != r + 1 {
-                b.cuts[k] = (0..=r).map(|q| q as f64 / r as f64).collect();
-            }
             let secs: Vec<f64> = (0..r).map(|q| all[2 * q + k]).collect();
-            let mean = secs.iter().sum::<f64>() / r as f64;
-            // (judged over at least MEASURE_OVER of work: a substep of a few particles is
-            // timed mostly by its noise, and each substep's active set is another)
-            if mean < MEASURE_OVER {
-                continue;
+            if b.judge(k, &secs) {
+                b.busy[k] = 0.0;
             }
-            let over = secs.iter().fold(0.0, |m: f64, &t| m.max(t)) / mean - 1.0;
-            b.imbalance = if k == 0 { over } else { b.imbalance.max(over) };
-            if over > REBALANCE_ABOVE {
-                // half way to the cuts that would have evened the time: the cost moves with
-                // the particles and the active set, and a full step would chase the noise
-                let to = crate::ranks::rebalanced(&b.cuts[k], &secs);
-                for (c, t) in b.cuts[k].iter_mut().zip(to) {
-                    *c += 0.5 * (t - *c);
-                }
-            }
-            b.busy[k] = 0.0;
         }
         let n = st.parts.len();
         let tree = &self.tree;
@@ -212,8 +240,11 @@ impl Engine {
         self.timers.start();
         let res = self.share_force_arrays(st, ph);
         self.timers.stop(Pass::Exchange);
-        // (the corrector's iterations on tolv call the forces again without a new split)
-        self.balance.clock_in(1);
+        // (the corrector's iterations on tolv call the forces again without a new split;
+        // distributed, the time to the next build is every rank's alike and is left out)
+        if self.dist.is_none() {
+            self.balance.clock_in(1);
+        }
         res
     }
 
