@@ -20,24 +20,21 @@ pub fn available() -> Option<u64> {
     if let Ok(v) = std::env::var("SPH_MEMORY_AVAILABLE") {
         return v.trim().parse().ok();
     }
-    let m = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let kb: u64 = m
-        .lines()
-        .find_map(|l| l.strip_prefix("MemAvailable:"))?
-        .split_whitespace()
-        .next()?
-        .parse()
-        .ok()?;
-    Some(kb * 1024)
+    kernel_bytes("/proc/meminfo", "MemAvailable:")
 }
 
 /// This process's peak resident memory in bytes so far (the kernel's VmHWM), where it can
 /// be read.
 pub fn peak_memory() -> Option<u64> {
-    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    kernel_bytes("/proc/self/status", "VmHWM:")
+}
+
+/// The value of a `key: N kB` line of a kernel status file, in bytes.
+fn kernel_bytes(file: &str, key: &str) -> Option<u64> {
+    let s = std::fs::read_to_string(file).ok()?;
     let kb: u64 = s
         .lines()
-        .find_map(|l| l.strip_prefix("VmHWM:"))?
+        .find_map(|l| l.strip_prefix(key))?
         .split_whitespace()
         .next()?
         .parse()
