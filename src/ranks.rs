@@ -200,6 +200,9 @@ impl<'a> Group<'a> {
     }
 }
 
+/// Set once an error is known to have reached every rank at the same point.
+static FAILED_TOGETHER: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
 impl Ranks {
     pub fn rank(&self) -> usize {
         self.rank
@@ -403,6 +406,7 @@ impl Ranks {
             }
             let s = displs[q] as usize;
             let text = String::from_utf8_lossy(&all[s..s + lens[q] as usize]).into_owned();
+            FAILED_TOGETHER.store(true, std::sync::atomic::Ordering::Relaxed);
             return Err(if codes[q] == 1 {
                 Error::Run(text)
             } else {
@@ -411,6 +415,19 @@ impl Ranks {
         }
         #[allow(unreachable_code)]
         res
+    }
+
+    /// Whether every rank is known to have met the error it now carries at the same point
+    /// (an error [`Ranks::agree`] spread, or one marked by [`Ranks::failed_together`]): only
+    /// then may the ranks do something collective with it, such as a crash dump.
+    pub fn all_failed(&self) -> bool {
+        FAILED_TOGETHER.load(std::sync::atomic::Ordering::Relaxed)
+    }
+
+    /// Mark the error this rank now carries as one every rank met at the same point (decided
+    /// from values every rank shares, such as the least timestep).
+    pub fn failed_together(&self) {
+        FAILED_TOGETHER.store(true, std::sync::atomic::Ordering::Relaxed);
     }
 
     /// Stop every rank after an error that not every rank may have seen (MPI_Abort).

@@ -420,6 +420,8 @@ impl Run {
             dt = (self.tnext - st.time).min(prm.tmax - st.time);
         }
         if dtc < prm.dt_floor() {
+            // (the least dt of every rank: every rank stops here)
+            crate::ranks::world().failed_together();
             let e = Error::Run(crate::step::guard::dt_floor_message(
                 st,
                 &self.ph.sink,
@@ -437,11 +439,31 @@ impl Run {
         Ok((dt, why))
     }
 
-    /// [`crash`] of this run's state (not written where it is distributed across the ranks).
+    /// [`crash`] of this run's state. Distributed, the crash dump is written from every rank's
+    /// part (collective), and so only where every rank is known to have met the error at the
+    /// same point; otherwise none is written.
     fn crashed(&mut self, e: Error) -> Error {
-        let whole = !self.eng.distributed();
+        let ranks = crate::ranks::world();
         let last = self.summary.dumps.last();
-        crash(&mut self.st, whole, &self.hp, &self.out, last, e)
+        if !self.eng.distributed() || !ranks.all_failed() {
+            let whole = !self.eng.distributed();
+            return crash(&mut self.st, whole, &self.hp, &self.out, last, e);
+        }
+        let Error::Run(msg) = e else {
+            return e;
+        };
+        let good = last.map_or("none this run".to_string(), |p| p.display().to_string());
+        let path = self.out.dir.join(format!("{}_crash", self.out.prefix));
+        let hp = &self.hp;
+        let make = |st: &State, types, r| {
+            let id = snapshot::fileid(true, st.gravity, &timestamp());
+            snapshot::to_dump_of(st, hp, true, &id, types, r)
+        };
+        let wrote = match self.eng.write_dump_across(&self.st, &path, make) {
+            Ok(()) => format!("state written to {}", path.display()),
+            Err(e) => format!("crash dump not written ({e})"),
+        };
+        Error::Run(format!("{msg}; {wrote}; last good dump: {good}"))
     }
 
     /// The sinks' line of this step.

@@ -209,6 +209,40 @@ fn a_guard_on_distributed_ranks_is_one_line() {
     );
 }
 
+/// Distributed, a run whose step falls below dtmin (every rank stops at the same step: the
+/// step is the least of every rank's) stops with one line and writes, from every rank's part,
+/// the crash dump a run on one rank writes.
+#[test]
+fn a_distributed_run_that_stops_writes_the_one_rank_crash_dump() {
+    let Some(bin) = mpi_bin() else { return };
+    let over = [("nx", "12"), ("tmax", "0.1"), ("dtmax", "0.05")];
+    let (a, b) = (
+        common::scratch("ranks-dcrash-1"),
+        common::scratch("ranks-dcrash-2"),
+    );
+    let ina = common::setup_scene(&a, "sedov", "c", &over);
+    let inb = common::setup_scene(&b, "sedov", "c", &over);
+    common::add_keys(&ina, &["dtmin = 0.009"]);
+    common::add_keys(&inb, &["dtmin = 0.009"]);
+    let one = one_error_line(common::sph().args(["run", "-q"]).arg(&ina));
+    let two = one_error_line(
+        mpirun(&bin, 2)
+            .env("SPH_DISTRIBUTED", "1")
+            .args(["run", "-q", "--threads", "1"])
+            .arg(&inb),
+    );
+    for line in [&one, &two] {
+        assert!(
+            line.contains("fell below dtmin") && line.contains("c_crash"),
+            "{line}"
+        );
+    }
+    assert!(
+        common::dump_body(&a.join("c_crash")) == common::dump_body(&b.join("c_crash")),
+        "the crash dumps differ"
+    );
+}
+
 /// A dump that fits one rank's memory but not two ranks' on one node (each holds the whole
 /// run) is refused on 2 ranks with one line that says so, before anything is allocated.
 #[test]
