@@ -12,9 +12,10 @@ use crate::io::dump::{DType, Dump};
 pub const WINDOW: usize = 1 << 18;
 
 /// Write `part` — this rank's particles, number `first` on in the global order, in its first
-/// block; its header counting every rank's (`snapshot::to_dump_of`) — as one file to `sink` on rank 0 (the others' sinks
-/// receive the header alone; pass `std::io::sink()`). Collective. Err (the same on every rank)
-/// where ranks holding particles would write different arrays.
+/// block; its header counting every rank's (`snapshot::to_dump_of`) — as one file to `sink`
+/// on rank 0 (the others' sinks receive the header alone; pass `std::io::sink()`).
+/// Collective. Err (the same on every rank) where ranks holding particles would write
+/// different arrays, or the header's count is not the ranks'.
 pub fn write_across<C: Collective + ?Sized>(
     c: &C,
     part: &mut Dump,

@@ -166,8 +166,7 @@ impl Engine {
 
     /// The distributed rebuild: the tree built across the ranks from the own particles (on
     /// the first call, the share of the dump each rank read, or an even run of a state every
-    /// rank holds whole), the
-    /// particles moved to their owners, the local tree and halo made.
+    /// rank holds whole), the particles moved to their owners, the local tree and halo made.
     pub(super) fn rebuild_distributed(&mut self, st: &mut State, radkern: f64) {
         let c = ranks();
         let n_loc = st.parts.len();
@@ -253,9 +252,9 @@ impl Engine {
 
     /// Write the dump `make` makes of a state's particles (given the whole run's counts of
     /// each particle type, and which of the state's to take) to `path`, from every rank's own
-    /// particles:
-    /// rank 0 writes it, byte for byte the one-rank run's, each array coming to it a window
-    /// at a time (src/domains/files.rs). Collective; the outcome is the same on every rank.
+    /// particles: rank 0 writes it, byte for byte the one-rank run's, each array coming to it
+    /// a window at a time (src/domains/files.rs). Collective; the outcome is the same on every
+    /// rank.
     pub fn write_dump_across(
         &self,
         st: &State,
