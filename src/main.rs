@@ -8,14 +8,21 @@ fn main() {
     let session = sph::ranks::init();
     if let Err(e) = sph::cli::main_with(cli) {
         let w = sph::ranks::world();
-        if w.is_root() {
-            eprintln!("error: {e}");
+        let line = if w.is_root() {
+            format!("error: {e}\n")
         } else {
             // an error every rank reached is printed once, by rank 0, which stops the others
             // first; one this rank alone reached is printed here after that pause
             std::thread::sleep(std::time::Duration::from_millis(300));
-            eprintln!("error: rank {}: {e}", w.rank());
-        }
+            format!("error: rank {}: {e}\n", w.rank())
+        };
+        // (one write: under mpirun, output forwarded in pieces could be split by the lines
+        // MPI_Abort prints)
+        use std::io::Write;
+        let mut err = std::io::stderr().lock();
+        let _ = err.write_all(line.as_bytes());
+        let _ = err.flush();
+        drop(err);
         w.abort(e.exit_code());
         std::process::exit(e.exit_code());
     }
