@@ -131,10 +131,12 @@ fn share_to_read(dump_path: &Path, prm: &Params) -> Option<std::ops::Range<usize
 }
 
 /// A run that failed mid-way: its state goes to `<prefix>_crash` (a full dump, for Splash or
-/// `sph info`), and the message says so and names the last good dump.
+/// `sph info`), and the message says so and names the last good dump. Distributed, the crash
+/// dump is written from every rank's part (collective), and so only where every rank is known
+/// to have met the error at the same point; otherwise none is written.
 fn crash(
-    st: &mut State,
-    whole: bool,
+    st: &State,
+    eng: &Engine,
     hp: &HeaderParams,
     out: &Outputs,
     last_good: Option<&PathBuf>,
@@ -144,28 +146,42 @@ fn crash(
         return err;
     };
     let good = last_good.map_or("none this run".to_string(), |p| p.display().to_string());
-    if !whole {
+    let ranks = crate::ranks::world();
+    if eng.distributed() && !ranks.all_failed() {
         // (each rank holds only its part of the state, and the error may be one rank's)
         return Error::Run(format!(
             "{msg}; no crash dump (the state is distributed across the ranks); last good dump: {good}"
         ));
     }
-    let path = out.dir.join(format!("{}_crash", out.prefix));
-    if !crate::ranks::world().is_root() {
+    if !eng.distributed() && !ranks.is_root() {
         // (rank 0 writes it: every rank has the same state and the same error)
         return Error::Run(msg);
     }
-    let d = snapshot::to_dump(
-        st,
-        hp,
-        true,
-        &snapshot::fileid(true, st.gravity, &timestamp()),
-    );
-    let wrote = match atomic::write_with(&path, |f| d.write_to(f)) {
+    let path = out.dir.join(format!("{}_crash", out.prefix));
+    let wrote = match write_state(st, eng, hp, true, &path) {
         Ok(()) => format!("state written to {}", path.display()),
         Err(e) => format!("crash dump not written ({e})"),
     };
     Error::Run(format!("{msg}; {wrote}; last good dump: {good}"))
+}
+
+/// The dump of the run's state to `path`: from every rank's own particles where they are
+/// distributed (collective; rank 0 gathers them a window at a time and writes), else by rank
+/// 0 from the whole state it holds.
+fn write_state(st: &State, eng: &Engine, hp: &HeaderParams, full: bool, path: &Path) -> Result<()> {
+    let make = |st: &State, types, r| {
+        let id = snapshot::fileid(full, st.gravity, &timestamp());
+        snapshot::to_dump_of(st, hp, full, &id, types, r)
+    };
+    if eng.distributed() {
+        eng.write_dump_across(st, path, make)
+    } else if crate::ranks::world().is_root() {
+        let all = 0..st.parts.len();
+        let d = make(st, snapshot::types_of(st, all.clone()), all);
+        atomic::write_with(path, |f| d.write_to(f))
+    } else {
+        Ok(())
+    }
 }
 
 struct Outputs {
@@ -370,7 +386,7 @@ impl Run {
             Ok(s) => s,
             Err(e) => {
                 let last = self.summary.dumps.last();
-                return Err(crash(st, true, &self.hp, &self.out, last, e));
+                return Err(crash(st, &self.eng, &self.hp, &self.out, last, e));
             }
         };
         *self.limits.entry(sub.why).or_insert(0) += 1;
@@ -439,31 +455,10 @@ impl Run {
         Ok((dt, why))
     }
 
-    /// [`crash`] of this run's state. Distributed, the crash dump is written from every rank's
-    /// part (collective), and so only where every rank is known to have met the error at the
-    /// same point; otherwise none is written.
+    /// [`crash`] of this run's state.
     fn crashed(&mut self, e: Error) -> Error {
-        let ranks = crate::ranks::world();
         let last = self.summary.dumps.last();
-        if !self.eng.distributed() || !ranks.all_failed() {
-            let whole = !self.eng.distributed();
-            return crash(&mut self.st, whole, &self.hp, &self.out, last, e);
-        }
-        let Error::Run(msg) = e else {
-            return e;
-        };
-        let good = last.map_or("none this run".to_string(), |p| p.display().to_string());
-        let path = self.out.dir.join(format!("{}_crash", self.out.prefix));
-        let hp = &self.hp;
-        let make = |st: &State, types, r| {
-            let id = snapshot::fileid(true, st.gravity, &timestamp());
-            snapshot::to_dump_of(st, hp, true, &id, types, r)
-        };
-        let wrote = match self.eng.write_dump_across(&self.st, &path, make) {
-            Ok(()) => format!("state written to {}", path.display()),
-            Err(e) => format!("crash dump not written ({e})"),
-        };
-        Error::Run(format!("{msg}; {wrote}; last good dump: {good}"))
+        crash(&self.st, &self.eng, &self.hp, &self.out, last, e)
     }
 
     /// The sinks' line of this step.
@@ -898,18 +893,7 @@ fn write_dump(
     st.idumpfile = out.next_dump;
     let path = out.dir.join(&name);
     let ranks = crate::ranks::world();
-    let make = |st: &State, types, r| {
-        let id = snapshot::fileid(full, st.gravity, &timestamp());
-        snapshot::to_dump_of(st, hp, full, &id, types, r)
-    };
-    if eng.distributed() {
-        // (each rank its own particles; rank 0 writes, gathering them a window at a time)
-        eng.write_dump_across(st, &path, make)?;
-    } else if ranks.is_root() {
-        let all = 0..st.parts.len();
-        let d = make(st, snapshot::types_of(st, all.clone()), all);
-        atomic::write_with(&path, |f| d.write_to(f))?;
-    }
+    write_state(st, eng, hp, full, &path)?;
     summary.dumps.push(path);
     out.next_dump += 1;
     if full {

@@ -69,14 +69,7 @@ pub fn check(
     ranks: usize,
     on_node: usize,
 ) -> Result<(), String> {
-    check_of(
-        &format!("holds {n} particles"),
-        n,
-        file_len,
-        avail,
-        ranks,
-        on_node,
-    )
+    check_of(None, n, file_len, avail, ranks, on_node)
 }
 
 /// [`check`] where each rank reads and runs only its share of the dump's `total`
@@ -89,12 +82,12 @@ pub fn check_share(
     ranks: usize,
     on_node: usize,
 ) -> Result<(), String> {
-    let what = format!("holds {total} particles, {n} of them this rank's share");
-    check_of(&what, n, file_len, avail, ranks, on_node)
+    check_of(Some(total), n, file_len, avail, ranks, on_node)
 }
 
+/// [`check`] of `n` particles, a share of `total` where given.
 fn check_of(
-    what: &str,
+    total: Option<u64>,
     n: u64,
     file_len: u64,
     avail: u64,
@@ -114,24 +107,26 @@ fn check_of(
     } else {
         String::new()
     };
+    let (what, of_them) = match total {
+        Some(t) => (
+            format!("holds {t} particles, {n} of them this rank's share"),
+            " of them",
+        ),
+        None => (format!("holds {n} particles"), ""),
+    };
+    let instead = if on_node > 1 {
+        ", or fewer ranks a node"
+    } else if total.is_some() {
+        ", or more ranks"
+    } else {
+        ""
+    };
     Err(format!(
-        "{what}: reading and running them needs about {}{who} (2 x the file's {}{} + {} bytes a particle), and {} is available (MemAvailable, or SPH_MEMORY_AVAILABLE); use a machine with more memory{}",
+        "{what}: reading and running them needs about {}{who} (2 x the file's {}{of_them} + {} bytes a particle), and {} is available (MemAvailable, or SPH_MEMORY_AVAILABLE); use a machine with more memory{instead}",
         size(one),
         size(file_len),
-        if what.contains("share") {
-            " of them"
-        } else {
-            ""
-        },
         per_particle(ranks),
         size(avail),
-        if on_node > 1 {
-            ", or fewer ranks a node"
-        } else if what.contains("share") {
-            ", or more ranks"
-        } else {
-            ""
-        }
     ))
 }
 
