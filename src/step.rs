@@ -445,18 +445,29 @@ impl Engine {
             gravity_g: ph.gravity.then_some(g),
             reconstruct: prm.av_reconstruct.then_some(1.0 / st.hfact),
         };
+        let theta = prm.tree_accuracy;
+        // (distributed: the other ranks' nodes and particles the gravity walk needs, first)
+        let essential = if ph.gravity && self.dist.is_some() {
+            self.timers.start();
+            let e = self.essential_gravity(&st.parts, theta);
+            self.timers.stop(Pass::Gravity);
+            e
+        } else {
+            None
+        };
         // as the density pass, the force pass writes into the state's arrays lent to it
         let fout = &mut self.fout;
         fout.acc = std::mem::take(&mut d.acc);
         fout.dudt = std::mem::take(&mut d.dudt);
         fout.vsigmax = std::mem::take(&mut d.vsigmax);
-        let theta = prm.tree_accuracy;
         match (fin.active, ph.gravity) {
             (Some(set), true) => {
                 // few particles active: neither pass fills both cores alone (the gravity
                 // walk's top is serial, its tasks few), so they run side by side, the
                 // gravity into its own array; the sums are those of the sequential order
                 // (hydro, then + gravity), so the results are the same
+                let n_whole = self.dist.as_ref().map_or(0, |d| d.n_total());
+                let own = self.dist.as_ref().map(|d| d.own());
                 let (p, tree, dom) = (&st.parts, &self.tree, &st.domain);
                 let (gacc, phi, gmom) = (&mut self.gacc, &mut d.phi, &self.gmom);
                 if self.active.is_none() {
@@ -465,6 +476,7 @@ impl Engine {
                     phi.clear();
                 }
                 gacc.resize(p.len(), V3::zeros());
+                phi.resize(p.len(), 0.0);
                 self.timers.start();
                 // (the gravity on this thread at once: its walk's top is serial)
                 let only = Only {
@@ -472,7 +484,12 @@ impl Engine {
                     mom: gmom,
                 };
                 let (((), tg), ((), tf)) = rayon::join(
-                    || timed(|| gravity_of(p, tree, theta, g, gacc, phi, only)),
+                    || {
+                        timed(|| match (&essential, own) {
+                            (Some(e), Some(own)) => e.field(theta, g, n_whole, gacc, phi, own),
+                            _ => gravity_of(p, tree, theta, g, gacc, phi, only),
+                        })
+                    },
                     || timed(|| force(p, tree, dom, &fin, opts, fout)),
                 );
                 self.timers

@@ -139,6 +139,28 @@ fn distributed_sod_and_sedov_same_on_two_and_four_ranks() {
     same_on_ranks_held("dsedov", "sedov", &sedov, &[], &[2, 4], true);
 }
 
+/// Self-gravity distributed: each rank's locally essential tree gathered for its walk
+/// (src/domains/gravity.rs); Evrard's adiabatic collapse and a barotropic r2sphere without
+/// sinks.
+#[test]
+fn distributed_self_gravity_same_on_two_and_four_ranks() {
+    let evrard = [("n_particles", "2000"), ("tmax", "0.2"), ("dtmax", "0.1")];
+    same_on_ranks_held("devrard", "evrard", &evrard, &[], &[2, 4], true);
+    let r2 = [
+        ("n_particles", "3000"),
+        ("tmax_tff", "0.01"),
+        ("dtmax_tff", "0.005"),
+    ];
+    same_on_ranks_held(
+        "dr2",
+        "r2sphere",
+        &r2,
+        &["icreate_sinks = 0"],
+        &[2, 3],
+        true,
+    );
+}
+
 #[test]
 fn sedov_individual_same_on_two_and_four_ranks() {
     let over = [("nx", "12"), ("tmax", "0.02"), ("dtmax", "0.01")];

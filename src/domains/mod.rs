@@ -12,6 +12,7 @@ pub mod check;
 pub mod comm;
 pub mod essential;
 pub mod files;
+pub mod gravity;
 pub mod halo;
 pub mod local;
 pub mod sums;

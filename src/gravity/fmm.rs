@@ -276,14 +276,25 @@ pub(crate) enum Visit {
 /// that of B on A.
 #[inline]
 pub(crate) fn decide(tree: &Tree, mom: &[Moments], theta2: f64, a: u32, b: u32) -> Visit {
-    let (ma, mb) = (&mom[a as usize], &mom[b as usize]);
-    if ma.m == 0.0 || mb.m == 0.0 {
-        return Visit::Skip;
-    }
     let (la, lb) = (
         tree.nodes[a as usize].is_leaf(),
         tree.nodes[b as usize].is_leaf(),
     );
+    decide_on(theta2, (a, &mom[a as usize], la), (b, &mom[b as usize], lb))
+}
+
+/// [`decide`] from the two nodes' (index, moments, whether a leaf): what a walk over a tree
+/// held in parts (the locally essential tree, src/domains/gravity.rs) decides with the
+/// nodes' global indices, as the one-rank walk does.
+#[inline]
+pub(crate) fn decide_on(
+    theta2: f64,
+    (a, ma, la): (u32, &Moments, bool),
+    (b, mb, lb): (u32, &Moments, bool),
+) -> Visit {
+    if ma.m == 0.0 || mb.m == 0.0 {
+        return Visit::Skip;
+    }
     if a == b {
         return if la { Visit::Near } else { Visit::SplitSelf };
     }
@@ -445,7 +456,7 @@ pub fn gravity(
 ) {
     acc.clear();
     acc.resize(p.len(), V3::zeros());
-    evaluate(p, tree, theta, g, acc, pot, false, None, None);
+    evaluate(p, tree, theta, g, acc, pot, false, None, None, None);
 }
 
 /// [`gravity`] with the accelerations added to those in `acc` (the hydro ones, in a run) of
@@ -460,7 +471,7 @@ pub fn gravity_add(
     pot: &mut Vec<f64>,
 ) {
     assert_eq!(acc.len(), p.len());
-    evaluate(p, tree, theta, g, acc, pot, true, None, None);
+    evaluate(p, tree, theta, g, acc, pot, true, None, None, None);
 }
 
 /// The particles to compute for and the node moments to start from: `active`'s particles
@@ -494,6 +505,49 @@ pub fn gravity_of(
         false,
         Some(only.active),
         Some(only.mom),
+        None,
+    );
+}
+
+/// The particle counts of the whole tree, where the tree walked holds only part of it (the
+/// locally essential tree of a distributed run, src/domains/gravity.rs): per node of the tree
+/// walked, its count in the whole tree, and the whole tree's particles. The walk's top — the
+/// targets it sums serially rather than in tasks — is chosen from them, as on one rank: where
+/// a node's expansion starts (from its parent's, or from its own far pairs) sets the order of
+/// its sums, and so their bits.
+pub struct Whole<'a> {
+    pub n: usize,
+    pub count: &'a [u32],
+}
+
+/// [`gravity_of`] on a tree that is part of a whole one (`whole`): the field of the whole
+/// tree at `only`'s particles, provided the part holds every node and leaf the walk for them
+/// visits (what src/domains/gravity.rs makes sure of).
+#[allow(clippy::too_many_arguments)]
+pub fn gravity_of_part(
+    p: &Particles,
+    tree: &Tree,
+    theta: f64,
+    g: f64,
+    acc: &mut [V3],
+    pot: &mut Vec<f64>,
+    only: Only<'_>,
+    whole: Whole<'_>,
+) {
+    assert_eq!(acc.len(), p.len());
+    assert_eq!(only.mom.len(), tree.nodes.len());
+    assert_eq!(whole.count.len(), tree.nodes.len());
+    evaluate(
+        p,
+        tree,
+        theta,
+        g,
+        acc,
+        pot,
+        false,
+        Some(only.active),
+        Some(only.mom),
+        Some(whole),
     );
 }
 
@@ -508,6 +562,7 @@ fn evaluate(
     add: bool,
     active: Option<&ActiveSet>,
     built: Option<&[Moments]>,
+    whole: Option<Whole<'_>>,
 ) {
     let n = p.len();
     if active.is_none() {
@@ -531,7 +586,13 @@ fn evaluate(
     // The top of the walk, serially: ordered pairs whose target holds more than 1/TASKS of the
     // particles (their far pairs are few and go straight into the expansions); a pair whose
     // target is small enough is handed to that target's task.
-    let small = (n / TASKS).max(crate::tree::LEAF_SIZE) as u32;
+    let (n_whole, count) = match &whole {
+        Some(w) => (w.n, w.count),
+        None => (n, &[][..]),
+    };
+    // (a node's particles in the whole tree)
+    let size = |k: usize| count.get(k).copied().unwrap_or(tree.nodes[k].count);
+    let small = (n_whole / TASKS).max(crate::tree::LEAF_SIZE) as u32;
     let mut handed: Vec<(u32, u32)> = Vec::new();
     let mut far: Vec<(u32, u32)> = Vec::new();
     let mut stack = vec![(0u32, 0u32)];
@@ -539,7 +600,7 @@ fn evaluate(
         if !wants_node(active, a as usize) {
             continue;
         }
-        if tree.nodes[a as usize].count <= small {
+        if size(a as usize) <= small {
             handed.push((a, b));
             continue;
         }
@@ -578,7 +639,7 @@ fn evaluate(
     };
     // downward pass over the top of the tree (parents precede children in the node array)
     for k in 0..nn {
-        if tree.nodes[k].count > small && !tree.nodes[k].is_leaf() && wants_node(active, k) {
+        if size(k) > small && !tree.nodes[k].is_leaf() && wants_node(active, k) {
             // SAFETY: serial
             push_down(tree, mom, &sh.coef, k);
         }

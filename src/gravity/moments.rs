@@ -143,7 +143,12 @@ fn leaf(tree: &Tree, p: &Particles, k: usize) -> Moments {
 
 /// An internal node's moments from its children's (the parallel-axis theorem).
 fn combine(tree: &Tree, k: usize, l: &Moments, r: &Moments) -> Moments {
-    let nd = &tree.nodes[k];
+    combine_at(tree.nodes[k].centre(), l, r)
+}
+
+/// [`combine`] for a node whose box has centre `centre` (where the moments' centre goes when
+/// the node holds no mass).
+pub fn combine_at(centre: [f64; 3], l: &Moments, r: &Moments) -> Moments {
     let (l, r) = (*l, *r);
     let mut mm = Moments {
         m: l.m + r.m,
@@ -154,7 +159,7 @@ fn combine(tree: &Tree, k: usize, l: &Moments, r: &Moments) -> Moments {
             mm.z[d] = (l.m * l.z[d] + r.m * r.z[d]) / mm.m;
         }
     } else {
-        mm.z = nd.centre();
+        mm.z = centre;
     }
     for c in [l, r] {
         if c.m == 0.0 {

@@ -392,6 +392,19 @@ impl Engine {
         }
     }
 
+    /// The gravity walk's locally essential tree at the present positions, from the moments
+    /// the density pass built over the local tree (src/domains/gravity.rs; collective).
+    pub(super) fn essential_gravity(
+        &self,
+        p: &crate::particles::Particles,
+        theta: f64,
+    ) -> Option<crate::domains::gravity::Essential> {
+        let d = self.dist.as_ref()?;
+        let parts = (&d.build, &d.local, &self.tree);
+        let e = crate::domains::gravity::essential(ranks(), parts, p, &self.gmom, theta);
+        Some(e)
+    }
+
     /// [`crate::energies::totals`] of the whole run (distributed: across the ranks).
     pub fn totals(&self, st: &State) -> crate::energies::Totals {
         match &self.dist {
