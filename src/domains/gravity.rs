@@ -70,16 +70,61 @@ enum Parts {
     Got(u32),
 }
 
+/// A node as the walk refers to it: an own node (its index in the local tree) or a known one
+/// (its entry in the list of the top's and the other ranks' nodes this rank knows): no
+/// lookup by global index in the walk.
+#[derive(Clone, Copy, PartialEq, Debug)]
+struct Ref(u32);
+
+const KNOWN: u32 = 1 << 31;
+
+impl Ref {
+    fn own(k: usize) -> Ref {
+        Ref(k as u32)
+    }
+    fn known(i: usize) -> Ref {
+        Ref(i as u32 | KNOWN)
+    }
+    fn is_own(self) -> bool {
+        self.0 & KNOWN == 0
+    }
+    fn index(self) -> usize {
+        (self.0 & !KNOWN) as usize
+    }
+}
+
 /// A node of the top or of another rank, as this rank knows it.
 #[derive(Clone, Copy)]
 struct Known {
+    /// Its global index, its right child's (0: a leaf), its particles in the whole tree.
+    g: u32,
     right: u32,
     count: u32,
     mom: Moments,
+    /// Its children, once held.
+    kids: [Ref; 2],
     /// Its children (internal) or particles (leaf) are held.
     opened: bool,
     requested: bool,
+    /// A node of the top over some own particles: a target of this rank's walk.
+    wanted: bool,
     parts: Parts,
+}
+
+impl Known {
+    fn of(r: &NodeRec) -> Known {
+        Known {
+            g: r.g,
+            right: r.right,
+            count: r.count,
+            mom: r.mom,
+            kids: [Ref(0); 2],
+            opened: false,
+            requested: false,
+            wanted: false,
+            parts: Parts::None,
+        }
+    }
 }
 
 /// What a rank's walk needs, as gathered: the tree, its moments and particles.
@@ -182,7 +227,6 @@ pub fn essential<C: Collective>(
                 .expect("the own nodes in the local tree")
         },
     };
-    let local_of = |g: u32| local.global.binary_search(&g).ok();
     // every rank's units' moments
     let mine: Vec<NodeRec> = d
         .units
@@ -201,107 +245,125 @@ pub fn essential<C: Collective>(
         })
         .collect();
     let units: Vec<NodeRec> = all_gather(c, &mine);
-    let mut known: HashMap<u32, Known> = HashMap::with_capacity(4 * units.len());
-    let unknown = |r: &NodeRec| Known {
-        right: r.right,
-        count: r.count,
-        mom: r.mom,
-        opened: false,
-        requested: false,
-        parts: Parts::None,
+    // the known nodes: the other ranks' units, then the top (own units are own nodes)
+    let mut known: Vec<Known> = units
+        .iter()
+        .filter(|u| owner(d, u.g) != me)
+        .map(Known::of)
+        .collect();
+    let n_units = known.len();
+    for (g, nd) in &d.top {
+        known.push(Known::of(&NodeRec {
+            g: *g,
+            right: nd.right,
+            count: nd.count,
+            ..Default::default()
+        }));
+    }
+    let at: HashMap<u32, usize> = known.iter().enumerate().map(|(i, k)| (k.g, i)).collect();
+    let resolve = |g: u32| match at.get(&g) {
+        Some(&i) => Ref::known(i),
+        None => Ref::own(
+            own.local(g)
+                .expect("a node of the top, a unit or an own node"),
+        ),
     };
-    for u in &units {
-        // (own units are walked as own nodes)
-        if owner(d, u.g) != me {
-            known.insert(u.g, unknown(u));
+    let (first, end) = (d.first, d.first + d.n_local as u64);
+    // the top's moments from its children, children first (the top is in tree order)
+    for (j, (g, nd)) in d.top.iter().enumerate().rev() {
+        let kids = [resolve(g + 1), resolve(nd.right)];
+        let [l, r] = kids.map(|k| {
+            if k.is_own() {
+                mom[k.index()]
+            } else {
+                known[k.index()].mom
+            }
+        });
+        let centre = local
+            .global
+            .binary_search(g)
+            .map_or(nd.centre(), |k| lt.nodes[k].centre());
+        let s = nd.start as u64;
+        let k = &mut known[n_units + j];
+        k.mom = combine_at(centre, &l, &r);
+        k.kids = kids;
+        k.opened = true;
+        k.wanted = d.n_local > 0 && s < end && s + nd.count as u64 > first;
+    }
+    // a node's global index, moments, whether a leaf, and children
+    fn node<'a>(
+        (lt, global, mom): (&Tree, &[u32], &'a [Moments]),
+        known: &'a [Known],
+        r: Ref,
+    ) -> (u32, &'a Moments, bool, [Ref; 2]) {
+        if r.is_own() {
+            let k = r.index();
+            let nd = &lt.nodes[k];
+            let kids = [Ref::own(k + 1), Ref::own(nd.right as usize)];
+            (global[k], &mom[k], nd.is_leaf(), kids)
+        } else {
+            let kn = &known[r.index()];
+            (kn.g, &kn.mom, kn.right == 0, kn.kids)
         }
     }
-    // the top's moments from its children, children first
-    let child_mom = |known: &HashMap<u32, Known>, g: u32| match known.get(&g) {
-        Some(k) => k.mom,
-        None => mom[own.local(g).expect("an own unit under the top")],
-    };
-    for (g, nd) in d.top.iter().rev() {
-        let centre = local_of(*g).map_or(nd.centre(), |k| lt.nodes[k].centre());
-        let m = combine_at(
-            centre,
-            &child_mom(&known, g + 1),
-            &child_mom(&known, nd.right),
-        );
-        known.insert(
-            *g,
-            Known {
-                right: nd.right,
-                count: nd.count,
-                mom: m,
-                opened: true,
-                requested: false,
-                parts: Parts::None,
-            },
-        );
-    }
-    let (first, end) = (d.first, d.first + d.n_local as u64);
-    let top_start: HashMap<u32, u64> = d.top.iter().map(|(g, nd)| (*g, nd.start as u64)).collect();
-    // a target holds own particles: an own node, or a top node over some
-    let wanted = |known: &HashMap<u32, Known>, a: u32| match known.get(&a) {
-        Some(k) => top_start
-            .get(&a)
-            .is_some_and(|&s| d.n_local > 0 && s < end && s + k.count as u64 > first),
-        None => own.local(a).is_some(),
-    };
+    let held = (lt, &local.global[..], mom);
 
     // the dry walk, round by round
-    let r = c.size();
-    let mut stack = vec![(0u32, 0u32)];
+    let nr = c.size();
+    let root = if d.n_total == 0 {
+        None
+    } else {
+        Some(resolve(0))
+    };
+    let mut stack: Vec<(Ref, Ref)> = root.map(|r| (r, r)).into_iter().collect();
     let mut got_parts: Vec<PartRec> = Vec::new();
     let (mut rounds, mut nodes_in) = (0u32, 0u64);
     loop {
-        let mut req: Vec<Vec<u32>> = vec![Vec::new(); r];
+        let mut req: Vec<Vec<u32>> = vec![Vec::new(); nr];
+        let mut req_at: Vec<Vec<usize>> = vec![Vec::new(); nr];
         let mut parked = Vec::new();
         while let Some((a, b)) = stack.pop() {
-            if !wanted(&known, a) || own.local(b).is_some() && !known.contains_key(&b) {
-                // (an own source subtree is held whole: nothing below it to ask for)
+            // (an own source subtree is held whole: nothing below it to ask for)
+            if b.is_own() || !a.is_own() && !known[a.index()].wanted {
                 continue;
             }
-            let (ma, la, ra) = match known.get(&a) {
-                Some(k) => (k.mom, k.right == 0, k.right),
-                None => {
-                    let k = own.local(a).expect("an own target");
-                    let nd = &d.nodes[(a - d.node_lo) as usize];
-                    (mom[k], nd.is_leaf(), nd.right)
-                }
-            };
-            let kb = *known.get(&b).expect("a source the walk reached is known");
-            let lb = kb.right == 0;
-            match decide_on(theta2, (a, &ma, la), (b, &kb.mom, lb)) {
+            let (ga, ma, la, ka) = node(held, &known, a);
+            let (gb, mb, lb, kb) = node(held, &known, b);
+            let visit = decide_on(theta2, (ga, ma, la), (gb, mb, lb));
+            let (opened, requested) = (known[b.index()].opened, known[b.index()].requested);
+            match visit {
                 Visit::Skip | Visit::Far => {}
-                Visit::Near | Visit::SplitB if !kb.opened => {
-                    let kb = known.get_mut(&b).expect("known");
+                Visit::Near | Visit::SplitB if !opened => {
+                    let i = b.index();
                     if lb {
                         // (a leaf of the hydro halo: its particles are here)
-                        if let Some(k) = local_of(b).filter(|&k| !local.stub[k]) {
-                            kb.opened = true;
-                            kb.parts = Parts::Halo(lt.nodes[k].start);
-                            continue;
+                        if let Ok(k) = local.global.binary_search(&gb) {
+                            if !local.stub[k] {
+                                known[i].opened = true;
+                                known[i].parts = Parts::Halo(lt.nodes[k].start);
+                                continue;
+                            }
                         }
                     }
-                    if !kb.requested {
-                        kb.requested = true;
-                        req[owner(d, b)].push(if lb { b | LEAF } else { b });
+                    if !requested {
+                        known[i].requested = true;
+                        let q = owner(d, gb);
+                        req[q].push(if lb { gb | LEAF } else { gb });
+                        req_at[q].push(i);
                     }
                     parked.push((a, b));
                 }
                 Visit::Near => {}
                 Visit::SplitB => {
-                    stack.push((a, kb.right));
-                    stack.push((a, b + 1));
+                    stack.push((a, kb[1]));
+                    stack.push((a, kb[0]));
                 }
                 Visit::SplitA => {
-                    stack.push((ra, b));
-                    stack.push((a + 1, b));
+                    stack.push((ka[1], b));
+                    stack.push((ka[0], b));
                 }
                 Visit::SplitSelf => {
-                    let (c1, c2) = (a + 1, ra);
+                    let [c1, c2] = ka;
                     stack.extend([(c2, c1), (c2, c2), (c1, c2), (c1, c1)]);
                 }
             }
@@ -327,27 +389,23 @@ pub fn essential<C: Collective>(
         let got = c.all_to_all(&replies);
         for (q, bytes) in got.iter().enumerate() {
             let mut at = 0;
-            for &x in &req[q] {
-                let g = x & !LEAF;
+            for (&x, &i) in req[q].iter().zip(&req_at[q]) {
                 if x & LEAF != 0 {
-                    let n = known[&g].count as usize;
+                    let n = known[i].count as usize;
                     let sz = std::mem::size_of::<PartRec>();
                     let parts = from_bytes::<PartRec>(&bytes[at..at + n * sz]);
                     at += n * sz;
-                    let kg = known.get_mut(&g).expect("known");
-                    kg.parts = Parts::Got(got_parts.len() as u32);
-                    kg.opened = true;
+                    known[i].parts = Parts::Got(got_parts.len() as u32);
                     got_parts.extend(parts);
                 } else {
                     let sz = std::mem::size_of::<NodeRec>();
                     let kids = from_bytes::<NodeRec>(&bytes[at..at + 2 * sz]);
                     at += 2 * sz;
-                    for kid in &kids {
-                        known.insert(kid.g, unknown(kid));
-                    }
+                    known[i].kids = [Ref::known(known.len()), Ref::known(known.len() + 1)];
+                    known.extend(kids.iter().map(Known::of));
                     nodes_in += 2;
-                    known.get_mut(&g).expect("known").opened = true;
                 }
+                known[i].opened = true;
             }
             debug_assert_eq!(at, bytes.len());
         }
@@ -419,17 +477,34 @@ fn assemble(
     p: &Particles,
     mom: &[Moments],
     own: &OwnNodes,
-    known: &HashMap<u32, Known>,
+    known: &[Known],
     got: &[PartRec],
     rounds: u32,
     nodes_in: u64,
 ) -> Essential {
-    let mut gs: Vec<u32> = known.keys().copied().collect();
-    gs.extend(own.lo..own.lo + own.n);
-    gs.sort_unstable();
-    gs.dedup();
+    // every node, by global index: the known ones, and the own ones that are not of the top
+    let mut top_here = vec![false; own.n as usize];
+    for k in known {
+        if let Some(j) = k.g.checked_sub(own.lo).filter(|&j| j < own.n) {
+            top_here[j as usize] = true;
+        }
+    }
+    let mut gs: Vec<(u32, Ref)> = known
+        .iter()
+        .enumerate()
+        .map(|(i, k)| (k.g, Ref::known(i)))
+        .collect();
+    gs.extend(
+        (0..own.n)
+            .filter(|&j| !top_here[j as usize])
+            .map(|j| (own.lo + j, Ref::own(own.base + j as usize))),
+    );
+    gs.sort_unstable_by_key(|x| x.0);
     let m = gs.len();
-    let index = |g: u32| gs.binary_search(&g).expect("a child of a held node") as u32;
+    let index = |g: u32| {
+        gs.binary_search_by_key(&g, |x| x.0)
+            .expect("a child of a held node") as u32
+    };
     let mut nodes = vec![Node::default(); m];
     let mut emom = vec![Moments::default(); m];
     let mut count = vec![0u32; m];
@@ -440,64 +515,57 @@ fn assemble(
     };
     let mut own_start = None;
     let push_local = |ep: &mut Particles, from: usize, n: usize| {
-        for i in from..from + n {
-            ep.pos.push(p.pos[i]);
-            ep.h.push(p.h[i]);
-            ep.itype.push(p.itype[i]);
-        }
+        ep.pos.extend_from_slice(&p.pos[from..from + n]);
+        ep.h.extend_from_slice(&p.h[from..from + n]);
+        ep.itype.extend_from_slice(&p.itype[from..from + n]);
     };
-    for (e, &g) in gs.iter().enumerate() {
+    for (e, &(g, r)) in gs.iter().enumerate() {
         let nd = &mut nodes[e];
         let start = ep.pos.len() as u32;
-        match (known.get(&g), own.local(g)) {
-            (Some(k), _) => {
-                emom[e] = k.mom;
-                count[e] = k.count;
-                if let Ok(l) = local.global.binary_search(&g) {
-                    (nd.lo, nd.hi, nd.hmax) = (lt.nodes[l].lo, lt.nodes[l].hi, lt.nodes[l].hmax);
-                }
-                nd.start = start;
-                if k.right != 0 {
-                    // (an unopened internal node stays a stub: the walk never opens it)
-                    if k.opened {
-                        nd.right = index(k.right);
-                    }
-                } else {
-                    let n = k.count as usize;
-                    match k.parts {
-                        Parts::None => {}
-                        Parts::Halo(i) => push_local(&mut ep, i as usize, n),
-                        Parts::Got(j) => {
-                            for x in &got[j as usize..j as usize + n] {
-                                ep.pos.push(V3::new(x.pos[0], x.pos[1], x.pos[2]));
-                                ep.h.push(x.h);
-                                ep.itype.push(x.itype as u8);
-                            }
-                        }
-                    }
-                    if !matches!(k.parts, Parts::None) {
-                        nd.count = k.count;
-                        leaves.push(e as u32);
-                    }
-                }
+        nd.start = start;
+        if r.is_own() {
+            let l = r.index();
+            let ln = &lt.nodes[l];
+            emom[e] = mom[l];
+            count[e] = ln.count;
+            (nd.lo, nd.hi, nd.hmax) = (ln.lo, ln.hi, ln.hmax);
+            if ln.is_leaf() {
+                own_start.get_or_insert(start as usize);
+                push_local(&mut ep, ln.start as usize, ln.count as usize);
+                nd.count = ln.count;
+                leaves.push(e as u32);
+            } else {
+                nd.right = index(d.nodes[(g - d.node_lo) as usize].right);
             }
-            (None, Some(l)) => {
-                let ln = &lt.nodes[l];
-                emom[e] = mom[l];
-                count[e] = ln.count;
-                (nd.lo, nd.hi, nd.hmax) = (ln.lo, ln.hi, ln.hmax);
-                nd.start = start;
-                if ln.is_leaf() {
-                    own_start.get_or_insert(start as usize);
-                    push_local(&mut ep, ln.start as usize, ln.count as usize);
-                    nd.count = ln.count;
-                    leaves.push(e as u32);
-                } else {
-                    nd.right = index(d.nodes[(g - d.node_lo) as usize].right);
-                }
-            }
-            (None, None) => unreachable!("node {g} neither own nor known"),
+            continue;
         }
+        let k = &known[r.index()];
+        emom[e] = k.mom;
+        count[e] = k.count;
+        if let Ok(l) = local.global.binary_search(&g) {
+            (nd.lo, nd.hi, nd.hmax) = (lt.nodes[l].lo, lt.nodes[l].hi, lt.nodes[l].hmax);
+        }
+        if k.right != 0 {
+            // (an unopened internal node stays a stub: the walk never opens it)
+            if k.opened {
+                nd.right = index(k.right);
+            }
+            continue;
+        }
+        let n = k.count as usize;
+        match k.parts {
+            Parts::None => continue,
+            Parts::Halo(i) => push_local(&mut ep, i as usize, n),
+            Parts::Got(j) => {
+                for x in &got[j as usize..j as usize + n] {
+                    ep.pos.push(V3::new(x.pos[0], x.pos[1], x.pos[2]));
+                    ep.h.push(x.h);
+                    ep.itype.push(x.itype as u8);
+                }
+            }
+        }
+        nd.count = k.count;
+        leaves.push(e as u32);
     }
     // internal nodes' particle runs, from their children
     for k in (0..m).rev() {
@@ -507,9 +575,8 @@ fn assemble(
             nodes[k].count = l.count + r.count;
         }
     }
-    let n_own = d.n_local;
     let first = own_start.unwrap_or(0);
-    let own_range = first..first + n_own;
+    let own_range = first..first + d.n_local;
     let tree = Tree { nodes, leaves };
     let mut active = ActiveSet {
         mask: vec![false; ep.pos.len()],
@@ -517,17 +584,16 @@ fn assemble(
     };
     active.mask[own_range.clone()].fill(true);
     active.mark_nodes(&tree);
-    let particles_in = got.len() as u64;
     Essential {
         tree,
         mom: emom,
         count,
+        particles_in: got.len() as u64,
         parts: ep,
         own: own_range,
         active,
         rounds,
         nodes_in,
-        particles_in,
     }
 }
 
