@@ -335,15 +335,12 @@ pub fn essential<C: Collective>(
                 Visit::Skip | Visit::Far => {}
                 Visit::Near | Visit::SplitB if !opened => {
                     let i = b.index();
-                    if lb {
-                        // (a leaf of the hydro halo: its particles are here)
-                        if let Ok(k) = local.global.binary_search(&gb) {
-                            if !local.stub[k] {
-                                known[i].opened = true;
-                                known[i].parts = Parts::Halo(lt.nodes[k].start);
-                                continue;
-                            }
-                        }
+                    // (a leaf of the hydro halo: its particles are here)
+                    let in_halo = local.global.binary_search(&gb).ok();
+                    if let Some(k) = in_halo.filter(|&k| lb && !local.stub[k]) {
+                        known[i].opened = true;
+                        known[i].parts = Parts::Halo(lt.nodes[k].start);
+                        continue;
                     }
                     if !requested {
                         known[i].requested = true;
