@@ -77,7 +77,7 @@ pub fn start(dump_path: &Path, prm: &Params, eng: &mut Engine) -> Result<(State,
     eng.forget_history();
     // (a state read anew: distributed anew)
     eng.dist = None;
-    eng.distribute = distribute(ph.sinks, prm).then(|| prm.kernel.radkern());
+    eng.distribute = distribute(prm).then(|| prm.kernel.radkern());
     eng.loaded = None;
     if let Some(r) = share {
         if eng.distribute.is_some() {
@@ -103,11 +103,10 @@ pub fn start(dump_path: &Path, prm: &Params, eng: &mut Engine) -> Result<(State,
 
 /// Whether a run holds its particles distributed across the ranks (step/distributed.rs):
 /// with several ranks, asked for by `SPH_DISTRIBUTED=1`, for what that stage serves today —
-/// no sinks, the global timestep. Otherwise every rank holds every particle.
-fn distribute(sinks: bool, prm: &Params) -> bool {
+/// the global timestep. Otherwise every rank holds every particle.
+fn distribute(prm: &Params) -> bool {
     crate::ranks::world().size() > 1
         && std::env::var("SPH_DISTRIBUTED").is_ok_and(|v| v == "1")
-        && !sinks
         && !prm.ind_timesteps
 }
 
@@ -116,8 +115,7 @@ fn distribute(sinks: bool, prm: &Params) -> bool {
 /// the state): None to read it whole.
 fn share_to_read(dump_path: &Path, prm: &Params) -> Option<std::ops::Range<usize>> {
     let d = crate::io::fits::header(dump_path)?;
-    let sinks = d.int("nptmass").unwrap_or(0) > 0 || prm.icreate_sinks > 0;
-    if !distribute(sinks, prm) {
+    if !distribute(prm) {
         return None;
     }
     let n = usize::try_from(d.int("nparttot")?).ok()?;

@@ -16,9 +16,10 @@ use crate::hydro::switch::{alpha_loc_of, relaxed};
 use crate::parallel::{CHUNK, DisjointSlice, for_chunks};
 use crate::params::Params;
 use crate::particles::V3;
+use crate::particles::{Particles, Sink};
 use crate::physics::Physics;
-use crate::sinks::create::{CreateIn, create};
-use crate::sinks::gravity::{SinkField, sink_gravity, sink_timestep};
+use crate::sinks::create::{CreateIn, candidate_among, clump_sink, create, said_created, tested};
+use crate::sinks::gravity::{GasSums, SinkField, sink_gravity, sink_timestep};
 
 mod corrector;
 pub mod distributed;
@@ -552,14 +553,15 @@ impl Engine {
     /// go to `derived.sink_acc`.
     fn sink_forces(&mut self, st: &mut State, prm: &Params, g: f64) {
         let d = &mut st.derived;
+        let across = self.dist.as_ref().map(distributed::Across);
         sink_field(
             &st.parts,
             &st.sinks,
             g,
             prm.h_soft_sinksink,
             d,
-            &mut self.sphi,
-            &mut self.sinkfield,
+            (&mut self.sphi, &mut self.sinkfield),
+            across.as_ref().map(|a| a as &dyn GasSums),
         );
         d.sink_acc.clone_from(&self.sinkfield.acc);
         d.sink_fss.clone_from(&self.sinkfield.fss);
@@ -666,9 +668,14 @@ impl Engine {
     /// The substep for the sinks' pull: C_force / √(max G M / r³) over gas and sink pairs
     /// (Phantom's dtextforce).
     fn ext_timestep(&self, st: &State, prm: &Params) -> f64 {
+        // (the max of G M/r³ over the gas; distributed, over every rank's)
+        let mut fmax = [-self.sinkfield.fonr.iter().cloned().fold(0.0, f64::max)];
+        if self.dist.is_some() {
+            crate::domains::comm::Collective::min_f64(crate::ranks::world(), &mut fmax);
+        }
         sink_timestep(
             &st.sinks,
-            &self.sinkfield,
+            -fmax[0],
             st.units.g_code(),
             prm.h_soft_sinksink,
             prm.c_force,
@@ -692,22 +699,100 @@ impl Engine {
             u: ph.energy.then_some(&u[..]),
             eos: &st.eos,
         };
-        let made = create(
-            &mut st.parts,
-            &cin,
-            &mut st.sinks,
-            &self.tree,
-            &st.domain,
-            st.units.g_code(),
-            &ph.sink,
-            st.time,
-            prm.kernel.radkern(),
-        );
+        let made = if self.dist.is_some() {
+            let held = (&mut st.parts, &mut st.sinks, &st.domain);
+            self.create_across(held, (st.time, st.units.g_code()), &cin, prm, ph)
+        } else {
+            create(
+                &mut st.parts,
+                &cin,
+                &mut st.sinks,
+                &self.tree,
+                &st.domain,
+                st.units.g_code(),
+                &ph.sink,
+                st.time,
+                prm.kernel.radkern(),
+            )
+        };
         st.parts.u = u;
         if made.is_some() {
             self.created += 1;
         }
         made.is_some()
+    }
+}
+
+impl Engine {
+    /// Sink creation when distributed (collective): the densest candidate of every rank's
+    /// own, ties to the first in the global order, as one rank picks it; its rank tests it
+    /// (its clump lies within the halo: the kernel's support) and sends the outcome — the
+    /// new sink and its clump — to every rank, which adds the sink and marks the clump's
+    /// particles it holds accreted.
+    fn create_across(
+        &self,
+        (parts, sinks, dom): (&mut Particles, &mut Vec<Sink>, &crate::boundary::Domain),
+        (time, g): (f64, f64),
+        cin: &CreateIn<'_>,
+        prm: &Params,
+        ph: &Physics,
+    ) -> Option<usize> {
+        let d = self.dist.as_ref()?;
+        let c = crate::ranks::world();
+        let sp = &ph.sink;
+        let p = &*parts;
+        let mine = candidate_among(p, cin, sinks, sp, d.own());
+        let rec = mine.map_or([0, u64::MAX, u64::MAX], |i| {
+            [cin.rho[i].to_bits(), d.global(i), c.rank() as u64]
+        });
+        let all = crate::domains::comm::all_gather(c, &[rec]);
+        // (the densest; the first in the global order on a tie)
+        let best = all.iter().filter(|r| r[1] != u64::MAX).min_by(|a, b| {
+            f64::from_bits(b[0])
+                .total_cmp(&f64::from_bits(a[0]))
+                .then(a[1].cmp(&b[1]))
+        })?;
+        // the owner's outcome: [mass, pos, vel, spin] and the clump's global indices
+        let mut out: Vec<f64> = Vec::new();
+        if best[2] as usize == c.rank() {
+            let i = mine.expect("this rank's candidate");
+            let held = (&self.tree, dom);
+            if let Some(clump) = tested(p, i, cin, held, g, sp, time, prm.kernel.radkern()) {
+                let s = clump_sink(p, &clump, sp, time);
+                if sp.debug {
+                    said_created(sinks.len() + 1, time, p.iorig[i], clump.len(), s.mass);
+                }
+                out.push(s.mass);
+                for v in [s.pos, s.vel, s.spin] {
+                    out.extend([v[0], v[1], v[2]]);
+                }
+                out.extend(clump.iter().map(|&j| d.global(j as usize) as f64));
+            }
+        }
+        let got = crate::domains::comm::all_gather(c, &out);
+        if got.is_empty() {
+            return None;
+        }
+        let v3 = |k: usize| V3::new(got[k], got[k + 1], got[k + 2]);
+        let s = Sink {
+            mass: got[0],
+            pos: v3(1),
+            vel: v3(4),
+            spin: v3(7),
+            maccreted: got[0],
+            h_acc: sp.h_acc,
+            h_soft: sp.h_soft_sinkgas,
+            tbirth: time,
+            tlast: time,
+            ..Default::default()
+        };
+        for &j in &got[10..] {
+            if let Some(k) = d.local_of(j as u64) {
+                parts.h[k] = -parts.h[k].abs();
+            }
+        }
+        sinks.push(s);
+        Some(sinks.len() - 1)
     }
 }
 
@@ -770,8 +855,8 @@ fn sink_field(
     g: f64,
     h_soft_sinksink: f64,
     d: &mut crate::state::Derived,
-    sphi: &mut Vec<f64>,
-    field: &mut SinkField,
+    (sphi, field): (&mut Vec<f64>, &mut SinkField),
+    across: Option<&dyn GasSums>,
 ) {
     d.ext_acc.clear();
     sphi.clear();
@@ -780,5 +865,14 @@ fn sink_field(
         d.ext_acc.resize(p.len(), V3::zeros());
         sphi.resize(p.len(), 0.0);
     }
-    sink_gravity(p, sinks, g, h_soft_sinksink, &mut d.ext_acc, sphi, field);
+    sink_gravity(
+        p,
+        sinks,
+        g,
+        h_soft_sinksink,
+        &mut d.ext_acc,
+        sphi,
+        field,
+        across,
+    );
 }

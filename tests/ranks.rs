@@ -161,6 +161,23 @@ fn distributed_self_gravity_same_on_two_and_four_ranks() {
     );
 }
 
+/// A sink that forms and accretes, distributed: created once (by the rank holding the
+/// candidate), every accretion merged on every rank in the global order, the gas's pull on
+/// the sinks summed across the ranks with the one-rank bits.
+#[test]
+fn distributed_r2sphere_with_a_sink_same_on_two_and_four_ranks() {
+    let over = [
+        ("n_particles", "2500"),
+        ("tmax_tff", "0.05"),
+        ("dtmax_tff", "0.025"),
+    ];
+    let Some(dir) = same_on_ranks_held("dr2sink", "r2sphere", &over, &[], &[2, 4], true) else {
+        return;
+    };
+    let rows = sph::io::sinkfile::read(&dir.join("c01.sink")).unwrap();
+    assert!(rows.len() > 2, "no sink formed");
+}
+
 #[test]
 fn sedov_individual_same_on_two_and_four_ranks() {
     let over = [("nx", "12"), ("tmax", "0.02"), ("dtmax", "0.01")];

@@ -18,9 +18,27 @@ pub fn chunk_sums_across<C: Collective, const K: usize>(
     ranges: &[Range<u64>],
     f: impl Fn(usize) -> [f64; K] + Sync,
 ) -> Vec<[f64; K]> {
+    let flat = sums_across(c, ranges, K, |k, out| out.copy_from_slice(&f(k)));
+    flat.chunks_exact(K.max(1))
+        .map(|v| std::array::from_fn(|k| v[k]))
+        .collect()
+}
+
+/// [`chunk_sums_across`] of `width` values a particle (`f(k, out)` writes own particle k's
+/// into `out`, zeroed first), each run's partial sums one after another. Collective.
+pub fn sums_across<C: Collective>(
+    c: &C,
+    ranges: &[Range<u64>],
+    width: usize,
+    f: impl Fn(usize, &mut [f64]) + Sync,
+) -> Vec<f64> {
     let me = c.rank();
     let own = ranges[me].clone();
     let chunk = SUM_CHUNK as u64;
+    let values = |k: usize, out: &mut [f64]| {
+        out.fill(0.0);
+        f(k, out);
+    };
     // the rank holding a global index
     let owner = |g: u64| ranges.partition_point(|r| r.end <= g);
     // own particles in a run that starts before this rank's first: to that run's rank
@@ -28,31 +46,38 @@ pub fn chunk_sums_across<C: Collective, const K: usize>(
     let mut send = vec![Vec::new(); c.size()];
     if head_end > own.start && !own.start.is_multiple_of(chunk) {
         let to = owner(own.start - own.start % chunk);
-        let v: Vec<[f64; K]> = (0..(head_end - own.start) as usize).map(&f).collect();
+        let mut v = vec![0.0; (head_end - own.start) as usize * width];
+        for (k, out) in v.chunks_exact_mut(width.max(1)).enumerate() {
+            values(k, out);
+        }
         send[to] = as_bytes(&v).to_vec();
     }
     let got = c.all_to_all(&send);
     // what the next ranks sent: the tail of this rank's last run, in global order
-    let tail: Vec<[f64; K]> = got
+    let tail: Vec<f64> = got
         .iter()
         .enumerate()
         .filter(|&(q, _)| q != me)
-        .flat_map(|(_, b)| from_bytes::<[f64; K]>(b))
+        .flat_map(|(_, b)| from_bytes::<f64>(b))
         .collect();
+    let n_tail = tail.len().checked_div(width).unwrap_or(0) as u64;
     // the runs that start here
     let first_run = own.start.next_multiple_of(chunk);
     let runs: Vec<u64> = (first_run..own.end).step_by(SUM_CHUNK).collect();
-    let mine: Vec<[f64; K]> = runs
+    let mine: Vec<Vec<f64>> = runs
         .par_iter()
         .map(|&s| {
-            let mut acc = [0.0; K];
-            for g in s..(s + chunk).min(own.end + tail.len() as u64) {
-                let v = if g < own.end {
-                    f((g - own.start) as usize)
+            let mut acc = vec![0.0; width];
+            let mut v = vec![0.0; width];
+            for g in s..(s + chunk).min(own.end + n_tail) {
+                let v: &[f64] = if g < own.end {
+                    values((g - own.start) as usize, &mut v);
+                    &v
                 } else {
-                    tail[(g - own.end) as usize]
+                    let t = (g - own.end) as usize * width;
+                    &tail[t..t + width]
                 };
-                for k in 0..K {
+                for k in 0..width {
                     acc[k] += v[k];
                 }
             }
@@ -60,7 +85,7 @@ pub fn chunk_sums_across<C: Collective, const K: usize>(
         })
         .collect();
     // every rank's, to every rank, in rank (and so global) order
-    all_gather(c, &mine)
+    all_gather(c, &mine.concat())
 }
 
 #[cfg(test)]

@@ -53,6 +53,21 @@ fn target(p: &Particles, i: usize, sinks: &[Sink], g: f64, f_acc: f64) -> Option
     best.map(|b| b.0)
 }
 
+/// A particle that falls onto a sink, with what the merge takes of it (plain data, so that
+/// a distributed run can send it to every rank).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Hit {
+    /// The particle (its index among the local ones, or in the global order when sent).
+    pub i: u64,
+    pub sink: u64,
+    pub m: f64,
+    pub pos: [f64; 3],
+    /// Its predicted and its half-step velocity.
+    pub vel: [f64; 3],
+    pub vh: [f64; 3],
+}
+
 /// Accrete gas onto the sinks; returns how many particles were accreted. `tree` must hold the
 /// particles (any refit will do: candidates are checked by exact distance).
 pub fn accrete(
@@ -64,50 +79,81 @@ pub fn accrete(
     g: f64,
     sp: &SinkParams,
 ) -> usize {
-    if sinks.is_empty() {
-        return 0;
+    let hits = hits(p, sinks, mv.gas_vh, tree, dom, g, sp, 0..p.len());
+    merge(sinks, mv.sink_vh, &hits);
+    for h in &hits {
+        let i = h.i as usize;
+        p.h[i] = -p.h[i].abs();
     }
-    // gather candidates near each sink, then decide each particle once (read-only, parallel)
+    hits.len()
+}
+
+/// The particles among `own` that fall onto a sink, in particle order, each decided once
+/// against the sinks as they are (read-only, parallel).
+#[allow(clippy::too_many_arguments)]
+pub fn hits(
+    p: &Particles,
+    sinks: &[Sink],
+    gas_vh: &[V3],
+    tree: &Tree,
+    dom: &crate::boundary::Domain,
+    g: f64,
+    sp: &SinkParams,
+    own: std::ops::Range<usize>,
+) -> Vec<Hit> {
+    if sinks.is_empty() {
+        return Vec::new();
+    }
+    // gather candidates near each sink, then decide each particle once
     let mut near: Vec<u32> = Vec::new();
     let mut stack = Vec::new();
     let mut out = Vec::new();
     for s in sinks.iter() {
         let c = [s.pos[0], s.pos[1], s.pos[2]];
         candidates(tree, dom, &c, &[0.0; 3], s.h_acc, 0.0, &mut stack, &mut out);
-        near.extend(out.iter().copied());
+        near.extend(out.iter().copied().filter(|&i| own.contains(&(i as usize))));
     }
     near.sort_unstable();
     near.dedup();
-    let pr: &Particles = p;
-    let hits: Vec<(usize, usize)> = near
-        .par_iter()
+    near.par_iter()
         .filter_map(|&i| {
             let i = i as usize;
-            if !pr.is_live_gas(i) {
+            if !p.is_live_gas(i) {
                 return None;
             }
-            target(pr, i, sinks, g, sp.f_acc).map(|k| (i, k))
+            let k = target(p, i, sinks, g, sp.f_acc)?;
+            let v3 = |v: V3| [v[0], v[1], v[2]];
+            Some(Hit {
+                i: i as u64,
+                sink: k as u64,
+                m: p.mass(i),
+                pos: v3(p.pos[i]),
+                vel: v3(p.vel[i]),
+                vh: v3(gas_vh[i]),
+            })
         })
-        .collect();
-    // apply in particle order, so the result does not depend on the thread count
-    for &(i, k) in &hits {
-        let m = p.mass(i);
+        .collect()
+}
+
+/// Merge the `hits` into their sinks, in their order (so that the result does not depend on
+/// the thread count, nor on the ranks): mass, momentum and angular momentum kept exactly.
+pub fn merge(sinks: &mut [Sink], sink_vh: &mut [V3], hits: &[Hit]) {
+    for h in hits {
+        let k = h.sink as usize;
+        let (m, pos, vel, vh_p) = (h.m, V3::from(h.pos), V3::from(h.vel), V3::from(h.vh));
         let s = &mut sinks[k];
         let mt = s.mass + m;
-        let vh_s = mv.sink_vh[k];
-        let vh_p = mv.gas_vh[i];
-        let l_before = s.pos.cross(&vh_s) * s.mass + p.pos[i].cross(&vh_p) * m;
-        let x = (s.pos * s.mass + p.pos[i] * m) / mt;
+        let vh_s = sink_vh[k];
+        let l_before = s.pos.cross(&vh_s) * s.mass + pos.cross(&vh_p) * m;
+        let x = (s.pos * s.mass + pos * m) / mt;
         let vh = (vh_s * s.mass + vh_p * m) / mt;
-        s.vel = (s.vel * s.mass + p.vel[i] * m) / mt;
+        s.vel = (s.vel * s.mass + vel * m) / mt;
         s.pos = x;
         s.mass = mt;
         s.maccreted += m;
-        mv.sink_vh[k] = vh;
+        sink_vh[k] = vh;
         s.spin += l_before - x.cross(&vh) * mt;
-        p.h[i] = -p.h[i].abs();
     }
-    hits.len()
 }
 
 #[cfg(test)]

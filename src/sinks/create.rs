@@ -152,6 +152,17 @@ pub fn candidate(
     sinks: &[Sink],
     sp: &SinkParams,
 ) -> Option<usize> {
+    candidate_among(p, d, sinks, sp, 0..p.len())
+}
+
+/// [`candidate`] among the particles `among` (a distributed rank's own).
+pub fn candidate_among(
+    p: &Particles,
+    d: &CreateIn<'_>,
+    sinks: &[Sink],
+    sp: &SinkParams,
+    among: std::ops::Range<usize>,
+) -> Option<usize> {
     let rc2 = sp.r_crit * sp.r_crit;
     // the densest, the lowest index on a tie: the same pick whatever the grouping, so by
     // chunks of plain loops (a rayon filter over every particle, once a substep with
@@ -162,12 +173,12 @@ pub fn candidate(
         std::cmp::Ordering::Less => a,
         std::cmp::Ordering::Equal => a.min(b),
     };
-    let n = p.len();
-    (0..n.div_ceil(CHUNK))
+    let (a, n) = (among.start, among.end);
+    (0..(n - a).div_ceil(CHUNK))
         .into_par_iter()
         .filter_map(|c| {
             let mut best: Option<usize> = None;
-            for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+            for i in a + c * CHUNK..(a + (c + 1) * CHUNK).min(n) {
                 if d.rho[i] > sp.rho_crit
                     && p.is_live_gas(i)
                     && !sinks
@@ -255,41 +266,33 @@ pub fn create(
     radkern: f64,
 ) -> Option<usize> {
     let i = candidate(p, d, sinks, sp)?;
+    let clump = tested(p, i, d, (tree, dom), g, sp, time, radkern)?;
+    let s = clump_sink(p, &clump, sp, time);
+    if sp.debug {
+        said_created(sinks.len() + 1, time, p.iorig[i], clump.len(), s.mass);
+    }
+    for &j in &clump {
+        let j = j as usize;
+        p.h[j] = -p.h[j].abs();
+    }
+    sinks.push(s);
+    Some(sinks.len() - 1)
+}
+
+/// [`test_candidate`], its failure said in the debug log.
+#[allow(clippy::too_many_arguments)]
+pub fn tested(
+    p: &Particles,
+    i: usize,
+    d: &CreateIn<'_>,
+    (tree, dom): (&Tree, &crate::boundary::Domain),
+    g: f64,
+    sp: &SinkParams,
+    time: f64,
+    radkern: f64,
+) -> Option<Vec<u32>> {
     match test_candidate(p, i, d, tree, dom, g, sp, radkern) {
-        Ok(clump) => {
-            let mut s = Sink {
-                h_acc: sp.h_acc,
-                h_soft: sp.h_soft_sinkgas,
-                tbirth: time,
-                tlast: time,
-                ..Default::default()
-            };
-            let mut l = V3::zeros();
-            for &j in &clump {
-                let j = j as usize;
-                let m = p.mass(j);
-                s.mass += m;
-                s.pos += p.pos[j] * m;
-                s.vel += p.vel[j] * m;
-                l += p.pos[j].cross(&p.vel[j]) * m;
-                p.h[j] = -p.h[j].abs();
-            }
-            s.pos /= s.mass;
-            s.vel /= s.mass;
-            s.spin = l - s.pos.cross(&s.vel) * s.mass;
-            s.maccreted = s.mass;
-            if sp.debug {
-                eprintln!(
-                    "sink {} created at t = {time:.6e} from particle {} and {} neighbours: mass {:.4e}",
-                    sinks.len() + 1,
-                    p.iorig[i],
-                    clump.len() - 1,
-                    s.mass
-                );
-            }
-            sinks.push(s);
-            Some(sinks.len() - 1)
-        }
+        Ok(clump) => Some(clump),
         Err(f) => {
             if sp.debug {
                 eprintln!(
@@ -302,4 +305,38 @@ pub fn create(
             None
         }
     }
+}
+
+/// The debug log's line for sink number `number`, made from particle `iorig` and its clump.
+pub fn said_created(number: usize, time: f64, iorig: i64, clump: usize, mass: f64) {
+    eprintln!(
+        "sink {number} created at t = {time:.6e} from particle {iorig} and {} neighbours: mass {mass:.4e}",
+        clump - 1
+    );
+}
+
+/// The sink a clump makes: its mass, centre of mass and momentum, and its internal angular
+/// momentum as spin (the clump's particles are then to be marked accreted).
+pub fn clump_sink(p: &Particles, clump: &[u32], sp: &SinkParams, time: f64) -> Sink {
+    let mut s = Sink {
+        h_acc: sp.h_acc,
+        h_soft: sp.h_soft_sinkgas,
+        tbirth: time,
+        tlast: time,
+        ..Default::default()
+    };
+    let mut l = V3::zeros();
+    for &j in clump {
+        let j = j as usize;
+        let m = p.mass(j);
+        s.mass += m;
+        s.pos += p.pos[j] * m;
+        s.vel += p.vel[j] * m;
+        l += p.pos[j].cross(&p.vel[j]) * m;
+    }
+    s.pos /= s.mass;
+    s.vel /= s.mass;
+    s.spin = l - s.pos.cross(&s.vel) * s.mass;
+    s.maccreted = s.mass;
+    s
 }

@@ -35,8 +35,20 @@ pub struct SinkField {
     pub fonr: Vec<f64>,
 }
 
+/// Sums over the gas of every rank, where the particles are held distributed: the own
+/// particles' place among the local ones, and the one-rank partial sums (over the fixed runs
+/// of [`crate::parallel::SUM_CHUNK`] particles, in order) of `width` values a particle,
+/// `f(k, out)` writing own particle k's (collective; src/domains/sums.rs).
+pub trait GasSums: Sync {
+    fn own(&self) -> std::ops::Range<usize>;
+    fn sums(&self, width: usize, f: &(dyn Fn(usize, &mut [f64]) + Sync)) -> Vec<f64>;
+}
+
 /// Add the sinks' pull to the gas accelerations `acc` and their potential per unit mass to
 /// `phi`; return the sinks' accelerations (from gas and each other) and the sink–sink energy.
+/// With `across` (distributed), the gas's pull on the sinks is summed over every rank's own
+/// particles, with the one-rank bits; the local particles (own and halo) get the sinks' pull.
+#[allow(clippy::too_many_arguments)]
 pub fn sink_gravity(
     p: &Particles,
     sinks: &[Sink],
@@ -45,6 +57,7 @@ pub fn sink_gravity(
     acc: &mut [V3],
     phi: &mut [f64],
     out: &mut SinkField,
+    across: Option<&dyn GasSums>,
 ) {
     let n = p.len();
     let ns = sinks.len();
@@ -97,9 +110,36 @@ pub fn sink_gravity(
             react
         })
         .collect();
-    for part in &parts {
-        for (a, r) in out.acc.iter_mut().zip(part) {
-            *a += r;
+    match across {
+        None => {
+            for part in &parts {
+                for (a, r) in out.acc.iter_mut().zip(part) {
+                    *a += r;
+                }
+            }
+        }
+        Some(x) => {
+            // (each own particle's pull on every sink, as gas_one adds it: the lanes give
+            // the same bits)
+            let first = x.own().start;
+            let flat = x.sums(3 * ns, &|k, v| {
+                let i = first + k;
+                if !p.is_live_gas(i) {
+                    return;
+                }
+                let gm = g * p.mass(i);
+                for (s, v) in sinks.iter().zip(v.chunks_exact_mut(3)) {
+                    let dx = p.pos[i] - s.pos;
+                    let (f, _) = kernel(dx.norm(), s.h_soft);
+                    let r = dx * (gm * f);
+                    v.copy_from_slice(&[r[0], r[1], r[2]]);
+                }
+            });
+            for part in flat.chunks_exact(3 * ns) {
+                for (a, r) in out.acc.iter_mut().zip(part.chunks_exact(3)) {
+                    *a += V3::new(r[0], r[1], r[2]);
+                }
+            }
         }
     }
     for a in 0..ns {
@@ -210,12 +250,11 @@ fn gas_lanes(
 /// particles and between sinks.
 pub fn sink_timestep(
     sinks: &[Sink],
-    field: &SinkField,
+    fmax_gas: f64,
     g: f64,
     h_soft_sinksink: f64,
     c_force: f64,
 ) -> f64 {
-    let fmax_gas = field.fonr.iter().cloned().fold(0.0, f64::max);
     let mut fmax = fmax_gas;
     for a in 0..sinks.len() {
         for b in a + 1..sinks.len() {
@@ -274,7 +313,7 @@ mod tests {
         let (mut acc, mut phi) = (vec![V3::new(1e-3, 0.0, -2e-3); n], vec![0.25; n]);
         let (acc0, phi0) = (acc.clone(), phi.clone());
         let mut out = SinkField::default();
-        sink_gravity(&p, &sinks, g, 0.0, &mut acc, &mut phi, &mut out);
+        sink_gravity(&p, &sinks, g, 0.0, &mut acc, &mut phi, &mut out, None);
         // the reference: the scalar loop over every particle, in the same chunks
         let (mut ra, mut rp, mut rf) = (acc0, phi0, vec![0.0; n]);
         let mut react = vec![V3::zeros(); sinks.len()];

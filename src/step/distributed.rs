@@ -59,6 +59,10 @@ impl Dist {
     pub fn global(&self, k: usize) -> u64 {
         self.local.gidx[k]
     }
+    /// The local particle at place `g` of the global order, if this rank holds it.
+    pub fn local_of(&self, g: u64) -> Option<usize> {
+        self.local.gidx.binary_search(&g).ok()
+    }
 
     /// The least of every rank's (dt, local particle, criterion), ties to the particle first
     /// in the global order, as one rank's minimum (collective); the particle is
@@ -431,7 +435,16 @@ impl Engine {
 }
 
 /// Sums and extremes over every rank's own particles (collective).
-struct Across<'a>(&'a Dist);
+pub(super) struct Across<'a>(pub(super) &'a Dist);
+
+impl crate::sinks::gravity::GasSums for Across<'_> {
+    fn own(&self) -> Range<usize> {
+        self.0.own()
+    }
+    fn sums(&self, width: usize, f: &(dyn Fn(usize, &mut [f64]) + Sync)) -> Vec<f64> {
+        crate::domains::sums::sums_across(ranks(), &self.0.ranges, width, f)
+    }
+}
 
 impl Over for Across<'_> {
     fn range(&self) -> Range<usize> {

@@ -12,7 +12,8 @@ use crate::error::Result;
 use crate::params::Params;
 use crate::particles::IGAS;
 use crate::physics::Physics;
-use crate::sinks::accrete::{MergeVel, accrete};
+use crate::sinks::accrete::{MergeVel, accrete, hits, merge};
+use crate::sinks::gravity::GasSums;
 use crate::state::State;
 use crate::timing::Pass;
 use rayon::prelude::*;
@@ -96,7 +97,7 @@ impl Engine {
             s.vel = self.sink_vhalf[k];
         }
         self.timers.stop(Pass::Integrate);
-        guard::check(st, Stage::Integrate)
+        self.agreed(guard::check(st, Stage::Integrate))
     }
 
     /// The drift of a step dt with the sinks' pull in substeps (kick ½ by the sinks' field,
@@ -125,37 +126,42 @@ impl Engine {
             // during a long step; the merge conserves the momentum of the current velocities
             if !st.sinks.is_empty() {
                 self.timers.start();
-                self.tree.refit(&st.parts.pos, &st.parts.h);
+                self.refit(st);
                 self.vhalf.clear();
                 self.vhalf.extend_from_slice(&st.parts.vel);
                 self.sink_vhalf.clear();
                 self.sink_vhalf.extend(st.sinks.iter().map(|s| s.vel));
-                self.accreted += accrete(
-                    &mut st.parts,
-                    &mut st.sinks,
-                    MergeVel {
-                        gas_vh: &self.vhalf,
-                        sink_vh: &mut self.sink_vhalf,
-                    },
-                    &self.tree,
-                    &st.domain,
-                    g,
-                    &ph.sink,
-                );
+                if self.dist.is_some() {
+                    self.accrete_across(st, ph, g);
+                } else {
+                    self.accreted += accrete(
+                        &mut st.parts,
+                        &mut st.sinks,
+                        MergeVel {
+                            gas_vh: &self.vhalf,
+                            sink_vh: &mut self.sink_vhalf,
+                        },
+                        &self.tree,
+                        &st.domain,
+                        g,
+                        &ph.sink,
+                    );
+                }
                 for (k, s) in st.sinks.iter_mut().enumerate() {
                     s.vel = self.sink_vhalf[k];
                 }
                 self.timers.stop(Pass::Sinks);
             }
             self.timers.start();
+            let across = self.dist.as_ref().map(super::distributed::Across);
             sink_field(
                 &st.parts,
                 &st.sinks,
                 g,
                 prm.h_soft_sinksink,
                 &mut st.derived,
-                &mut self.sphi,
-                &mut self.sinkfield,
+                (&mut self.sphi, &mut self.sinkfield),
+                across.as_ref().map(|a| a as &dyn GasSums),
             );
             st.derived.sink_acc.clone_from(&self.sinkfield.acc);
             self.timers.stop(Pass::Sinks);
@@ -163,6 +169,28 @@ impl Engine {
             done += ds;
             self.substeps += 1;
         }
+    }
+
+    /// Accretion when distributed: each rank decides its own particles against the sinks
+    /// as they are, every rank merges every hit in the global order into its copy of the
+    /// sinks (so every copy stays the one-rank sinks), and each marks its own and its halo's
+    /// accreted particles (collective).
+    fn accrete_across(&mut self, st: &mut State, ph: &Physics, g: f64) {
+        let Some(d) = &self.dist else { return };
+        let (p, dom) = (&st.parts, &st.domain);
+        let vh = &self.vhalf;
+        let mut mine = hits(p, &st.sinks, vh, &self.tree, dom, g, &ph.sink, d.own());
+        for h in &mut mine {
+            h.i = d.global(h.i as usize);
+        }
+        let all = crate::domains::comm::all_gather(crate::ranks::world(), &mine);
+        merge(&mut st.sinks, &mut self.sink_vhalf, &all);
+        for h in &all {
+            if let Some(k) = d.local_of(h.i) {
+                st.parts.h[k] = -st.parts.h[k].abs();
+            }
+        }
+        self.accreted += all.len();
     }
 
     /// Kick the moving gas and the sinks by the sinks' field for `h`.
