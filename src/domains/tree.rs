@@ -84,18 +84,28 @@ fn top_depth(r: usize) -> u32 {
 /// The key of rank `want[j]` (0-based) among the keys of each node j's particles, held across
 /// the ranks (`of[i]`: particle i's node, or `u32::MAX` for none): a radix selection, one byte
 /// a round from the top, the histogram of the candidates' next byte summed over the ranks.
+/// A node whose selected bytes so far leave one candidate in the whole run is done: when
+/// every node is, the candidates' keys are summed across the ranks (each held by one rank,
+/// the others adding zero) — a few rounds for distinct coordinates instead of sixteen.
 fn select<C: Collective>(c: &C, keys: &[u128], of: &[u32], want: &[u64]) -> Vec<u128> {
     const BITS: u32 = 8;
     const BUCKETS: usize = 1 << BITS;
+    const OPEN: u32 = u32::MAX;
     let m = want.len();
     let mut prefix = vec![0u128; m];
     let mut rest = want.to_vec();
     let mut hist = vec![0u64; BUCKETS * m];
+    // for a node done: the shift below which its one candidate's key is not yet known
+    let mut done_at = vec![OPEN; m];
+    let mut open = m;
     for round in 0..128 / BITS {
+        if open == 0 {
+            break;
+        }
         let shift = 128 - BITS * (round + 1);
         hist.fill(0);
         for (&key, &j) in keys.iter().zip(of) {
-            if j == u32::MAX {
+            if j == u32::MAX || done_at[j as usize] != OPEN {
                 continue;
             }
             let j = j as usize;
@@ -106,6 +116,9 @@ fn select<C: Collective>(c: &C, keys: &[u128], of: &[u32], want: &[u64]) -> Vec<
         }
         c.sum_u64(&mut hist);
         for j in 0..m {
+            if done_at[j] != OPEN {
+                continue;
+            }
             let h = &hist[BUCKETS * j..BUCKETS * (j + 1)];
             let mut b = 0;
             while rest[j] >= h[b] {
@@ -113,6 +126,31 @@ fn select<C: Collective>(c: &C, keys: &[u128], of: &[u32], want: &[u64]) -> Vec<
                 b += 1;
             }
             prefix[j] |= (b as u128) << shift;
+            if h[b] == 1 && shift > 0 {
+                done_at[j] = shift;
+                open -= 1;
+            }
+        }
+    }
+    if done_at.iter().any(|&s| s != OPEN) {
+        // the done nodes' one candidate each, from the rank that holds it
+        let mut got = vec![0u64; 2 * m];
+        for (&key, &j) in keys.iter().zip(of) {
+            if j == u32::MAX {
+                continue;
+            }
+            let j = j as usize;
+            let s = done_at[j];
+            if s != OPEN && key >> s == prefix[j] >> s {
+                got[2 * j] = (key >> 64) as u64;
+                got[2 * j + 1] = key as u64;
+            }
+        }
+        c.sum_u64(&mut got);
+        for j in 0..m {
+            if done_at[j] != OPEN {
+                prefix[j] = (u128::from(got[2 * j]) << 64) | u128::from(got[2 * j + 1]);
+            }
         }
     }
     prefix

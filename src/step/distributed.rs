@@ -319,18 +319,36 @@ impl Engine {
         let tree = &self.tree;
         let mut stack = Vec::new();
         let mut short = false;
-        for &k in &tree.leaves {
+        // each own leaf's list (2 h_max × ENLARGE of the h the pass started from), checked
+        // from the top down: a node whose box, with its own h_max's radius, reaches no stub
+        // passes for every leaf below it (their boxes lie inside its box, their h_max below
+        // its, and the gap between boxes only grows as a box shrinks, periodic or not)
+        let mut nodes = if tree.nodes.is_empty() {
+            vec![]
+        } else {
+            vec![0u32]
+        };
+        while let Some(k) = nodes.pop() {
             let nd = &tree.nodes[k as usize];
-            if !own.contains(&(nd.start as usize)) {
+            let (s, e) = (nd.start as usize, (nd.start + nd.count) as usize);
+            if nd.count == 0 || e <= own.start || s >= own.end || d.local.stub[k as usize] {
                 continue;
             }
-            // (the leaf's list: 2 h_max × ENLARGE of the h the pass started from)
             let radius = kern * nd.hmax * crate::hydro::density::ENLARGE;
-            if d.local
+            if !d
+                .local
                 .reaches_stub(tree, dom, &nd.centre(), &nd.half(), radius, 0.0, &mut stack)
             {
-                short = true;
-                break;
+                continue;
+            }
+            if nd.is_leaf() {
+                if own.contains(&s) {
+                    short = true;
+                    break;
+                }
+            } else {
+                nodes.push(nd.right);
+                nodes.push(k + 1);
             }
         }
         if !short {
