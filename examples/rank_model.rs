@@ -153,6 +153,8 @@ fn replicated_bytes(bin: &Path, dir: &Path, r: usize) -> Option<f64> {
         .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
         .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
         .env("OMPI_MCA_btl_vader_single_copy_mechanism", "none")
+        // (the replicated stage's bytes, which this model's "today" column is)
+        .env("SPH_DISTRIBUTED", "0")
         .arg(bin)
         .args(["run", "--threads", "1", "c.in"])
         .current_dir(dir)

@@ -72,12 +72,13 @@ fn load(
 /// [`load`], then the first derivatives (and, on a fresh start, the initial totals that the
 /// conservation figures are measured from), with no memory of earlier steps in `eng`.
 pub fn start(dump_path: &Path, prm: &Params, eng: &mut Engine) -> Result<(State, Physics)> {
-    let share = share_to_read(dump_path, prm);
+    let distributed = distribute(prm)?;
+    let share = share_to_read(dump_path, distributed);
     let (mut st, ph) = load(dump_path, prm, share.clone())?;
     eng.forget_history();
     // (a state read anew: distributed anew)
     eng.dist = None;
-    eng.distribute = distribute(prm).then(|| prm.kernel.radkern());
+    eng.distribute = distributed.then(|| prm.kernel.radkern());
     eng.loaded = None;
     if let Some(r) = share {
         if eng.distribute.is_some() {
@@ -101,23 +102,32 @@ pub fn start(dump_path: &Path, prm: &Params, eng: &mut Engine) -> Result<(State,
     Ok((st, ph))
 }
 
-/// Whether a run holds its particles distributed across the ranks (step/distributed.rs):
-/// with several ranks, asked for by `SPH_DISTRIBUTED=1`, for what that stage serves today —
-/// the global timestep. Otherwise every rank holds every particle.
-fn distribute(prm: &Params) -> bool {
-    crate::ranks::world().size() > 1
-        && std::env::var("SPH_DISTRIBUTED").is_ok_and(|v| v == "1")
-        && !prm.ind_timesteps
+/// Whether a run holds its particles distributed across the ranks (step/distributed.rs): by
+/// default with several ranks, for what that stage serves today — the global timestep;
+/// `SPH_DISTRIBUTED=0` asks for the replicated stage (every rank holds every particle), as
+/// runs with individual timesteps always are. Another value of the variable is refused.
+fn distribute(prm: &Params) -> Result<bool> {
+    let asked = match std::env::var("SPH_DISTRIBUTED") {
+        Err(_) => true,
+        Ok(v) if v == "1" => true,
+        Ok(v) if v == "0" => false,
+        Ok(v) => {
+            return Err(Error::Input(format!(
+                "SPH_DISTRIBUTED = '{v}': expected 0 (every rank holds every particle) or 1 \
+                 (each rank its own particles: the default with several ranks)"
+            )));
+        }
+    };
+    Ok(asked && crate::ranks::world().size() > 1 && !prm.ind_timesteps)
 }
 
 /// The particles of the dump this rank reads, where the run will hold them distributed (an
-/// even run of the file's order; decided from the header as [`Physics::decide`] would from
-/// the state): None to read it whole.
-fn share_to_read(dump_path: &Path, prm: &Params) -> Option<std::ops::Range<usize>> {
-    let d = crate::io::fits::header(dump_path)?;
-    if !distribute(prm) {
+/// even run of the file's order, from the header's count): None to read it whole.
+fn share_to_read(dump_path: &Path, distributed: bool) -> Option<std::ops::Range<usize>> {
+    if !distributed {
         return None;
     }
+    let d = crate::io::fits::header(dump_path)?;
     let n = usize::try_from(d.int("nparttot")?).ok()?;
     let c = crate::ranks::world();
     let (me, r) = (c.rank(), c.size());

@@ -85,6 +85,15 @@ fn bad_input_is_refused_cleanly() {
         sph().args(["run", "bad.in"]).current_dir(&dir),
         "'nmax' expects an integer",
     );
+    // the several-rank stage asked for by a value that names none
+    fails_with(
+        sph()
+            .args(["run", "t.in"])
+            .env("SPH_DISTRIBUTED", "yes")
+            .current_dir(&dir),
+        "SPH_DISTRIBUTED = 'yes': expected 0",
+    );
+    assert!(!dir.join("t_00000").exists());
     // missing and truncated dumps
     let missing = good.replace("t_00000.tmp", "nothere_00000");
     std::fs::write(dir.join("m.in"), missing).unwrap();

@@ -34,6 +34,8 @@ fn mpirun(bin: &Path, ranks: usize) -> Command {
         .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
         .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
         .env("OMPI_MCA_btl_vader_single_copy_mechanism", "none")
+        // (replicated unless a test asks for the distributed stage, the default)
+        .env("SPH_DISTRIBUTED", "0")
         .arg(bin);
     c
 }
@@ -52,8 +54,8 @@ fn same_on_ranks(
 }
 
 /// [`same_on_ranks`], the several-rank runs holding their particles distributed across the
-/// ranks (`distributed`: SPH_DISTRIBUTED=1, step/distributed.rs; checked from the run's
-/// report) or replicated.
+/// ranks (`distributed`: the default, step/distributed.rs; checked from the run's report) or
+/// replicated (SPH_DISTRIBUTED=0).
 fn same_on_ranks_held(
     name: &str,
     scene: &str,
@@ -77,7 +79,8 @@ fn same_on_ranks_held(
         }
         let mut cmd = mpirun(&bin, r);
         if distributed {
-            cmd.env("SPH_DISTRIBUTED", "1");
+            // (the default with several ranks)
+            cmd.env_remove("SPH_DISTRIBUTED");
         }
         let out = common::ok(cmd.args(["run", "--threads", "1"]).arg(&inp));
         assert_eq!(
