@@ -42,6 +42,8 @@ pub enum Command {
     /// The run starts from the dump named by 'dumpfile' in the .in (a setup's .tmp file or any
     /// full dump, ours or Phantom's); after each full dump the .in is rewritten to point at it.
     /// nmax = 0 computes the derivatives once, writes a full dump and stops.
+    /// Under `mpirun -np R` (the `mpi` build) each rank holds its own particles on the global
+    /// timestep; `SPH_DISTRIBUTED=0`, and individual timesteps, keep every particle on every rank.
     Run {
         /// The runtime parameter file (Phantom .in layout).
         infile: PathBuf,
