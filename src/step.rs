@@ -488,7 +488,7 @@ impl Engine {
                     || {
                         timed(|| match (&essential, own) {
                             (Some(e), Some(own)) => e.field(theta, g, n_whole, gacc, phi, own),
-                            _ => gravity_of(p, tree, theta, g, gacc, phi, only),
+                            _ => gravity_of(p, tree, theta, g, gacc, phi, only, None),
                         })
                     },
                     || timed(|| force(p, tree, dom, &fin, opts, fout)),

@@ -25,7 +25,7 @@
 use super::comm::{Collective, all_gather, as_bytes, from_bytes};
 use super::local::Local;
 use super::tree::Distributed;
-use crate::gravity::fmm::{Only, Visit, Whole, decide_on, gravity_of_part};
+use crate::gravity::fmm::{Only, Visit, Whole, decide_on, gravity_of};
 use crate::gravity::moments::{Moments, combine_at};
 use crate::particles::{Particles, V3};
 use crate::tree::{ActiveSet, Node, Tree};
@@ -168,7 +168,7 @@ impl Essential {
             n: n_whole,
             count: &self.count,
         };
-        gravity_of_part(
+        gravity_of(
             &self.parts,
             &self.tree,
             theta,
@@ -176,7 +176,7 @@ impl Essential {
             &mut a,
             &mut ph,
             only,
-            whole,
+            Some(whole),
         );
         acc[own.clone()].copy_from_slice(&a[self.own.clone()]);
         pot[own].copy_from_slice(&ph[self.own.clone()]);
@@ -597,7 +597,7 @@ fn assemble(
 #[cfg(test)]
 mod tests {
     use super::super::comm::on_threads;
-    use super::super::tree::build;
+    use super::super::tree::dealt_round;
     use super::*;
     use crate::boundary::Domain;
     use crate::gravity::fmm::gravity;
@@ -644,12 +644,7 @@ mod tests {
         let dom = Domain::open();
         for r in [1, 2, 3, 5] {
             let out = on_threads(r, |c| {
-                let mine: Vec<usize> = (0..n).filter(|&i| i % r == c.rank()).collect();
-                let p: Vec<V3> = mine.iter().map(|&i| pos[i]).collect();
-                let g: Vec<u64> = mine.iter().map(|&i| i as u64).collect();
-                let hh: Vec<f64> = mine.iter().map(|&i| h[i]).collect();
-                let d = build(c, &p, &g, &vec![1; p.len()], &[]);
-                let (p, hh) = (d.migrate(c, &p), d.migrate(c, &hh));
+                let (d, p, hh) = dealt_round(c, &pos, &h);
                 let loc = Local::build(c, &d, &p, &hh, &dom, 2.0, 1.0);
                 let mut lp = Particles {
                     pos: loc.halo(c, &p),
@@ -667,7 +662,16 @@ mod tests {
                     mom: &e.mom,
                 };
                 let w = Whole { n, count: &e.count };
-                gravity_of_part(&e.parts, &e.tree, theta, 1.0, &mut a, &mut ph, only, w);
+                gravity_of(
+                    &e.parts,
+                    &e.tree,
+                    theta,
+                    1.0,
+                    &mut a,
+                    &mut ph,
+                    only,
+                    Some(w),
+                );
                 let own: Vec<(u64, V3, f64)> = e
                     .own
                     .clone()

@@ -357,7 +357,7 @@ impl Local {
 #[cfg(test)]
 mod tests {
     use super::super::comm::on_threads;
-    use super::super::tree::build;
+    use super::super::tree::dealt_round;
     use super::*;
     use crate::tree::candidates;
 
@@ -365,19 +365,13 @@ mod tests {
     /// global indices, against the one-rank tree's, for searches `scale` × the reach the
     /// halo was built for; returns (leaves compared, leaves whose search reached a stub).
     fn compare(pos: &[V3], h: &[f64], dom: &Domain, r: usize, scale: f64) -> (usize, usize) {
-        let n = pos.len();
         let (mut serial, order) = Tree::build(pos);
         let sp: Vec<V3> = order.iter().map(|&k| pos[k as usize]).collect();
         let sh: Vec<f64> = order.iter().map(|&k| h[k as usize]).collect();
         serial.refit(&sp, &sh);
         let radkern = 2.0;
         let out = on_threads(r, |c| {
-            let mine: Vec<usize> = (0..n).filter(|&i| i % r == c.rank()).collect();
-            let p: Vec<V3> = mine.iter().map(|&i| pos[i]).collect();
-            let g: Vec<u64> = mine.iter().map(|&i| i as u64).collect();
-            let hh: Vec<f64> = mine.iter().map(|&i| h[i]).collect();
-            let d = build(c, &p, &g, &vec![1; p.len()], &[]);
-            let (p, hh) = (d.migrate(c, &p), d.migrate(c, &hh));
+            let (d, p, hh) = dealt_round(c, pos, h);
             let loc = Local::build(c, &d, &p, &hh, dom, radkern, 1.0);
             // the halo's positions are the one-rank run's
             let lp = loc.halo(c, &p);

@@ -418,6 +418,24 @@ impl Distributed {
     }
 }
 
+/// For tests on thread-ranks: the particles `pos`, `h` dealt round the ranks (particle i to
+/// rank i mod R), the tree built across them and each rank's own particles moved to it.
+#[cfg(test)]
+pub(crate) fn dealt_round<C: Collective>(
+    c: &C,
+    pos: &[V3],
+    h: &[f64],
+) -> (Distributed, Vec<V3>, Vec<f64>) {
+    let r = c.size();
+    let mine: Vec<usize> = (0..pos.len()).filter(|&i| i % r == c.rank()).collect();
+    let p: Vec<V3> = mine.iter().map(|&i| pos[i]).collect();
+    let g: Vec<u64> = mine.iter().map(|&i| i as u64).collect();
+    let hh: Vec<f64> = mine.iter().map(|&i| h[i]).collect();
+    let d = build(c, &p, &g, &vec![1; p.len()], &[]);
+    let (p, hh) = (d.migrate(c, &p), d.migrate(c, &hh));
+    (d, p, hh)
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::comm::on_threads;

@@ -482,33 +482,6 @@ pub struct Only<'a> {
     pub mom: &'a [Moments],
 }
 
-/// [`gravity`] for `only`'s active particles: their accelerations (to `acc`, which holds one
-/// entry per particle) and potentials.
-pub fn gravity_of(
-    p: &Particles,
-    tree: &Tree,
-    theta: f64,
-    g: f64,
-    acc: &mut [V3],
-    pot: &mut Vec<f64>,
-    only: Only<'_>,
-) {
-    assert_eq!(acc.len(), p.len());
-    assert_eq!(only.mom.len(), tree.nodes.len());
-    evaluate(
-        p,
-        tree,
-        theta,
-        g,
-        acc,
-        pot,
-        false,
-        Some(only.active),
-        Some(only.mom),
-        None,
-    );
-}
-
 /// The particle counts of the whole tree, where the tree walked holds only part of it (the
 /// locally essential tree of a distributed run, src/domains/gravity.rs): per node of the tree
 /// walked, its count in the whole tree, and the whole tree's particles. The walk's top — the
@@ -520,11 +493,12 @@ pub struct Whole<'a> {
     pub count: &'a [u32],
 }
 
-/// [`gravity_of`] on a tree that is part of a whole one (`whole`): the field of the whole
-/// tree at `only`'s particles, provided the part holds every node and leaf the walk for them
-/// visits (what src/domains/gravity.rs makes sure of).
+/// [`gravity`] for `only`'s active particles: their accelerations (to `acc`, which holds one
+/// entry per particle) and potentials. With `whole`, `tree` is part of a whole one: the field
+/// is the whole tree's, provided the part holds every node and leaf the walk for those
+/// particles visits (what src/domains/gravity.rs makes sure of).
 #[allow(clippy::too_many_arguments)]
-pub fn gravity_of_part(
+pub fn gravity_of(
     p: &Particles,
     tree: &Tree,
     theta: f64,
@@ -532,11 +506,13 @@ pub fn gravity_of_part(
     acc: &mut [V3],
     pot: &mut Vec<f64>,
     only: Only<'_>,
-    whole: Whole<'_>,
+    whole: Option<Whole<'_>>,
 ) {
     assert_eq!(acc.len(), p.len());
     assert_eq!(only.mom.len(), tree.nodes.len());
-    assert_eq!(whole.count.len(), tree.nodes.len());
+    if let Some(w) = &whole {
+        assert_eq!(w.count.len(), tree.nodes.len());
+    }
     evaluate(
         p,
         tree,
@@ -547,7 +523,7 @@ pub fn gravity_of_part(
         false,
         Some(only.active),
         Some(only.mom),
-        Some(whole),
+        whole,
     );
 }
 
