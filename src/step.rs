@@ -18,7 +18,9 @@ use crate::params::Params;
 use crate::particles::V3;
 use crate::particles::{Particles, Sink};
 use crate::physics::Physics;
-use crate::sinks::create::{CreateIn, candidate_among, clump_sink, create, said_created, tested};
+use crate::sinks::create::{
+    CreateIn, born, candidate_among, clump_sink, create, said_created, tested,
+};
 use crate::sinks::gravity::{GasSums, SinkField, sink_gravity, sink_timestep};
 
 mod corrector;
@@ -669,13 +671,13 @@ impl Engine {
     /// (Phantom's dtextforce).
     fn ext_timestep(&self, st: &State, prm: &Params) -> f64 {
         // (the max of G M/r³ over the gas; distributed, over every rank's)
-        let mut fmax = [-self.sinkfield.fonr.iter().cloned().fold(0.0, f64::max)];
-        if self.dist.is_some() {
-            crate::domains::comm::Collective::min_f64(crate::ranks::world(), &mut fmax);
+        let mut fmax = [self.sinkfield.fonr.iter().cloned().fold(0.0, f64::max)];
+        if let Some(d) = &self.dist {
+            crate::energies::Over::max(&distributed::Across(d), &mut fmax);
         }
         sink_timestep(
             &st.sinks,
-            -fmax[0],
+            fmax[0],
             st.units.g_code(),
             prm.h_soft_sinksink,
             prm.c_force,
@@ -774,18 +776,7 @@ impl Engine {
             return None;
         }
         let v3 = |k: usize| V3::new(got[k], got[k + 1], got[k + 2]);
-        let s = Sink {
-            mass: got[0],
-            pos: v3(1),
-            vel: v3(4),
-            spin: v3(7),
-            maccreted: got[0],
-            h_acc: sp.h_acc,
-            h_soft: sp.h_soft_sinkgas,
-            tbirth: time,
-            tlast: time,
-            ..Default::default()
-        };
+        let s = born(sp, time, got[0], [v3(1), v3(4), v3(7)]);
         for &j in &got[10..] {
             if let Some(k) = d.local_of(j as u64) {
                 parts.h[k] = -parts.h[k].abs();

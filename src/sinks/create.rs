@@ -318,25 +318,33 @@ pub fn said_created(number: usize, time: f64, iorig: i64, clump: usize, mass: f6
 /// The sink a clump makes: its mass, centre of mass and momentum, and its internal angular
 /// momentum as spin (the clump's particles are then to be marked accreted).
 pub fn clump_sink(p: &Particles, clump: &[u32], sp: &SinkParams, time: f64) -> Sink {
-    let mut s = Sink {
+    let (mut mass, mut pos, mut vel, mut l) = (0.0, V3::zeros(), V3::zeros(), V3::zeros());
+    for &j in clump {
+        let j = j as usize;
+        let m = p.mass(j);
+        mass += m;
+        pos += p.pos[j] * m;
+        vel += p.vel[j] * m;
+        l += p.pos[j].cross(&p.vel[j]) * m;
+    }
+    pos /= mass;
+    vel /= mass;
+    let spin = l - pos.cross(&vel) * mass;
+    born(sp, time, mass, [pos, vel, spin])
+}
+
+/// A sink born at `time` with `mass` and its [position, velocity, spin], all of it accreted.
+pub fn born(sp: &SinkParams, time: f64, mass: f64, [pos, vel, spin]: [V3; 3]) -> Sink {
+    Sink {
+        mass,
+        pos,
+        vel,
+        spin,
+        maccreted: mass,
         h_acc: sp.h_acc,
         h_soft: sp.h_soft_sinkgas,
         tbirth: time,
         tlast: time,
         ..Default::default()
-    };
-    let mut l = V3::zeros();
-    for &j in clump {
-        let j = j as usize;
-        let m = p.mass(j);
-        s.mass += m;
-        s.pos += p.pos[j] * m;
-        s.vel += p.vel[j] * m;
-        l += p.pos[j].cross(&p.vel[j]) * m;
     }
-    s.pos /= s.mass;
-    s.vel /= s.mass;
-    s.spin = l - s.pos.cross(&s.vel) * s.mass;
-    s.maccreted = s.mass;
-    s
 }
