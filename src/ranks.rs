@@ -190,16 +190,7 @@ impl<'a> Group<'a> {
     /// Add `v` (plain data: its bytes are sent as they are and written back as they came).
     pub fn with<T: Copy>(mut self, v: &'a mut [T]) -> Self {
         if !v.is_empty() {
-            let sz = std::mem::size_of::<T>();
-            // SAFETY: T is Copy plain data (f64, u8, u32, arrays and vectors of f64); the
-            // bytes written back are those of values of T from the same build on another rank
-            let b = unsafe {
-                std::slice::from_raw_parts_mut(
-                    v.as_mut_ptr().cast::<u8>(),
-                    std::mem::size_of_val(v),
-                )
-            };
-            self.arrays.push((b, sz));
+            self.arrays.push(crate::domains::comm::as_bytes_mut(v));
         }
         self
     }

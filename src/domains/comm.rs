@@ -28,6 +28,17 @@ pub fn as_bytes<T: Copy>(v: &[T]) -> &[u8] {
     unsafe { std::slice::from_raw_parts(v.as_ptr().cast::<u8>(), std::mem::size_of_val(v)) }
 }
 
+/// The bytes of plain data to write into, with the size of one entry: values of T from the
+/// same build on another rank are written back as they came.
+pub fn as_bytes_mut<T: Copy>(v: &mut [T]) -> (&mut [u8], usize) {
+    // SAFETY: T is Copy plain data (numbers, arrays and vectors of them); any bytes written
+    // through this view are those of values of T from the same build
+    let b = unsafe {
+        std::slice::from_raw_parts_mut(v.as_mut_ptr().cast::<u8>(), std::mem::size_of_val(v))
+    };
+    (b, std::mem::size_of::<T>())
+}
+
 /// Bytes received by [`Collective::all_to_all`] back as the values of T another rank of the
 /// same build sent.
 pub fn from_bytes<T: Copy>(b: &[u8]) -> Vec<T> {

@@ -294,25 +294,96 @@ impl Local {
     /// The local array of a per-particle quantity: the own values `own` (in the distributed
     /// build's order) with the imported ones around them. Collective.
     pub fn halo<C: Collective, T: Copy>(&self, c: &C, own: &[T]) -> Vec<T> {
-        let send: Vec<Vec<u8>> = self
-            .exports
-            .iter()
-            .map(|e| {
-                let v: Vec<T> = e.iter().map(|&i| own[i as usize]).collect();
-                as_bytes(&v).to_vec()
-            })
-            .collect();
+        let mut send = vec![Vec::new(); c.size()];
+        self.export(own, &mut send);
         let got = c.all_to_all(&send);
+        let count: Vec<usize> = got
+            .iter()
+            .map(|b| b.len() / std::mem::size_of::<T>())
+            .collect();
+        self.import(c.rank(), own, &got, &count, &mut vec![0; c.size()])
+    }
+
+    /// This rank's own entries `own` of one array that each rank imports, appended to that
+    /// rank's message in `send` (read back there by [`Local::import`]): several arrays go in
+    /// one exchange, one after the other.
+    pub fn export<T: Copy>(&self, own: &[T], send: &mut [Vec<u8>]) {
+        for (e, m) in self.exports.iter().zip(send) {
+            for &i in e {
+                m.extend_from_slice(as_bytes(std::slice::from_ref(&own[i as usize])));
+            }
+        }
+    }
+
+    /// The local array of one quantity: the own entries `own` (this rank being `me`) and,
+    /// from each other rank q, `count[q]` entries read from its message `got[q]` at `at[q]`,
+    /// which is moved past them.
+    pub fn import<T: Copy>(
+        &self,
+        me: usize,
+        own: &[T],
+        got: &[Vec<u8>],
+        count: &[usize],
+        at: &mut [usize],
+    ) -> Vec<T> {
+        let sz = std::mem::size_of::<T>();
         let mut out = Vec::with_capacity(self.gidx.len());
         for (q, b) in got.iter().enumerate() {
-            if q == c.rank() {
+            if q == me {
                 out.extend_from_slice(own);
             } else {
-                out.extend(from_bytes::<T>(b));
+                let end = at[q] + count[q] * sz;
+                out.extend(from_bytes::<T>(&b[at[q]..end]));
+                at[q] = end;
             }
         }
         debug_assert_eq!(out.len(), self.gidx.len());
         out
+    }
+
+    /// The halo's entries of several per-particle arrays (`arrays`: each the bytes of a local
+    /// array, with its entries' size) from their owners, in place, in one exchange: each
+    /// exported particle's entries of every array, one after the other. Collective; every rank
+    /// passes the same arrays, in the same order.
+    pub fn refresh<C: Collective>(&self, c: &C, arrays: &mut [(&mut [u8], usize)]) {
+        let stride: usize = arrays.iter().map(|a| a.1).sum();
+        if stride == 0 {
+            return;
+        }
+        let first = self.own.start;
+        let send: Vec<Vec<u8>> = self
+            .exports
+            .iter()
+            .map(|e| {
+                let mut b = Vec::with_capacity(e.len() * stride);
+                for &i in e {
+                    let k = first + i as usize;
+                    for (a, sz) in arrays.iter() {
+                        b.extend_from_slice(&a[k * sz..(k + 1) * sz]);
+                    }
+                }
+                b
+            })
+            .collect();
+        let got = c.all_to_all(&send);
+        // the local particles are every rank's, in rank order (the own among them)
+        let mut at = 0;
+        for (q, b) in got.iter().enumerate() {
+            if q == c.rank() {
+                at += self.own.len();
+                continue;
+            }
+            for (j, entry) in b.chunks_exact(stride).enumerate() {
+                let k = at + j;
+                let mut o = 0;
+                for (a, sz) in arrays.iter_mut() {
+                    a[k * *sz..(k + 1) * *sz].copy_from_slice(&entry[o..o + *sz]);
+                    o += *sz;
+                }
+            }
+            at += b.len() / stride;
+        }
+        debug_assert_eq!(at, self.gidx.len());
     }
 
     /// Whether a walk of `tree` (this local tree, maybe refitted: its stubs as they were) for
@@ -356,7 +427,7 @@ impl Local {
 
 #[cfg(test)]
 mod tests {
-    use super::super::comm::on_threads;
+    use super::super::comm::{as_bytes_mut, on_threads};
     use super::super::tree::dealt_round;
     use super::*;
     use crate::tree::candidates;
@@ -378,6 +449,13 @@ mod tests {
             for (x, &gi) in lp.iter().zip(&loc.gidx) {
                 assert_eq!(*x, sp[gi as usize]);
             }
+            // and two arrays refreshed in place together: the same halo entries
+            let (mut x, mut y) = (vec![V3::zeros(); lp.len()], vec![0.0; lp.len()]);
+            x[loc.own.clone()].copy_from_slice(&p);
+            y[loc.own.clone()].copy_from_slice(&hh);
+            loc.refresh(c, &mut [as_bytes_mut(&mut x), as_bytes_mut(&mut y)]);
+            assert_eq!(x, lp);
+            assert_eq!(y, loc.halo(c, &hh));
             let (mut stack, mut got, mut want) = (Vec::new(), Vec::new(), Vec::new());
             let (mut compared, mut short) = (0, 0);
             for &k in &loc.tree.leaves {

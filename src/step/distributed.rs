@@ -122,8 +122,23 @@ enum Op<'a> {
     Keep(Range<usize>),
     /// Move the entries to their new owners.
     Migrate(&'a Distributed),
-    /// The own entries (this range of the array) with the halo around them.
-    Halo(&'a Local, Range<usize>),
+    /// The own entries (this range of the array) that other ranks import, appended to the
+    /// messages to them, the entries' sizes summed into `stride`; the array left as it is.
+    Export {
+        local: &'a Local,
+        own: Range<usize>,
+        send: Vec<Vec<u8>>,
+        stride: usize,
+    },
+    /// The own entries (this range of the array) with the halo around them, read from the
+    /// messages `got` (`count` entries from each rank, at `at` in its message).
+    Import {
+        local: &'a Local,
+        own: Range<usize>,
+        got: Vec<Vec<u8>>,
+        count: Vec<usize>,
+        at: Vec<usize>,
+    },
 }
 
 /// [`Op`] on each array the run uses (`used`, in [`EachArray`] order: Particles then
@@ -139,9 +154,11 @@ impl<'a> OnUsed<'a> {
     fn new(used: &'a [bool], op: Op<'a>) -> Self {
         OnUsed { used, k: 0, op }
     }
-    fn state(mut self, st: &mut State) {
+    /// Every array of `st`; the op as it ends (an export's messages).
+    fn state(mut self, st: &mut State) -> Op<'a> {
         st.parts.each_array(&mut self);
         st.derived.each_array(&mut self);
+        self.op
     }
 }
 
@@ -154,10 +171,26 @@ impl EachArray for OnUsed<'_> {
             return;
         }
         let c = ranks();
-        *v = match &self.op {
+        *v = match &mut self.op {
             Op::Keep(r) => v[r.clone()].to_vec(),
             Op::Migrate(b) => b.migrate(c, v),
-            Op::Halo(local, own) => local.halo(c, &v[own.clone()]),
+            Op::Export {
+                local,
+                own,
+                send,
+                stride,
+            } => {
+                local.export(&v[own.clone()], send);
+                *stride += std::mem::size_of::<T>();
+                return;
+            }
+            Op::Import {
+                local,
+                own,
+                got,
+                count,
+                at,
+            } => local.import(c.rank(), &v[own.clone()], got, count, at),
         };
     }
 }
@@ -221,7 +254,25 @@ impl Engine {
         let c = ranks();
         let n_own = b.n_local;
         let local = Local::build(c, &b, &st.parts.pos, h_reach, &st.domain, radkern, GROW);
-        OnUsed::new(used, Op::Halo(&local, 0..n_own)).state(st);
+        // every used array's halo entries in one exchange
+        let export = Op::Export {
+            local: &local,
+            own: 0..n_own,
+            send: vec![Vec::new(); c.size()],
+            stride: 0,
+        };
+        if let Op::Export { send, stride, .. } = OnUsed::new(used, export).state(st) {
+            let got = crate::domains::comm::Collective::all_to_all(c, &send);
+            let count = got.iter().map(|b| b.len() / stride.max(1)).collect();
+            let import = Op::Import {
+                local: &local,
+                own: 0..n_own,
+                got,
+                count,
+                at: vec![0; c.size()],
+            };
+            OnUsed::new(used, import).state(st);
+        }
         // every rank's run: its units', in rank order (a rank with none has an empty one)
         let mut ranges = Vec::with_capacity(c.size());
         let mut at = 0;
@@ -399,19 +450,24 @@ impl Engine {
         }
     }
 
-    /// The halo's entries of this array from their owners, if the run uses it: it has an
-    /// entry for each local particle on every rank that holds any (collective: a rank that
-    /// holds none, as a tiny run on many ranks may leave, takes part alike).
-    pub(super) fn refresh_halo<T: Copy>(&self, v: &mut [T]) {
+    /// The halo's entries of these arrays (local arrays' bytes with their entries' sizes,
+    /// [`crate::domains::comm::as_bytes_mut`]) from their owners, of those the run uses: an
+    /// array is refreshed if it has an entry for each local particle on every rank that holds
+    /// any. One exchange for them all (collective: a rank that holds none, as a tiny run on
+    /// many ranks may leave, takes part alike).
+    pub(super) fn refresh_halo(&self, mut arrays: Vec<(&mut [u8], usize)>) {
         let Some(d) = &self.dist else { return };
         let n = d.local.gidx.len();
-        let mut k = [u64::from(n > 0 && v.len() == n), u64::from(n > 0)];
+        let mut k: Vec<u64> = arrays
+            .iter()
+            .map(|(b, sz)| u64::from(n > 0 && b.len() == n * sz))
+            .collect();
+        k.push(u64::from(n > 0));
         crate::domains::comm::Collective::sum_u64(ranks(), &mut k);
-        if k[0] > 0 && k[0] == k[1] {
-            // (the own entries come back unchanged)
-            let new = d.local.halo(ranks(), &v[d.own()]);
-            v.copy_from_slice(&new);
-        }
+        let holding = k.pop().expect("pushed");
+        let mut k = k.into_iter();
+        arrays.retain(|_| k.next().is_some_and(|u| u > 0 && u == holding));
+        d.local.refresh(ranks(), &mut arrays);
     }
 
     /// The gravity walk's locally essential tree at the present positions, from the moments

@@ -3,6 +3,7 @@
 //! each rank goes on with the same state as a run of one rank.
 
 use super::Engine;
+use crate::domains::comm::as_bytes_mut;
 use crate::error::Result;
 use crate::physics::Physics;
 use crate::ranks::Group;
@@ -191,15 +192,17 @@ impl Engine {
                 std::mem::take(&mut dn.gradv),
                 std::mem::take(&mut dn.switch_src),
             );
-            self.refresh_halo(&mut st.parts.h);
-            self.refresh_halo(&mut d.rho);
-            self.refresh_halo(&mut d.omega);
-            self.refresh_halo(&mut d.divv);
-            self.refresh_halo(&mut d.curlv);
-            self.refresh_halo(&mut nn);
-            self.refresh_halo(&mut zeta);
-            self.refresh_halo(&mut gradv);
-            self.refresh_halo(&mut src);
+            self.refresh_halo(vec![
+                as_bytes_mut(&mut st.parts.h),
+                as_bytes_mut(&mut d.rho),
+                as_bytes_mut(&mut d.omega),
+                as_bytes_mut(&mut d.divv),
+                as_bytes_mut(&mut d.curlv),
+                as_bytes_mut(&mut nn),
+                as_bytes_mut(&mut zeta),
+                as_bytes_mut(&mut gradv),
+                as_bytes_mut(&mut src),
+            ]);
             let dn = &mut self.dens;
             (dn.nneigh, dn.zeta, dn.gradv, dn.switch_src) = (nn, zeta, gradv, src);
             self.refit_distributed(&st.parts.pos, &st.parts.h);
@@ -251,15 +254,15 @@ impl Engine {
     fn share_force_arrays(&mut self, st: &mut State, ph: &Physics) -> Result<()> {
         let n = st.parts.len();
         if self.dist.is_some() {
+            // (du/dt and φ where the run has them: refresh_halo leaves out an array that is
+            // not the length of the local particles)
             let d = &mut st.derived;
-            self.refresh_halo(&mut d.acc);
-            self.refresh_halo(&mut d.vsigmax);
-            if ph.energy {
-                self.refresh_halo(&mut d.dudt);
-            }
-            if d.phi.len() == n {
-                self.refresh_halo(&mut d.phi);
-            }
+            self.refresh_halo(vec![
+                as_bytes_mut(&mut d.acc),
+                as_bytes_mut(&mut d.vsigmax),
+                as_bytes_mut(&mut d.dudt),
+                as_bytes_mut(&mut d.phi),
+            ]);
             return Ok(());
         }
         let (r, parts) = (crate::ranks::world(), &self.shares[1]);
