@@ -263,6 +263,8 @@ impl Engine {
         };
         if let Op::Export { send, stride, .. } = OnUsed::new(used, export).state(st) {
             let got = crate::domains::comm::Collective::all_to_all(c, &send);
+            // (the messages sent go before the arrays grow by the halo)
+            drop(send);
             let count = got.iter().map(|b| b.len() / stride.max(1)).collect();
             let import = Op::Import {
                 local: &local,
