@@ -7,7 +7,7 @@
 //! every own leaf's neighbour candidates the same. Reports each rank's particles, halo and the
 //! bytes it sent, counted by the exchanges themselves.
 
-use super::local::Local;
+use super::local::{Local, kept};
 use super::tree::build;
 use crate::error::{Error, Result};
 use crate::io::snapshot::{from_dump, read_dump};
@@ -42,6 +42,7 @@ pub fn report(path: &Path) -> Result<String> {
     let t1 = std::time::Instant::now();
     let loc = Local::build(c, &d, &p1, &h1, &st.domain, kern, 1.0);
     let lp = loc.halo(c, &p1);
+    let lh = loc.halo(c, &h1);
     let t_local = t1.elapsed().as_secs_f64();
     let sent_local = c.stats().bytes_sent - sent0 - sent_build;
 
@@ -91,6 +92,10 @@ pub fn report(path: &Path) -> Result<String> {
             candidates(
                 &serial, &st.domain, &cc, &hw, radius, f, &mut stack, &mut want,
             );
+            // (the halo holds the candidates a pass keeps, not whole leaves)
+            let b = (&cc, &hw);
+            let got = kept(&st.domain, (&lp, &lh), b, radius, f, &got);
+            let want = kept(&st.domain, (&sp, &sh), b, radius, f, &want);
             if !got
                 .iter()
                 .map(|&i| loc.gidx[i as usize] as u32)

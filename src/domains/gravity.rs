@@ -335,9 +335,10 @@ pub fn essential<C: Collective>(
                 Visit::Skip | Visit::Far => {}
                 Visit::Near | Visit::SplitB if !opened => {
                     let i = b.index();
-                    // (a leaf of the hydro halo: its particles are here)
                     let in_halo = local.global.binary_search(&gb).ok();
-                    if let Some(k) = in_halo.filter(|&k| lb && !local.stub[k]) {
+                    // (a leaf of the hydro halo imported whole: its particles are here)
+                    let whole = |k: usize| lb && !local.stub[k] && !local.partial[k];
+                    if let Some(k) = in_halo.filter(|&k| whole(k)) {
                         known[i].opened = true;
                         known[i].parts = Parts::Halo(lt.nodes[k].start);
                         continue;

@@ -13,15 +13,20 @@
 //!
 //! Which of its nodes each other rank needs, a rank decides itself, from that rank's
 //! summaries: the boxes and h_max of its nodes [`REACH_DEPTH`] levels below its units. A node
-//! is opened for rank A if it is within R max(g h_max(U), h_max(node)) of one of those nodes U
+//! is opened for rank A if it is within R g max(h_max(U), h_max(node)) of one of those nodes U
 //! of A (R the kernel's support radius, g ≥ 1 a margin for h to grow): the reach of the density
-//! gather (R h_a) and of the symmetric force pass (R h_b) from anywhere in U.
+//! gather (R h_a) and of the symmetric force pass (R h_b) from anywhere in U. Of an opened leaf
+//! only the particles b within R g max(h_max(U), h_b) of such a U are sent: every particle a
+//! search from A can keep (a leaf's candidates are whole leaves filtered by that reach), so the
+//! filtered candidate lists are the one-rank ones, in the same order. A leaf sent in part is
+//! *partial*: a search beyond the reach it was chosen for must not come near it (as near a
+//! stub), and the gravity walk asks its owner for its particles.
 
 use super::comm::{Collective, all_gather, as_bytes, from_bytes};
 use super::tree::Distributed;
 use crate::boundary::Domain;
 use crate::particles::V3;
-use crate::tree::{Node, Tree, box_gap2, node_count};
+use crate::tree::{Node, Tree, box_gap2, node_count, point_box_gap2};
 use std::ops::Range;
 
 /// A node as sent between ranks (global indices; no padding, so its bytes are all defined).
@@ -35,8 +40,13 @@ struct Rec {
     count: u32,
     right: u32,
     kind: u32,
-    _pad: u32,
+    /// Of an opened leaf sent to another rank: bit j set if its particle `start + j` is sent
+    /// (the particles within reach); [`WHOLE`] for all.
+    sent: u32,
 }
+
+/// [`Rec::sent`] of a node sent whole (or not a leaf).
+const WHOLE: u32 = u32::MAX;
 
 /// Levels below each unit at which its boxes are given to the other ranks for them to
 /// choose its halo from.
@@ -58,7 +68,7 @@ impl Rec {
             count: nd.count,
             right: nd.right,
             kind,
-            _pad: 0,
+            sent: WHOLE,
         }
     }
     fn node(&self) -> Node {
@@ -81,6 +91,8 @@ pub struct Local {
     pub global: Vec<u32>,
     /// Local nodes standing for remote subtrees not imported.
     pub stub: Vec<bool>,
+    /// Remote leaves imported in part (the particles within reach).
+    pub partial: Vec<bool>,
     /// Each local particle's global index (ascending).
     pub gidx: Vec<u64>,
     /// Where this rank's own particles are among the local ones.
@@ -184,10 +196,18 @@ impl Local {
 
         // what each other rank needs of this one's subtrees
         let reach = |a: &Node, u: &Rec| {
-            let rr = radkern * (grow * u.hmax).max(a.hmax);
+            let rr = radkern * grow * u.hmax.max(a.hmax);
             let ub = u.node();
             box_gap2(dom, &a.centre(), &a.half(), &ub.centre(), &ub.half()) < rr * rr
         };
+        // and of a leaf's particle (position, h) from the box of U
+        let reach_of = |x: &V3, hb: f64, u: &Rec| {
+            let rr = radkern * grow * u.hmax.max(hb);
+            let ub = u.node();
+            let d = dom.sep(x, &V3::from(ub.centre()));
+            point_box_gap2(&[d[0], d[1], d[2]], &ub.half()) < rr * rr
+        };
+        let mut near: Vec<&Rec> = Vec::new();
         let mut exports = vec![Vec::new(); r];
         let mut sent: Vec<Vec<Rec>> = vec![Vec::new(); r];
         let mut stack = Vec::new();
@@ -204,11 +224,27 @@ impl Local {
                         sent[q].push(Rec::of(g, &nd, STUB));
                         continue;
                     }
-                    sent[q].push(Rec::of(g, &nd, OPEN));
+                    let mut rec = Rec::of(g, &nd, OPEN);
                     if nd.is_leaf() {
                         let a = (nd.start as u64 - d.first) as u32;
-                        exports[q].extend(a..a + nd.count);
+                        if nd.count as usize > 32 {
+                            exports[q].extend(a..a + nd.count);
+                        } else {
+                            // the particles within reach of q's nodes that reach the leaf
+                            near.clear();
+                            near.extend(theirs.iter().copied().filter(|t| reach(&nd, t)));
+                            rec.sent = 0;
+                            for j in 0..nd.count {
+                                let b = (a + j) as usize;
+                                if near.iter().any(|t| reach_of(&pos[b], h[b].abs(), t)) {
+                                    rec.sent |= 1 << j;
+                                    exports[q].push(a + j);
+                                }
+                            }
+                        }
+                        sent[q].push(rec);
                     } else {
+                        sent[q].push(rec);
                         stack.push(nd.right);
                         stack.push(g + 1);
                     }
@@ -245,6 +281,7 @@ impl Local {
         let m = recs.len();
         let mut local = vec![Node::default(); m];
         let mut stub = vec![false; m];
+        let mut partial = vec![false; m];
         let mut global = vec![0u32; m];
         let mut gidx = Vec::new();
         for (k, x) in recs.iter().enumerate() {
@@ -259,7 +296,14 @@ impl Local {
                 nd.start = gidx.len() as u32;
             } else if nd.is_leaf() {
                 nd.start = gidx.len() as u32;
-                gidx.extend(x.start as u64..(x.start + x.count) as u64);
+                if x.sent == WHOLE {
+                    gidx.extend(x.start as u64..(x.start + x.count) as u64);
+                } else {
+                    let kept = (0..x.count).filter(|j| x.sent >> j & 1 == 1);
+                    gidx.extend(kept.map(|j| u64::from(x.start + j)));
+                    nd.count = x.sent.count_ones();
+                    partial[k] = nd.count < x.count;
+                }
             } else {
                 nd.right = index(x.right);
             }
@@ -285,6 +329,7 @@ impl Local {
             },
             global,
             stub,
+            partial,
             gidx,
             own,
             exports,
@@ -401,6 +446,33 @@ impl Local {
         node_h_factor: f64,
         stack: &mut Vec<u32>,
     ) -> bool {
+        self.reaches(tree, dom, (c, hw), (radius, node_h_factor), false, stack)
+    }
+
+    /// As [`Local::reaches_stub`], counting the leaves imported in part as stubs: for a search
+    /// wider than the reach the halo was chosen for, which they may not hold.
+    #[allow(clippy::too_many_arguments)]
+    pub fn reaches_beyond_halo(
+        &self,
+        tree: &Tree,
+        dom: &Domain,
+        c: &[f64; 3],
+        hw: &[f64; 3],
+        radius: f64,
+        stack: &mut Vec<u32>,
+    ) -> bool {
+        self.reaches(tree, dom, (c, hw), (radius, 0.0), true, stack)
+    }
+
+    fn reaches(
+        &self,
+        tree: &Tree,
+        dom: &Domain,
+        (c, hw): (&[f64; 3], &[f64; 3]),
+        (radius, node_h_factor): (f64, f64),
+        partial_too: bool,
+        stack: &mut Vec<u32>,
+    ) -> bool {
         let nodes = &tree.nodes;
         if nodes.is_empty() {
             return false;
@@ -413,7 +485,7 @@ impl Local {
             if box_gap2(dom, c, hw, &nd.centre(), &nd.half()) >= r * r {
                 continue;
             }
-            if self.stub[k as usize] {
+            if self.stub[k as usize] || partial_too && self.partial[k as usize] {
                 return true;
             }
             if !nd.is_leaf() {
@@ -423,6 +495,29 @@ impl Local {
         }
         false
     }
+}
+
+/// Of a search's candidates `cand` (indices into `pos`, `h`), the ones a pass keeps (as
+/// [`crate::hydro::leaf::LeafCandidates`] does): live, and within `radius`, or `per_h` of
+/// their own h, of the box (centre `c`, half-widths `hw`). A halo holds these, not whole leaves.
+#[allow(clippy::too_many_arguments)]
+pub fn kept(
+    dom: &Domain,
+    (pos, h): (&[V3], &[f64]),
+    (c, hw): (&[f64; 3], &[f64; 3]),
+    radius: f64,
+    per_h: f64,
+    cand: &[u32],
+) -> Vec<u32> {
+    let cv = V3::new(c[0], c[1], c[2]);
+    cand.iter()
+        .copied()
+        .filter(|&b| {
+            let (hb, d) = (h[b as usize], dom.sep(&pos[b as usize], &cv));
+            let reach = radius.max(per_h * hb);
+            hb > 0.0 && point_box_gap2(&[d[0], d[1], d[2]], hw) < reach * reach
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -446,6 +541,7 @@ mod tests {
             let loc = Local::build(c, &d, &p, &hh, dom, radkern, 1.0);
             // the halo's positions are the one-rank run's
             let lp = loc.halo(c, &p);
+            let lh = loc.halo(c, &hh);
             for (x, &gi) in lp.iter().zip(&loc.gidx) {
                 assert_eq!(*x, sp[gi as usize]);
             }
@@ -468,12 +564,19 @@ mod tests {
                 let radius = scale * radkern * nd.hmax;
                 let (cc, hw) = (nd.centre(), nd.half());
                 for f in [0.0, scale * radkern] {
-                    if loc.reaches_stub(&loc.tree, dom, &cc, &hw, radius, f, &mut stack) {
+                    // (beyond the reach it was chosen for, a leaf imported in part may lack
+                    // what the search keeps)
+                    let partial_too = scale > 1.0;
+                    let (b, reach) = ((&cc, &hw), (radius, f));
+                    if loc.reaches(&loc.tree, dom, b, reach, partial_too, &mut stack) {
                         short += 1;
                         continue;
                     }
+                    // the candidates a pass keeps: the one-rank ones, in the same order
                     candidates(&loc.tree, dom, &cc, &hw, radius, f, &mut stack, &mut got);
                     candidates(&serial, dom, &cc, &hw, radius, f, &mut stack, &mut want);
+                    let got = kept(dom, (&lp, &lh), b, radius, f, &got);
+                    let want = kept(dom, (&sp, &sh), b, radius, f, &want);
                     let got_g: Vec<u32> =
                         got.iter().map(|&i| loc.gidx[i as usize] as u32).collect();
                     assert_eq!(

@@ -284,8 +284,9 @@ impl Engine {
             ranges.push(at..end);
             at = end;
         }
+        // (and the leaves imported in part with none of their particles: no box of their own)
         let stubs = (0..local.stub.len())
-            .filter(|&k| local.stub[k])
+            .filter(|&k| local.stub[k] || local.partial[k] && local.tree.nodes[k].count == 0)
             .map(|k| (k as u32, local.tree.nodes[k]))
             .collect();
         let mut local = local;
@@ -404,21 +405,28 @@ impl Engine {
                 nodes.push(k + 1);
             }
         }
+        // the leaves' lists lie within the reach the halo was chosen for (R × GROW × the
+        // chosen h_max of the fine node around them, src/domains/local.rs) while the pass
+        // started from h within GROW / ENLARGE of the chosen h (it starts from the chosen h)
+        let wide = crate::hydro::density::ENLARGE / GROW;
+        short |= own
+            .clone()
+            .zip(&d.h_chosen)
+            .any(|(i, &h0)| wide * st.parts.h[i].abs() > h0.abs());
         if !short {
-            for i in own.clone() {
+            for (i, &h0) in own.clone().zip(&d.h_chosen) {
                 let r = searched.get(i).copied().unwrap_or(0.0);
-                let x = st.parts.pos[i];
-                if r > 0.0
-                    && d.local.reaches_stub(
-                        tree,
-                        dom,
-                        &[x[0], x[1], x[2]],
-                        &[0.0; 3],
-                        r,
-                        0.0,
-                        &mut stack,
-                    )
-                {
+                let x = [st.parts.pos[i][0], st.parts.pos[i][1], st.parts.pos[i][2]];
+                // (within R × GROW × its chosen h of a particle everything was imported; a
+                // wider search may reach the unimported part of a leaf imported in part)
+                let held = if r <= kern * GROW * h0.abs() {
+                    !d.local
+                        .reaches_stub(tree, dom, &x, &[0.0; 3], r, 0.0, &mut stack)
+                } else {
+                    !d.local
+                        .reaches_beyond_halo(tree, dom, &x, &[0.0; 3], r, &mut stack)
+                };
+                if r > 0.0 && !held {
                     short = true;
                     break;
                 }
