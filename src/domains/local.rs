@@ -207,20 +207,32 @@ impl Local {
             let d = dom.sep(x, &V3::from(ub.centre()));
             point_box_gap2(&[d[0], d[1], d[2]], &ub.half()) < rr * rr
         };
-        let mut near: Vec<&Rec> = Vec::new();
         let mut exports = vec![Vec::new(); r];
         let mut sent: Vec<Vec<Rec>> = vec![Vec::new(); r];
-        let mut stack = Vec::new();
+        // (a node's list: the indices into `theirs` of the nodes that reach it, at lo..hi of
+        // `pool`; only those can reach its children, whose boxes lie in its box and whose
+        // h_max is below its)
+        let (mut stack, mut pool) = (Vec::new(), Vec::<u32>::new());
         for q in (0..r).filter(|&q| q != me) {
             // (a fine node's unit: the last unit at or before it in tree order)
             let unit_of = |g: u32| units[units.partition_point(|u| u.g <= g) - 1].g;
             let theirs: Vec<&Rec> = fine.iter().filter(|f| owner(unit_of(f.g)) == q).collect();
             for u in &mine {
+                pool.clear();
+                pool.extend(0..theirs.len() as u32);
                 stack.clear();
-                stack.push(u.node);
-                while let Some(g) = stack.pop() {
+                stack.push((u.node, 0, pool.len()));
+                while let Some((g, lo, hi)) = stack.pop() {
                     let nd = own_node(g);
-                    if !theirs.iter().any(|t| reach(&nd, t)) {
+                    let at = pool.len();
+                    for k in lo..hi {
+                        let t = pool[k];
+                        if reach(&nd, theirs[t as usize]) {
+                            pool.push(t);
+                        }
+                    }
+                    let near = at..pool.len();
+                    if near.is_empty() {
                         sent[q].push(Rec::of(g, &nd, STUB));
                         continue;
                     }
@@ -231,12 +243,12 @@ impl Local {
                             exports[q].extend(a..a + nd.count);
                         } else {
                             // the particles within reach of q's nodes that reach the leaf
-                            near.clear();
-                            near.extend(theirs.iter().copied().filter(|t| reach(&nd, t)));
                             rec.sent = 0;
                             for j in 0..nd.count {
                                 let b = (a + j) as usize;
-                                if near.iter().any(|t| reach_of(&pos[b], h[b].abs(), t)) {
+                                let by =
+                                    |&t: &u32| reach_of(&pos[b], h[b].abs(), theirs[t as usize]);
+                                if pool[near.clone()].iter().any(by) {
                                     rec.sent |= 1 << j;
                                     exports[q].push(a + j);
                                 }
@@ -245,8 +257,8 @@ impl Local {
                         sent[q].push(rec);
                     } else {
                         sent[q].push(rec);
-                        stack.push(nd.right);
-                        stack.push(g + 1);
+                        stack.push((nd.right, near.start, near.end));
+                        stack.push((g + 1, near.start, near.end));
                     }
                 }
             }
