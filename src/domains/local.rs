@@ -364,7 +364,7 @@ impl Local {
     /// This rank's own entries `own` of one array that each rank imports, appended to that
     /// rank's message in `send` (read back there by [`Local::import`]): several arrays go in
     /// one exchange, one after the other.
-    pub fn export<T: Copy>(&self, own: &[T], send: &mut [Vec<u8>]) {
+    fn export<T: Copy>(&self, own: &[T], send: &mut [Vec<u8>]) {
         for (e, m) in self.exports.iter().zip(send) {
             for &i in e {
                 m.extend_from_slice(as_bytes(std::slice::from_ref(&own[i as usize])));
@@ -375,7 +375,7 @@ impl Local {
     /// The local array of one quantity: the own entries `own` (this rank being `me`) and,
     /// from each other rank q, `count[q]` entries read from its message `got[q]` at `at[q]`,
     /// which is moved past them.
-    pub fn import<T: Copy>(
+    fn import<T: Copy>(
         &self,
         me: usize,
         own: &[T],

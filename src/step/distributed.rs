@@ -122,23 +122,10 @@ enum Op<'a> {
     Keep(Range<usize>),
     /// Move the entries to their new owners.
     Migrate(&'a Distributed),
-    /// The own entries (this range of the array) that other ranks import, appended to the
-    /// messages to them, the entries' sizes summed into `stride`; the array left as it is.
-    Export {
-        local: &'a Local,
-        own: Range<usize>,
-        send: Vec<Vec<u8>>,
-        stride: usize,
-    },
-    /// The own entries (this range of the array) with the halo around them, read from the
-    /// messages `got` (`count` entries from each rank, at `at` in its message).
-    Import {
-        local: &'a Local,
-        own: Range<usize>,
-        got: Vec<Vec<u8>>,
-        count: Vec<usize>,
-        at: Vec<usize>,
-    },
+    /// The own entries (this range of the array) with the halo around them (one exchange
+    /// an array: all of them in one would hold every array's halo three times over in
+    /// message buffers, the largest transient of a distributed step).
+    Halo(&'a Local, Range<usize>),
 }
 
 /// [`Op`] on each array the run uses (`used`, in [`EachArray`] order: Particles then
@@ -154,11 +141,9 @@ impl<'a> OnUsed<'a> {
     fn new(used: &'a [bool], op: Op<'a>) -> Self {
         OnUsed { used, k: 0, op }
     }
-    /// Every array of `st`; the op as it ends (an export's messages).
-    fn state(mut self, st: &mut State) -> Op<'a> {
+    fn state(mut self, st: &mut State) {
         st.parts.each_array(&mut self);
         st.derived.each_array(&mut self);
-        self.op
     }
 }
 
@@ -171,26 +156,10 @@ impl EachArray for OnUsed<'_> {
             return;
         }
         let c = ranks();
-        *v = match &mut self.op {
+        *v = match &self.op {
             Op::Keep(r) => v[r.clone()].to_vec(),
             Op::Migrate(b) => b.migrate(c, v),
-            Op::Export {
-                local,
-                own,
-                send,
-                stride,
-            } => {
-                local.export(&v[own.clone()], send);
-                *stride += std::mem::size_of::<T>();
-                return;
-            }
-            Op::Import {
-                local,
-                own,
-                got,
-                count,
-                at,
-            } => local.import(c.rank(), &v[own.clone()], got, count, at),
+            Op::Halo(local, own) => local.halo(c, &v[own.clone()]),
         };
     }
 }
@@ -254,27 +223,7 @@ impl Engine {
         let c = ranks();
         let n_own = b.n_local;
         let local = Local::build(c, &b, &st.parts.pos, h_reach, &st.domain, radkern, GROW);
-        // every used array's halo entries in one exchange
-        let export = Op::Export {
-            local: &local,
-            own: 0..n_own,
-            send: vec![Vec::new(); c.size()],
-            stride: 0,
-        };
-        if let Op::Export { send, stride, .. } = OnUsed::new(used, export).state(st) {
-            let got = crate::domains::comm::Collective::all_to_all(c, &send);
-            // (the messages sent go before the arrays grow by the halo)
-            drop(send);
-            let count = got.iter().map(|b| b.len() / stride.max(1)).collect();
-            let import = Op::Import {
-                local: &local,
-                own: 0..n_own,
-                got,
-                count,
-                at: vec![0; c.size()],
-            };
-            OnUsed::new(used, import).state(st);
-        }
+        OnUsed::new(used, Op::Halo(&local, 0..n_own)).state(st);
         // every rank's run: its units', in rank order (a rank with none has an empty one)
         let mut ranges = Vec::with_capacity(c.size());
         let mut at = 0;
