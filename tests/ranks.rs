@@ -64,6 +64,18 @@ fn same_on_ranks_held(
     ranks: &[usize],
     distributed: bool,
 ) -> Option<PathBuf> {
+    same_on_ranks_with(name, scene, (over, keys), ranks, distributed, &[])
+}
+
+/// [`same_on_ranks_held`] with `env` set for the several-rank runs.
+fn same_on_ranks_with(
+    name: &str,
+    scene: &str,
+    (over, keys): (&[(&str, &str)], &[&str]),
+    ranks: &[usize],
+    distributed: bool,
+    env: &[(&str, &str)],
+) -> Option<PathBuf> {
     let bin = mpi_bin()?;
     let one = common::scratch(&format!("ranks-{name}-1"));
     let run = |dir: &Path, r: usize| {
@@ -82,7 +94,14 @@ fn same_on_ranks_held(
             // (the default with several ranks)
             cmd.env_remove("SPH_DISTRIBUTED");
         }
+        cmd.envs(env.iter().copied());
         let out = common::ok(cmd.args(["run", "--threads", "1"]).arg(&inp));
+        if env.iter().any(|(k, _)| *k == "SPH_TEST_RECHOOSE") {
+            assert!(
+                !out.contains("(0 halo choices redone"),
+                "{name} on {r} ranks: no halo chosen again\n{out}"
+            );
+        }
         assert_eq!(
             out.contains("distributed memory:"),
             distributed,
@@ -140,6 +159,32 @@ fn distributed_sod_and_sedov_same_on_two_and_four_ranks() {
     same_on_ranks_held("dsod", "sod", &sod, &[], &[2, 4], true);
     let sedov = [("nx", "16"), ("tmax", "0.02"), ("dtmax", "0.01")];
     same_on_ranks_held("dsedov", "sedov", &sedov, &[], &[2, 4], true);
+}
+
+/// A halo chosen again in the middle of a step (as when h grows past it; here forced at
+/// chosen checks, `SPH_TEST_RECHOOSE`): the step's own per-particle arrays (the half-step
+/// velocities and u, the corrector's v*) go with the state's to the new local particles, and
+/// the run keeps the one-rank bits. (Until 2026-12-21 such a step stopped on an index out of
+/// bounds in the corrector: those arrays kept the old halo's length.)
+#[test]
+fn distributed_halo_chosen_again_mid_step_same_as_one_rank() {
+    let sedov = [("nx", "16"), ("tmax", "0.02"), ("dtmax", "0.01")];
+    // (a failure twice in a row, and one every few checks to the end: the count the run
+    // reports starts again after each full dump)
+    let calls: Vec<String> = [3, 7, 8]
+        .into_iter()
+        .chain((12..400).step_by(4))
+        .map(|k| k.to_string())
+        .collect();
+    let calls = calls.join(",");
+    let at = [("SPH_TEST_RECHOOSE", calls.as_str())];
+    same_on_ranks_with("drechoose", "sedov", (&sedov, &[]), &[2, 3], true, &at);
+    let r2 = [
+        ("n_particles", "2500"),
+        ("tmax_tff", "0.05"),
+        ("dtmax_tff", "0.025"),
+    ];
+    same_on_ranks_with("drechoose2", "r2sphere", (&r2, &[]), &[2], true, &at);
 }
 
 /// Self-gravity distributed: each rank's locally essential tree gathered for its walk

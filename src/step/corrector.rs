@@ -30,6 +30,17 @@ impl Engine {
         self.predict(st, prm, ph, dt, None);
         self.derivs(st, prm, ph)?;
         self.timers.start();
+        // (distributed, a halo chosen again in the density pass changes the local particles:
+        // the live ones among them, as the step's caller takes them)
+        let now: Vec<bool>;
+        let active = if active.len() == st.parts.len() {
+            active
+        } else {
+            now = (0..st.parts.len())
+                .map(|i| st.parts.is_live_gas(i))
+                .collect();
+            &now
+        };
         self.corrector(st, prm, ph, active, dt)
     }
 

@@ -128,6 +128,22 @@ enum Op<'a> {
     Halo(&'a Local, Range<usize>),
 }
 
+/// For the tests: the halo checks (counted from 0 in the process) listed in
+/// `SPH_TEST_RECHOOSE` (e.g. "3,7") fail as if h had grown past the halo, so that a halo
+/// chosen again in the middle of a step can be tested against the one-rank bits.
+fn forced_failure() -> bool {
+    use std::sync::OnceLock;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    static AT: OnceLock<Vec<usize>> = OnceLock::new();
+    static CALLS: AtomicUsize = AtomicUsize::new(0);
+    let at = AT.get_or_init(|| {
+        std::env::var("SPH_TEST_RECHOOSE").map_or(Vec::new(), |v| {
+            v.split(',').filter_map(|x| x.trim().parse().ok()).collect()
+        })
+    });
+    !at.is_empty() && at.contains(&CALLS.fetch_add(1, Ordering::Relaxed))
+}
+
 /// [`Op`] on each array the run uses (`used`, in [`EachArray`] order: Particles then
 /// Derived); the unused ones are emptied. Every op but `Keep` is collective, and every rank
 /// visits the same arrays.
@@ -385,7 +401,7 @@ impl Engine {
             .clone()
             .zip(&d.h_chosen)
             .any(|(i, &h0)| h_new[i].abs() > GROW * h0.abs());
-        let mut bad = [u64::from(short || grown)];
+        let mut bad = [u64::from(short || grown || forced_failure())];
         crate::domains::comm::Collective::sum_u64(ranks(), &mut bad);
         bad[0] == 0
     }
@@ -401,11 +417,33 @@ impl Engine {
             .map(|i| st.parts.h[i].abs().max(h_new[i].abs()))
             .collect();
         let used = used_arrays(st);
+        // the integrator's own per-particle arrays of the step under way (the half-step
+        // velocities and u) go with the state's: the kicks before this pass made them on the
+        // halo as on its owners, so the new halo's are its owners'. (Carried where every rank
+        // holds them for its local particles: the exchange is collective. The corrector's v*
+        // is not: it is set after the density pass, for the forces alone.)
+        let n_old = st.parts.len();
+        let mut held = [
+            u64::from(self.vhalf.len() == n_old),
+            u64::from(self.uhalf.len() == n_old),
+            1,
+        ];
+        crate::domains::comm::Collective::sum_u64(ranks(), &mut held);
+        let carry = |k: usize| held[k] == held[2];
+        let vhalf = carry(0).then(|| self.vhalf[own.clone()].to_vec());
+        let uhalf = carry(1).then(|| self.uhalf[own.clone()].to_vec());
         OnUsed::new(&used, Op::Keep(own)).state(st);
         let rechosen = d.rechosen + 1;
         self.choose_halo(st, d.build, &used, &reach, d.radkern);
         if let Some(d) = &mut self.dist {
             d.rechosen = rechosen;
+            let c = ranks();
+            if let Some(v) = vhalf {
+                self.vhalf = d.local.halo(c, &v);
+            }
+            if let Some(u) = uhalf {
+                self.uhalf = d.local.halo(c, &u);
+            }
         }
     }
 
