@@ -461,19 +461,12 @@ impl Local {
         self.reaches(tree, dom, (c, hw), (radius, node_h_factor), false, stack)
     }
 
-    /// As [`Local::reaches_stub`], counting the leaves imported in part as stubs: for a search
-    /// wider than the reach the halo was chosen for, which they may not hold.
-    #[allow(clippy::too_many_arguments)]
-    pub fn reaches_beyond_halo(
-        &self,
-        tree: &Tree,
-        dom: &Domain,
-        c: &[f64; 3],
-        hw: &[f64; 3],
-        radius: f64,
-        stack: &mut Vec<u32>,
-    ) -> bool {
-        self.reaches(tree, dom, (c, hw), (radius, 0.0), true, stack)
+    /// Whether a walk of `tree` (as [`Local::reaches_stub`]) for a search of radius `r` around
+    /// the point `x` comes within reach of a stub or of a leaf imported in part: for a
+    /// particle's search wider than the reach the halo was chosen for, which such a leaf may
+    /// not hold.
+    pub fn reaches_beyond_halo(&self, t: &Tree, x: &[f64; 3], r: f64, dom: &Domain) -> bool {
+        self.reaches(t, dom, (x, &[0.0; 3]), (r, 0.0), true, &mut Vec::new())
     }
 
     fn reaches(

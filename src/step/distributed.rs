@@ -388,8 +388,7 @@ impl Engine {
                     !d.local
                         .reaches_stub(tree, dom, &x, &[0.0; 3], r, 0.0, &mut stack)
                 } else {
-                    !d.local
-                        .reaches_beyond_halo(tree, dom, &x, &[0.0; 3], r, &mut stack)
+                    !d.local.reaches_beyond_halo(tree, &x, r, dom)
                 };
                 if r > 0.0 && !held {
                     short = true;
