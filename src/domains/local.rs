@@ -351,47 +351,21 @@ impl Local {
     /// The local array of a per-particle quantity: the own values `own` (in the distributed
     /// build's order) with the imported ones around them. Collective.
     pub fn halo<C: Collective, T: Copy>(&self, c: &C, own: &[T]) -> Vec<T> {
-        let mut send = vec![Vec::new(); c.size()];
-        self.export(own, &mut send);
-        let got = c.all_to_all(&send);
-        let count: Vec<usize> = got
+        let send: Vec<Vec<u8>> = self
+            .exports
             .iter()
-            .map(|b| b.len() / std::mem::size_of::<T>())
+            .map(|e| {
+                let v: Vec<T> = e.iter().map(|&i| own[i as usize]).collect();
+                as_bytes(&v).to_vec()
+            })
             .collect();
-        self.import(c.rank(), own, &got, &count, &mut vec![0; c.size()])
-    }
-
-    /// This rank's own entries `own` of one array that each rank imports, appended to that
-    /// rank's message in `send` (read back there by [`Local::import`]): several arrays go in
-    /// one exchange, one after the other.
-    fn export<T: Copy>(&self, own: &[T], send: &mut [Vec<u8>]) {
-        for (e, m) in self.exports.iter().zip(send) {
-            for &i in e {
-                m.extend_from_slice(as_bytes(std::slice::from_ref(&own[i as usize])));
-            }
-        }
-    }
-
-    /// The local array of one quantity: the own entries `own` (this rank being `me`) and,
-    /// from each other rank q, `count[q]` entries read from its message `got[q]` at `at[q]`,
-    /// which is moved past them.
-    fn import<T: Copy>(
-        &self,
-        me: usize,
-        own: &[T],
-        got: &[Vec<u8>],
-        count: &[usize],
-        at: &mut [usize],
-    ) -> Vec<T> {
-        let sz = std::mem::size_of::<T>();
+        let got = c.all_to_all(&send);
         let mut out = Vec::with_capacity(self.gidx.len());
         for (q, b) in got.iter().enumerate() {
-            if q == me {
+            if q == c.rank() {
                 out.extend_from_slice(own);
             } else {
-                let end = at[q] + count[q] * sz;
-                out.extend(from_bytes::<T>(&b[at[q]..end]));
-                at[q] = end;
+                out.extend(from_bytes::<T>(b));
             }
         }
         debug_assert_eq!(out.len(), self.gidx.len());

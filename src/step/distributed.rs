@@ -101,11 +101,17 @@ fn used_arrays(st: &mut State) -> Vec<bool> {
     let mut probe = Probe(Vec::new());
     st.parts.each_array(&mut probe);
     st.derived.each_array(&mut probe);
-    let mut lens: Vec<u64> = probe.0.iter().map(|&l| u64::from(l == n_loc)).collect();
-    lens.push(1);
-    crate::domains::comm::Collective::sum_u64(ranks(), &mut lens);
-    let all = *lens.last().expect("the rank count");
-    lens[..lens.len() - 1].iter().map(|&u| u == all).collect()
+    on_every_rank(probe.0.iter().map(|&l| l == n_loc))
+}
+
+/// Which of these per-array claims (an entry for each local particle) hold on every rank
+/// (collective): the arrays a collective exchange may take, every rank taking the same.
+fn on_every_rank(held: impl Iterator<Item = bool>) -> Vec<bool> {
+    let mut k: Vec<u64> = held.map(u64::from).collect();
+    k.push(1);
+    crate::domains::comm::Collective::sum_u64(ranks(), &mut k);
+    let all = k.pop().expect("the rank count");
+    k.into_iter().map(|u| u == all).collect()
 }
 
 /// Each array's length into a list, to decide which are used.
@@ -422,15 +428,13 @@ impl Engine {
         // holds them for its local particles: the exchange is collective. The corrector's v*
         // is not: it is set after the density pass, for the forces alone.)
         let n_old = st.parts.len();
-        let mut held = [
-            u64::from(self.vhalf.len() == n_old),
-            u64::from(self.uhalf.len() == n_old),
-            1,
-        ];
-        crate::domains::comm::Collective::sum_u64(ranks(), &mut held);
-        let carry = |k: usize| held[k] == held[2];
-        let vhalf = carry(0).then(|| self.vhalf[own.clone()].to_vec());
-        let uhalf = carry(1).then(|| self.uhalf[own.clone()].to_vec());
+        let carry = on_every_rank(
+            [self.vhalf.len(), self.uhalf.len()]
+                .map(|l| l == n_old)
+                .into_iter(),
+        );
+        let vhalf = carry[0].then(|| self.vhalf[own.clone()].to_vec());
+        let uhalf = carry[1].then(|| self.uhalf[own.clone()].to_vec());
         OnUsed::new(&used, Op::Keep(own)).state(st);
         let rechosen = d.rechosen + 1;
         self.choose_halo(st, d.build, &used, &reach, d.radkern);
@@ -447,22 +451,14 @@ impl Engine {
     }
 
     /// The halo's entries of these arrays (local arrays' bytes with their entries' sizes,
-    /// [`crate::domains::comm::as_bytes_mut`]) from their owners, of those the run uses: an
-    /// array is refreshed if it has an entry for each local particle on every rank that holds
-    /// any. One exchange for them all (collective: a rank that holds none, as a tiny run on
-    /// many ranks may leave, takes part alike).
+    /// [`crate::domains::comm::as_bytes_mut`]) from their owners, of those the run uses (an
+    /// entry for each local particle on every rank), in one exchange. Collective.
     pub(super) fn refresh_halo(&self, mut arrays: Vec<(&mut [u8], usize)>) {
         let Some(d) = &self.dist else { return };
         let n = d.local.gidx.len();
-        let mut k: Vec<u64> = arrays
-            .iter()
-            .map(|(b, sz)| u64::from(n > 0 && b.len() == n * sz))
-            .collect();
-        k.push(u64::from(n > 0));
-        crate::domains::comm::Collective::sum_u64(ranks(), &mut k);
-        let holding = k.pop().expect("pushed");
-        let mut k = k.into_iter();
-        arrays.retain(|_| k.next().is_some_and(|u| u > 0 && u == holding));
+        let used = on_every_rank(arrays.iter().map(|(b, sz)| b.len() == n * sz));
+        let mut used = used.into_iter();
+        arrays.retain(|_| used.next().unwrap_or(false));
         d.local.refresh(ranks(), &mut arrays);
     }
 
