@@ -192,22 +192,22 @@ struct Gathered<'a, 'p> {
 
 impl Payload for Gathered<'_, '_> {
     #[inline(always)]
-    fn reserve(&mut self, n: usize) {
+    fn gather(&mut self, kept: &[u32]) {
+        let n = kept.len();
         grow(self.v, n);
         grow(self.m, n);
-        if self.acc.is_some() {
-            grow(self.a, n);
+        let (v, m) = (&mut self.v[..n], &mut self.m[..n]);
+        let p = self.p;
+        for (j, &b) in kept.iter().enumerate() {
+            let b = b as usize;
+            let vb = &p.vel[b];
+            (v[j], m[j]) = ([vb[0], vb[1], vb[2]], p.mass(b));
         }
-    }
-    #[inline(always)]
-    fn write(&mut self, j: usize, b: usize) {
-        let vb = &self.p.vel[b];
-        // SAFETY: j < n, to which `reserve` grew every array
-        unsafe {
-            *self.v.get_unchecked_mut(j) = [vb[0], vb[1], vb[2]];
-            *self.m.get_unchecked_mut(j) = self.p.mass(b);
-            if let Some(acc) = self.acc {
-                *self.a.get_unchecked_mut(j) = acc.at(b);
+        if let Some(acc) = self.acc {
+            grow(self.a, n);
+            let a = &mut self.a[..n];
+            for (j, &b) in kept.iter().enumerate() {
+                a[j] = acc.at(b as usize);
             }
         }
     }
@@ -267,43 +267,66 @@ impl Near {
         ] {
             grow(a, padded);
         }
-        for (j, &k) in self.sel[..m].iter().enumerate() {
-            let k = k as usize;
-            // SAFETY: k < n = c.len ≤ the cache arrays' lengths (select::within returns
-            // indices of its input, of length n), and j < m ≤ padded ≤ ours
-            unsafe {
-                let mut d = [
-                    xi[0] - c.x.get_unchecked(k),
-                    xi[1] - c.y.get_unchecked(k),
-                    xi[2] - c.z.get_unchecked(k),
-                ];
-                if let Some(l) = &c.fold {
-                    crate::boundary::fold(&mut d, l);
+        {
+            // the arrays as slices of their own, so that no store through one makes the
+            // compiler load another's pointer again
+            let (dx, dy, dz) = (
+                &mut self.dx[..padded],
+                &mut self.dy[..padded],
+                &mut self.dz[..padded],
+            );
+            let (vx, vy, vz, mm) = (
+                &mut self.vx[..padded],
+                &mut self.vy[..padded],
+                &mut self.vz[..padded],
+                &mut self.m[..padded],
+            );
+            let (cx, cy, cz) = (&c.x[..n], &c.y[..n], &c.z[..n]);
+            let (cvel, cm) = (&cache.v[..n], &cache.m[..n]);
+            for (j, &k) in self.sel[..m].iter().enumerate() {
+                let k = k as usize;
+                // SAFETY: k < n (select::within returns indices of its input, of length n),
+                // and j < m ≤ padded, the slices' lengths
+                unsafe {
+                    let mut d = [
+                        xi[0] - cx.get_unchecked(k),
+                        xi[1] - cy.get_unchecked(k),
+                        xi[2] - cz.get_unchecked(k),
+                    ];
+                    if let Some(l) = &c.fold {
+                        crate::boundary::fold(&mut d, l);
+                    }
+                    let v = cvel.get_unchecked(k);
+                    *dx.get_unchecked_mut(j) = d[0];
+                    *dy.get_unchecked_mut(j) = d[1];
+                    *dz.get_unchecked_mut(j) = d[2];
+                    *vx.get_unchecked_mut(j) = v[0];
+                    *vy.get_unchecked_mut(j) = v[1];
+                    *vz.get_unchecked_mut(j) = v[2];
+                    *mm.get_unchecked_mut(j) = *cm.get_unchecked(k);
                 }
-                let v = cache.v.get_unchecked(k);
-                *self.dx.get_unchecked_mut(j) = d[0];
-                *self.dy.get_unchecked_mut(j) = d[1];
-                *self.dz.get_unchecked_mut(j) = d[2];
-                *self.vx.get_unchecked_mut(j) = v[0];
-                *self.vy.get_unchecked_mut(j) = v[1];
-                *self.vz.get_unchecked_mut(j) = v[2];
-                *self.m.get_unchecked_mut(j) = *cache.m.get_unchecked(k);
             }
-        }
-        for j in m..padded {
-            (self.dx[j], self.dy[j], self.dz[j]) = (FAR_PAD, 0.0, 0.0);
-            (self.vx[j], self.vy[j], self.vz[j], self.m[j]) = (0.0, 0.0, 0.0, 0.0);
+            for j in m..padded {
+                (dx[j], dy[j], dz[j]) = (FAR_PAD, 0.0, 0.0);
+                (vx[j], vy[j], vz[j], mm[j]) = (0.0, 0.0, 0.0, 0.0);
+            }
         }
         if acc {
             for a in [&mut self.ax, &mut self.ay, &mut self.az] {
                 grow(a, padded);
             }
+            let (ax, ay, az) = (
+                &mut self.ax[..padded],
+                &mut self.ay[..padded],
+                &mut self.az[..padded],
+            );
+            let ca = &cache.a[..n];
             for (j, &k) in self.sel[..m].iter().enumerate() {
-                let a = cache.a[k as usize];
-                (self.ax[j], self.ay[j], self.az[j]) = (a[0], a[1], a[2]);
+                let a = ca[k as usize];
+                (ax[j], ay[j], az[j]) = (a[0], a[1], a[2]);
             }
             for j in m..padded {
-                (self.ax[j], self.ay[j], self.az[j]) = (0.0, 0.0, 0.0);
+                (ax[j], ay[j], az[j]) = (0.0, 0.0, 0.0);
             }
         }
         self.len = padded;

@@ -130,8 +130,9 @@ struct Gathered<'a, 'f, K, const RECON: bool> {
 
 impl<K: Kernel, const RECON: bool> Payload for Gathered<'_, '_, K, RECON> {
     #[inline(always)]
-    fn reserve(&mut self, n: usize) {
-        let c = &mut *self.c;
+    fn gather(&mut self, kept: &[u32]) {
+        let n = kept.len();
+        let (fin, c) = (self.fin, &mut *self.c);
         for v in [
             &mut c.h,
             &mut c.support2,
@@ -141,30 +142,28 @@ impl<K: Kernel, const RECON: bool> Payload for Gathered<'_, '_, K, RECON> {
         ] {
             select::grow(v, n);
         }
+        let (h, support2, h1) = (&mut c.h[..n], &mut c.support2[..n], &mut c.h1[..n]);
+        let (orho2, orho) = (&mut c.orho2[..n], &mut c.orho[..n]);
+        for (j, &b) in kept.iter().enumerate() {
+            let b = b as usize;
+            let hb = self.p.h[b];
+            let o = 1.0 / (fin.omega[b] * fin.rho[b]);
+            h[j] = hb;
+            support2[j] = K::RADKERN2 * hb * hb;
+            h1[j] = 1.0 / hb;
+            orho[j] = o;
+            orho2[j] = o / fin.rho[b];
+        }
         if self.gravity {
             select::grow(&mut c.zom, n);
+            for (z, &b) in c.zom[..n].iter_mut().zip(kept) {
+                *z = fin.zeta[b as usize] / fin.omega[b as usize];
+            }
         }
         if RECON {
             select::grow(&mut c.gradv, n);
-        }
-    }
-    #[inline(always)]
-    fn write(&mut self, kept: usize, b: usize) {
-        let (fin, c) = (self.fin, &mut *self.c);
-        let hb = self.p.h[b];
-        let orho = 1.0 / (fin.omega[b] * fin.rho[b]);
-        // SAFETY: kept < n, to which `reserve` grew every array
-        unsafe {
-            *c.h.get_unchecked_mut(kept) = hb;
-            *c.support2.get_unchecked_mut(kept) = K::RADKERN2 * hb * hb;
-            *c.h1.get_unchecked_mut(kept) = 1.0 / hb;
-            *c.orho.get_unchecked_mut(kept) = orho;
-            *c.orho2.get_unchecked_mut(kept) = orho / fin.rho[b];
-            if self.gravity {
-                *c.zom.get_unchecked_mut(kept) = fin.zeta[b] / fin.omega[b];
-            }
-            if RECON {
-                *c.gradv.get_unchecked_mut(kept) = fin.gradv[b];
+            for (g, &b) in c.gradv[..n].iter_mut().zip(kept) {
+                *g = fin.gradv[b as usize];
             }
         }
     }
@@ -229,6 +228,20 @@ fn force_k<K: Kernel, const RECON: bool>(
     out: &mut ForceOut,
 ) {
     let n = p.len();
+    // the pair loop reads these by particle index unchecked
+    assert!(
+        [
+            fin.rho.len(),
+            fin.pressure.len(),
+            fin.cs.len(),
+            p.alpha.len(),
+            p.vel.len()
+        ]
+        .iter()
+        .all(|&l| l >= n)
+            && (!opts.energy || p.u.len() >= n),
+        "force pass: a per-particle input shorter than the particles"
+    );
     out.acc.resize(n, V3::zeros());
     out.vsigmax.resize(n, 0.0);
     if opts.energy {
@@ -373,25 +386,38 @@ fn force_k<K: Kernel, const RECON: bool>(
                     let ks: [usize; LANES] =
                         std::array::from_fn(|l| ch[l.min(ch.len() - 1)] as usize);
                     let cand = &cache.cand;
-                    let bs: [usize; LANES] = std::array::from_fn(|l| cand.idx[ks[l]] as usize);
+                    // SAFETY (the unchecked loads below): each ks[l] is a selected candidate,
+                    // below `kept`, to which every cache array was filled, and each bs[l] a
+                    // particle index from the tree, below p.len() — the length of every
+                    // per-particle array the pass reads
+                    let bs: [usize; LANES] =
+                        std::array::from_fn(|l| unsafe { *cand.idx.get_unchecked(ks[l]) as usize });
                     let ds: [[f64; 3]; LANES] = std::array::from_fn(|l| {
                         let k = ks[l];
-                        let mut d = [xi[0] - cand.x[k], xi[1] - cand.y[k], xi[2] - cand.z[k]];
+                        let mut d = unsafe {
+                            [
+                                xi[0] - cand.x.get_unchecked(k),
+                                xi[1] - cand.y.get_unchecked(k),
+                                xi[2] - cand.z.get_unchecked(k),
+                            ]
+                        };
                         if let Some(fl) = &fold {
                             crate::boundary::fold(&mut d, fl);
                         }
                         d
                     });
-                    let by_k = |v: &[f64]| F4::from_fn(|l| v[ks[l]]);
-                    let by_b = |v: &[f64]| F4::from_fn(|l| v[bs[l]]);
+                    let by_k = |v: &[f64]| F4::from_fn(|l| unsafe { *v.get_unchecked(ks[l]) });
+                    let by_b = |v: &[f64]| F4::from_fn(|l| unsafe { *v.get_unchecked(bs[l]) });
                     let (dx, dy, dz) = (
                         F4::from_fn(|l| ds[l][0]),
                         F4::from_fn(|l| ds[l][1]),
                         F4::from_fn(|l| ds[l][2]),
                     );
-                    let dvx = F4::from_fn(|l| vi[0] - p.vel[bs[l]][0]);
-                    let dvy = F4::from_fn(|l| vi[1] - p.vel[bs[l]][1]);
-                    let dvz = F4::from_fn(|l| vi[2] - p.vel[bs[l]][2]);
+                    let vb: [&V3; LANES] =
+                        std::array::from_fn(|l| unsafe { p.vel.get_unchecked(bs[l]) });
+                    let dvx = F4::from_fn(|l| vi[0] - vb[l][0]);
+                    let dvy = F4::from_fn(|l| vi[1] - vb[l][1]);
+                    let dvz = F4::from_fn(|l| vi[2] - vb[l][2]);
                     let mb = F4::from_fn(|l| {
                         if l < ch.len() && bs[l] != i {
                             p.mass(bs[l])

@@ -8,20 +8,18 @@
 //!
 //! Every candidate is written at a cursor that advances only for those kept (no branch to
 //! mispredict), and the arrays are only ever grown (refilling them per leaf would cost a memset
-//! each time): entries from `len` on are stale.
+//! each time): entries from `len` on are stale. The pass's own arrays are then gathered for
+//! the kept candidates alone (in the force pass, three divisions each).
 
 use super::select::grow;
 use crate::boundary::Domain;
 use crate::particles::{Particles, V3};
 use crate::tree::{Tree, candidates, point_box_gap2};
 
-/// What a pass gathers of each candidate besides its separation.
+/// What a pass gathers of each kept candidate besides its separation.
 pub trait Payload {
-    /// Grow the arrays to hold `n` candidates (the walk found n).
-    fn reserve(&mut self, n: usize);
-    /// Write candidate particle `b` at `slot`: called for every candidate in turn, at the
-    /// slot it takes if kept (a candidate not kept is overwritten by the next).
-    fn write(&mut self, slot: usize, b: usize);
+    /// Fill the pass's arrays for these candidates (particle indices), slot j for `kept[j]`.
+    fn gather(&mut self, kept: &[u32]);
 }
 
 #[derive(Default)]
@@ -42,8 +40,7 @@ pub struct LeafCandidates {
 impl LeafCandidates {
     /// The candidates of the box (centre `c`, half-widths `hw`) within `radius` of it, or with
     /// `SYMMETRIC` also within `per_h` h_b of it (the force pass: pairs within either kernel).
-    /// The pass's own per-candidate arrays ([`Payload`]) are written in the same loop, so
-    /// that one sweep gathers everything and nothing branches on `keep`.
+    /// The pass's own per-candidate arrays ([`Payload`]) are then gathered for the kept ones.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     pub fn fill_with<const SYMMETRIC: bool>(
@@ -72,34 +69,46 @@ impl LeafCandidates {
         grow(&mut self.x, n);
         grow(&mut self.y, n);
         grow(&mut self.z, n);
-        payload.reserve(n);
         let mut kept = 0;
         let mut hmax: f64 = 0.0;
-        for k in 0..n {
-            let b = self.idx[k] as usize;
-            let d = dom.sep(&p.pos[b], &cv);
-            let d = [d[0], d[1], d[2]];
-            let hb = p.h[b];
-            let reach = if SYMMETRIC {
-                radius.max(per_h * hb)
-            } else {
-                radius
-            };
-            let keep = (hb > 0.0) & (point_box_gap2(&d, hw) < reach * reach);
-            if SYMMETRIC {
-                // (a kept candidate's h, else 0: no branch)
-                hmax = hmax.max(hb * keep as u8 as f64);
+        {
+            // the arrays as slices of their own, so that no store through one makes the
+            // compiler load another's pointer again
+            let (idx, x, y, z) = (
+                &mut self.idx[..n],
+                &mut self.x[..n],
+                &mut self.y[..n],
+                &mut self.z[..n],
+            );
+            let (pos, h) = (&p.pos[..], &p.h[..]);
+            for k in 0..n {
+                // SAFETY: kept ≤ k < n, the length of every slice here; b is a particle
+                // index from the tree, below p.len()
+                unsafe {
+                    let b = *idx.get_unchecked(k) as usize;
+                    let d = dom.sep(pos.get_unchecked(b), &cv);
+                    let d = [d[0], d[1], d[2]];
+                    let hb = *h.get_unchecked(b);
+                    let reach = if SYMMETRIC {
+                        radius.max(per_h * hb)
+                    } else {
+                        radius
+                    };
+                    let keep = (hb > 0.0) & (point_box_gap2(&d, hw) < reach * reach);
+                    if SYMMETRIC {
+                        // (a kept candidate's h, else 0: no branch)
+                        hmax = hmax.max(hb * keep as u8 as f64);
+                    }
+                    *idx.get_unchecked_mut(kept) = b as u32;
+                    *x.get_unchecked_mut(kept) = d[0];
+                    *y.get_unchecked_mut(kept) = d[1];
+                    *z.get_unchecked_mut(kept) = d[2];
+                    kept += keep as usize;
+                }
             }
-            // SAFETY: kept ≤ k < n, the length of every array
-            unsafe {
-                *self.idx.get_unchecked_mut(kept) = b as u32;
-                *self.x.get_unchecked_mut(kept) = d[0];
-                *self.y.get_unchecked_mut(kept) = d[1];
-                *self.z.get_unchecked_mut(kept) = d[2];
-            }
-            payload.write(kept, b);
-            kept += keep as usize;
         }
+        // what the pass reads of them, for the kept ones only
+        payload.gather(&self.idx[..kept]);
         self.len = kept;
         self.fold = dom.fold_lengths(hw, radius.max(per_h * hmax));
     }

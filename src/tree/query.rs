@@ -12,12 +12,14 @@ use crate::boundary::Domain;
 pub fn box_gap2(dom: &Domain, ca: &[f64; 3], ha: &[f64; 3], cb: &[f64; 3], hb: &[f64; 3]) -> f64 {
     let mut g2 = 0.0;
     for k in 0..3 {
-        let mut dc = ca[k] - cb[k];
+        let mut dc = (ca[k] - cb[k]).abs();
         if dom.periodic[k] {
+            // both centres lie in the box, so |dc| < l: the nearest image is l − |dc| away
+            // when that is closer (a select, no division: the walk's hottest test)
             let l = dom.max[k] - dom.min[k];
-            dc -= l * (dc / l).round();
+            dc = dc.min(l - dc);
         }
-        let gap = dc.abs() - ha[k] - hb[k];
+        let gap = dc - ha[k] - hb[k];
         if gap > 0.0 {
             g2 += gap * gap;
         }
