@@ -24,8 +24,6 @@ impl Domain {
     pub fn length(&self, k: usize) -> f64 {
         self.max[k] - self.min[k]
     }
-    /// Minimum-image separation a − b.
-    #[inline(always)]
     /// For pair separations taken between positions relative to a tree leaf's centre (as the
     /// density and force loops do): the periodic lengths to fold them with when that difference
     /// may not be the nearest image — when 2 hw + radius exceeds half the box in a periodic
@@ -46,17 +44,21 @@ impl Domain {
         any.then_some(l)
     }
 
+    /// Minimum-image separation a − b (for |a − b| ≤ 2 L along a periodic axis of length
+    /// L: positions in the box).
+    #[inline(always)]
     pub fn sep(&self, a: &V3, b: &V3) -> V3 {
         let mut d = a - b;
         if self.any_periodic() {
             for k in 0..3 {
                 if self.periodic[k] {
+                    // as selects, not branches (the neighbour loops' hottest lines); d − L is
+                    // exact for L/2 < d ≤ 2L (Sterbenz), so the second test never undoes the
+                    // first
                     let l = self.max[k] - self.min[k];
-                    if d[k] > 0.5 * l {
-                        d[k] -= l;
-                    } else if d[k] < -0.5 * l {
-                        d[k] += l;
-                    }
+                    let x = d[k];
+                    let x = if x > 0.5 * l { x - l } else { x };
+                    d[k] = if x < -0.5 * l { x + l } else { x };
                 }
             }
         }

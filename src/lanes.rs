@@ -104,6 +104,16 @@ mod imp {
         pub fn any(self) -> bool {
             unsafe { _mm256_movemask_pd(self.0) != 0 }
         }
+        /// Set where either mask is.
+        #[inline(always)]
+        pub fn or(self, o: M4) -> M4 {
+            M4(unsafe { _mm256_or_pd(self.0, o.0) })
+        }
+        /// The lanes set, as bits (lane l → bit l).
+        #[inline(always)]
+        pub fn bits(self) -> u32 {
+            unsafe { _mm256_movemask_pd(self.0) as u32 }
+        }
     }
 }
 
@@ -193,6 +203,16 @@ mod imp {
         #[inline(always)]
         pub fn any(self) -> bool {
             self.0.iter().any(|&b| b)
+        }
+        /// Set where either mask is.
+        #[inline(always)]
+        pub fn or(self, o: M4) -> M4 {
+            M4(std::array::from_fn(|l| self.0[l] || o.0[l]))
+        }
+        /// The lanes set, as bits (lane l → bit l).
+        #[inline(always)]
+        pub fn bits(self) -> u32 {
+            (0..LANES).map(|l| (self.0[l] as u32) << l).sum()
         }
     }
 }

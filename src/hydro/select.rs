@@ -10,6 +10,7 @@
 //! added nothing.
 
 use crate::boundary;
+use crate::lanes::{F4, LANES};
 
 /// Squared distance from `xi` to every candidate, `(x, y, z)` the candidates' positions relative
 /// to the same origin, folded to the nearest periodic image where `fold` is given — the same
@@ -43,36 +44,108 @@ pub fn distances2(
     }
 }
 
-/// The indices k with `r2[k] < lim`, in increasing order, into `sel` (resized to r2's length,
-/// the first returned-count entries meaningful). Every index is written and the cursor
-/// advanced by the test's outcome, so there is no branch to mispredict.
+/// The indices k with `r2[k] < lim`, in increasing order, into `sel` (resized to r2's length
+/// rounded up to [`LANES`], the first returned-count entries meaningful).
 #[inline]
 pub fn within(r2: &[f64], lim: f64, sel: &mut Vec<u32>) -> usize {
-    sel.resize(r2.len(), 0);
-    let out = &mut sel[..];
-    let mut m = 0;
-    for (k, &r) in r2.iter().enumerate() {
-        // SAFETY: m ≤ k < out.len()
-        unsafe { *out.get_unchecked_mut(m) = k as u32 };
-        m += (r < lim) as usize;
-    }
-    m
+    let l = F4::splat(lim);
+    pack(
+        r2.len(),
+        sel,
+        // SAFETY (both tests): pack asks only k + 3 < r2.len()
+        |k| {
+            F4::new(std::array::from_fn(|j| unsafe { *r2.get_unchecked(k + j) }))
+                .lt(l)
+                .bits()
+        },
+        |k| r2[k] < lim,
+    )
 }
 
 /// As [`within`], for the pairs within either kernel: `r2[k] < lim` or `r2[k] < lim_b[k]`.
 #[inline]
 pub fn within_either(r2: &[f64], lim: f64, lim_b: &[f64], sel: &mut Vec<u32>) -> usize {
-    sel.resize(r2.len(), 0);
+    let l = F4::splat(lim);
+    let lim_b = &lim_b[..r2.len()];
+    pack(
+        r2.len(),
+        sel,
+        |k| {
+            // SAFETY: pack asks only k + 3 < r2.len() = lim_b.len()
+            let r = F4::new(std::array::from_fn(|j| unsafe { *r2.get_unchecked(k + j) }));
+            let lb = F4::new(std::array::from_fn(|j| unsafe {
+                *lim_b.get_unchecked(k + j)
+            }));
+            r.lt(l).or(r.lt(lb)).bits()
+        },
+        |k| (r2[k] < lim) | (r2[k] < lim_b[k]),
+    )
+}
+
+/// For each mask of four lanes, the lanes set, first to last (the rest 0).
+const PACK: [[u32; LANES]; 16] = {
+    let mut t = [[0u32; LANES]; 16];
+    let mut m = 0;
+    while m < 16 {
+        let (mut j, mut c) = (0, 0);
+        while j < LANES {
+            if m & (1 << j) != 0 {
+                t[m][c] = j as u32;
+                c += 1;
+            }
+            j += 1;
+        }
+        m += 1;
+    }
+    t
+};
+
+/// k + p[j] into the four u32 at `dst` (one 128-bit store where the build has SSE2).
+///
+/// # Safety
+/// `dst` must be valid for four u32 writes.
+#[inline(always)]
+unsafe fn store4(dst: *mut u32, k: u32, p: &[u32; LANES]) {
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    unsafe {
+        use std::arch::x86_64::*;
+        let v = _mm_add_epi32(_mm_set1_epi32(k as i32), _mm_loadu_si128(p.as_ptr().cast()));
+        _mm_storeu_si128(dst.cast(), v);
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+    for j in 0..LANES {
+        unsafe { *dst.add(j) = k + p[j] };
+    }
+}
+
+/// The indices below n that pass, in increasing order, packed into `sel`: `test4(k)` gives
+/// the bits of candidates k … k + 3 that pass, `test1(k)` whether k does. Four at a time,
+/// without a branch: the set lanes' indices are written at the cursor (the slots past it
+/// overwritten by the next four) and the cursor advanced by their count; the last n mod 4
+/// one by one, the same way.
+#[inline(always)]
+fn pack(
+    n: usize,
+    sel: &mut Vec<u32>,
+    test4: impl Fn(usize) -> u32,
+    test1: impl Fn(usize) -> bool,
+) -> usize {
+    sel.resize(n.next_multiple_of(LANES), 0);
     let out = &mut sel[..];
     let mut m = 0;
-    for (k, (&r, &lb)) in r2.iter().zip(&lim_b[..r2.len()]).enumerate() {
-        // SAFETY: m ≤ k < out.len()
-        unsafe { *out.get_unchecked_mut(m) = k as u32 };
-        m += ((r < lim) | (r < lb)) as usize;
+    let full = n - n % LANES;
+    for k in (0..full).step_by(LANES) {
+        let bits = test4(k) as usize & 15;
+        // SAFETY: m ≤ k and k + LANES ≤ out.len()
+        unsafe { store4(out.as_mut_ptr().add(m), k as u32, &PACK[bits]) };
+        m += bits.count_ones() as usize;
+    }
+    for k in full..n {
+        out[m] = k as u32;
+        m += test1(k) as usize;
     }
     m
 }
-
 /// Grow a scratch array to at least `n` entries, never shrinking it: the pair loops' caches
 /// keep their own length, so memory is not refilled for every leaf and particle.
 pub fn grow<T: Copy + Default>(v: &mut Vec<T>, n: usize) {
@@ -100,6 +173,26 @@ mod tests {
         assert_eq!(within(&[], 1.0, &mut sel), 0);
         let m = within_either(&r2, 0.5, &[0.0, 2.0, 0.0, 10.0, 0.0], &mut sel);
         assert_eq!(&sel[..m], &[0, 1, 3, 4]);
+    }
+
+    #[test]
+    fn packs_four_at_a_time_as_one_by_one() {
+        // every length up to a few fours (the tail one by one), every pattern of passes
+        let mut sel = Vec::new();
+        for n in 0..23usize {
+            let r2: Vec<f64> = (0..n).map(|k| ((k * 7919) % 13) as f64).collect();
+            let lb: Vec<f64> = (0..n).map(|k| ((k * 104_729) % 11) as f64).collect();
+            for lim in [0.0, 3.0, 6.5, 13.0] {
+                let want: Vec<u32> = (0..n as u32).filter(|&k| r2[k as usize] < lim).collect();
+                let m = within(&r2, lim, &mut sel);
+                assert_eq!(&sel[..m], &want[..]);
+                let want: Vec<u32> = (0..n as u32)
+                    .filter(|&k| r2[k as usize] < lim || r2[k as usize] < lb[k as usize])
+                    .collect();
+                let m = within_either(&r2, lim, &lb, &mut sel);
+                assert_eq!(&sel[..m], &want[..]);
+            }
+        }
     }
 
     #[test]

@@ -69,10 +69,9 @@ pub fn candidates(
 pub fn point_box_gap2(d: &[f64; 3], hw: &[f64; 3]) -> f64 {
     let mut g2 = 0.0;
     for k in 0..3 {
-        let g = d[k].abs() - hw[k];
-        if g > 0.0 {
-            g2 += g * g;
-        }
+        // (a gap of 0 adds +0.0, which leaves the sum as it was: no branch)
+        let g = (d[k].abs() - hw[k]).max(0.0);
+        g2 += g * g;
     }
     g2
 }
