@@ -429,7 +429,6 @@ fn tau_sums<K: Kernel>(h: f64, c: &mut Near) -> Matrix3<f64> {
     let support2 = F4::splat(K::RADKERN2 * h * h);
     let zero = F4::default();
     let mut ts = [zero; 6];
-    let load = |a: &[f64], j: usize| F4::from_fn(|l| a[j + l]);
     grow(&mut c.w, c.len);
     for j in (0..c.len).step_by(LANES) {
         let d = [load(&c.dx, j), load(&c.dy, j), load(&c.dz, j)];
@@ -450,6 +449,13 @@ fn tau_sums<K: Kernel>(h: f64, c: &mut Near) -> Matrix3<f64> {
     }
     let [txx, tyy, tzz, txy, txz, tyz] = ts.map(F4::sum);
     Matrix3::new(txx, txy, txz, txy, tyy, tyz, txz, tyz, tzz)
+}
+
+/// Lanes j … j + 3 of a gathered array (one bounds check, one load).
+#[inline(always)]
+fn load(a: &[f64], j: usize) -> F4 {
+    let s: &[f64; LANES] = a[j..j + LANES].try_into().expect("four lanes");
+    F4::new(*s)
 }
 
 /// τ⁻¹, unless τ is nearly singular (partners close to one plane or line).
@@ -473,8 +479,8 @@ fn grad_sums<const ACC: bool>(
     let zero = F4::default();
     let mut gs = [zero; 9];
     let mut da_sum = zero;
-    let load = |a: &[f64], j: usize| F4::from_fn(|l| a[j + l]);
-    let m = |a: usize, b: usize| F4::splat(mm[(a, b)]);
+    let mk: [[F4; 3]; 3] = std::array::from_fn(|a| std::array::from_fn(|b| F4::splat(mm[(a, b)])));
+    let m = |a: usize, b: usize| mk[a][b];
     for j in (0..c.len).step_by(LANES) {
         let d = [load(&c.dx, j), load(&c.dy, j), load(&c.dz, j)];
         let w = load(&c.w, j);
