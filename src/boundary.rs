@@ -64,6 +64,20 @@ impl Domain {
         }
         d
     }
+    /// [`Domain::sep`] with the box's lengths worked out once, for loops over many pairs.
+    pub fn separator(&self) -> Separator {
+        let mut s = Separator {
+            l: [0.0; 3],
+            half: [f64::INFINITY; 3],
+        };
+        for k in 0..3 {
+            if self.periodic[k] {
+                s.l[k] = self.max[k] - self.min[k];
+                s.half[k] = 0.5 * s.l[k];
+            }
+        }
+        s
+    }
     /// Wrap a position into the box along periodic axes.
     #[inline]
     pub fn wrap(&self, x: &mut V3) {
@@ -81,17 +95,35 @@ impl Domain {
     }
 }
 
+/// The minimum-image separation with the box's lengths at hand ([`Domain::separator`]): the
+/// same numbers as [`Domain::sep`], without a branch (an open axis has half-length ∞, which
+/// no separation passes).
+#[derive(Clone, Copy, Debug)]
+pub struct Separator {
+    l: [f64; 3],
+    half: [f64; 3],
+}
+
+impl Separator {
+    #[inline(always)]
+    pub fn sep(&self, a: &V3, b: &V3) -> [f64; 3] {
+        std::array::from_fn(|k| {
+            let x = a[k] - b[k];
+            let x = if x > self.half[k] { x - self.l[k] } else { x };
+            if x < -self.half[k] { x + self.l[k] } else { x }
+        })
+    }
+}
+
 /// Fold a separation into the nearest image along the directions with a length in `l` (from
 /// [`Domain::fold_lengths`]; 0 = leave alone).
 #[inline(always)]
 pub fn fold(d: &mut [f64; 3], l: &[f64; 3]) {
     for k in 0..3 {
-        if l[k] > 0.0 {
-            if d[k] > 0.5 * l[k] {
-                d[k] -= l[k];
-            } else if d[k] < -0.5 * l[k] {
-                d[k] += l[k];
-            }
-        }
+        // as selects (the pair loops' hottest lines where a leaf is wide against the box).
+        // A length of 0 needs no test of its own: d ∓ 0 is d (and −0 passes neither test)
+        let x = d[k];
+        let x = if x > 0.5 * l[k] { x - l[k] } else { x };
+        d[k] = if x < -0.5 * l[k] { x + l[k] } else { x };
     }
 }

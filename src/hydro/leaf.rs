@@ -81,13 +81,13 @@ impl LeafCandidates {
                 &mut self.z[..n],
             );
             let (pos, h) = (&p.pos[..], &p.h[..]);
+            let sep = dom.separator();
             for k in 0..n {
                 // SAFETY: kept ≤ k < n, the length of every slice here; b is a particle
                 // index from the tree, below p.len()
                 unsafe {
                     let b = *idx.get_unchecked(k) as usize;
-                    let d = dom.sep(pos.get_unchecked(b), &cv);
-                    let d = [d[0], d[1], d[2]];
+                    let d = sep.sep(pos.get_unchecked(b), &cv);
                     let hb = *h.get_unchecked(b);
                     let reach = if SYMMETRIC {
                         radius.max(per_h * hb)
