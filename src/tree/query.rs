@@ -10,19 +10,33 @@ use crate::boundary::Domain;
 /// image along periodic axes.
 #[inline]
 pub fn box_gap2(dom: &Domain, ca: &[f64; 3], ha: &[f64; 3], cb: &[f64; 3], hb: &[f64; 3]) -> f64 {
+    box_gap2_with(&periods(dom), ca, ha, cb, hb)
+}
+
+/// Each axis's period: the box length along a periodic axis, ∞ along an open one.
+#[inline]
+fn periods(dom: &Domain) -> [f64; 3] {
+    std::array::from_fn(|k| {
+        if dom.periodic[k] {
+            dom.max[k] - dom.min[k]
+        } else {
+            f64::INFINITY
+        }
+    })
+}
+
+/// [`box_gap2`] with the periods at hand. Both centres lie in the box, so |Δc| < L and the
+/// nearest image is L − |Δc| away when that is closer (a select, no division; along an open
+/// axis ∞ − |Δc| never is): the walk's hottest test.
+#[inline(always)]
+fn box_gap2_with(l: &[f64; 3], ca: &[f64; 3], ha: &[f64; 3], cb: &[f64; 3], hb: &[f64; 3]) -> f64 {
     let mut g2 = 0.0;
     for k in 0..3 {
-        let mut dc = (ca[k] - cb[k]).abs();
-        if dom.periodic[k] {
-            // both centres lie in the box, so |dc| < l: the nearest image is l − |dc| away
-            // when that is closer (a select, no division: the walk's hottest test)
-            let l = dom.max[k] - dom.min[k];
-            dc = dc.min(l - dc);
-        }
-        let gap = dc - ha[k] - hb[k];
-        if gap > 0.0 {
-            g2 += gap * gap;
-        }
+        let dc = (ca[k] - cb[k]).abs();
+        let dc = dc.min(l[k] - dc);
+        // (a gap of 0 adds +0.0, which leaves the sum as it was)
+        let gap = (dc - ha[k] - hb[k]).max(0.0);
+        g2 += gap * gap;
     }
     g2
 }
@@ -48,10 +62,11 @@ pub fn candidates(
     }
     stack.clear();
     stack.push(0);
+    let l = periods(dom);
     while let Some(k) = stack.pop() {
         let nd: &Node = &tree.nodes[k as usize];
         let r = radius.max(node_h_factor * nd.hmax);
-        if box_gap2(dom, c, hw, &nd.centre(), &nd.half()) >= r * r {
+        if box_gap2_with(&l, c, hw, &nd.centre(), &nd.half()) >= r * r {
             continue;
         }
         if nd.is_leaf() {
