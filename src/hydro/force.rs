@@ -98,6 +98,8 @@ pub struct ForceOut {
 #[derive(Default)]
 struct Cache {
     cand: LeafCandidates,
+    /// The candidates' masses.
+    m: Vec<f64>,
     h: Vec<f64>,
     /// (R h)², the squared kernel support.
     support2: Vec<f64>,
@@ -134,6 +136,7 @@ impl<K: Kernel, const RECON: bool> Payload for Gathered<'_, '_, K, RECON> {
         let n = kept.len();
         let (fin, c) = (self.fin, &mut *self.c);
         for v in [
+            &mut c.m,
             &mut c.h,
             &mut c.support2,
             &mut c.h1,
@@ -143,9 +146,10 @@ impl<K: Kernel, const RECON: bool> Payload for Gathered<'_, '_, K, RECON> {
             select::grow(v, n);
         }
         let (h, support2, h1) = (&mut c.h[..n], &mut c.support2[..n], &mut c.h1[..n]);
-        let (orho2, orho) = (&mut c.orho2[..n], &mut c.orho[..n]);
+        let (orho2, orho, m) = (&mut c.orho2[..n], &mut c.orho[..n], &mut c.m[..n]);
         for (j, &b) in kept.iter().enumerate() {
             let b = b as usize;
+            m[j] = self.p.mass(b);
             let hb = self.p.h[b];
             let o = 1.0 / (fin.omega[b] * fin.rho[b]);
             h[j] = hb;
@@ -420,7 +424,8 @@ fn force_k<K: Kernel, const RECON: bool>(
                     let dvz = F4::from_fn(|l| vi[2] - vb[l][2]);
                     let mb = F4::from_fn(|l| {
                         if l < ch.len() && bs[l] != i {
-                            p.mass(bs[l])
+                            // SAFETY: ks[l] < kept, as above
+                            unsafe { *cache.m.get_unchecked(ks[l]) }
                         } else {
                             0.0
                         }
