@@ -25,15 +25,15 @@ fn periods(dom: &Domain) -> [f64; 3] {
     })
 }
 
-/// [`box_gap2`] with the periods at hand. Both centres lie in the box, so |Δc| < L and the
-/// nearest image is L − |Δc| away when that is closer (a select, no division; along an open
-/// axis ∞ − |Δc| never is): the walk's hottest test.
+/// [`box_gap2`] with the periods at hand. For |Δc| ≤ 3L/2 (centres in the box, or a point
+/// just outside it) the nearest image is |L − |Δc|| away when that is closer (a select, no
+/// division; along an open axis ∞ − |Δc| never is): the walk's hottest test.
 #[inline(always)]
 fn box_gap2_with(l: &[f64; 3], ca: &[f64; 3], ha: &[f64; 3], cb: &[f64; 3], hb: &[f64; 3]) -> f64 {
     let mut g2 = 0.0;
     for k in 0..3 {
         let dc = (ca[k] - cb[k]).abs();
-        let dc = dc.min(l[k] - dc);
+        let dc = dc.min((l[k] - dc).abs());
         // (a gap of 0 adds +0.0, which leaves the sum as it was)
         let gap = (dc - ha[k] - hb[k]).max(0.0);
         g2 += gap * gap;
