@@ -245,6 +245,25 @@ struct Near {
 const FAR_PAD: f64 = 1e150;
 
 impl Near {
+    /// That every gathered array read in lanes (with the accelerations if `acc`, and the
+    /// weights) holds `len` entries, a multiple of [`LANES`]: the unchecked [`load`]s rely on it.
+    #[inline]
+    fn holds(&self, acc: bool) {
+        assert!(
+            self.len.is_multiple_of(LANES)
+                && [
+                    &self.dx, &self.dy, &self.dz, &self.vx, &self.vy, &self.vz, &self.m
+                ]
+                .iter()
+                .all(|a| a.len() >= self.len)
+                && self.w.len() >= self.len
+                && (!acc
+                    || [&self.ax, &self.ay, &self.az]
+                        .iter()
+                        .all(|a| a.len() >= self.len)),
+            "density sums: a gathered array shorter than the gathered count"
+        );
+    }
     fn gather(&mut self, xi: &[f64; 3], cache: &Cache, radius: f64, acc: bool) {
         let c = &cache.cand;
         let n = c.len;
@@ -430,6 +449,7 @@ fn tau_sums<K: Kernel>(h: f64, c: &mut Near) -> Matrix3<f64> {
     let zero = F4::default();
     let mut ts = [zero; 6];
     grow(&mut c.w, c.len);
+    c.holds(false);
     for j in (0..c.len).step_by(LANES) {
         let d = [load(&c.dx, j), load(&c.dy, j), load(&c.dz, j)];
         let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
@@ -451,11 +471,13 @@ fn tau_sums<K: Kernel>(h: f64, c: &mut Near) -> Matrix3<f64> {
     Matrix3::new(txx, txy, txz, txy, tyy, tyz, txz, tyz, tzz)
 }
 
-/// Lanes j … j + 3 of a gathered array (one bounds check, one load).
+/// Lanes j … j + 3 of a gathered array, unchecked: the callers check once that every array
+/// they read holds the gathered length, a multiple of [`LANES`] ([`Near::holds`]).
 #[inline(always)]
 fn load(a: &[f64], j: usize) -> F4 {
-    let s: &[f64; LANES] = a[j..j + LANES].try_into().expect("four lanes");
-    F4::new(*s)
+    debug_assert!(j + LANES <= a.len());
+    // SAFETY: j + LANES ≤ a.len(), checked by the caller for the whole loop
+    F4::new(unsafe { *(a.as_ptr().add(j) as *const [f64; LANES]) })
 }
 
 /// τ⁻¹, unless τ is nearly singular (partners close to one plane or line).
@@ -481,6 +503,7 @@ fn grad_sums<const ACC: bool>(
     let mut da_sum = zero;
     let mk: [[F4; 3]; 3] = std::array::from_fn(|a| std::array::from_fn(|b| F4::splat(mm[(a, b)])));
     let m = |a: usize, b: usize| mk[a][b];
+    c.holds(ACC);
     for j in (0..c.len).step_by(LANES) {
         let d = [load(&c.dx, j), load(&c.dy, j), load(&c.dz, j)];
         let w = load(&c.w, j);

@@ -214,6 +214,15 @@ fn reconstructed_projv(projv: F4, pa: F4, pb: F4, rinv: F4, eta: F4, eta_crit: f
     projv - F4::splat(0.5) * phi * sum * rinv
 }
 
+/// [`crate::boundary::fold`] along one axis of length l, in lanes (the same selects: each
+/// lane's value is the scalar one's).
+#[inline(always)]
+fn fold4(d: F4, l: f64) -> F4 {
+    let (l4, half) = (F4::splat(l), F4::splat(0.5 * l));
+    let d = half.lt(d).select(d - l4, d);
+    d.lt(-half).select(d + l4, d)
+}
+
 /// r_ab·G r_ab for a symmetric G stored as (xx, yy, zz, xy, xz, yz).
 #[inline(always)]
 fn quad(g: &[f64; 6], d: &[f64; 3]) -> f64 {
@@ -396,27 +405,22 @@ fn force_k<K: Kernel, const RECON: bool>(
                     // per-particle array the pass reads
                     let bs: [usize; LANES] =
                         std::array::from_fn(|l| unsafe { *cand.idx.get_unchecked(ks[l]) as usize });
-                    let ds: [[f64; 3]; LANES] = std::array::from_fn(|l| {
-                        let k = ks[l];
-                        let mut d = unsafe {
-                            [
-                                xi[0] - cand.x.get_unchecked(k),
-                                xi[1] - cand.y.get_unchecked(k),
-                                xi[2] - cand.z.get_unchecked(k),
-                            ]
-                        };
-                        if let Some(fl) = &fold {
-                            crate::boundary::fold(&mut d, fl);
-                        }
-                        d
-                    });
+                    // the separations lane by lane, then (a leaf wide against the box)
+                    // folded in lanes: each lane's value is boundary::fold's
+                    let sep4 =
+                        |x: f64, c: &[f64]| F4::from_fn(|l| unsafe { x - c.get_unchecked(ks[l]) });
+                    let (mut dx, mut dy, mut dz) = (
+                        sep4(xi[0], &cand.x),
+                        sep4(xi[1], &cand.y),
+                        sep4(xi[2], &cand.z),
+                    );
+                    if let Some(fl) = &fold {
+                        dx = fold4(dx, fl[0]);
+                        dy = fold4(dy, fl[1]);
+                        dz = fold4(dz, fl[2]);
+                    }
                     let by_k = |v: &[f64]| F4::from_fn(|l| unsafe { *v.get_unchecked(ks[l]) });
                     let by_b = |v: &[f64]| F4::from_fn(|l| unsafe { *v.get_unchecked(bs[l]) });
-                    let (dx, dy, dz) = (
-                        F4::from_fn(|l| ds[l][0]),
-                        F4::from_fn(|l| ds[l][1]),
-                        F4::from_fn(|l| ds[l][2]),
-                    );
                     let vb: [&V3; LANES] =
                         std::array::from_fn(|l| unsafe { p.vel.get_unchecked(bs[l]) });
                     let dvx = F4::from_fn(|l| vi[0] - vb[l][0]);
@@ -460,6 +464,9 @@ fn force_k<K: Kernel, const RECON: bool>(
                     let pv = if RECON {
                         // the quadratic forms lane by lane from the partners' contiguous
                         // gradients (six gathers into lanes would spill)
+                        let (ax_, ay_, az_) = (dx.to_array(), dy.to_array(), dz.to_array());
+                        let ds: [[f64; 3]; LANES] =
+                            std::array::from_fn(|l| [ax_[l], ay_[l], az_[l]]);
                         let pa = F4::from_fn(|l| quad(gai, &ds[l]));
                         let pb = F4::from_fn(|l| quad(&cache.gradv[ks[l]], &ds[l]));
                         let eta = r * F4::splat(hi1).min(hj1);
