@@ -1,6 +1,7 @@
 //! The computational domain: open, or periodic along chosen axes (Sod: y and z; Sedov: all).
 //! Pair separations use the minimum image; positions are wrapped back into the box.
 
+use crate::lanes::F4;
 use crate::particles::V3;
 
 #[derive(Clone, Debug, PartialEq)]
@@ -45,26 +46,14 @@ impl Domain {
     }
 
     /// Minimum-image separation a − b (for |a − b| ≤ 2 L along a periodic axis of length
-    /// L: positions in the box).
+    /// L: positions in the box), by [`Separator`].
     #[inline(always)]
     pub fn sep(&self, a: &V3, b: &V3) -> V3 {
-        let mut d = a - b;
-        if self.any_periodic() {
-            for k in 0..3 {
-                if self.periodic[k] {
-                    // as selects, not branches (the neighbour loops' hottest lines); d − L is
-                    // exact for L/2 < d ≤ 2L (Sterbenz), so the second test never undoes the
-                    // first
-                    let l = self.max[k] - self.min[k];
-                    let x = d[k];
-                    let x = if x > 0.5 * l { x - l } else { x };
-                    d[k] = if x < -0.5 * l { x + l } else { x };
-                }
-            }
-        }
-        d
+        V3::from(self.separator().sep(a, b))
     }
-    /// [`Domain::sep`] with the box's lengths worked out once, for loops over many pairs.
+    /// The box's lengths worked out once, for loops over many pairs ([`Domain::sep`] makes
+    /// one for each separation).
+    #[inline(always)]
     pub fn separator(&self) -> Separator {
         let mut s = Separator {
             l: [0.0; 3],
@@ -95,9 +84,9 @@ impl Domain {
     }
 }
 
-/// The minimum-image separation with the box's lengths at hand ([`Domain::separator`]): the
-/// same numbers as [`Domain::sep`], without a branch (an open axis has half-length ∞, which
-/// no separation passes).
+/// The minimum-image separation with the box's lengths at hand ([`Domain::separator`]),
+/// without a branch: an open axis has half-length ∞, which no separation passes. d − L is
+/// exact for L/2 < d ≤ 2L (Sterbenz), so the second select never undoes the first.
 #[derive(Clone, Copy, Debug)]
 pub struct Separator {
     l: [f64; 3],
@@ -126,4 +115,13 @@ pub fn fold(d: &mut [f64; 3], l: &[f64; 3]) {
         let x = if x > 0.5 * l[k] { x - l[k] } else { x };
         d[k] = if x < -0.5 * l[k] { x + l[k] } else { x };
     }
+}
+
+/// [`fold`] along one axis of length l, in lanes (the same selects: each lane's value is the
+/// scalar one's).
+#[inline(always)]
+pub fn fold4(d: F4, l: f64) -> F4 {
+    let (l4, half) = (F4::splat(l), F4::splat(0.5 * l));
+    let d = half.lt(d).select(d - l4, d);
+    d.lt(-half).select(d + l4, d)
 }

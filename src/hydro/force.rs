@@ -214,15 +214,6 @@ fn reconstructed_projv(projv: F4, pa: F4, pb: F4, rinv: F4, eta: F4, eta_crit: f
     projv - F4::splat(0.5) * phi * sum * rinv
 }
 
-/// [`crate::boundary::fold`] along one axis of length l, in lanes (the same selects: each
-/// lane's value is the scalar one's).
-#[inline(always)]
-fn fold4(d: F4, l: f64) -> F4 {
-    let (l4, half) = (F4::splat(l), F4::splat(0.5 * l));
-    let d = half.lt(d).select(d - l4, d);
-    d.lt(-half).select(d + l4, d)
-}
-
 /// r_ab·G r_ab for a symmetric G stored as (xx, yy, zz, xy, xz, yz).
 #[inline(always)]
 fn quad(g: &[f64; 6], d: &[f64; 3]) -> f64 {
@@ -415,6 +406,7 @@ fn force_k<K: Kernel, const RECON: bool>(
                         sep4(xi[2], &cand.z),
                     );
                     if let Some(fl) = &fold {
+                        use crate::boundary::fold4;
                         dx = fold4(dx, fl[0]);
                         dy = fold4(dy, fl[1]);
                         dz = fold4(dz, fl[2]);

@@ -146,6 +146,7 @@ fn pack(
     }
     m
 }
+
 /// Grow a scratch array to at least `n` entries, never shrinking it: the pair loops' caches
 /// keep their own length, so memory is not refilled for every leaf and particle.
 pub fn grow<T: Copy + Default>(v: &mut Vec<T>, n: usize) {
