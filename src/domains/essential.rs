@@ -12,8 +12,8 @@
 //! its moments (far) or its particles (near; leaves never span domains).
 
 use super::owners;
-use crate::gravity::fmm::{Visit, decide, open};
 use crate::gravity::moments::Moments;
+use crate::gravity::walk::{Visit, decide, open};
 use crate::tree::Tree;
 use rayon::prelude::*;
 use std::ops::Range;

@@ -25,8 +25,9 @@
 use super::comm::{Collective, all_gather, as_bytes, from_bytes};
 use super::local::Local;
 use super::tree::Distributed;
-use crate::gravity::fmm::{Only, Visit, Whole, decide_on, gravity_of};
+use crate::gravity::fmm::{Only, Whole, gravity_of};
 use crate::gravity::moments::{Moments, combine_at};
+use crate::gravity::walk::{Reach, Visit, decide_on};
 use crate::particles::{Particles, V3};
 use crate::tree::{ActiveSet, Node, Tree};
 use std::collections::HashMap;
@@ -329,7 +330,7 @@ pub fn essential<C: Collective>(
             }
             let (ga, ma, la, ka) = node(held, &known, a);
             let (gb, mb, lb, kb) = node(held, &known, b);
-            let visit = decide_on(theta2, (ga, ma, la), (gb, mb, lb));
+            let visit = decide_on(theta2, (ga, &Reach::of(ma), la), (gb, &Reach::of(mb), lb));
             let (opened, requested) = (known[b.index()].opened, known[b.index()].requested);
             match visit {
                 Visit::Skip | Visit::Far => {}

@@ -25,6 +25,7 @@
 use super::moments::{self, Moments};
 use super::poly::{INV_FACT, Local};
 use super::softening;
+use super::walk::{Table, Visit};
 use crate::lanes::{F4, LANES};
 use crate::parallel::DisjointSlice;
 use crate::particles::{Particles, V3};
@@ -254,98 +255,16 @@ fn add_far(l: &mut Local, za: &[f64; 3], far: &[(u32, u32)], mom: &[Moments]) {
     }
 }
 
-/// What the walk decides for an ordered pair (target A, source B).
-pub(crate) enum Visit {
-    /// Either node is empty (all its particles accreted).
-    Skip,
-    /// Well separated: B's expansion is added to A's.
-    Far,
-    /// Two leaves (or a leaf with itself): summed particle by particle.
-    Near,
-    /// Open the target: (A₁, B) and (A₂, B).
-    SplitA,
-    /// Open the source: (A, B₁) and (A, B₂).
-    SplitB,
-    /// A node with itself: its children's four ordered pairs.
-    SplitSelf,
-}
-
-/// The walk's decision for the ordered pair (a, b). The rule is mirror-symmetric — (b, a) gets
-/// the mirrored decision, a tie between equal sizes going to the lower node index — so the
-/// far and near pairs of the walk come in mirrored couples and the force of A on B is minus
-/// that of B on A.
-#[inline]
-pub(crate) fn decide(tree: &Tree, mom: &[Moments], theta2: f64, a: u32, b: u32) -> Visit {
-    let (la, lb) = (
-        tree.nodes[a as usize].is_leaf(),
-        tree.nodes[b as usize].is_leaf(),
-    );
-    decide_on(theta2, (a, &mom[a as usize], la), (b, &mom[b as usize], lb))
-}
-
-/// [`decide`] from the two nodes' (index, moments, whether a leaf): what a walk over a tree
-/// held in parts (the locally essential tree, src/domains/gravity.rs) decides with the
-/// nodes' global indices, as the one-rank walk does.
-#[inline]
-pub(crate) fn decide_on(
-    theta2: f64,
-    (a, ma, la): (u32, &Moments, bool),
-    (b, mb, lb): (u32, &Moments, bool),
-) -> Visit {
-    if ma.m == 0.0 || mb.m == 0.0 {
-        return Visit::Skip;
-    }
-    if a == b {
-        return if la { Visit::Near } else { Visit::SplitSelf };
-    }
-    let d = [ma.z[0] - mb.z[0], ma.z[1] - mb.z[1], ma.z[2] - mb.z[2]];
-    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-    let sep = ma.rmax + mb.rmax;
-    // (r_max,A + r_max,B) < θ R, squared
-    if sep * sep < theta2 * r2 {
-        Visit::Far
-    } else if la && lb {
-        Visit::Near
-    } else if !la && (lb || ma.rmax > mb.rmax || (ma.rmax == mb.rmax && a < b)) {
-        Visit::SplitA
-    } else {
-        Visit::SplitB
-    }
-}
-
-/// Push the child pairs of a split onto the walk's stack, the first to be taken last.
-#[inline]
-pub(crate) fn open(tree: &Tree, split: Visit, (a, b): (u32, u32), stack: &mut Vec<(u32, u32)>) {
-    match split {
-        Visit::SplitA => {
-            stack.push((tree.nodes[a as usize].right, b));
-            stack.push((a + 1, b));
-        }
-        Visit::SplitB => {
-            stack.push((a, tree.nodes[b as usize].right));
-            stack.push((a, b + 1));
-        }
-        Visit::SplitSelf => {
-            let (c1, c2) = (a + 1, tree.nodes[a as usize].right);
-            stack.push((c2, c1));
-            stack.push((c2, c2));
-            stack.push((c1, c2));
-            stack.push((c1, c1));
-        }
-        Visit::Skip | Visit::Far | Visit::Near => {}
-    }
-}
-
 /// Subtrees of at most this share of the particles are walked as one task.
 const TASKS: usize = 256;
 
 /// Writes of one walk task: only the expansions of its own subtree's nodes.
 struct Shared<'a> {
-    tree: &'a Tree,
     mom: &'a [Moments],
     theta2: f64,
     coef: DisjointSlice<'a, Local>,
     active: Option<&'a ActiveSet>,
+    walk: &'a Table,
 }
 
 /// The walk below one task root: every ordered pair whose target lies in the root's subtree,
@@ -365,18 +284,18 @@ fn walk_task(
         count,
         scratch,
     } = lists;
-    let (tree, mom) = (sh.tree, sh.mom);
+    let mom = sh.mom;
     let mut stack: Vec<(u32, u32)> = handed.iter().rev().copied().collect();
     far.clear();
     while let Some((a, b)) = stack.pop() {
         if !wants_node(sh.active, a as usize) {
             continue;
         }
-        match decide(tree, mom, sh.theta2, a, b) {
+        match sh.walk.decide(sh.theta2, a, b) {
             Visit::Skip => {}
             Visit::Far => far.push((a, b)),
             Visit::Near => near.push((a, b)),
-            split => open(tree, split, (a, b), &mut stack),
+            split => sh.walk.open(split, (a, b), &mut stack),
         }
     }
     group_by_target(far, (root, last), count, scratch);
@@ -558,6 +477,8 @@ fn evaluate(
         }
     };
     let theta2 = theta * theta;
+    let mut walk = Table::default();
+    walk.fill(tree, mom);
     let mut coef = vec![Local::default(); nn];
     // The top of the walk, serially: ordered pairs whose target holds more than 1/TASKS of the
     // particles (their far pairs are few and go straight into the expansions); a pair whose
@@ -580,10 +501,10 @@ fn evaluate(
             handed.push((a, b));
             continue;
         }
-        match decide(tree, mom, theta2, a, b) {
+        match walk.decide(theta2, a, b) {
             Visit::Skip | Visit::Near => {}
             Visit::Far => far.push((a, b)),
-            split => open(tree, split, (a, b), &mut stack),
+            split => walk.open(split, (a, b), &mut stack),
         }
     }
     // (a stable sort: each target's sources in walk order)
@@ -607,11 +528,11 @@ fn evaluate(
         }
     }
     let sh = Shared {
-        tree,
         mom,
         theta2,
         coef: DisjointSlice::new(&mut coef),
         active,
+        walk: &walk,
     };
     // downward pass over the top of the tree (parents precede children in the node array)
     for k in 0..nn {
