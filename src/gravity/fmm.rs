@@ -343,13 +343,23 @@ fn group_by_target(
     std::mem::swap(pairs, scratch);
 }
 
-/// The expansion at node k shifted into its two children (Dehnen 2002 §2.3, L2L).
+/// The expansion at node k shifted into its two children (Dehnen 2002 §2.3, L2L) — into those
+/// with a particle to update (`active`): the others' expansions are neither cleared nor read.
 #[inline]
-fn push_down(tree: &Tree, mom: &[Moments], coef: &DisjointSlice<'_, Local>, k: usize) {
+fn push_down(
+    tree: &Tree,
+    mom: &[Moments],
+    coef: &DisjointSlice<'_, Local>,
+    active: Option<&ActiveSet>,
+    k: usize,
+) {
     let nd = &tree.nodes[k];
     // SAFETY (caller): node k and its children belong to the calling thread
     let parent = *unsafe { coef.get(k) };
     for c in [k + 1, nd.right as usize] {
+        if !wants_node(active, c) {
+            continue;
+        }
         let d = [
             mom[c].z[0] - mom[k].z[0],
             mom[c].z[1] - mom[k].z[1],
@@ -358,6 +368,20 @@ fn push_down(tree: &Tree, mom: &[Moments], coef: &DisjointSlice<'_, Local>, k: u
         let s = parent.shifted(&d);
         unsafe { coef.get_mut(c) }.add(&s);
     }
+}
+
+/// The storage an evaluation reuses from the last one on its thread: the expansions (1.1 MB at
+/// 32 799 particles, whose allocation and clearing cost 0.09 ms, a twentieth of a sparse
+/// substep's gravity) and the walk's table. Taken for the evaluation and put back after it (an
+/// evaluation that finds it taken, nested in another's wait on the same thread, starts afresh).
+#[derive(Default)]
+struct Scratch {
+    coef: Vec<Local>,
+    walk: Table,
+}
+
+thread_local! {
+    static SCRATCH: std::cell::Cell<Scratch> = std::cell::Cell::new(Scratch::default());
 }
 
 /// Unsoftened (1/r²) gravitational acceleration and potential Φ (per unit mass) of every
@@ -477,9 +501,21 @@ fn evaluate(
         }
     };
     let theta2 = theta * theta;
-    let mut walk = Table::default();
+    let Scratch { mut coef, mut walk } = SCRATCH.take();
     walk.fill(tree, mom);
-    let mut coef = vec![Local::default(); nn];
+    // cleared where read: at the nodes with a particle to update
+    match active {
+        None => {
+            coef.clear();
+            coef.resize(nn, Local::default());
+        }
+        Some(set) => {
+            coef.resize(nn, Local::default());
+            for (c, _) in coef.iter_mut().zip(&set.node).filter(|(_, w)| **w) {
+                *c = Local::default();
+            }
+        }
+    }
     // The top of the walk, serially: ordered pairs whose target holds more than 1/TASKS of the
     // particles (their far pairs are few and go straight into the expansions); a pair whose
     // target is small enough is handed to that target's task.
@@ -538,7 +574,7 @@ fn evaluate(
     for k in 0..nn {
         if size(k) > small && !tree.nodes[k].is_leaf() && wants_node(active, k) {
             // SAFETY: serial
-            push_down(tree, mom, &sh.coef, k);
+            push_down(tree, mom, &sh.coef, active, k);
         }
     }
     let wide = avx512();
@@ -558,7 +594,7 @@ fn evaluate(
             let near = &lists.near;
             for k in root..=last {
                 if !tree.nodes[k].is_leaf() && wants_node(active, k) {
-                    push_down(tree, mom, &sh.coef, k);
+                    push_down(tree, mom, &sh.coef, active, k);
                 }
             }
             // near pairs grouped by target leaf (walk_task), each group in walk order
@@ -617,6 +653,7 @@ fn evaluate(
             }
         },
     );
+    SCRATCH.set(Scratch { coef, walk });
 }
 
 /// Near-field partners of one leaf, structure-of-arrays.
