@@ -4,6 +4,7 @@
 //! the kd-tree with the parallel-axis theorem. They depend on the positions alone (h only marks
 //! the accreted particles), so they can be built beside the density pass.
 
+use crate::lanes::F4;
 use crate::particles::Particles;
 use crate::tree::Tree;
 use rayon::prelude::*;
@@ -90,55 +91,73 @@ pub fn build_into(tree: &Tree, p: &Particles, mom: &mut Vec<Moments>) {
     }
 }
 
-/// A leaf's moments from its particles (accreted ones, h ≤ 0, left out).
+/// A leaf's moments from its particles (accreted ones, h ≤ 0, left out). The sums run over
+/// the leaf's slices of the arrays into locals (which stay in registers), and r_max is the
+/// root of the largest squared distance (√ is monotonic and correctly rounded: the same bits
+/// as the largest root, for one root a leaf instead of one a particle).
 fn leaf(tree: &Tree, p: &Particles, k: usize) -> Moments {
     let nd = &tree.nodes[k];
     let range = nd.start as usize..(nd.start + nd.count) as usize;
-    let mut mm = Moments::default();
-    for i in range.clone() {
-        if p.h[i] <= 0.0 {
+    let (pos, h, itype) = (&p.pos[range.clone()], &p.h[range.clone()], &p.itype[range]);
+    let mass = |j: usize| p.massoftype[(itype[j].max(1) - 1) as usize];
+    let mut m_sum = 0.0;
+    let mut zs = [0.0; 3];
+    for j in 0..pos.len() {
+        if h[j] <= 0.0 {
             continue;
         }
-        let m = p.mass(i);
-        mm.m += m;
+        let m = mass(j);
+        m_sum += m;
         for d in 0..3 {
-            mm.z[d] += m * p.pos[i][d];
+            zs[d] += m * pos[j][d];
         }
     }
-    if mm.m > 0.0 {
-        mm.z.iter_mut().for_each(|z| *z /= mm.m);
+    let z = if m_sum > 0.0 {
+        zs.map(|z| z / m_sum)
     } else {
-        mm.z = nd.centre();
-    }
-    for i in range {
-        if p.h[i] <= 0.0 {
+        nd.centre()
+    };
+    // per row a of the second moment, four lanes (the fourth idle): q_ab, then o_abb, then
+    // (o_a01, o_a02, o_a12), each the sum of the products written out in leaf_terms_in_lanes
+    let mut q = [F4::default(); 3];
+    let mut o_diag = [F4::default(); 3];
+    let mut o_off = [F4::default(); 3];
+    let mut r2max: f64 = 0.0;
+    let zl = F4::new([z[0], z[1], z[2], 0.0]);
+    for j in 0..pos.len() {
+        if h[j] <= 0.0 {
             continue;
         }
-        let m = p.mass(i);
-        let d = [
-            p.pos[i][0] - mm.z[0],
-            p.pos[i][1] - mm.z[1],
-            p.pos[i][2] - mm.z[2],
-        ];
-        // q_ab += m d_a d_b, o_abc += (m d_a d_b) d_c, over the flat component arrays (the
-        // same products, in a form the compiler vectorises)
-        let mut t = [0.0; 9];
-        for (k, t) in t.iter_mut().enumerate() {
-            *t = m * d[k / 3] * d[k % 3];
+        let m = mass(j);
+        let dl = F4::new([pos[j][0], pos[j][1], pos[j][2], 0.0]) - zl;
+        let d = dl.to_array();
+        // the off-diagonal partners d_b of (o_a01, o_a02, o_a12)
+        let d_off = F4::new([d[1], d[2], d[2], 0.0]);
+        for a in 0..3 {
+            // t_ab = (m d_a) d_b
+            let t = F4::splat(m * d[a]) * dl;
+            q[a] += t;
+            o_diag[a] += t * dl;
+            let ta = t.to_array();
+            o_off[a] += F4::new([ta[0], ta[0], ta[1], 0.0]) * d_off;
         }
-        for (q, t) in mm.q.as_flattened_mut().iter_mut().zip(&t) {
-            *q += t;
-        }
-        for (i, oi) in mm.o.iter_mut().enumerate() {
-            for (o, &(j, k)) in oi.iter_mut().zip(&JK) {
-                *o += t[3 * i + j] * d[k];
-            }
-        }
-        mm.rmax = mm
-            .rmax
-            .max((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt());
+        r2max = r2max.max(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
     }
-    mm
+    let row = |a: usize| {
+        let (q, dg, of) = (q[a].to_array(), o_diag[a].to_array(), o_off[a].to_array());
+        (
+            [q[0], q[1], q[2]],
+            [dg[0], dg[1], dg[2], of[0], of[1], of[2]],
+        )
+    };
+    let rows = [row(0), row(1), row(2)];
+    Moments {
+        m: m_sum,
+        z,
+        q: rows.map(|r| r.0),
+        o: rows.map(|r| r.1),
+        rmax: r2max.sqrt(),
+    }
 }
 
 /// An internal node's moments from its children's (the parallel-axis theorem).
@@ -149,7 +168,6 @@ fn combine(tree: &Tree, k: usize, l: &Moments, r: &Moments) -> Moments {
 /// [`combine`] for a node whose box has centre `centre` (where the moments' centre goes when
 /// the node holds no mass).
 pub fn combine_at(centre: [f64; 3], l: &Moments, r: &Moments) -> Moments {
-    let (l, r) = (*l, *r);
     let mut mm = Moments {
         m: l.m + r.m,
         ..Default::default()
