@@ -36,14 +36,6 @@ impl<'a, T> DisjointSlice<'a, T> {
         unsafe { &*self.ptr.add(i) }
     }
     /// # Safety
-    /// As for [`Self::set`]: the indices of `r` belong to the calling thread alone.
-    #[allow(clippy::mut_from_ref)]
-    #[inline(always)]
-    pub unsafe fn slice_mut(&self, r: std::ops::Range<usize>) -> &mut [T] {
-        assert!(r.start <= r.end && r.end <= self.len);
-        unsafe { std::slice::from_raw_parts_mut(self.ptr.add(r.start), r.end - r.start) }
-    }
-    /// # Safety
     /// As for [`Self::set`]: index `i` belongs to the calling thread alone.
     #[allow(clippy::mut_from_ref)]
     #[inline(always)]

@@ -19,7 +19,7 @@ use crate::params::Params;
 use crate::particles::{IGAS, live_gas};
 use crate::physics::Physics;
 use crate::state::State;
-use crate::tree::{ActiveSet, LEAF_SIZE};
+use crate::tree::ActiveSet;
 use rayon::prelude::*;
 
 /// Where a substep's sweep goes: to time `t` (tick `tick` of the block), a substep of length
@@ -90,113 +90,60 @@ impl Engine {
         let nodes = &tree.nodes;
         let leaf = |k: &u32| -> LeafOut {
             let nd = &nodes[*k as usize];
-            let r = nd.start as usize..(nd.start + nd.count) as usize;
-            // SAFETY: the leaf's particles belong to it alone, and each leaf is one task
-            let (x, v, al, h, mask) = unsafe {
-                (
-                    opos.slice_mut(r.clone()),
-                    ovel.slice_mut(r.clone()),
-                    oal.slice_mut(r.clone()),
-                    oh.slice_mut(r.clone()),
-                    omask.slice_mut(r.clone()),
-                )
-            };
-            let it = &itype[r.clone()];
-            let (vh, tw, ac, ib) = (
-                &vhalf[r.clone()],
-                &twas[r.clone()],
-                &acc[r.clone()],
-                &ibin[r.clone()],
-            );
-            let k = x.len();
-            assert!(k <= LEAF_SIZE, "a leaf holds at most LEAF_SIZE particles");
-            // in phases over the leaf's slices (its data stays in cache between them), so that
-            // the arithmetic ones vectorise as the loops over all N did: first the drift, the
-            // velocities and u predicted, who is active
-            let (mut any, mut alive) = (false, 0);
-            let mut live = [false; LEAF_SIZE];
-            for j in 0..k {
-                live[j] = live_gas(it[j], h[j]);
-                if live[j] {
-                    if drift {
-                        // (as step::drift)
-                        x[j] += vh[j] * ds;
-                        dom.wrap(&mut x[j]);
-                    }
-                    v[j] = vh[j] + ac[j] * (t - tw[j]);
-                }
-                mask[j] = live[j] && tick.is_multiple_of(period(ib[j]));
-                alive += live[j] as usize;
-                any |= mask[j];
-            }
-            if energy {
-                // SAFETY: as above
-                let u = unsafe { ou.slice_mut(r.clone()) };
-                let (uh, du) = (&uhalf[r.clone()], &dudt[r.clone()]);
-                for j in 0..k {
-                    if live[j] {
-                        u[j] = uh[j] + du[j] * (t - tw[j]);
-                    }
-                }
-            }
-            // α toward α_loc, from the h it had (as Engine::predict)
-            if relax {
-                // SAFETY: as above
-                let (aloc, cs) = unsafe { (oaloc.slice_mut(r.clone()), ocs.slice_mut(r.clone())) };
-                for j in 0..k {
-                    let rl = relaxed(al[j], aloc[j], cs[j], h[j], ds, avdecay);
-                    al[j] = if h[j] > 0.0 { rl } else { al[j] };
-                }
-            }
-            if grow {
-                let dv = &divv[r.clone()];
-                for j in 0..k {
-                    h[j] = if live[j] {
-                        h[j] * (1.0 + ds * dv[j] / 3.0)
-                    } else {
-                        h[j]
-                    };
-                }
-            }
-            if with_rho {
-                // ρ of those not on the substep from their h (gas alone, all of one mass)
-                // SAFETY: as above
-                let rho = unsafe { orho.slice_mut(r.clone()) };
-                for j in 0..k {
-                    let from_h = m_gas * (hfact / h[j]).powi(3);
-                    rho[j] = if live[j] && !mask[j] { from_h } else { rho[j] };
-                }
-                if rest {
-                    // and their P, c_s, α_loc (the active ones' too, which the EOS after their
-                    // density pass overwrites before anything reads them)
-                    // SAFETY: as above
-                    let (pr, cs) = unsafe { (opr.slice_mut(r.clone()), ocs.slice_mut(r.clone())) };
-                    let u = if energy {
-                        // SAFETY: as above (read only)
-                        Some(&*unsafe { ou.slice_mut(r.clone()) })
-                    } else {
-                        None
-                    };
-                    eos.pressure_cs_into(rho, u, pr, cs);
-                    if switch {
-                        // SAFETY: as above
-                        let aloc = unsafe { oaloc.slice_mut(r.clone()) };
-                        let src = &src[r.clone()];
-                        for j in 0..k {
-                            aloc[j] = alpha_loc_of(src[j], h[j], cs[j], amin, amax);
+            let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+            let (mut hmax, mut any, mut alive) = (0.0f64, false, 0);
+            for i in nd.start as usize..(nd.start + nd.count) as usize {
+                // SAFETY: particle i belongs to this leaf alone, and each leaf is one task
+                unsafe {
+                    let h0 = *oh.get(i);
+                    let live = live_gas(itype[i], h0);
+                    let mut x = *opos.get(i);
+                    if live {
+                        if drift {
+                            // (as step::drift)
+                            x += vhalf[i] * ds;
+                            dom.wrap(&mut x);
+                            opos.set(i, x);
+                        }
+                        ovel.set(i, vhalf[i] + acc[i] * (t - twas[i]));
+                        if energy {
+                            ou.set(i, uhalf[i] + dudt[i] * (t - twas[i]));
                         }
                     }
+                    let active = live && tick.is_multiple_of(period(ibin[i]));
+                    omask.set(i, active);
+                    alive += live as usize;
+                    any |= active;
+                    if relax && h0 > 0.0 {
+                        let (al, aloc, cs) = (*oal.get(i), *oaloc.get(i), *ocs.get(i));
+                        oal.set(i, relaxed(al, aloc, cs, h0, ds, avdecay));
+                    }
+                    let mut h = h0;
+                    if grow {
+                        // (ρ, and the EOS after it, for gas alone, all of one mass)
+                        if live {
+                            h = h0 * (1.0 + ds * divv[i] / 3.0);
+                            oh.set(i, h);
+                            if with_rho && !active {
+                                orho.set(i, m_gas * (hfact / h).powi(3));
+                            }
+                        }
+                        if rest && !active {
+                            let u = if energy { *ou.get(i) } else { 0.0 };
+                            let (pr, cs) = eos.pressure_cs(*orho.get(i), u);
+                            opr.set(i, pr);
+                            ocs.set(i, cs);
+                            if switch {
+                                oaloc.set(i, alpha_loc_of(src[i], h, cs, amin, amax));
+                            }
+                        }
+                    }
+                    for c in 0..3 {
+                        lo[c] = lo[c].min(x[c]);
+                        hi[c] = hi[c].max(x[c]);
+                    }
+                    hmax = hmax.max(h.abs());
                 }
-            }
-            // the leaf's box and h_max (Tree::refit)
-            let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-            let mut hmax: f64 = 0.0;
-            for j in 0..k {
-                for c in 0..3 {
-                    lo[c] = lo[c].min(x[j][c]);
-                    hi[c] = hi[c].max(x[j][c]);
-                }
-                hmax = hmax.max(h[j].abs());
             }
             (lo, hi, hmax, any, alive)
         };
