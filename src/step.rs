@@ -30,7 +30,6 @@ pub mod guard;
 pub mod individual;
 mod shares;
 mod substeps;
-mod sweep;
 use crate::state::State;
 use crate::timing::{Pass, Timers, timed};
 use crate::tree::{ActiveSet, Tree};
@@ -71,14 +70,9 @@ pub struct Engine {
     vpred: Vec<V3>,
     /// The particles the passes update (individual timesteps; None: all).
     active: Option<ActiveSet>,
-    /// The substep's sweep (step/sweep.rs) gave the particles not in `active` their P, c_s and
-    /// α_loc (from their predicted ρ), so that the EOS after the density pass is over the
-    /// active ones alone.
+    /// [`Engine::predict`] gave the particles not in `active` their P, c_s and α_loc (from
+    /// their predicted ρ), so that the EOS after the density pass is over the active ones alone.
     rest_predicted: bool,
-    /// The substep's sweep (step/sweep.rs) refitted the tree to the positions and h the
-    /// density pass starts from; and its per-leaf results, kept for their storage.
-    refitted: bool,
-    sweep_out: Vec<sweep::LeafOut>,
     /// With several ranks (src/ranks.rs): this rank's share of them for the density pass
     /// and for the forces (each split on its own measured time), and each rank's particle
     /// range for each, from the last [`Engine::derivs`].
@@ -170,9 +164,18 @@ impl Engine {
 
     /// Before the derivatives of a step dt (Phantom's predict_sph): α of every live particle
     /// toward the α_loc of the last density pass, and h predicted from ∇·v
-    /// (dh/dt = −(h/3ρ) dρ/dt = (h/3) ∇·v), the starting guess of the h–ρ iteration. (With
-    /// individual timesteps the substep's sweep does this, step/sweep.rs.)
-    fn predict(&mut self, st: &mut State, prm: &Params, ph: &Physics, dt: f64) {
+    /// (dh/dt = −(h/3ρ) dρ/dt = (h/3) ∇·v), the starting guess of the h–ρ iteration. With
+    /// individual timesteps (`active`), the particles not on this substep also get ρ from their
+    /// predicted h, ρ = m (h_fact/h)³, as they have no density solve, and from it the P, c_s and
+    /// α_loc the EOS after the density pass would give them.
+    fn predict(
+        &mut self,
+        st: &mut State,
+        prm: &Params,
+        ph: &Physics,
+        dt: f64,
+        active: Option<&[bool]>,
+    ) {
         self.timers.start();
         let p = &mut st.parts;
         let d = &mut st.derived;
@@ -194,20 +197,71 @@ impl Engine {
             });
         }
         if grow {
+            use crate::particles::IGAS;
             let (itype, divv) = (&p.itype, &d.divv);
+            // (ρ is written for gas alone, all of one mass)
+            let (m, hfact) = (p.massoftype[IGAS as usize - 1], st.hfact);
             let grown = |h: f64, it: u8, dv: f64| {
-                if crate::particles::live_gas(it, h) {
-                    h * (1.0 + dt * dv / 3.0)
-                } else {
-                    h
-                }
+                let ok = crate::particles::live_gas(it, h);
+                (if ok { h * (1.0 + dt * dv / 3.0) } else { h }, ok)
             };
-            for_chunks(&mut p.h, |r, hs| {
-                let (it, dv) = (&itype[r.clone()], &divv[r]);
-                for j in 0..hs.len() {
-                    hs[j] = grown(hs[j], it[j], dv[j]);
+            match active {
+                Some(a) if d.rho.len() == n => {
+                    // ... and (`rest`) their P, c_s and α_loc from it, as after_density would
+                    // (their ρ, u and h do not change before it): one sweep over every particle
+                    // fewer on a sparse substep, whose O(N) loops are memory-bound (on a busy
+                    // host the first to slow)
+                    let src = &self.dens.switch_src;
+                    let rest = self.dist.is_none()
+                        && d.pressure.len() == n
+                        && d.cs.len() == n
+                        && (!ph.switch || (d.alphaloc.len() == n && src.len() == n));
+                    let (eos, u) = (&st.eos, ph.energy.then_some(&p.u[..]));
+                    let (amin, amax, switch) = (prm.alpha, prm.alphamax, ph.switch);
+                    let (opr, ocs) = (
+                        DisjointSlice::new(&mut d.pressure),
+                        DisjointSlice::new(&mut d.cs),
+                    );
+                    let oal = DisjointSlice::new(&mut d.alphaloc);
+                    p.h.par_chunks_mut(CHUNK)
+                        .zip(d.rho.par_chunks_mut(CHUNK))
+                        .enumerate()
+                        .for_each(|(c, (hs, rho))| {
+                            let o = c * CHUNK;
+                            let k = hs.len();
+                            let (it, dv, a) = (&itype[o..o + k], &divv[o..o + k], &a[o..o + k]);
+                            for j in 0..k {
+                                let (h, ok) = grown(hs[j], it[j], dv[j]);
+                                hs[j] = h;
+                                if a[j] {
+                                    continue;
+                                }
+                                if ok {
+                                    rho[j] = m * (hfact / h).powi(3);
+                                }
+                                if rest {
+                                    let i = o + j;
+                                    let (pr, cs) = eos.pressure_cs(rho[j], u.map_or(0.0, |u| u[i]));
+                                    // SAFETY: index i belongs to this chunk alone
+                                    unsafe {
+                                        opr.set(i, pr);
+                                        ocs.set(i, cs);
+                                        if switch {
+                                            oal.set(i, alpha_loc_of(src[i], h, cs, amin, amax));
+                                        }
+                                    }
+                                }
+                            }
+                        });
+                    self.rest_predicted = rest;
                 }
-            });
+                _ => for_chunks(&mut p.h, |r, hs| {
+                    let (it, dv) = (&itype[r.clone()], &divv[r]);
+                    for j in 0..hs.len() {
+                        hs[j] = grown(hs[j], it[j], dv[j]).0;
+                    }
+                }),
+            }
         }
         self.timers.stop(Pass::Integrate);
     }
@@ -241,9 +295,7 @@ impl Engine {
     /// forces. α itself is not changed here (see [`Engine::predict`]).
     pub fn derivs(&mut self, st: &mut State, prm: &Params, ph: &Physics) -> Result<()> {
         self.timers.start();
-        if !std::mem::take(&mut self.refitted) {
-            self.refit(st);
-        }
+        self.refit(st);
         self.timers.stop(Pass::Tree);
         self.share_out(st);
         let mut tries = 0;
@@ -357,8 +409,8 @@ impl Engine {
         let (d, dens) = (&mut st.derived, &self.dens);
         // equation of state: every particle, also those not updated now (from their predicted ρ
         // and u, as Phantom's cons2prim), so that the pressure an active particle feels from a
-        // neighbour is its present one — those given theirs in the substep's sweep (individual
-        // timesteps, one rank: step/sweep.rs) are not done again
+        // neighbour is its present one — those given theirs in predict (individual timesteps,
+        // one rank) are not done again
         // (and the switch's α_loc from the new c_s in the same pass)
         let eos = &st.eos;
         let (u, h) = (&st.parts.u, &st.parts.h);
@@ -377,7 +429,7 @@ impl Engine {
         // branchy loop over every particle cost 1.3 ms a substep on 10⁵ particles, one thread)
         let energy = ph.energy;
         if let (true, Some(set)) = (std::mem::take(&mut self.rest_predicted), &self.active) {
-            // (the others' from their predicted ρ, in the sweep)
+            // (the others' from their predicted ρ, in predict)
             for &i in &set.list {
                 let i = i as usize;
                 (d.pressure[i], d.cs[i]) = eos.pressure_cs(rho[i], if energy { u[i] } else { 0.0 });

@@ -27,7 +27,7 @@ impl Engine {
     ) -> Result<()> {
         self.timers.stop(crate::timing::Pass::Integrate);
         self.agreed(super::guard::check(st, super::guard::Stage::Integrate))?;
-        self.predict(st, prm, ph, dt);
+        self.predict(st, prm, ph, dt, None);
         self.derivs(st, prm, ph)?;
         self.timers.start();
         // (distributed, a halo chosen again in the density pass changes the local particles:

@@ -28,7 +28,6 @@
 
 use super::Engine;
 use super::guard::{self, Stage};
-use super::sweep;
 use crate::error::{Error, Result};
 use crate::hydro::force::Bins;
 use crate::parallel::{CHUNK, DisjointSlice};
@@ -49,7 +48,7 @@ const TICKS: u64 = 1 << MAX_BIN;
 
 /// Ticks in a step of bin k.
 #[inline]
-pub(super) fn period(k: u8) -> u64 {
+fn period(k: u8) -> u64 {
     1 << (MAX_BIN - k)
 }
 
@@ -129,9 +128,9 @@ pub struct IndSteps {
     wake: Vec<AtomicU8>,
     /// The particles the force pass flagged in `wake` (their flags to be cleared).
     flagged: Mutex<Vec<u32>>,
-    pub(super) twas: Vec<f64>,
-    pub(super) vhalf: Vec<V3>,
-    pub(super) uhalf: Vec<f64>,
+    twas: Vec<f64>,
+    vhalf: Vec<V3>,
+    uhalf: Vec<f64>,
     /// Start time, length and ticks done of the current block.
     t0: f64,
     len: f64,
@@ -341,21 +340,61 @@ impl Engine {
             let ind = self.ind.as_mut().expect("individual timesteps started");
             std::mem::swap(&mut st.parts.vel, &mut ind.vhalf);
         }
+        let drift = (!with_sinks).then_some(ds);
         let ind = self.ind.as_mut().expect("individual timesteps started");
         ind.tick = next;
         st.time = ind.time_at(ind.tick);
-        // one pass over every particle (step/sweep.rs): (the drift,) the velocities (and u) the
-        // forces see, predicted to now, who is active (live gas whose step ends now), α and h
-        // predicted, and the others' ρ, P, c_s and α_loc from their h; the tree refitted
-        let to = sweep::To {
-            t: st.time,
-            tick: ind.tick,
-            ds,
-            drift: !with_sinks,
-        };
+        // one pass over every particle: (the drift,) the velocities (and u) the forces see,
+        // predicted to now, and who is active (live gas whose step ends now)
         let t = st.time;
+        let tick = ind.tick;
         let mut set = std::mem::take(&mut ind.spare);
-        let alive = self.sweep(st, prm, ph, to, &mut set);
+        let n = st.parts.len();
+        set.mask.resize(n, false);
+        let alive: usize = {
+            let p = &mut st.parts;
+            let d = &st.derived;
+            let (twas, vhalf, uhalf, ibin) = (&ind.twas, &ind.vhalf, &ind.uhalf, &ind.ibin);
+            let (itype, h) = (&p.itype, &p.h);
+            let ou = ph.energy.then(|| DisjointSlice::new(&mut p.u));
+            let dom = &st.domain;
+            // by chunks, each array sliced to the chunk (no bounds check per particle)
+            p.vel
+                .par_chunks_mut(CHUNK)
+                .zip(p.pos.par_chunks_mut(CHUNK))
+                .zip(set.mask.par_chunks_mut(CHUNK))
+                .enumerate()
+                .map(|(c, ((v, x), m))| {
+                    let o = c * CHUNK;
+                    let k = v.len();
+                    let r = o..o + k;
+                    let (x, m) = (&mut x[..k], &mut m[..k]);
+                    let (it, hh, ib) = (&itype[r.clone()], &h[r.clone()], &ibin[r.clone()]);
+                    let (vh, tw, acc) = (&vhalf[r.clone()], &twas[r.clone()], &d.acc[r]);
+                    let mut alive = 0;
+                    for j in 0..k {
+                        let live = crate::particles::live_gas(it[j], hh[j]);
+                        if live {
+                            if let Some(ds) = drift {
+                                // (as step::drift)
+                                x[j] += vh[j] * ds;
+                                dom.wrap(&mut x[j]);
+                            }
+                            v[j] = vh[j] + acc[j] * (t - tw[j]);
+                            if let Some(ou) = &ou {
+                                let i = o + j;
+                                // SAFETY: index i belongs to this iteration alone
+                                unsafe { ou.set(i, uhalf[i] + d.dudt[i] * (t - tw[j])) };
+                            }
+                        }
+                        m[j] = live && tick.is_multiple_of(period(ib[j]));
+                        alive += live as usize;
+                    }
+                    alive
+                })
+                .sum()
+        };
+        set.mark_nodes(&self.tree);
         let nact = set.count;
         self.timers.stop(Pass::Integrate);
         guard::check_set(st, Stage::Integrate, Some(&set))?;
@@ -378,6 +417,8 @@ impl Engine {
             old.par_extend(set.list.par_iter().map(|&i| a[i as usize]));
             old
         });
+        // h predicted (and ρ from it for those not updated), α relaxed, for every particle
+        self.predict(st, prm, ph, ds, Some(&set.mask));
         self.active = Some(set);
         let res = self.derivs(st, prm, ph);
         let set = self.active.take().expect("set above");

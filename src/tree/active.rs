@@ -40,13 +40,6 @@ impl ActiveSet {
                 unsafe { flag.set(k as usize, mask[r].iter().any(|&a| a)) };
             });
         }
-        self.finish(tree);
-    }
-
-    /// The rest of [`ActiveSet::mark_nodes`] from the leaves' flags in `node` (set by the
-    /// caller): the inner nodes' flags, the leaves and the list.
-    pub fn finish(&mut self, tree: &Tree) {
-        let nodes = &tree.nodes;
         self.leaves.clear();
         self.leaves.extend(
             tree.leaves

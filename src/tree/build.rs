@@ -207,13 +207,6 @@ impl Tree {
             nd.hi = hi;
             nd.hmax = hm;
         }
-        self.refit_above_leaves();
-    }
-
-    /// [`Tree::refit`] above the leaves: every inner node's box and h_max from its children's
-    /// (one backward sweep: children follow their parents in the node array).
-    pub fn refit_above_leaves(&mut self) {
-        let nodes = &mut self.nodes;
         for k in (0..nodes.len()).rev() {
             if nodes[k].is_leaf() {
                 continue;
