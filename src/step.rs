@@ -70,9 +70,6 @@ pub struct Engine {
     vpred: Vec<V3>,
     /// The particles the passes update (individual timesteps; None: all).
     active: Option<ActiveSet>,
-    /// [`Engine::predict`] gave the particles not in `active` their P, c_s and α_loc (from
-    /// their predicted ρ), so that the EOS after the density pass is over the active ones alone.
-    rest_predicted: bool,
     /// With several ranks (src/ranks.rs): this rank's share of them for the density pass
     /// and for the forces (each split on its own measured time), and each rank's particle
     /// range for each, from the last [`Engine::derivs`].
@@ -166,8 +163,7 @@ impl Engine {
     /// toward the α_loc of the last density pass, and h predicted from ∇·v
     /// (dh/dt = −(h/3ρ) dρ/dt = (h/3) ∇·v), the starting guess of the h–ρ iteration. With
     /// individual timesteps (`active`), the particles not on this substep also get ρ from their
-    /// predicted h, ρ = m (h_fact/h)³, as they have no density solve, and from it the P, c_s and
-    /// α_loc the EOS after the density pass would give them.
+    /// predicted h, ρ = m (h_fact/h)³, as they have no density solve.
     fn predict(
         &mut self,
         st: &mut State,
@@ -207,22 +203,6 @@ impl Engine {
             };
             match active {
                 Some(a) if d.rho.len() == n => {
-                    // ... and (`rest`) their P, c_s and α_loc from it, as after_density would
-                    // (their ρ, u and h do not change before it): one sweep over every particle
-                    // fewer on a sparse substep, whose O(N) loops are memory-bound (on a busy
-                    // host the first to slow)
-                    let src = &self.dens.switch_src;
-                    let rest = self.dist.is_none()
-                        && d.pressure.len() == n
-                        && d.cs.len() == n
-                        && (!ph.switch || (d.alphaloc.len() == n && src.len() == n));
-                    let (eos, u) = (&st.eos, ph.energy.then_some(&p.u[..]));
-                    let (amin, amax, switch) = (prm.alpha, prm.alphamax, ph.switch);
-                    let (opr, ocs) = (
-                        DisjointSlice::new(&mut d.pressure),
-                        DisjointSlice::new(&mut d.cs),
-                    );
-                    let oal = DisjointSlice::new(&mut d.alphaloc);
                     p.h.par_chunks_mut(CHUNK)
                         .zip(d.rho.par_chunks_mut(CHUNK))
                         .enumerate()
@@ -233,27 +213,11 @@ impl Engine {
                             for j in 0..k {
                                 let (h, ok) = grown(hs[j], it[j], dv[j]);
                                 hs[j] = h;
-                                if a[j] {
-                                    continue;
-                                }
-                                if ok {
+                                if ok && !a[j] {
                                     rho[j] = m * (hfact / h).powi(3);
                                 }
-                                if rest {
-                                    let i = o + j;
-                                    let (pr, cs) = eos.pressure_cs(rho[j], u.map_or(0.0, |u| u[i]));
-                                    // SAFETY: index i belongs to this chunk alone
-                                    unsafe {
-                                        opr.set(i, pr);
-                                        ocs.set(i, cs);
-                                        if switch {
-                                            oal.set(i, alpha_loc_of(src[i], h, cs, amin, amax));
-                                        }
-                                    }
-                                }
                             }
-                        });
-                    self.rest_predicted = rest;
+                        })
                 }
                 _ => for_chunks(&mut p.h, |r, hs| {
                     let (it, dv) = (&itype[r.clone()], &divv[r]);
@@ -409,8 +373,7 @@ impl Engine {
         let (d, dens) = (&mut st.derived, &self.dens);
         // equation of state: every particle, also those not updated now (from their predicted ρ
         // and u, as Phantom's cons2prim), so that the pressure an active particle feels from a
-        // neighbour is its present one — those given theirs in predict (individual timesteps,
-        // one rank) are not done again
+        // neighbour is its present one
         // (and the switch's α_loc from the new c_s in the same pass)
         let eos = &st.eos;
         let (u, h) = (&st.parts.u, &st.parts.h);
@@ -428,34 +391,23 @@ impl Engine {
         // by chunks of plain slices, the EOS picked once a chunk: these loops vectorise (one
         // branchy loop over every particle cost 1.3 ms a substep on 10⁵ particles, one thread)
         let energy = ph.energy;
-        if let (true, Some(set)) = (std::mem::take(&mut self.rest_predicted), &self.active) {
-            // (the others' from their predicted ρ, in predict)
-            for &i in &set.list {
-                let i = i as usize;
-                (d.pressure[i], d.cs[i]) = eos.pressure_cs(rho[i], if energy { u[i] } else { 0.0 });
-                if ph.switch {
-                    d.alphaloc[i] = alpha_loc_of(src[i], h[i], d.cs[i], amin, amax);
+        d.pressure
+            .par_chunks_mut(CHUNK)
+            .zip(d.cs.par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each(|(c, (pr, cs))| {
+                let r = c * CHUNK..c * CHUNK + pr.len();
+                let u = energy.then(|| &u[r.clone()]);
+                eos.pressure_cs_into(&rho[r], u, pr, cs);
+            });
+        if ph.switch {
+            let cs = &d.cs;
+            for_chunks(&mut d.alphaloc, |r, al| {
+                let (src, h, cs) = (&src[r.clone()], &h[r.clone()], &cs[r]);
+                for j in 0..al.len() {
+                    al[j] = alpha_loc_of(src[j], h[j], cs[j], amin, amax);
                 }
-            }
-        } else {
-            d.pressure
-                .par_chunks_mut(CHUNK)
-                .zip(d.cs.par_chunks_mut(CHUNK))
-                .enumerate()
-                .for_each(|(c, (pr, cs))| {
-                    let r = c * CHUNK..c * CHUNK + pr.len();
-                    let u = energy.then(|| &u[r.clone()]);
-                    eos.pressure_cs_into(&rho[r], u, pr, cs);
-                });
-            if ph.switch {
-                let cs = &d.cs;
-                for_chunks(&mut d.alphaloc, |r, al| {
-                    let (src, h, cs) = (&src[r.clone()], &h[r.clone()], &cs[r]);
-                    for j in 0..al.len() {
-                        al[j] = alpha_loc_of(src[j], h[j], cs[j], amin, amax);
-                    }
-                });
-            }
+            });
         }
         self.timers.stop(Pass::Density);
         self.agreed(guard::check_set(st, Stage::Density, self.active.as_ref()))?;
