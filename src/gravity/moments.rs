@@ -98,8 +98,9 @@ pub fn build_into(tree: &Tree, p: &Particles, mom: &mut Vec<Moments>) {
 fn leaf(tree: &Tree, p: &Particles, k: usize) -> Moments {
     let nd = &tree.nodes[k];
     let range = nd.start as usize..(nd.start + nd.count) as usize;
-    let (pos, h, itype) = (&p.pos[range.clone()], &p.h[range.clone()], &p.itype[range]);
-    let mass = |j: usize| p.massoftype[(itype[j].max(1) - 1) as usize];
+    let o = range.start;
+    let (pos, h) = (&p.pos[range.clone()], &p.h[range]);
+    let mass = |j: usize| p.mass(o + j);
     let mut m_sum = 0.0;
     let mut zs = [0.0; 3];
     for j in 0..pos.len() {
@@ -118,7 +119,8 @@ fn leaf(tree: &Tree, p: &Particles, k: usize) -> Moments {
         nd.centre()
     };
     // per row a of the second moment, four lanes (the fourth idle): q_ab, then o_abb, then
-    // (o_a01, o_a02, o_a12), each the sum of the products written out in leaf_terms_in_lanes
+    // (o_a01, o_a02, o_a12), each lane the scalar form's sum (q_ab += (m d_a) d_b,
+    // o_abc += q-term × d_c) in the same order
     let mut q = [F4::default(); 3];
     let mut o_diag = [F4::default(); 3];
     let mut o_off = [F4::default(); 3];
