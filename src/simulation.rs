@@ -72,10 +72,16 @@ fn load(
 /// [`load`], then the first derivatives (and, on a fresh start, the initial totals that the
 /// conservation figures are measured from), with no memory of earlier steps in `eng`.
 pub fn start(dump_path: &Path, prm: &Params, eng: &mut Engine) -> Result<(State, Physics)> {
-    let distributed = distribute(prm)?;
+    let distributed = distribute()?;
     let share = share_to_read(dump_path, distributed);
     let (mut st, ph) = load(dump_path, prm, share.clone())?;
+    // (individual timesteps are distributed without self-gravity and sinks; with them the
+    // run is replicated: every rank reads the whole dump below)
+    let distributed = distributed && !(prm.ind_timesteps && (ph.gravity || ph.sinks));
     eng.forget_history();
+    // (the individual integrator starts anew below, its counts going on: its arrays are
+    // another state's, which the passes of the first derivatives must not read)
+    let ind_stats = eng.ind.take().map(|i| i.stats);
     // (a state read anew: distributed anew)
     eng.dist = None;
     eng.distribute = distributed.then(|| prm.kernel.radkern());
@@ -93,7 +99,7 @@ pub fn start(dump_path: &Path, prm: &Params, eng: &mut Engine) -> Result<(State,
     if prm.ind_timesteps {
         // (a run starts at a dump time: the next dump is one interval on)
         let blocks = stops(prm, st.time);
-        eng.start_individual(&mut st, prm, blocks, prm.ind_limiter)?;
+        eng.start_individual(&mut st, prm, blocks, prm.ind_limiter, ind_stats)?;
     }
     if st.fresh_start {
         let t = eng.totals(&st);
@@ -102,11 +108,12 @@ pub fn start(dump_path: &Path, prm: &Params, eng: &mut Engine) -> Result<(State,
     Ok((st, ph))
 }
 
-/// Whether a run holds its particles distributed across the ranks (step/distributed.rs): by
-/// default with several ranks, for what that stage serves today — the global timestep;
-/// `SPH_DISTRIBUTED=0` asks for the replicated stage (every rank holds every particle), as
-/// runs with individual timesteps always are. Another value of the variable is refused.
-fn distribute(prm: &Params) -> Result<bool> {
+/// Whether a run may hold its particles distributed across the ranks (step/distributed.rs):
+/// by default with several ranks (for what that stage serves today — the global timestep, and
+/// individual timesteps without self-gravity and sinks: [`start`] decides on the physics);
+/// `SPH_DISTRIBUTED=0` asks for the replicated stage (every rank holds every particle).
+/// Another value of the variable is refused.
+fn distribute() -> Result<bool> {
     let asked = match std::env::var("SPH_DISTRIBUTED") {
         Err(_) => true,
         Ok(v) if v == "1" => true,
@@ -118,7 +125,7 @@ fn distribute(prm: &Params) -> Result<bool> {
             )));
         }
     };
-    Ok(asked && crate::ranks::world().size() > 1 && !prm.ind_timesteps)
+    Ok(asked && crate::ranks::world().size() > 1)
 }
 
 /// The particles of the dump this rank reads, where the run will hold them distributed (an

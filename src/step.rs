@@ -260,6 +260,8 @@ impl Engine {
     pub fn derivs(&mut self, st: &mut State, prm: &Params, ph: &Physics) -> Result<()> {
         self.timers.start();
         self.refit(st);
+        // (distributed: how far the particles have moved since the halo was chosen)
+        self.note_drift(st);
         self.timers.stop(Pass::Tree);
         self.share_out(st);
         let mut tries = 0;

@@ -232,6 +232,23 @@ fn sedov_individual_same_on_two_and_four_ranks() {
     same_on_ranks("sedov", "sedov", &over, &["ind_timesteps = T"], &[2, 4]);
 }
 
+/// Individual timesteps with the particles distributed: Sedov's blast (adiabatic, the limiter
+/// waking neighbours across the ranks' boundaries, the tree rebuilt only where every particle
+/// is synchronised, the halo chosen again as the particles drift) and Sod's tube.
+#[test]
+fn distributed_individual_same_on_two_and_four_ranks() {
+    let over = [("nx", "12"), ("tmax", "0.02"), ("dtmax", "0.01")];
+    let keys = ["ind_timesteps = T"];
+    same_on_ranks_held("disedov", "sedov", &over, &keys, &[2, 4], true);
+    let over = [
+        ("nx", "16"),
+        ("ny", "16"),
+        ("tmax", "0.05"),
+        ("dtmax", "0.025"),
+    ];
+    same_on_ranks_held("disod", "sod", &over, &keys, &[2, 3], true);
+}
+
 /// Self-gravity and a sink that forms and accretes, with both integrators (the global one also
 /// on 4 ranks).
 #[test]

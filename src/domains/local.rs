@@ -417,6 +417,95 @@ impl Local {
         debug_assert_eq!(at, self.gidx.len());
     }
 
+    /// Where each rank's particles are among the local ones (the local particles are every
+    /// rank's in rank order, each rank's in its export order): from every rank's global range.
+    pub fn blocks(&self, ranges: &[Range<u64>]) -> Vec<Range<usize>> {
+        let at = |g: u64| self.gidx.partition_point(|&x| x < g);
+        ranges.iter().map(|r| at(r.start)..at(r.end)).collect()
+    }
+
+    /// [`Local::refresh`] of the halo entries whose owners' entries changed (`changed`, of a
+    /// local index, asked of the own particles alone): each exported particle that changed
+    /// goes as its place in the export list and its entries, so that a substep with few
+    /// particles updated sends few. `blocks` from [`Local::blocks`]. Collective.
+    pub fn refresh_some<C: Collective>(
+        &self,
+        c: &C,
+        blocks: &[Range<usize>],
+        arrays: &mut [(&mut [u8], usize)],
+        changed: impl Fn(usize) -> bool,
+    ) {
+        let stride: usize = arrays.iter().map(|a| a.1).sum();
+        if stride == 0 {
+            return;
+        }
+        let first = self.own.start;
+        let send: Vec<Vec<u8>> = self
+            .exports
+            .iter()
+            .map(|e| {
+                let places: Vec<u32> = (0..e.len() as u32)
+                    .filter(|&j| changed(first + e[j as usize] as usize))
+                    .collect();
+                let mut b = Vec::with_capacity(4 + places.len() * (4 + stride));
+                b.extend_from_slice(&(places.len() as u32).to_le_bytes());
+                b.extend_from_slice(as_bytes(&places));
+                for &j in &places {
+                    let k = first + e[j as usize] as usize;
+                    for (a, sz) in arrays.iter() {
+                        b.extend_from_slice(&a[k * sz..(k + 1) * sz]);
+                    }
+                }
+                b
+            })
+            .collect();
+        let got = c.all_to_all(&send);
+        for (q, b) in got.iter().enumerate() {
+            if q == c.rank() || b.len() < 4 {
+                continue;
+            }
+            let m = u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize;
+            let places: Vec<u32> = from_bytes(&b[4..4 + 4 * m]);
+            let entries = &b[4 + 4 * m..];
+            for (j, entry) in places.iter().zip(entries.chunks_exact(stride)) {
+                let k = blocks[q].start + *j as usize;
+                let mut o = 0;
+                for (a, sz) in arrays.iter_mut() {
+                    a[k * *sz..(k + 1) * *sz].copy_from_slice(&entry[o..o + *sz]);
+                    o += *sz;
+                }
+            }
+        }
+    }
+
+    /// The other way from [`Local::refresh`]: each halo entry of `flags` to its owner, which
+    /// keeps the largest of its own and every rank's (the limiter's wake flags, set by a
+    /// rank's force pass on the neighbours it holds). The halo's entries are left as they
+    /// were. Collective.
+    pub fn reverse_max_u8<C: Collective>(&self, c: &C, blocks: &[Range<usize>], flags: &mut [u8]) {
+        let me = c.rank();
+        let send: Vec<Vec<u8>> = (0..blocks.len())
+            .map(|q| {
+                if q == me {
+                    Vec::new()
+                } else {
+                    flags[blocks[q].clone()].to_vec()
+                }
+            })
+            .collect();
+        let got = c.all_to_all(&send);
+        let first = self.own.start;
+        for (q, b) in got.iter().enumerate() {
+            if q == me {
+                continue;
+            }
+            for (&i, &f) in self.exports[q].iter().zip(b) {
+                let k = first + i as usize;
+                flags[k] = flags[k].max(f);
+            }
+        }
+    }
+
     /// Whether a walk of `tree` (this local tree, maybe refitted: its stubs as they were) for
     /// the box (centre `c`, half-widths `hw`) with `radius` (and
     /// `node_h_factor` h_max of each node, as [`crate::tree::candidates`]) comes within reach

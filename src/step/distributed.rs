@@ -14,7 +14,19 @@
 //! force pass's reach is 2 max(h_a, h_b)). If either fails on any rank, the halo is chosen
 //! again from the new h and the pass is redone from the same starting h: the same answer.
 //!
-//! Today this serves runs without self-gravity and sinks, on the global timestep.
+//! Between the halo's choice and a density pass the particles drift (within a global step;
+//! over many substeps of individual timesteps, whose tree is rebuilt only where every
+//! particle is synchronised). The check allows for it: with D the largest distance any
+//! particle has moved since the choice (every rank's, [`Engine::note_drift`]), a stub's
+//! particles lie within D of its box as chosen, and a pair's separation differs from the
+//! one at the choice by at most 2 D, so every reach is tested with that slack.
+//!
+//! It serves the global timestep (every scene) and individual timesteps without
+//! self-gravity and sinks (which are replicated, src/ranks.rs). With individual timesteps
+//! the integrator's own per-particle arrays (bins, half-step velocities and u, their times)
+//! and the density pass's results kept by the particles not updated go with the particles at
+//! each rebuild and halo choice, and after each pass and each substep's kicks only the
+//! entries of the particles updated are sent to the halos that hold them.
 
 use super::Engine;
 use crate::domains::local::Local;
@@ -42,6 +54,12 @@ pub struct Dist {
     stubs: Vec<(u32, crate::tree::Node)>,
     /// Halo choices redone after a density pass (h grown past the halo).
     pub rechosen: u64,
+    /// Where each rank's particles are among the local ones.
+    blocks: Vec<Range<usize>>,
+    /// The own particles' positions at the halo's choice.
+    x_chosen: Vec<V3>,
+    /// The largest distance any particle (on any rank) has moved since the halo's choice.
+    drift: f64,
     /// The kernel's support radius in h.
     radkern: f64,
 }
@@ -64,11 +82,31 @@ impl Dist {
         self.local.gidx.binary_search(&g).ok()
     }
 
+    /// The halo's entries of these arrays (as [`Engine::refresh_halo`]'s, every rank passing
+    /// the same) of the own particles `changed` (by local index) from their owners. Collective.
+    pub(super) fn refresh_some(
+        &self,
+        arrays: &mut [(&mut [u8], usize)],
+        changed: impl Fn(usize) -> bool,
+    ) {
+        self.local
+            .refresh_some(ranks(), &self.blocks, arrays, changed);
+    }
+
+    /// Each rank's flags on the halo (the limiter's wake flags its force pass set) to their
+    /// owners, the largest kept; the halo's are then cleared. Collective.
+    pub(super) fn gather_flags(&self, flags: &mut [u8]) {
+        self.local.reverse_max_u8(ranks(), &self.blocks, flags);
+        let own = self.own();
+        flags[..own.start].fill(0);
+        flags[own.end..].fill(0);
+    }
+
     /// The least of every rank's (dt, local particle, criterion), ties to the particle first
     /// in the global order, as one rank's minimum (collective); the particle is
     /// `usize::MAX` where it is not local.
     pub fn least_dt(&self, mine: (f64, usize, &'static str)) -> (f64, usize, &'static str) {
-        const WHY: [&str; 4] = ["none", "Courant", "force", "energy"];
+        const WHY: [&str; 5] = ["none", "Courant", "force", "energy", "energy error"];
         let code = WHY.iter().position(|&w| w == mine.2).unwrap_or(0) as u64;
         let g = self.local.gidx.get(mine.1).copied().unwrap_or(u64::MAX);
         let rec = [mine.0.to_bits(), g, code];
@@ -212,40 +250,55 @@ impl Engine {
             }
         };
         let used = used_arrays(st);
+        let carry = self.carried_used(n_loc);
         // the work: 1 + the neighbour count of the last density pass
         let nn = &self.dens.nneigh;
         let w: Vec<u64> = own
             .clone()
             .map(|i| 1 + nn.get(i).map_or(0, |&k| u64::from(k)))
             .collect();
-        OnUsed::new(&used, Op::Keep(own)).state(st);
+        OnUsed::new(&used, Op::Keep(own.clone())).state(st);
+        self.each_carried(&mut OnUsed::new(&carry, Op::Keep(own)));
         // (the units shared out where each rank's measured time would have been even)
         let cuts = self.balance.distributed_cuts();
         let b = build(c, &st.parts.pos, &gidx, &w, &cuts);
         OnUsed::new(&used, Op::Migrate(&b)).state(st);
+        self.each_carried(&mut OnUsed::new(&carry, Op::Migrate(&b)));
         let rechosen = self.dist.as_ref().map_or(0, |d| d.rechosen);
-        self.dens = Default::default();
-        self.choose_halo(st, b, &used, &st.parts.h.clone(), radkern);
+        if self.ind.is_none() {
+            self.dens = Default::default();
+        } else {
+            // (what the particles not updated keep was carried; the rest is the pass's)
+            self.dens.h.clear();
+            self.dens.searched.clear();
+        }
+        self.choose_halo(st, b, &used, &carry, &st.parts.h.clone(), radkern);
         if let Some(d) = &mut self.dist {
             d.rechosen = rechosen;
         }
     }
 
-    /// Make the local tree and halo of the own particles (`st` holding them alone) from the
-    /// build `b`, the halo's reach from `h_reach` (the own particles' h), and import every used
-    /// array's halo entries.
+    /// Make the local tree and halo of the own particles (`st` and the carried arrays holding
+    /// them alone) from the build `b`, the halo's reach from `h_reach` (the own particles' h),
+    /// and import every used array's halo entries (and the carried arrays', `carry`).
     fn choose_halo(
         &mut self,
         st: &mut State,
         b: Distributed,
         used: &[bool],
+        carry: &[bool],
         h_reach: &[f64],
         radkern: f64,
     ) {
         let c = ranks();
         let n_own = b.n_local;
+        let x_chosen = st.parts.pos.clone();
         let local = Local::build(c, &b, &st.parts.pos, h_reach, &st.domain, radkern, GROW);
         OnUsed::new(used, Op::Halo(&local, 0..n_own)).state(st);
+        self.each_carried(&mut OnUsed::new(carry, Op::Halo(&local, 0..n_own)));
+        if let Some(ind) = &mut self.ind {
+            ind.clear_wake(st.parts.len());
+        }
         // every rank's run: its units', in rank order (a rank with none has an empty one)
         let mut ranges = Vec::with_capacity(c.size());
         let mut at = 0;
@@ -262,6 +315,7 @@ impl Engine {
             .collect();
         let mut local = local;
         self.tree = std::mem::take(&mut local.tree);
+        let blocks = local.blocks(&ranges);
         self.dist = Some(Dist {
             build: b,
             local,
@@ -270,7 +324,54 @@ impl Engine {
             stubs,
             rechosen: 0,
             radkern,
+            blocks,
+            x_chosen,
+            drift: 0.0,
         });
+    }
+
+    /// The arrays that go with the particles besides the state's, with individual timesteps:
+    /// the integrator's per-particle ones, and what the density pass leaves to the particles
+    /// not updated on a substep (their neighbour counts, ζ, velocity gradients and switch
+    /// sources, the softening potential's part). (The global step recomputes them all.)
+    fn each_carried(&mut self, f: &mut impl EachArray) {
+        if let Some(ind) = &mut self.ind {
+            ind.each_array(f);
+            let d = &mut self.dens;
+            f.each(&mut d.nneigh);
+            f.each(&mut d.zeta);
+            f.each(&mut d.gradv);
+            f.each(&mut d.switch_src);
+            f.each(&mut self.fout.dpot);
+        }
+    }
+
+    /// Which of [`Engine::each_carried`]'s arrays hold an entry for each of the `n_loc` local
+    /// particles on every rank (collective).
+    fn carried_used(&mut self, n_loc: usize) -> Vec<bool> {
+        let mut probe = Probe(Vec::new());
+        self.each_carried(&mut probe);
+        on_every_rank(probe.0.iter().map(|&l| l == n_loc as u64))
+    }
+
+    /// The largest distance any particle has moved since the halo's choice, over every
+    /// rank's own particles (collective), for [`Engine::halo_held`]'s slack.
+    pub(super) fn note_drift(&mut self, st: &State) {
+        use rayon::prelude::*;
+        let Some(d) = &mut self.dist else { return };
+        let sep = st.domain.separator();
+        let own = d.own();
+        let moved2 = st.parts.pos[own]
+            .par_iter()
+            .zip(&d.x_chosen)
+            .map(|(x, x0)| {
+                let s = sep.sep(x, x0);
+                s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
+            })
+            .reduce(|| 0.0, f64::max);
+        let mut m = [-moved2.sqrt()];
+        crate::domains::comm::Collective::min_f64(ranks(), &mut m);
+        d.drift = -m[0];
     }
 
     /// The tree refitted to the local particles, its stubs kept as they came.
@@ -325,22 +426,32 @@ impl Engine {
         let Some(d) = &self.dist else { return };
         let n = d.local.gidx.len();
         let mut set = self.owned[0].take().unwrap_or_default();
-        set.mask.clear();
-        set.mask.resize(n, false);
-        set.mask[d.own()].iter_mut().for_each(|m| *m = true);
-        set.mark_nodes(&self.tree);
+        match &self.active {
+            // (individual timesteps: the own particles on this substep)
+            Some(a) => a.restrict(&self.tree, d.own(), &mut set),
+            None => {
+                set.mask.clear();
+                set.mask.resize(n, false);
+                set.mask[d.own()].iter_mut().for_each(|m| *m = true);
+                set.mark_nodes(&self.tree);
+            }
+        }
         self.owned = [Some(set.clone()), Some(set)];
         self.balance.clock_in(0);
     }
 
     /// After a density pass: whether the halo held every search it made and covers the new
-    /// h for the forces, on every rank (collective). `h_new` the pass's h, `searched` each
-    /// particle's own search radius.
+    /// h for the forces, on every rank (collective). `h_new` the pass's h (of the particles
+    /// it updated; the others keep theirs), `searched` each particle's own search radius.
+    /// Every reach is tested with the slack of the drift since the choice (the module's
+    /// comment).
     pub(super) fn halo_held(&self, st: &State, h_new: &[f64], searched: &[f64]) -> bool {
         let Some(d) = &self.dist else { return true };
         let own = d.own();
         let dom = &st.domain;
         let kern = d.radkern;
+        let slack = d.drift;
+        let updated = self.owned[0].as_ref();
         let tree = &self.tree;
         let mut stack = Vec::new();
         let mut short = false;
@@ -359,7 +470,7 @@ impl Engine {
             if nd.count == 0 || e <= own.start || s >= own.end || d.local.stub[k as usize] {
                 continue;
             }
-            let radius = kern * nd.hmax * crate::hydro::density::ENLARGE;
+            let radius = kern * nd.hmax * crate::hydro::density::ENLARGE + slack;
             if !d
                 .local
                 .reaches_stub(tree, dom, &nd.centre(), &nd.half(), radius, 0.0, &mut stack)
@@ -379,22 +490,24 @@ impl Engine {
         // the leaves' lists lie within the reach the halo was chosen for (R × GROW × the
         // chosen h_max of the fine node around them, src/domains/local.rs) while the pass
         // started from h within GROW / ENLARGE of the chosen h (it starts from the chosen h)
-        let wide = crate::hydro::density::ENLARGE / GROW;
-        short |= own
-            .clone()
-            .zip(&d.h_chosen)
-            .any(|(i, &h0)| wide * st.parts.h[i].abs() > h0.abs());
+        // (less twice the drift: the own particles and those not imported may each have moved
+        // by it)
+        let enlarge = crate::hydro::density::ENLARGE;
+        short |= own.clone().zip(&d.h_chosen).any(|(i, &h0)| {
+            kern * enlarge * st.parts.h[i].abs() + 2.0 * slack > kern * GROW * h0.abs()
+        });
         if !short {
             for (i, &h0) in own.clone().zip(&d.h_chosen) {
                 let r = searched.get(i).copied().unwrap_or(0.0);
                 let x = [st.parts.pos[i][0], st.parts.pos[i][1], st.parts.pos[i][2]];
-                // (within R × GROW × its chosen h of a particle everything was imported; a
-                // wider search may reach the unimported part of a leaf imported in part)
-                let held = if r <= kern * GROW * h0.abs() {
+                // (within R × GROW × its chosen h of a particle, less twice the drift,
+                // everything was imported; a wider search may reach the unimported part of
+                // a leaf imported in part)
+                let held = if r + 2.0 * slack <= kern * GROW * h0.abs() {
                     !d.local
-                        .reaches_stub(tree, dom, &x, &[0.0; 3], r, 0.0, &mut stack)
+                        .reaches_stub(tree, dom, &x, &[0.0; 3], r + slack, 0.0, &mut stack)
                 } else {
-                    !d.local.reaches_beyond_halo(tree, &x, r, dom)
+                    !d.local.reaches_beyond_halo(tree, &x, r + slack, dom)
                 };
                 if r > 0.0 && !held {
                     short = true;
@@ -402,10 +515,16 @@ impl Engine {
                 }
             }
         }
-        let grown = own
-            .clone()
-            .zip(&d.h_chosen)
-            .any(|(i, &h0)| h_new[i].abs() > GROW * h0.abs());
+        // (the force pass's reach, R max(h_a, h_b), against the choice's R GROW h_chosen of
+        // both: each rank tests its own)
+        let grown = own.clone().zip(&d.h_chosen).any(|(i, &h0)| {
+            let h = if updated.is_none_or(|u| u.has(i)) {
+                h_new[i]
+            } else {
+                st.parts.h[i]
+            };
+            kern * h.abs() + 2.0 * slack > kern * GROW * h0.abs()
+        });
         let mut bad = [u64::from(short || grown || forced_failure())];
         crate::domains::comm::Collective::sum_u64(ranks(), &mut bad);
         bad[0] == 0
@@ -417,9 +536,18 @@ impl Engine {
     pub(super) fn rechoose_halo(&mut self, st: &mut State, h_new: &[f64]) {
         let Some(d) = self.dist.take() else { return };
         let own = d.own();
+        // (of the particles the pass updated: the others' entries of h_new are not theirs)
+        let updated = self.owned[0].as_ref();
         let reach: Vec<f64> = own
             .clone()
-            .map(|i| st.parts.h[i].abs().max(h_new[i].abs()))
+            .map(|i| {
+                let h = st.parts.h[i].abs();
+                if updated.is_none_or(|u| u.has(i)) {
+                    h.max(h_new[i].abs())
+                } else {
+                    h
+                }
+            })
             .collect();
         let used = used_arrays(st);
         // the integrator's own per-particle arrays of the step under way (the half-step
@@ -435,9 +563,16 @@ impl Engine {
         );
         let vhalf = carry[0].then(|| self.vhalf[own.clone()].to_vec());
         let uhalf = carry[1].then(|| self.uhalf[own.clone()].to_vec());
-        OnUsed::new(&used, Op::Keep(own)).state(st);
+        let carried = self.carried_used(n_old);
+        OnUsed::new(&used, Op::Keep(own.clone())).state(st);
+        self.each_carried(&mut OnUsed::new(&carried, Op::Keep(own)));
         let rechosen = d.rechosen + 1;
-        self.choose_halo(st, d.build, &used, &reach, d.radkern);
+        self.choose_halo(st, d.build, &used, &carried, &reach, d.radkern);
+        // (individual timesteps: the substep's active set over the new local particles)
+        if let (Some(ind), Some(set)) = (&self.ind, &mut self.active) {
+            ind.mark_active(&st.parts, set);
+            set.mark_nodes(&self.tree);
+        }
         if let Some(d) = &mut self.dist {
             d.rechosen = rechosen;
             let c = ranks();
@@ -453,13 +588,17 @@ impl Engine {
     /// The halo's entries of these arrays (local arrays' bytes with their entries' sizes,
     /// [`crate::domains::comm::as_bytes_mut`]) from their owners, of those the run uses (an
     /// entry for each local particle on every rank), in one exchange. Collective.
+    /// With individual timesteps only the entries of the particles the passes updated go.
     pub(super) fn refresh_halo(&self, mut arrays: Vec<(&mut [u8], usize)>) {
         let Some(d) = &self.dist else { return };
         let n = d.local.gidx.len();
         let used = on_every_rank(arrays.iter().map(|(b, sz)| b.len() == n * sz));
         let mut used = used.into_iter();
         arrays.retain(|_| used.next().unwrap_or(false));
-        d.local.refresh(ranks(), &mut arrays);
+        match (&self.active, &self.owned[0]) {
+            (Some(_), Some(set)) => d.refresh_some(&mut arrays, |k| set.has(k)),
+            _ => d.local.refresh(ranks(), &mut arrays),
+        }
     }
 
     /// The gravity walk's locally essential tree at the present positions, from the moments

@@ -28,13 +28,14 @@
 
 use super::Engine;
 use super::guard::{self, Stage};
+use crate::domains::comm::as_bytes_mut;
 use crate::error::{Error, Result};
 use crate::hydro::force::Bins;
 use crate::parallel::{CHUNK, DisjointSlice};
 use crate::params::Params;
 use crate::particles::V3;
 use crate::physics::Physics;
-use crate::state::{State, permute_per_particle};
+use crate::state::{EachArray, State, permute_per_particle};
 use crate::timing::Pass;
 use crate::tree::ActiveSet;
 use rayon::prelude::*;
@@ -221,6 +222,35 @@ impl IndSteps {
         self.nbinmax = self.ibin.iter().copied().max().unwrap_or(0);
     }
 
+    /// Its per-particle arrays (bins, the times and half-step velocities and u), for a
+    /// distributed run's moves (the wake flags, zero between substeps, are made anew:
+    /// [`IndSteps::clear_wake`]).
+    pub(super) fn each_array(&mut self, f: &mut impl EachArray) {
+        f.each(&mut self.ibin);
+        f.each(&mut self.twas);
+        f.each(&mut self.vhalf);
+        f.each(&mut self.uhalf);
+    }
+
+    /// No particle flagged for waking, among `n`.
+    pub(super) fn clear_wake(&mut self, n: usize) {
+        self.wake = (0..n).map(|_| AtomicU8::new(0)).collect();
+        self.flagged
+            .get_mut()
+            .unwrap_or_else(|e| e.into_inner())
+            .clear();
+    }
+
+    /// The substep's active particles into `set.mask` (live gas whose bin ends its step at
+    /// the current tick), as the substep's first pass marks them.
+    pub(super) fn mark_active(&self, p: &crate::particles::Particles, set: &mut ActiveSet) {
+        set.mask.clear();
+        set.mask.extend(
+            (0..p.len())
+                .map(|i| p.is_live_gas(i) && self.tick.is_multiple_of(period(self.ibin[i]))),
+        );
+    }
+
     /// Each particle's current step, for the dump's `dt` array (Phantom's).
     pub fn steps(&self) -> Vec<f64> {
         self.ibin.iter().map(|&k| bin_dt(self.len, k)).collect()
@@ -238,12 +268,13 @@ impl Engine {
         prm: &Params,
         stops: Stops,
         limiter: bool,
+        stats: Option<IndStats>,
     ) -> Result<()> {
         let n = st.parts.len();
         let mut ind = IndSteps::new(limiter);
         // the counts go on over restarts within a run
-        if let Some(old) = &self.ind {
-            ind.stats = old.stats;
+        if let Some(old) = stats {
+            ind.stats = old;
         }
         ind.t0 = st.time;
         ind.len = stops.block_len(st.time);
@@ -253,6 +284,7 @@ impl Engine {
         let from_dump = !st.fresh_start && d.dtstep.len() == n;
         let mut bins = vec![0u8; n];
         let mut kmax = 0u8;
+        let mut res = Ok(());
         for (i, b) in bins.iter_mut().enumerate() {
             if !p.is_live_gas(i) {
                 continue;
@@ -262,15 +294,28 @@ impl Engine {
                 (r as u8).min(MAX_BIN)
             } else {
                 let (dtc, dtf, dtu) = super::particle_dt(p, d, prm, i);
-                bin_for(dtc.min(dtf).min(dtu), ind.len).ok_or_else(|| too_short(st, None, i))?
+                match bin_for(dtc.min(dtf).min(dtu), ind.len) {
+                    Some(k) => k,
+                    None => {
+                        res = Err(too_short(st, None, i));
+                        break;
+                    }
+                }
             };
             kmax = kmax.max(*b);
+        }
+        // (distributed: every rank's particles, own and halo, on the bins of the whole run)
+        self.agreed(res)?;
+        if self.distributed() {
+            let mut k = [kmax];
+            crate::ranks::world().max_u8(&mut k);
+            kmax = k[0];
         }
         if !from_dump {
             bins.iter_mut().for_each(|b| *b = kmax);
         }
         ind.nbinmax = kmax;
-        ind.escale = energy_scale(st);
+        ind.escale = energy_scale(self.dist.as_ref(), st);
         ind.ibin = bins;
         ind.wake = (0..n).map(|_| AtomicU8::new(0)).collect();
         ind.twas = vec![st.time; n];
@@ -351,6 +396,10 @@ impl Engine {
         let mut set = std::mem::take(&mut ind.spare);
         let n = st.parts.len();
         set.mask.resize(n, false);
+        // (distributed: the own particles among the local ones, the rest the halo, which
+        // goes through the same arithmetic as on its owners)
+        let own = self.dist.as_ref().map_or(0..n, |d| d.own());
+        let ind = self.ind.as_mut().expect("individual timesteps started");
         let alive: usize = {
             let p = &mut st.parts;
             let d = &st.derived;
@@ -388,16 +437,18 @@ impl Engine {
                             }
                         }
                         m[j] = live && tick.is_multiple_of(period(ib[j]));
-                        alive += live as usize;
+                        alive += (live && own.contains(&(o + j))) as usize;
                     }
                     alive
                 })
                 .sum()
         };
         set.mark_nodes(&self.tree);
-        let nact = set.count;
+        let nact = set.list[own_span(&set.list, &own)].len();
         self.timers.stop(Pass::Integrate);
-        guard::check_set(st, Stage::Integrate, Some(&set))?;
+        self.agreed(guard::check_set(st, Stage::Integrate, Some(&set)))?;
+        // (the own active particles: those this rank updates)
+        let mine = own_span(&set.list, &own);
         // for the energy-error limit: |a|² of the active particles at the start of the steps
         // now ending
         // (kept in the integrator's storage, which then holds the longest next step allowed)
@@ -406,7 +457,11 @@ impl Engine {
             let mut old = std::mem::take(&mut ind.energy_cut);
             let a = &st.derived.acc;
             old.clear();
-            old.par_extend(set.list.par_iter().map(|&i| a[i as usize].norm_squared()));
+            old.par_extend(
+                set.list[mine.clone()]
+                    .par_iter()
+                    .map(|&i| a[i as usize].norm_squared()),
+            );
             old
         });
         let acc_start: Option<Vec<V3>> = (ma2_old.is_some() && ph.gravity).then(|| {
@@ -414,7 +469,7 @@ impl Engine {
             let mut old = std::mem::take(&mut ind.acc_start);
             let a = &st.derived.acc;
             old.clear();
-            old.par_extend(set.list.par_iter().map(|&i| a[i as usize]));
+            old.par_extend(set.list[mine.clone()].par_iter().map(|&i| a[i as usize]));
             old
         });
         // h predicted (and ρ from it for those not updated), α relaxed, for every particle
@@ -424,6 +479,10 @@ impl Engine {
         let set = self.active.take().expect("set above");
         res?;
         self.timers.start();
+        // (distributed: the local particles may have changed with the halo, chosen again in
+        // the density pass; the own active ones are the same, in the same order)
+        let own = self.dist.as_ref().map_or(0..st.parts.len(), |d| d.own());
+        let upd = &set.list[own_span(&set.list, &own)];
         let ind = self.ind.as_mut().expect("individual timesteps started");
         // the energy-error limit (`ind_tol_energy`): KDK's energy error over a step is
         // ⅛ dt² Δ(Σ m|a|²) (the global step's measure, step::ENERGY_TOL_PER_STEP); here each
@@ -459,8 +518,7 @@ impl Engine {
         let allowed: Option<Vec<f64>> = ma2_old.map(|mut c| {
             let (p, a, ibin, len) = (&st.parts, &st.derived.acc, &ind.ibin, ind.len);
             let a0 = acc_start.as_deref();
-            set.list
-                .par_iter()
+            upd.par_iter()
                 .zip(c.par_iter_mut())
                 .enumerate()
                 .for_each(|(j, (&i, c))| {
@@ -509,8 +567,7 @@ impl Engine {
         type Shortest = (f64, usize, &'static str);
         let none: Shortest = (f64::INFINITY, usize::MAX, "none");
         let obin = DisjointSlice::new(&mut ind.ibin);
-        let (shortest, unbinned) = set
-            .list
+        let (shortest, unbinned) = upd
             .par_iter()
             .enumerate()
             .with_min_len(64)
@@ -561,17 +618,23 @@ impl Engine {
                     (s, u)
                 },
             );
-        if shortest.1 != usize::MAX && shortest.0 < prm.dt_floor() {
-            return Err(Error::Run(guard::dt_floor_message(
+        let floor = if shortest.1 != usize::MAX && shortest.0 < prm.dt_floor() {
+            Err(Error::Run(guard::dt_floor_message(
                 st,
                 &ph.sink,
                 shortest,
                 prm.dt_floor(),
-            )));
-        }
-        if let Some(i) = unbinned {
-            return Err(too_short(st, Some(&ph.sink), i));
-        }
+            )))
+        } else {
+            Ok(())
+        };
+        // (distributed: each rank's, the first rank's error to every rank)
+        self.agreed(floor)?;
+        self.agreed(unbinned.map_or(Ok(()), |i| Err(too_short(st, Some(&ph.sink), i))))?;
+        let shortest = match &self.dist {
+            Some(d) => d.least_dt(shortest),
+            None => shortest,
+        };
         let ind = self.ind.as_mut().expect("individual timesteps started");
         let (t0, kmaxb) = (ind.t0, ind.nbinmax);
         let energy = ph.energy;
@@ -593,7 +656,7 @@ impl Engine {
             let (ovh, ouh) = (DisjointSlice::new(vhalf), DisjointSlice::new(uhalf));
             let otw = DisjointSlice::new(twas);
             let ibin = &*ibin;
-            set.list.par_iter().with_min_len(256).for_each(|&i| {
+            upd.par_iter().with_min_len(256).for_each(|&i| {
                 let i = i as usize;
                 let hdt = 0.5 * bin_dt(len, ibin[i]);
                 // SAFETY: the list holds each index once
@@ -614,7 +677,7 @@ impl Engine {
             });
         }
         if synced && energy {
-            *escale = energy_scale(st);
+            *escale = energy_scale(self.dist.as_ref(), st);
         }
         // the woken (a neighbour of an active particle more than a bin longer than it: its
         // step cut to end at the next synchronisation of the shorter bin, the kick up to the
@@ -623,7 +686,20 @@ impl Engine {
         let wake_on = limiter && !synced;
         let (p, d) = (&st.parts, &st.derived);
         let flagged = flagged.get_mut().unwrap_or_else(|e| e.into_inner());
+        let dist = self.dist.as_ref();
+        if let Some(dd) = dist {
+            // (distributed: the flags this rank's force pass set on the halo to their owners,
+            // every rank's on its own particles to it; each owner wakes its own)
+            // SAFETY: AtomicU8 has the in-memory representation of u8, and no pass is running
+            let flags = unsafe {
+                std::slice::from_raw_parts_mut(wake.as_mut_ptr().cast::<u8>(), wake.len())
+            };
+            dd.gather_flags(flags);
+            flagged.clear();
+            flagged.extend((own.start as u32..own.end as u32).filter(|&i| flags[i as usize] > 0));
+        }
         let mut woken = 0u64;
+        let mut woken_list = Vec::new();
         for &i in flagged.iter() {
             let i = i as usize;
             let w = wake[i].swap(0, Ordering::Relaxed);
@@ -640,15 +716,33 @@ impl Engine {
                 twas[i] = twn;
                 ibin[i] = kw;
                 woken += 1;
+                if dist.is_some() {
+                    woken_list.push(i as u32);
+                }
             }
         }
         flagged.clear();
-        // the bins now in use
-        let (kmin, kmax) = ibin
+        if let Some(dd) = dist {
+            // the halo's bins, times and half-step values from their owners: of the particles
+            // kicked and woken now
+            let mut arrays = vec![
+                as_bytes_mut(ibin.as_mut_slice()),
+                as_bytes_mut(twas.as_mut_slice()),
+                as_bytes_mut(vhalf.as_mut_slice()),
+            ];
+            if energy {
+                arrays.push(as_bytes_mut(uhalf.as_mut_slice()));
+            }
+            dd.refresh_some(&mut arrays, |k| {
+                mask[k] || woken_list.binary_search(&(k as u32)).is_ok()
+            });
+        }
+        // the bins now in use (distributed: of every rank's own particles)
+        let (kmin, kmax) = ibin[own.clone()]
             .par_chunks(CHUNK)
             .enumerate()
             .map(|(c, b)| {
-                let r = c * CHUNK..c * CHUNK + b.len();
+                let r = own.start + c * CHUNK..own.start + c * CHUNK + b.len();
                 let (it, hh) = (&p.itype[r.clone()], &p.h[r]);
                 let mut k = (MAX_BIN, 0u8);
                 for j in 0..b.len() {
@@ -659,6 +753,22 @@ impl Engine {
                 k
             })
             .reduce(|| (MAX_BIN, 0u8), |a, b| (a.0.min(b.0), a.1.max(b.1)));
+        let (nact, alive, woken, kmin, kmax) = match dist {
+            Some(_) => {
+                let mine = [nact as u64, alive as u64, woken, kmin.into(), kmax.into()];
+                let all = crate::domains::comm::all_gather(crate::ranks::world(), &[mine]);
+                all.iter().fold((0, 0, 0, MAX_BIN, 0), |a, r| {
+                    (
+                        a.0 + r[0] as usize,
+                        a.1 + r[1] as usize,
+                        a.2 + r[2],
+                        a.3.min(r[3] as u8),
+                        a.4.max(r[4] as u8),
+                    )
+                })
+            }
+            None => (nact, alive, woken, kmin, kmax),
+        };
         ind.nbinmax = kmax;
         ind.stats.substeps += 1;
         ind.stats.updates += nact as u64;
@@ -672,7 +782,8 @@ impl Engine {
             ind.acc_start = a0;
         }
         self.timers.stop(Pass::Integrate);
-        guard::check_set(st, Stage::Integrate, Some(&ind.spare))?;
+        let ind = self.ind.as_ref().expect("individual timesteps started");
+        self.agreed(guard::check_set(st, Stage::Integrate, Some(&ind.spare)))?;
         Ok(Substep {
             ds,
             active: nact,
@@ -684,12 +795,30 @@ impl Engine {
     }
 }
 
-/// The energy-error limit's scale per unit mass: (ekin + etherm + |epot|) / the gas mass.
-fn energy_scale(st: &State) -> f64 {
-    let e = crate::energies::totals(st);
+/// The energy-error limit's scale per unit mass: (ekin + etherm + |epot|) / the gas mass
+/// (distributed: of every rank's own particles, with the one-rank sums' bits; collective).
+fn energy_scale(dist: Option<&super::distributed::Dist>, st: &State) -> f64 {
+    use crate::energies::Over;
     let p = &st.parts;
-    let m = crate::parallel::det_sum(p.len(), |i| if p.is_live_gas(i) { p.mass(i) } else { 0.0 });
+    let mass = |i: usize| if p.is_live_gas(i) { p.mass(i) } else { 0.0 };
+    let (e, m) = match dist {
+        Some(d) => {
+            let across = super::distributed::Across(d);
+            let m = crate::parallel::total(&across.chunk_sums(|i| [mass(i)]));
+            (crate::energies::totals_over(st, &across), m)
+        }
+        None => (
+            crate::energies::totals(st),
+            crate::parallel::det_sum(p.len(), mass),
+        ),
+    };
     (e.ekin + e.etherm + e.epot.abs()).max(1e-300) / m.max(1e-300)
+}
+
+/// Where the particles of `own` (a range of indices) are in `list` (ascending).
+fn own_span(list: &[u32], own: &std::ops::Range<usize>) -> std::ops::Range<usize> {
+    let at = |g: usize| list.partition_point(|&i| (i as usize) < g);
+    at(own.start)..at(own.end)
 }
 
 /// The error when a particle needs a step shorter than bin [`MAX_BIN`] of the block.
