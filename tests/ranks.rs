@@ -185,6 +185,11 @@ fn distributed_halo_chosen_again_mid_step_same_as_one_rank() {
         ("dtmax_tff", "0.025"),
     ];
     same_on_ranks_with("drechoose2", "r2sphere", (&r2, &[]), &[2], true, &at);
+    // individual timesteps: the halo chosen again in the middle of substeps, between the
+    // tree's rebuilds (the substep's active set, the bins, times and half-step values and
+    // what the particles not updated keep, over the new local particles)
+    let ind = ["ind_timesteps = T"];
+    same_on_ranks_with("direchoose", "sedov", (&sedov, &ind), &[2, 3], true, &at);
 }
 
 /// Self-gravity distributed: each rank's locally essential tree gathered for its walk

@@ -470,6 +470,10 @@ impl Engine {
             if nd.count == 0 || e <= own.start || s >= own.end || d.local.stub[k as usize] {
                 continue;
             }
+            // (a subtree with none of the particles the pass updated made no search)
+            if updated.is_some_and(|u| !u.node_has(k as usize)) {
+                continue;
+            }
             let radius = kern * nd.hmax * crate::hydro::density::ENLARGE + slack;
             if !d
                 .local
@@ -499,6 +503,10 @@ impl Engine {
         if !short {
             for (i, &h0) in own.clone().zip(&d.h_chosen) {
                 let r = searched.get(i).copied().unwrap_or(0.0);
+                if r <= 0.0 {
+                    // (no search of its own)
+                    continue;
+                }
                 let x = [st.parts.pos[i][0], st.parts.pos[i][1], st.parts.pos[i][2]];
                 // (within R × GROW × its chosen h of a particle, less twice the drift,
                 // everything was imported; a wider search may reach the unimported part of
@@ -509,7 +517,7 @@ impl Engine {
                 } else {
                     !d.local.reaches_beyond_halo(tree, &x, r + slack, dom)
                 };
-                if r > 0.0 && !held {
+                if !held {
                     short = true;
                     break;
                 }
