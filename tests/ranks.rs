@@ -2,7 +2,8 @@
 //! work split among the ranks, src/ranks.rs): a run on 2 or 4 ranks of one thread each writes
 //! the dumps, `.ev` and `.sink` of a run on one rank, bit for bit — global and individual
 //! timesteps, hydro alone (Sod, Sedov), self-gravity (Evrard) and a sink (r2sphere); and with
-//! the particles held distributed across the ranks (Sod, Sedov). The MPI build is `$SPH_MPI_BIN`
+//! the particles held distributed across the ranks (Sod, Sedov, Evrard, r2sphere and its
+//! sink on the global timestep; Sedov and Sod on individual timesteps). The MPI build is `$SPH_MPI_BIN`
 //! (scripts/test.sh builds it with OpenMPI); where it or `mpirun` is missing the tests skip with
 //! a message, except under CI (`CI=true`), where that is a failure.
 
