@@ -75,9 +75,9 @@ pub fn start(dump_path: &Path, prm: &Params, eng: &mut Engine) -> Result<(State,
     let distributed = distribute()?;
     let share = share_to_read(dump_path, distributed);
     let (mut st, ph) = load(dump_path, prm, share.clone())?;
-    // (individual timesteps are distributed without self-gravity and sinks; with them the
-    // run is replicated: every rank reads the whole dump below)
-    let distributed = distributed && !(prm.ind_timesteps && (ph.gravity || ph.sinks));
+    // (individual timesteps are distributed without sinks; with them the run is
+    // replicated: every rank reads the whole dump below)
+    let distributed = distributed && !(prm.ind_timesteps && ph.sinks);
     eng.forget_history();
     // (the individual integrator starts anew below, its counts going on: its arrays are
     // another state's, which the passes of the first derivatives must not read)
@@ -751,7 +751,7 @@ impl Run {
         println!("{}", eng.timers.table(s.wall));
         if let Some(d) = &eng.dist {
             println!(
-                "distributed memory: each rank read its share of the dump and held its own particles and the halo its kernels reach ({} halo choices redone for h grown past them)",
+                "distributed memory: each rank read its share of the dump and held its own particles and the halo its kernels reach ({} halo choices redone for h grown past them or particles drifted out of them)",
                 d.rechosen
             );
         }

@@ -260,8 +260,14 @@ impl Engine {
     pub fn derivs(&mut self, st: &mut State, prm: &Params, ph: &Physics) -> Result<()> {
         self.timers.start();
         self.refit(st);
-        // (distributed: how far the particles have moved since the halo was chosen)
+        // (distributed: how far the particles have moved since the halo was chosen; so far
+        // that the halo cannot hold the pass, it is chosen again first)
         self.note_drift(st);
+        if self.halo_drifted_out(st) {
+            let h = st.parts.h.clone();
+            self.rechoose_halo(st, &h);
+            self.refit(st);
+        }
         self.timers.stop(Pass::Tree);
         self.share_out(st);
         let mut tries = 0;

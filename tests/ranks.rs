@@ -255,6 +255,23 @@ fn distributed_individual_same_on_two_and_four_ranks() {
     same_on_ranks_held("disod", "sod", &over, &keys, &[2, 3], true);
 }
 
+/// Individual timesteps with self-gravity, distributed: each substep's locally essential tree
+/// gathered for the active particles alone (Evrard's collapse, adiabatic, on 2 and 4 ranks;
+/// a barotropic r2sphere without sinks on 3).
+#[test]
+fn distributed_individual_self_gravity_same_on_two_and_four_ranks() {
+    let keys = ["ind_timesteps = T"];
+    let evrard = [("n_particles", "2000"), ("tmax", "0.2"), ("dtmax", "0.1")];
+    same_on_ranks_held("dievrard", "evrard", &evrard, &keys, &[2, 4], true);
+    let r2 = [
+        ("n_particles", "3000"),
+        ("tmax_tff", "0.02"),
+        ("dtmax_tff", "0.01"),
+    ];
+    let keys = ["ind_timesteps = T", "icreate_sinks = 0"];
+    same_on_ranks_held("dir2", "r2sphere", &r2, &keys, &[3], true);
+}
+
 /// Self-gravity and a sink that forms and accretes, with both integrators (the global one also
 /// on 4 ranks).
 #[test]

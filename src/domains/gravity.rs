@@ -138,8 +138,10 @@ pub struct Essential {
     pub parts: Particles,
     /// Where the own particles are among them (in the order of the local ones).
     pub own: Range<usize>,
-    /// The own particles, as the walk's targets.
+    /// The own particles, as the walk's targets (all, or those of a substep).
     pub active: ActiveSet,
+    /// The targets are a substep's active particles, not all the own.
+    sparse: bool,
     /// Exchange rounds taken, nodes and particles received.
     pub rounds: u32,
     pub nodes_in: u64,
@@ -179,8 +181,16 @@ impl Essential {
             only,
             Some(whole),
         );
-        acc[own.clone()].copy_from_slice(&a[self.own.clone()]);
-        pot[own].copy_from_slice(&ph[self.own.clone()]);
+        if self.sparse {
+            // (the others keep theirs, as on one rank)
+            for &j in &self.active.list {
+                let (j, k) = (j as usize, own.start + j as usize - self.own.start);
+                (acc[k], pot[k]) = (a[j], ph[j]);
+            }
+        } else {
+            acc[own.clone()].copy_from_slice(&a[self.own.clone()]);
+            pot[own].copy_from_slice(&ph[self.own.clone()]);
+        }
     }
 }
 
@@ -206,13 +216,16 @@ fn owner(d: &Distributed, g: u32) -> usize {
 /// Build this rank's locally essential tree (collective). `d` the distributed build,
 /// `local` the rank's local view of it and `lt` its local tree (`local.tree`, or the tree a
 /// run holds in its place), `p` the local particles (own and halo), `mom` the moments over
-/// `lt` (those of the own subtrees are used), `theta` the walk's opening angle.
+/// `lt` (those of the own subtrees are used), `theta` the walk's opening angle. `targets`
+/// (over `lt`: own particles alone), where the walk is for a substep's active particles:
+/// the dry walk then follows only the target nodes holding one, as the one-rank walk does.
 pub fn essential<C: Collective>(
     c: &C,
     (d, local, lt): (&Distributed, &Local, &Tree),
     p: &Particles,
     mom: &[Moments],
     theta: f64,
+    targets: Option<&ActiveSet>,
 ) -> Essential {
     let me = c.rank();
     let theta2 = theta * theta;
@@ -290,6 +303,10 @@ pub fn essential<C: Collective>(
         k.kids = kids;
         k.opened = true;
         k.wanted = d.n_local > 0 && s < end && s + nd.count as u64 > first;
+        if let Some(t) = targets {
+            // (a top node holds an own target: its place in the local tree is flagged)
+            k.wanted &= local.global.binary_search(g).is_ok_and(|l| t.node_has(l));
+        }
     }
     // a node's global index, moments, whether a leaf, and children
     fn node<'a>(
@@ -326,6 +343,10 @@ pub fn essential<C: Collective>(
         while let Some((a, b)) = stack.pop() {
             // (an own source subtree is held whole: nothing below it to ask for)
             if b.is_own() || !a.is_own() && !known[a.index()].wanted {
+                continue;
+            }
+            // (an own target subtree without a target this substep)
+            if a.is_own() && targets.is_some_and(|t| !t.node_has(a.index())) {
                 continue;
             }
             let (ga, ma, la, ka) = node(held, &known, a);
@@ -417,8 +438,8 @@ pub fn essential<C: Collective>(
         &own,
         &known,
         &got_parts,
-        rounds,
-        nodes_in,
+        (rounds, nodes_in),
+        targets,
     )
 }
 
@@ -478,8 +499,8 @@ fn assemble(
     own: &OwnNodes,
     known: &[Known],
     got: &[PartRec],
-    rounds: u32,
-    nodes_in: u64,
+    (rounds, nodes_in): (u32, u64),
+    targets: Option<&ActiveSet>,
 ) -> Essential {
     // every node, by global index: the known ones, and the own ones that are not of the top
     let mut top_here = vec![false; own.n as usize];
@@ -581,7 +602,11 @@ fn assemble(
         mask: vec![false; ep.pos.len()],
         ..Default::default()
     };
-    active.mask[own_range.clone()].fill(true);
+    match targets {
+        // (the own particles are the local ones' own run, in order)
+        Some(t) => active.mask[own_range.clone()].copy_from_slice(&t.mask[local.own.clone()]),
+        None => active.mask[own_range.clone()].fill(true),
+    }
     active.mark_nodes(&tree);
     Essential {
         tree,
@@ -591,6 +616,7 @@ fn assemble(
         parts: ep,
         own: own_range,
         active,
+        sparse: targets.is_some(),
         rounds,
         nodes_in,
     }
@@ -656,7 +682,7 @@ mod tests {
                 lp.itype = vec![1; lp.pos.len()];
                 lp.massoftype = whole.massoftype;
                 let mom = moments::build(&loc.tree, &lp);
-                let e = essential(c, (&d, &loc, &loc.tree), &lp, &mom, theta);
+                let e = essential(c, (&d, &loc, &loc.tree), &lp, &mom, theta, None);
                 let ne = e.parts.len();
                 let (mut a, mut ph) = (vec![V3::zeros(); ne], Vec::new());
                 let only = Only {

@@ -538,14 +538,32 @@ impl Engine {
         bad[0] == 0
     }
 
-    /// Choose the halo again (after [`Engine::halo_held`] failed) with the own particles' h
+    /// Before a density pass: whether the particles have drifted so far since the halo's
+    /// choice that [`Engine::halo_held`] would fail whatever the pass did (a leaf's list from
+    /// the h it starts from would reach past the halo), on any rank (collective). The halo is
+    /// then chosen again first, and the pass made once.
+    pub(super) fn halo_drifted_out(&self, st: &State) -> bool {
+        let Some(d) = &self.dist else { return false };
+        let (kern, slack) = (d.radkern, d.drift);
+        let enlarge = crate::hydro::density::ENLARGE;
+        let out = slack > 0.0
+            && d.own().zip(&d.h_chosen).any(|(i, &h0)| {
+                kern * enlarge * st.parts.h[i].abs() + 2.0 * slack > kern * GROW * h0.abs()
+            });
+        let mut bad = [u64::from(out)];
+        crate::domains::comm::Collective::sum_u64(ranks(), &mut bad);
+        bad[0] > 0
+    }
+
+    /// Choose the halo again (after [`Engine::halo_held`] failed, or before a pass it would) with the own particles' h
     /// `h_start` restored for the pass to be redone, its reach from the larger of that and
     /// `h_new`.
     pub(super) fn rechoose_halo(&mut self, st: &mut State, h_new: &[f64]) {
         let Some(d) = self.dist.take() else { return };
         let own = d.own();
+        let n_old = st.parts.len();
         // (of the particles the pass updated: the others' entries of h_new are not theirs)
-        let updated = self.owned[0].as_ref();
+        let updated = self.owned[0].as_ref().filter(|u| u.mask.len() == n_old);
         let reach: Vec<f64> = own
             .clone()
             .map(|i| {
@@ -563,7 +581,6 @@ impl Engine {
         // halo as on its owners, so the new halo's are its owners'. (Carried where every rank
         // holds them for its local particles: the exchange is collective. The corrector's v*
         // is not: it is set after the density pass, for the forces alone.)
-        let n_old = st.parts.len();
         let carry = on_every_rank(
             [self.vhalf.len(), self.uhalf.len()]
                 .map(|l| l == n_old)
@@ -618,7 +635,9 @@ impl Engine {
     ) -> Option<crate::domains::gravity::Essential> {
         let d = self.dist.as_ref()?;
         let parts = (&d.build, &d.local, &self.tree);
-        let e = crate::domains::gravity::essential(ranks(), parts, p, &self.gmom, theta);
+        // (individual timesteps: for the own particles on this substep alone)
+        let targets = self.active.as_ref().and(self.owned[1].as_ref());
+        let e = crate::domains::gravity::essential(ranks(), parts, p, &self.gmom, theta, targets);
         Some(e)
     }
 
