@@ -72,12 +72,9 @@ fn load(
 /// [`load`], then the first derivatives (and, on a fresh start, the initial totals that the
 /// conservation figures are measured from), with no memory of earlier steps in `eng`.
 pub fn start(dump_path: &Path, prm: &Params, eng: &mut Engine) -> Result<(State, Physics)> {
-    let distributed = distribute()?;
+    let distributed = distribute(prm)?;
     let share = share_to_read(dump_path, distributed);
     let (mut st, ph) = load(dump_path, prm, share.clone())?;
-    // (individual timesteps are distributed without sinks; with them the run is
-    // replicated: every rank reads the whole dump below)
-    let distributed = distributed && !(prm.ind_timesteps && ph.sinks);
     eng.forget_history();
     // (the individual integrator starts anew below, its counts going on: its arrays are
     // another state's, which the passes of the first derivatives must not read)
@@ -108,20 +105,22 @@ pub fn start(dump_path: &Path, prm: &Params, eng: &mut Engine) -> Result<(State,
     Ok((st, ph))
 }
 
-/// Whether a run may hold its particles distributed across the ranks (step/distributed.rs):
-/// by default with several ranks (for what that stage serves today — the global timestep, and
-/// individual timesteps without self-gravity and sinks: [`start`] decides on the physics);
-/// `SPH_DISTRIBUTED=0` asks for the replicated stage (every rank holds every particle).
-/// Another value of the variable is refused.
-fn distribute() -> Result<bool> {
+/// Whether a run holds its particles distributed across the ranks (step/distributed.rs), with
+/// several ranks: by default on the global timestep; on individual timesteps when asked
+/// (`SPH_DISTRIBUTED=1`: the decomposition is static between the tree's rebuilds, and a
+/// substep's active particles — a collapsing core — may all lie in one rank's domain, which
+/// then works while the others wait: README "Distributed memory"). `SPH_DISTRIBUTED=0` asks
+/// for the replicated stage (every rank holds every particle, each substep's active
+/// particles split evenly). Another value of the variable is refused.
+fn distribute(prm: &Params) -> Result<bool> {
     let asked = match std::env::var("SPH_DISTRIBUTED") {
-        Err(_) => true,
+        Err(_) => !prm.ind_timesteps,
         Ok(v) if v == "1" => true,
         Ok(v) if v == "0" => false,
         Ok(v) => {
             return Err(Error::Input(format!(
                 "SPH_DISTRIBUTED = '{v}': expected 0 (every rank holds every particle) or 1 \
-                 (each rank its own particles: the default with several ranks)"
+                 (each rank its own particles: the default with several ranks on the global timestep)"
             )));
         }
     };

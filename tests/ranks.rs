@@ -92,8 +92,12 @@ fn same_on_ranks_with(
         }
         let mut cmd = mpirun(&bin, r);
         if distributed {
-            // (the default with several ranks)
+            // (the default with several ranks on the global timestep; asked for on
+            // individual timesteps)
             cmd.env_remove("SPH_DISTRIBUTED");
+            if keys.iter().any(|k| k.contains("ind_timesteps = T")) {
+                cmd.env("SPH_DISTRIBUTED", "1");
+            }
         }
         cmd.envs(env.iter().copied());
         let out = common::ok(cmd.args(["run", "--threads", "1"]).arg(&inp));
@@ -270,6 +274,23 @@ fn distributed_individual_self_gravity_same_on_two_and_four_ranks() {
     ];
     let keys = ["ind_timesteps = T", "icreate_sinks = 0"];
     same_on_ranks_held("dir2", "r2sphere", &r2, &keys, &[3], true);
+}
+
+/// Individual timesteps with a sink that forms and accretes, distributed (its creation at a
+/// substep's start from the halo's velocities, accretion in the drift's substeps).
+#[test]
+fn distributed_individual_with_a_sink_same_on_two_and_four_ranks() {
+    let over = [
+        ("n_particles", "2500"),
+        ("tmax_tff", "0.05"),
+        ("dtmax_tff", "0.025"),
+    ];
+    let keys = ["ind_timesteps = T"];
+    let Some(dir) = same_on_ranks_held("dir2sink", "r2sphere", &over, &keys, &[2, 4], true) else {
+        return;
+    };
+    let rows = sph::io::sinkfile::read(&dir.join("c01.sink")).unwrap();
+    assert!(rows.len() > 2, "no sink formed");
 }
 
 /// Self-gravity and a sink that forms and accretes, with both integrators (the global one also

@@ -723,20 +723,25 @@ impl Engine {
         }
         flagged.clear();
         if let Some(dd) = dist {
-            // the halo's bins, times and half-step values from their owners: of the particles
-            // kicked and woken now
+            // the halo's bins, times, half-step values and (for the sinks' creation at the next
+            // substep's start, before the prediction) velocities and u from their owners: of
+            // the particles kicked and woken now
+            let p = &mut st.parts;
             let mut arrays = vec![
                 as_bytes_mut(ibin.as_mut_slice()),
                 as_bytes_mut(twas.as_mut_slice()),
                 as_bytes_mut(vhalf.as_mut_slice()),
+                as_bytes_mut(p.vel.as_mut_slice()),
             ];
             if energy {
                 arrays.push(as_bytes_mut(uhalf.as_mut_slice()));
+                arrays.push(as_bytes_mut(p.u.as_mut_slice()));
             }
             dd.refresh_some(&mut arrays, |k| {
                 mask[k] || woken_list.binary_search(&(k as u32)).is_ok()
             });
         }
+        let p = &st.parts;
         // the bins now in use (distributed: of every rank's own particles)
         let (kmin, kmax) = ibin[own.clone()]
             .par_chunks(CHUNK)
