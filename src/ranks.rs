@@ -9,11 +9,11 @@
 //! bit for bit. Everything else (drift, kicks, EOS, timesteps, sinks) every rank does in full,
 //! the same on each; rank 0 alone writes files and prints.
 //!
-//! That is the stage of runs with individual timesteps and self-gravity or sinks, and of runs
-//! with `SPH_DISTRIBUTED=0`; on the global timestep, and on individual timesteps without
-//! self-gravity and sinks, a run on several ranks is distributed by default (each rank holds
-//! its own particles: `src/step/distributed.rs`, `src/domains/`), and uses the collectives
-//! here for its reductions.
+//! That is the default of runs with individual timesteps, and the stage of runs with
+//! `SPH_DISTRIBUTED=0`; on the global timestep a run on several ranks is distributed by
+//! default, on individual timesteps with `SPH_DISTRIBUTED=1` (each rank holds its own
+//! particles: `src/step/distributed.rs`, `src/domains/`), and uses the collectives here for
+//! its reductions.
 //!
 //! Without the feature, or without `mpirun`, there is one rank and every call here is free.
 

@@ -21,12 +21,12 @@
 //! particles lie within D of its box as chosen, and a pair's separation differs from the
 //! one at the choice by at most 2 D, so every reach is tested with that slack.
 //!
-//! It serves the global timestep (every scene) and individual timesteps without
-//! self-gravity and sinks (which are replicated, src/ranks.rs). With individual timesteps
-//! the integrator's own per-particle arrays (bins, half-step velocities and u, their times)
-//! and the density pass's results kept by the particles not updated go with the particles at
-//! each rebuild and halo choice, and after each pass and each substep's kicks only the
-//! entries of the particles updated are sent to the halos that hold them.
+//! It serves both integrators, every scene (on individual timesteps when asked:
+//! src/simulation.rs). With individual timesteps the integrator's own per-particle arrays
+//! (bins, half-step velocities and u, their times) and the density pass's results kept by the
+//! particles not updated go with the particles at each rebuild and halo choice, and after each
+//! pass and each substep's kicks only the entries of the particles updated are sent to the
+//! halos that hold them; the gravity's essential tree is gathered for the active particles.
 
 use super::Engine;
 use crate::domains::local::Local;
