@@ -675,6 +675,57 @@ mod tests {
         (pos, h)
     }
 
+    /// The sparse refresh moves the changed particles' entries alone to the halos that hold
+    /// them, and the reverse exchange gives each owner the largest flag of every rank whose
+    /// halo holds its particle (on 2 and 3 thread-ranks).
+    #[test]
+    fn sparse_refresh_and_flags_back_to_the_owners() {
+        let (pos, h) = cloud(6_000, 0x2F_9A3C_11D4_7E05);
+        let dom = Domain::open();
+        for r in [2, 3] {
+            on_threads(r, |c| {
+                let (d, p, hh) = dealt_round(c, &pos, &h);
+                let loc = Local::build(c, &d, &p, &hh, &dom, 2.0, 1.0);
+                let mine = [(d.first, d.first + d.n_local as u64)];
+                let ranges: Vec<Range<u64>> =
+                    all_gather(c, &mine).iter().map(|&(a, b)| a..b).collect();
+                let blocks = loc.blocks(&ranges);
+                assert_eq!(blocks[c.rank()], loc.own);
+                let n = loc.gidx.len();
+                assert!(n > loc.own.len(), "a halo");
+                // (the halo stale at 0; the particles of odd global index changed)
+                let mut v = vec![0u64; n];
+                for k in loc.own.clone() {
+                    v[k] = loc.gidx[k] + 1;
+                }
+                let changed = |k: usize| loc.gidx[k] % 2 == 1;
+                loc.refresh_some(c, &blocks, &mut [as_bytes_mut(&mut v)], changed);
+                for k in 0..n {
+                    let g = loc.gidx[k];
+                    let held = loc.own.contains(&k) || g % 2 == 1;
+                    assert_eq!(v[k], if held { g + 1 } else { 0 }, "particle {g}");
+                }
+                // each rank flags the halo particles of global index divisible by 3 with
+                // its rank + 1
+                let mut f = vec![0u8; n];
+                for k in (0..n).filter(|k| !loc.own.contains(k) && loc.gidx[*k] % 3 == 0) {
+                    f[k] = c.rank() as u8 + 1;
+                }
+                loc.reverse_max_u8(c, &blocks, &mut f);
+                let mut want = vec![0u8; loc.own.len()];
+                for (q, e) in loc.exports.iter().enumerate() {
+                    for &i in e {
+                        if loc.gidx[loc.own.start + i as usize] % 3 == 0 {
+                            want[i as usize] = want[i as usize].max(q as u8 + 1);
+                        }
+                    }
+                }
+                assert_eq!(&f[loc.own.clone()], &want[..]);
+                assert!(want.iter().any(|&w| w > 0));
+            });
+        }
+    }
+
     #[test]
     fn own_leaves_find_the_one_rank_candidates_in_the_halo() {
         let (pos, h) = cloud(12_000, 0x51_7CC1_B727_220A);
