@@ -700,22 +700,21 @@ mod tests {
                 }
                 let changed = |k: usize| loc.gidx[k] % 2 == 1;
                 loc.refresh_some(c, &blocks, &mut [as_bytes_mut(&mut v)], changed);
-                for k in 0..n {
-                    let g = loc.gidx[k];
+                for (k, (&x, &g)) in v.iter().zip(&loc.gidx).enumerate() {
                     let held = loc.own.contains(&k) || g % 2 == 1;
-                    assert_eq!(v[k], if held { g + 1 } else { 0 }, "particle {g}");
+                    assert_eq!(x, if held { g + 1 } else { 0 }, "particle {g}");
                 }
                 // each rank flags the halo particles of global index divisible by 3 with
                 // its rank + 1
                 let mut f = vec![0u8; n];
-                for k in (0..n).filter(|k| !loc.own.contains(k) && loc.gidx[*k] % 3 == 0) {
+                for k in (0..n).filter(|k| !loc.own.contains(k) && loc.gidx[*k].is_multiple_of(3)) {
                     f[k] = c.rank() as u8 + 1;
                 }
                 loc.reverse_max_u8(c, &blocks, &mut f);
                 let mut want = vec![0u8; loc.own.len()];
                 for (q, e) in loc.exports.iter().enumerate() {
                     for &i in e {
-                        if loc.gidx[loc.own.start + i as usize] % 3 == 0 {
+                        if loc.gidx[loc.own.start + i as usize].is_multiple_of(3) {
                             want[i as usize] = want[i as usize].max(q as u8 + 1);
                         }
                     }
