@@ -494,28 +494,34 @@ fn stopped_on_two_ranks_restarted_on_one() {
 /// Distributed, a run stopped on 3 ranks and restarted on 2 ends with the dumps of a run on
 /// one rank never stopped: each rank reads only its share of the dump it starts from (the
 /// shares are cut anew for the new R), and rank 0 writes each dump from every rank's part.
+/// Both integrators (individual timesteps: the bins from the dump's `dt` array).
 #[test]
 fn distributed_stopped_on_three_ranks_restarted_on_two() {
     let Some(bin) = mpi_bin() else { return };
     let over = [("nx", "12"), ("tmax", "0.02"), ("dtmax", "0.005")];
-    let (a, b, inb) = sedov_and_twin("ranks-drestart", "c", &over, &[]);
-    common::add_keys(&inb, &["nmaxdumps = 2"]);
-    let run = |r: usize| {
-        let out = common::ok(
-            mpirun(&bin, r)
-                .env("SPH_DISTRIBUTED", "1")
-                .args(["run", "--threads", "1"])
-                .arg(&inb),
-        );
-        assert!(
-            out.contains("each rank read its share of the dump"),
-            "{out}"
-        );
-    };
-    run(3);
-    assert!(b.join("c_00002").exists() && !b.join("c_00003").exists());
-    run(2);
-    common::assert_same_dumps(&a, &b, "c", 1..=4);
+    for (name, keys) in [
+        ("ranks-drestart", &[][..]),
+        ("ranks-direstart", &["ind_timesteps = T"][..]),
+    ] {
+        let (a, b, inb) = sedov_and_twin(name, "c", &over, keys);
+        common::add_keys(&inb, &["nmaxdumps = 2"]);
+        let run = |r: usize| {
+            let out = common::ok(
+                mpirun(&bin, r)
+                    .env("SPH_DISTRIBUTED", "1")
+                    .args(["run", "--threads", "1"])
+                    .arg(&inb),
+            );
+            assert!(
+                out.contains("each rank read its share of the dump"),
+                "{out}"
+            );
+        };
+        run(3);
+        assert!(b.join("c_00002").exists() && !b.join("c_00003").exists());
+        run(2);
+        common::assert_same_dumps(&a, &b, "c", 1..=4);
+    }
 }
 
 /// The pid of the process of rank `rank` of the run of `infile` started by mpirun from `bin`
