@@ -437,7 +437,15 @@ impl Engine {
                             }
                         }
                         m[j] = live && tick.is_multiple_of(period(ib[j]));
-                        alive += (live && own.contains(&(o + j))) as usize;
+                        alive += live as usize;
+                    }
+                    if o < own.start || o + k > own.end {
+                        // (distributed: a chunk reaching into the halo, whose particles its
+                        // owners count)
+                        let (a, b) = (own.start.clamp(o, o + k) - o, own.end.clamp(o, o + k) - o);
+                        alive = (a..b)
+                            .filter(|&j| crate::particles::live_gas(it[j], hh[j]))
+                            .count();
                     }
                     alive
                 })
