@@ -101,6 +101,22 @@ pub struct Local {
     exports: Vec<Vec<u32>>,
 }
 
+/// Local particle k's entries of every array (bytes, entry size), one after the other, onto `b`.
+fn put_entries(arrays: &[(&mut [u8], usize)], k: usize, b: &mut Vec<u8>) {
+    for (a, sz) in arrays {
+        b.extend_from_slice(&a[k * sz..(k + 1) * sz]);
+    }
+}
+
+/// Local particle k's entries of every array from `entry` (as [`put_entries`] laid them out).
+fn take_entries(arrays: &mut [(&mut [u8], usize)], k: usize, entry: &[u8]) {
+    let mut o = 0;
+    for (a, sz) in arrays.iter_mut() {
+        a[k * *sz..(k + 1) * *sz].copy_from_slice(&entry[o..o + *sz]);
+        o += *sz;
+    }
+}
+
 /// Boxes and h_max of a subtree's `nodes` (global node `base` first; particle k of the
 /// rank at global `first + k`): a backward sweep, children after parents.
 fn refit_subtree(nodes: &mut [Node], base: u32, first: u64, pos: &[V3], h: &[f64]) {
@@ -388,10 +404,7 @@ impl Local {
             .map(|e| {
                 let mut b = Vec::with_capacity(e.len() * stride);
                 for &i in e {
-                    let k = first + i as usize;
-                    for (a, sz) in arrays.iter() {
-                        b.extend_from_slice(&a[k * sz..(k + 1) * sz]);
-                    }
+                    put_entries(arrays, first + i as usize, &mut b);
                 }
                 b
             })
@@ -405,12 +418,7 @@ impl Local {
                 continue;
             }
             for (j, entry) in b.chunks_exact(stride).enumerate() {
-                let k = at + j;
-                let mut o = 0;
-                for (a, sz) in arrays.iter_mut() {
-                    a[k * *sz..(k + 1) * *sz].copy_from_slice(&entry[o..o + *sz]);
-                    o += *sz;
-                }
+                take_entries(arrays, at + j, entry);
             }
             at += b.len() / stride;
         }
@@ -451,10 +459,7 @@ impl Local {
                 b.extend_from_slice(&(places.len() as u32).to_le_bytes());
                 b.extend_from_slice(as_bytes(&places));
                 for &j in &places {
-                    let k = first + e[j as usize] as usize;
-                    for (a, sz) in arrays.iter() {
-                        b.extend_from_slice(&a[k * sz..(k + 1) * sz]);
-                    }
+                    put_entries(arrays, first + e[j as usize] as usize, &mut b);
                 }
                 b
             })
@@ -468,12 +473,7 @@ impl Local {
             let places: Vec<u32> = from_bytes(&b[4..4 + 4 * m]);
             let entries = &b[4 + 4 * m..];
             for (j, entry) in places.iter().zip(entries.chunks_exact(stride)) {
-                let k = blocks[q].start + *j as usize;
-                let mut o = 0;
-                for (a, sz) in arrays.iter_mut() {
-                    a[k * *sz..(k + 1) * *sz].copy_from_slice(&entry[o..o + *sz]);
-                    o += *sz;
-                }
+                take_entries(arrays, blocks[q].start + *j as usize, entry);
             }
         }
     }
