@@ -101,6 +101,11 @@ pub struct Local {
     exports: Vec<Vec<u32>>,
 }
 
+/// The bytes of one particle's entries of every array (bytes, entry size).
+fn stride(arrays: &[(&mut [u8], usize)]) -> usize {
+    arrays.iter().map(|a| a.1).sum()
+}
+
 /// Local particle k's entries of every array (bytes, entry size), one after the other, onto `b`.
 fn put_entries(arrays: &[(&mut [u8], usize)], k: usize, b: &mut Vec<u8>) {
     for (a, sz) in arrays {
@@ -388,28 +393,30 @@ impl Local {
         out
     }
 
+    /// To each rank the message `make` makes of the own particles it imports (their places
+    /// among the own, ascending), and every rank's to this one. Collective.
+    fn to_importers<C: Collective>(&self, c: &C, make: impl Fn(&[u32]) -> Vec<u8>) -> Vec<Vec<u8>> {
+        let send: Vec<Vec<u8>> = self.exports.iter().map(|e| make(e)).collect();
+        c.all_to_all(&send)
+    }
+
     /// The halo's entries of several per-particle arrays (`arrays`: each the bytes of a local
     /// array, with its entries' size) from their owners, in place, in one exchange: each
     /// exported particle's entries of every array, one after the other. Collective; every rank
     /// passes the same arrays, in the same order.
     pub fn refresh<C: Collective>(&self, c: &C, arrays: &mut [(&mut [u8], usize)]) {
-        let stride: usize = arrays.iter().map(|a| a.1).sum();
+        let stride = stride(arrays);
         if stride == 0 {
             return;
         }
         let first = self.own.start;
-        let send: Vec<Vec<u8>> = self
-            .exports
-            .iter()
-            .map(|e| {
-                let mut b = Vec::with_capacity(e.len() * stride);
-                for &i in e {
-                    put_entries(arrays, first + i as usize, &mut b);
-                }
-                b
-            })
-            .collect();
-        let got = c.all_to_all(&send);
+        let got = self.to_importers(c, |e| {
+            let mut b = Vec::with_capacity(e.len() * stride);
+            for &i in e {
+                put_entries(arrays, first + i as usize, &mut b);
+            }
+            b
+        });
         // the local particles are every rank's, in rank order (the own among them)
         let mut at = 0;
         for (q, b) in got.iter().enumerate() {
@@ -443,28 +450,23 @@ impl Local {
         arrays: &mut [(&mut [u8], usize)],
         changed: impl Fn(usize) -> bool,
     ) {
-        let stride: usize = arrays.iter().map(|a| a.1).sum();
+        let stride = stride(arrays);
         if stride == 0 {
             return;
         }
         let first = self.own.start;
-        let send: Vec<Vec<u8>> = self
-            .exports
-            .iter()
-            .map(|e| {
-                let places: Vec<u32> = (0..e.len() as u32)
-                    .filter(|&j| changed(first + e[j as usize] as usize))
-                    .collect();
-                let mut b = Vec::with_capacity(4 + places.len() * (4 + stride));
-                b.extend_from_slice(&(places.len() as u32).to_le_bytes());
-                b.extend_from_slice(as_bytes(&places));
-                for &j in &places {
-                    put_entries(arrays, first + e[j as usize] as usize, &mut b);
-                }
-                b
-            })
-            .collect();
-        let got = c.all_to_all(&send);
+        let got = self.to_importers(c, |e| {
+            let places: Vec<u32> = (0..e.len() as u32)
+                .filter(|&j| changed(first + e[j as usize] as usize))
+                .collect();
+            let mut b = Vec::with_capacity(4 + places.len() * (4 + stride));
+            b.extend_from_slice(&(places.len() as u32).to_le_bytes());
+            b.extend_from_slice(as_bytes(&places));
+            for &j in &places {
+                put_entries(arrays, first + e[j as usize] as usize, &mut b);
+            }
+            b
+        });
         for (q, b) in got.iter().enumerate() {
             if q == c.rank() || b.len() < 4 {
                 continue;

@@ -82,6 +82,17 @@ impl Dist {
         self.local.gidx.binary_search(&g).ok()
     }
 
+    /// Whether a density pass starting from the local particles' `h` would search past the
+    /// halo from some own leaf: its list, R × ENLARGE × h, beyond R × GROW × the chosen h less
+    /// twice the drift (the own particles and those not imported may each have moved by it).
+    fn lists_out_of_reach(&self, h: &[f64]) -> bool {
+        let (kern, slack) = (self.radkern, self.drift);
+        let enlarge = crate::hydro::density::ENLARGE;
+        self.own()
+            .zip(&self.h_chosen)
+            .any(|(i, &h0)| kern * enlarge * h[i].abs() + 2.0 * slack > kern * GROW * h0.abs())
+    }
+
     /// The halo's entries of these arrays (as [`Engine::refresh_halo`]'s, every rank passing
     /// the same) of the own particles `changed` (by local index) from their owners. Collective.
     pub(super) fn refresh_some(
@@ -496,10 +507,7 @@ impl Engine {
         // started from h within GROW / ENLARGE of the chosen h (it starts from the chosen h)
         // (less twice the drift: the own particles and those not imported may each have moved
         // by it)
-        let enlarge = crate::hydro::density::ENLARGE;
-        short |= own.clone().zip(&d.h_chosen).any(|(i, &h0)| {
-            kern * enlarge * st.parts.h[i].abs() + 2.0 * slack > kern * GROW * h0.abs()
-        });
+        short |= d.lists_out_of_reach(&st.parts.h);
         if !short {
             for (i, &h0) in own.clone().zip(&d.h_chosen) {
                 let r = searched.get(i).copied().unwrap_or(0.0);
@@ -544,12 +552,7 @@ impl Engine {
     /// then chosen again first, and the pass made once.
     pub(super) fn halo_drifted_out(&self, st: &State) -> bool {
         let Some(d) = &self.dist else { return false };
-        let (kern, slack) = (d.radkern, d.drift);
-        let enlarge = crate::hydro::density::ENLARGE;
-        let out = slack > 0.0
-            && d.own().zip(&d.h_chosen).any(|(i, &h0)| {
-                kern * enlarge * st.parts.h[i].abs() + 2.0 * slack > kern * GROW * h0.abs()
-            });
+        let out = d.drift > 0.0 && d.lists_out_of_reach(&st.parts.h);
         let mut bad = [u64::from(out)];
         crate::domains::comm::Collective::sum_u64(ranks(), &mut bad);
         bad[0] > 0

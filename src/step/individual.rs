@@ -53,6 +53,12 @@ fn period(k: u8) -> u64 {
     1 << (MAX_BIN - k)
 }
 
+/// A step of bin k ends at `tick`.
+#[inline]
+fn ends_at(tick: u64, k: u8) -> bool {
+    tick.is_multiple_of(period(k))
+}
+
 /// dt_k = L / 2^k.
 #[inline]
 fn bin_dt(len: f64, k: u8) -> f64 {
@@ -245,10 +251,8 @@ impl IndSteps {
     /// the current tick), as the substep's first pass marks them.
     pub(super) fn mark_active(&self, p: &crate::particles::Particles, set: &mut ActiveSet) {
         set.mask.clear();
-        set.mask.extend(
-            (0..p.len())
-                .map(|i| p.is_live_gas(i) && self.tick.is_multiple_of(period(self.ibin[i]))),
-        );
+        set.mask
+            .extend((0..p.len()).map(|i| p.is_live_gas(i) && ends_at(self.tick, self.ibin[i])));
     }
 
     /// Each particle's current step, for the dump's `dt` array (Phantom's).
@@ -436,7 +440,7 @@ impl Engine {
                                 unsafe { ou.set(i, uhalf[i] + d.dudt[i] * (t - tw[j])) };
                             }
                         }
-                        m[j] = live && tick.is_multiple_of(period(ib[j]));
+                        m[j] = live && ends_at(tick, ib[j]);
                         alive += live as usize;
                     }
                     if o < own.start || o + k > own.end {
