@@ -10,11 +10,14 @@
 //! the SPH neighbour loop), so the walk needs no knowledge of h.
 //!
 //! The walk is over ordered pairs (target A, source B) with a mirror-symmetric opening rule, so
-//! (A, B) and (B, A) are filed alike. Its top (targets holding more than 1/256 of the particles)
-//! runs serially; below, each subtree is one parallel task that walks the pairs whose target it
-//! holds, adds far pairs straight into its own nodes' expansions, passes them down and sums its
-//! leaves' near pairs. No interaction list outlives its task (a list of all pairs would be the
-//! largest array of a step), and every sum runs in walk order, whatever the thread count.
+//! (A, B) and (B, A) are filed alike. It runs target by target, top down: each target node takes
+//! the sources its parent handed it, keeps those it meets itself (far: into its expansion; near,
+//! at a leaf: summed particle by particle) and hands the rest to its children, whose subtrees
+//! are then walked in parallel. So the walk's parallel grain follows the targets to update, not
+//! the whole tree: a substep with a few hundred particles active in one clump splits them among
+//! the threads as an all-active step splits the tree. No list outlives its target (a list of all
+//! pairs would be the largest array of a step), and every sum runs in walk order, whatever the
+//! thread count.
 //!
 //! With R = z_A − z_B and g = 1/|R|, D_n = ∇ⁿg. The acceleration in A at d = x − z_A,
 //! a = F0 + F1 d + ½ F2 dd + ⅙ F3 ddd, has F0 = M_B D1 + ½ D3:Q_B − ⅙ D4:O_B,
@@ -241,132 +244,215 @@ fn add_sources(l: &mut Local, za: &[f64; 3], b: [&Moments; LANES]) {
     );
 }
 
-/// Add the far pairs (target, source) of `far`, all of one target, to its expansion `l`, four
-/// sources at a time in the pairs' order (the last four padded with empty sources at the
-/// first one's centre).
-fn add_far(l: &mut Local, za: &[f64; 3], far: &[(u32, u32)], mom: &[Moments]) {
+/// Add the far sources of `far`, all of one target, to its expansion `l`, four at a time in
+/// the list's order (the last four padded with empty sources at the first one's centre).
+fn add_far(l: &mut Local, za: &[f64; 3], far: &[u32], mom: &[Moments]) {
     for ch in far.chunks(LANES) {
         let pad = Moments {
-            z: mom[ch[0].1 as usize].z,
+            z: mom[ch[0] as usize].z,
             ..Default::default()
         };
-        let b = std::array::from_fn(|k| ch.get(k).map_or(&pad, |&(_, s)| &mom[s as usize]));
+        let b = std::array::from_fn(|k| ch.get(k).map_or(&pad, |&s| &mom[s as usize]));
         add_sources(l, za, b);
     }
 }
 
-/// Subtrees of at most this share of the particles are walked as one task.
+/// Targets of at most this share of the particles start their expansion from their parent's
+/// (see [`Walker::node`]).
 const TASKS: usize = 256;
 
-/// Writes of one walk task: only the expansions of its own subtree's nodes.
-struct Shared<'a> {
-    mom: &'a [Moments],
-    theta2: f64,
-    coef: DisjointSlice<'a, Local>,
-    active: Option<&'a ActiveSet>,
-    walk: &'a Table,
-}
+/// Subtrees of at most this many particles are walked on one thread.
+const SERIAL: u32 = 4 * crate::tree::LEAF_SIZE as u32;
 
-/// The walk below one task root: every ordered pair whose target lies in the root's subtree,
-/// depth first from the pairs the top of the walk handed down, in a fixed order. Far pairs are
-/// added to the targets' expansions (this task alone writes its nodes' expansions), grouped by
-/// target and four sources at a time, each group in walk order; near pairs of leaves are
-/// returned, in walk order.
-fn walk_task(
-    sh: &Shared<'_>,
-    handed: &[(u32, u32)],
-    (root, last): (usize, usize),
-    lists: &mut Lists,
-) {
-    let Lists {
-        far,
-        near,
-        count,
-        scratch,
-    } = lists;
-    let mom = sh.mom;
-    let mut stack: Vec<(u32, u32)> = handed.iter().rev().copied().collect();
-    far.clear();
-    while let Some((a, b)) = stack.pop() {
-        if !wants_node(sh.active, a as usize) {
-            continue;
-        }
-        match sh.walk.decide(sh.theta2, a, b) {
-            Visit::Skip => {}
-            Visit::Far => far.push((a, b)),
-            Visit::Near => near.push((a, b)),
-            split => sh.walk.open(split, (a, b), &mut stack),
-        }
-    }
-    group_by_target(far, (root, last), count, scratch);
-    group_by_target(near, (root, last), count, scratch);
-    for group in far.chunk_by(|x, y| x.0 == y.0) {
-        let a = group[0].0 as usize;
-        // SAFETY: node a is in this task's subtree, whose expansions no other task touches
-        let c = unsafe { sh.coef.get_mut(a) };
-        add_far(c, &mom[a].z, group, mom);
-    }
-}
-
-/// A task's pair lists and the scratch to reorder them, kept from task to task.
+/// What one target node's walk reuses from the last one on its thread: the pending sources,
+/// its far and near sources, and the near field's partners.
 #[derive(Default)]
-struct Lists {
-    far: Vec<(u32, u32)>,
-    near: Vec<(u32, u32)>,
-    count: Vec<u32>,
-    scratch: Vec<(u32, u32)>,
+struct NodeScratch {
+    stack: Vec<u32>,
+    far: Vec<u32>,
+    near: Vec<u32>,
+    buf: NearBuf,
 }
 
-/// Reorder `pairs` by target, all of which lie in lo..=hi (one task's subtree): a stable
-/// counting sort, so each target's pairs stay in walk order, in time linear in the pairs.
-fn group_by_target(
-    pairs: &mut Vec<(u32, u32)>,
-    (lo, hi): (usize, usize),
-    count: &mut Vec<u32>,
-    scratch: &mut Vec<(u32, u32)>,
-) {
-    count.clear();
-    count.resize(hi - lo + 2, 0);
-    for &(a, _) in pairs.iter() {
-        count[a as usize - lo + 1] += 1;
-    }
-    for k in 1..count.len() {
-        count[k] += count[k - 1];
-    }
-    scratch.clear();
-    scratch.resize(pairs.len(), (0, 0));
-    for &pair in pairs.iter() {
-        let c = &mut count[pair.0 as usize - lo];
-        scratch[*c as usize] = pair;
-        *c += 1;
-    }
-    std::mem::swap(pairs, scratch);
+thread_local! {
+    static NODE_SCRATCH: std::cell::Cell<NodeScratch> =
+        std::cell::Cell::new(NodeScratch::default());
 }
 
-/// The expansion at node k shifted into its two children (Dehnen 2002 §2.3, L2L) — into those
-/// with a particle to update (`active`): the others' expansions are neither cleared nor read.
-#[inline]
-fn push_down(
-    tree: &Tree,
-    mom: &[Moments],
-    coef: &DisjointSlice<'_, Local>,
-    active: Option<&ActiveSet>,
-    k: usize,
-) {
-    let nd = &tree.nodes[k];
-    // SAFETY (caller): node k and its children belong to the calling thread
-    let parent = *unsafe { coef.get(k) };
-    for c in [k + 1, nd.right as usize] {
-        if !wants_node(active, c) {
-            continue;
+/// The walk over target nodes, top down. Each target takes the sources handed to it by its
+/// parent in the walk's order (the order a single depth-first walk over ordered pairs would
+/// meet them), opens sources until each is far, near or must be met by the target's children,
+/// and hands those to the children, in order; a target's far sources go into its expansion,
+/// its parent's expansion is shifted into it, and then its children are walked (in parallel
+/// above [`SERIAL`] particles) or, at a leaf, its particles evaluated. Every sum thus runs in
+/// the same order whatever the thread count, and each target's writes are its own.
+struct Walker<'a> {
+    p: &'a Particles,
+    tree: &'a Tree,
+    mom: &'a [Moments],
+    walk: &'a Table,
+    theta2: f64,
+    g: f64,
+    add: bool,
+    active: Option<&'a ActiveSet>,
+    /// Per node, its particles in the whole tree (empty: the tree's own counts).
+    count: &'a [u32],
+    /// Targets of at most `small` particles start their expansion from their parent's.
+    small: u32,
+    wide: bool,
+    coef: DisjointSlice<'a, Local>,
+    acc: DisjointSlice<'a, V3>,
+    pot: DisjointSlice<'a, f64>,
+}
+
+impl Walker<'_> {
+    /// A node's particles in the whole tree.
+    #[inline]
+    fn size(&self, k: u32) -> u32 {
+        let k = k as usize;
+        self.count
+            .get(k)
+            .copied()
+            .unwrap_or(self.tree.nodes[k].count)
+    }
+
+    /// Target `t` (with a particle to update), its parent `up`, the sources handed to it.
+    fn node(&self, t: u32, up: Option<u32>, handed: &[u32]) {
+        let walk = self.walk;
+        let mut sc = NODE_SCRATCH.take();
+        let NodeScratch {
+            stack,
+            far,
+            near,
+            buf,
+        } = &mut sc;
+        let (c1, c2) = (t + 1, self.tree.nodes[t as usize].right);
+        let leaf = c2 == 0;
+        let (mut to1, mut to2) = (Vec::new(), Vec::new());
+        stack.clear();
+        stack.extend(handed.iter().rev());
+        far.clear();
+        near.clear();
+        while let Some(b) = stack.pop() {
+            match walk.decide(self.theta2, t, b) {
+                Visit::Skip => {}
+                Visit::Far => far.push(b),
+                Visit::Near => near.push(b),
+                Visit::SplitB => {
+                    // (as walk::open_by: the first child taken first)
+                    stack.push(walk.right(b));
+                    stack.push(b + 1);
+                }
+                Visit::SplitA => {
+                    to1.push(b);
+                    to2.push(b);
+                }
+                Visit::SplitSelf => {
+                    // (the order walk::open_by takes the four pairs in)
+                    to1.extend([c1, c2]);
+                    to2.extend([c2, c1]);
+                }
+            }
         }
-        let d = [
-            mom[c].z[0] - mom[k].z[0],
-            mom[c].z[1] - mom[k].z[1],
-            mom[c].z[2] - mom[k].z[2],
-        ];
-        let s = parent.shifted(&d);
-        unsafe { coef.get_mut(c) }.add(&s);
+        let z = self.mom[t as usize].z;
+        // SAFETY: node t is written by this call alone, its parent no longer written
+        let c = unsafe { self.coef.get_mut(t as usize) };
+        // the parent's expansion, shifted here (Dehnen 2002 §2.3, L2L): before the own far
+        // sources at a target the size of a walk task (≤ n/TASKS particles) whose parent is
+        // larger, after them elsewhere (the order the walk of top and tasks summed them in,
+        // so that the bits are those of that walk)
+        let shift = |c: &mut Local| {
+            if let Some(q) = up {
+                let zq = self.mom[q as usize].z;
+                // SAFETY: the parent's expansion is complete and no longer written
+                let parent = unsafe { self.coef.get(q as usize) };
+                c.add(&parent.shifted(&[z[0] - zq[0], z[1] - zq[1], z[2] - zq[2]]));
+            }
+        };
+        let first = up.is_some_and(|q| self.size(t) <= self.small && self.size(q) > self.small);
+        if first {
+            shift(c);
+        }
+        if !far.is_empty() {
+            add_far(c, &z, far, self.mom);
+        }
+        if !first {
+            shift(c);
+        }
+        if leaf {
+            self.leaf(t, near, buf);
+            NODE_SCRATCH.set(sc);
+            return;
+        }
+        NODE_SCRATCH.set(sc);
+        let want = |k: u32| wants_node(self.active, k as usize);
+        let (w1, w2) = (want(c1), want(c2));
+        if w1 && w2 && self.tree.nodes[t as usize].count > SERIAL {
+            rayon::join(
+                || self.node(c1, Some(t), &to1),
+                || self.node(c2, Some(t), &to2),
+            );
+        } else {
+            if w1 {
+                self.node(c1, Some(t), &to1);
+            }
+            if w2 {
+                self.node(c2, Some(t), &to2);
+            }
+        }
+    }
+
+    /// Leaf k's particles to update: the far field from its expansion, the near field summed
+    /// over the particles of its near sources (`near`, in the walk's order).
+    fn leaf(&self, k: u32, near: &[u32], buf: &mut NearBuf) {
+        let (p, tree) = (self.p, self.tree);
+        // the near-field partners as flat arrays (accreted particles get m = 0), so the pair
+        // loop below has no branches and vectorises
+        buf.clear();
+        for &b in near {
+            let nb = &tree.nodes[b as usize];
+            buf.extend(p, nb.start as usize..(nb.start + nb.count) as usize);
+        }
+        let nd = &tree.nodes[k as usize];
+        // SAFETY: leaf k's expansion is complete
+        let cf = unsafe { self.coef.get(k as usize) };
+        let z = self.mom[k as usize].z;
+        let g = self.g;
+        for a in nd.start as usize..(nd.start + nd.count) as usize {
+            let ha = p.h[a];
+            if ha <= 0.0 || !wants(self.active, a) {
+                continue;
+            }
+            let xa = p.pos[a];
+            let d = [xa[0] - z[0], xa[1] - z[1], xa[2] - z[2]];
+            let (far, far_phi) = cf.eval(&d);
+            let (near, near_phi) = if self.wide {
+                // SAFETY: the processor has AVX-512F (checked by avx512())
+                #[cfg(target_arch = "x86_64")]
+                unsafe {
+                    buf.sum_avx512(&xa, softening::COINCIDENT * ha)
+                }
+                #[cfg(not(target_arch = "x86_64"))]
+                buf.sum(&xa, softening::COINCIDENT * ha)
+            } else {
+                buf.sum(&xa, softening::COINCIDENT * ha)
+            };
+            let phi = far_phi + near_phi + p.mass(a) * softening::potential(0.0, ha);
+            let ga = V3::new(
+                g * (far[0] + near[0]),
+                g * (far[1] + near[1]),
+                g * (far[2] + near[2]),
+            );
+            // SAFETY: particle a belongs to leaf k, walked once
+            unsafe {
+                if !self.add {
+                    self.acc.set(a, ga);
+                } else if p.is_live_gas(a) {
+                    self.acc.set(a, *self.acc.get(a) + ga);
+                }
+                self.pot.set(a, g * phi);
+            }
+        }
     }
 }
 
@@ -383,7 +469,6 @@ struct Scratch {
 thread_local! {
     static SCRATCH: std::cell::Cell<Scratch> = std::cell::Cell::new(Scratch::default());
 }
-
 /// Unsoftened (1/r²) gravitational acceleration and potential Φ (per unit mass) of every
 /// particle, plus the self term m_a φ(0, h_a) of the potential, with opening parameter θ
 /// (`tree_accuracy`). Kernel softening enters as a correction over neighbour pairs
@@ -489,7 +574,7 @@ fn evaluate(
     }
     pot.resize(n, 0.0);
     let nn = tree.nodes.len();
-    if nn == 0 {
+    if nn == 0 || !wants_node(active, 0) {
         return;
     }
     let own;
@@ -500,7 +585,6 @@ fn evaluate(
             &own
         }
     };
-    let theta2 = theta * theta;
     let Scratch { mut coef, mut walk } = SCRATCH.take();
     walk.fill(tree, mom);
     // cleared where read: at the nodes with a particle to update
@@ -516,143 +600,30 @@ fn evaluate(
             }
         }
     }
-    // The top of the walk, serially: ordered pairs whose target holds more than 1/TASKS of the
-    // particles (their far pairs are few and go straight into the expansions); a pair whose
-    // target is small enough is handed to that target's task.
+    // (a node's particles in the whole tree: where its expansion starts from its parent's
+    // sets the order of its sums, and so their bits, chosen as on one rank)
     let (n_whole, count) = match &whole {
         Some(w) => (w.n, w.count),
         None => (n, &[][..]),
     };
-    // (a node's particles in the whole tree)
-    let size = |k: usize| count.get(k).copied().unwrap_or(tree.nodes[k].count);
-    let small = (n_whole / TASKS).max(crate::tree::LEAF_SIZE) as u32;
-    let mut handed: Vec<(u32, u32)> = Vec::new();
-    let mut far: Vec<(u32, u32)> = Vec::new();
-    let mut stack = vec![(0u32, 0u32)];
-    while let Some((a, b)) = stack.pop() {
-        if !wants_node(active, a as usize) {
-            continue;
-        }
-        if size(a as usize) <= small {
-            handed.push((a, b));
-            continue;
-        }
-        match walk.decide(theta2, a, b) {
-            Visit::Skip | Visit::Near => {}
-            Visit::Far => far.push((a, b)),
-            split => walk.open(split, (a, b), &mut stack),
-        }
-    }
-    // (a stable sort: each target's sources in walk order)
-    far.sort_by_key(|&(a, _)| a);
-    {
-        // one target's group per task (each writes its own expansion, in walk order)
-        let c = DisjointSlice::new(&mut coef);
-        far.par_chunk_by(|x, y| x.0 == y.0).for_each(|group| {
-            let a = group[0].0 as usize;
-            // SAFETY: the groups have distinct targets
-            add_far(unsafe { c.get_mut(a) }, &mom[a].z, group, mom);
-        });
-    }
-    // the task roots in node order, each with the pairs handed to it (in walk order)
-    handed.sort_by_key(|&(a, _)| a);
-    let mut tasks: Vec<(u32, std::ops::Range<usize>)> = Vec::new();
-    for (i, &(a, _)) in handed.iter().enumerate() {
-        match tasks.last_mut() {
-            Some((r, range)) if *r == a => range.end = i + 1,
-            _ => tasks.push((a, i..i + 1)),
-        }
-    }
-    let sh = Shared {
+    let w = Walker {
+        p,
+        tree,
         mom,
-        theta2,
-        coef: DisjointSlice::new(&mut coef),
-        active,
         walk: &walk,
+        theta2: theta * theta,
+        g,
+        add,
+        active,
+        count,
+        small: (n_whole / TASKS).max(crate::tree::LEAF_SIZE) as u32,
+        wide: avx512(),
+        coef: DisjointSlice::new(&mut coef),
+        acc: DisjointSlice::new(acc),
+        pot: DisjointSlice::new(pot),
     };
-    // downward pass over the top of the tree (parents precede children in the node array)
-    for k in 0..nn {
-        if size(k) > small && !tree.nodes[k].is_leaf() && wants_node(active, k) {
-            // SAFETY: serial
-            push_down(tree, mom, &sh.coef, active, k);
-        }
-    }
-    let wide = avx512();
-    let oacc = DisjointSlice::new(acc);
-    let opot = DisjointSlice::new(pot);
-    tasks.par_iter().for_each_init(
-        || (Lists::default(), NearBuf::default()),
-        |(lists, buf), (root, range)| {
-            let root = *root as usize;
-            // the root's subtree is nodes root ..= its rightmost leaf (pre-order layout)
-            let mut last = root;
-            while !tree.nodes[last].is_leaf() {
-                last = tree.nodes[last].right as usize;
-            }
-            lists.near.clear();
-            walk_task(&sh, &handed[range.clone()], (root, last), lists);
-            let near = &lists.near;
-            for k in root..=last {
-                if !tree.nodes[k].is_leaf() && wants_node(active, k) {
-                    push_down(tree, mom, &sh.coef, active, k);
-                }
-            }
-            // near pairs grouped by target leaf (walk_task), each group in walk order
-            let mut i = 0;
-            while i < near.len() {
-                let k = near[i].0 as usize;
-                let mut j = i;
-                // the near-field partners of this leaf as flat arrays (accreted particles get
-                // m = 0), so the pair loop below has no branches and vectorises
-                buf.clear();
-                while j < near.len() && near[j].0 as usize == k {
-                    let nb = &tree.nodes[near[j].1 as usize];
-                    buf.extend(p, nb.start as usize..(nb.start + nb.count) as usize);
-                    j += 1;
-                }
-                i = j;
-                let nd = &tree.nodes[k];
-                // SAFETY: leaf k is in this task's subtree
-                let cf = unsafe { sh.coef.get(k) };
-                let z = mom[k].z;
-                for a in nd.start as usize..(nd.start + nd.count) as usize {
-                    let ha = p.h[a];
-                    if ha <= 0.0 || !wants(active, a) {
-                        continue;
-                    }
-                    let xa = p.pos[a];
-                    let d = [xa[0] - z[0], xa[1] - z[1], xa[2] - z[2]];
-                    let (far, far_phi) = cf.eval(&d);
-                    let (near, near_phi) = if wide {
-                        // SAFETY: the processor has AVX-512F (checked by avx512())
-                        #[cfg(target_arch = "x86_64")]
-                        unsafe {
-                            buf.sum_avx512(&xa, softening::COINCIDENT * ha)
-                        }
-                        #[cfg(not(target_arch = "x86_64"))]
-                        buf.sum(&xa, softening::COINCIDENT * ha)
-                    } else {
-                        buf.sum(&xa, softening::COINCIDENT * ha)
-                    };
-                    let phi = far_phi + near_phi + p.mass(a) * softening::potential(0.0, ha);
-                    let ga = V3::new(
-                        g * (far[0] + near[0]),
-                        g * (far[1] + near[1]),
-                        g * (far[2] + near[2]),
-                    );
-                    // SAFETY: particle a belongs to this leaf, in this task's subtree, only
-                    unsafe {
-                        if !add {
-                            oacc.set(a, ga);
-                        } else if p.is_live_gas(a) {
-                            oacc.set(a, *oacc.get(a) + ga);
-                        }
-                        opot.set(a, g * phi);
-                    }
-                }
-            }
-        },
-    );
+    // the root with itself
+    w.node(0, None, &[0]);
     SCRATCH.set(Scratch { coef, walk });
 }
 
@@ -951,7 +922,7 @@ mod tests {
         }
         let za = [2.0, 1.1, -0.7];
         let mut l = Local::default();
-        add_far(&mut l, &za, &[(0, 0)], &[b]);
+        add_far(&mut l, &za, &[0], &[b]);
         let pad = Moments {
             z: b.z,
             ..Default::default()
@@ -980,12 +951,12 @@ mod tests {
                 m
             })
             .collect();
-        let pairs: Vec<(u32, u32)> = (0..5).map(|s| (0, s)).collect();
+        let sources: Vec<u32> = (0..5).collect();
         let mut all = Local::default();
-        add_far(&mut all, &za, &pairs, &mom);
+        add_far(&mut all, &za, &sources, &mom);
         let mut each = Local::default();
-        for pair in &pairs {
-            add_far(&mut each, &za, std::slice::from_ref(pair), &mom);
+        for s in &sources {
+            add_far(&mut each, &za, std::slice::from_ref(s), &mom);
         }
         for k in 0..NMONO {
             let tol = 1e-14 * each.c[k].abs().max(1e-300);

@@ -153,10 +153,10 @@ impl Table {
         )
     }
 
-    /// [`open_by`] with this table's children.
+    /// Node k's right child (0 for a leaf).
     #[inline]
-    pub fn open(&self, split: Visit, pair: (u32, u32), stack: &mut Vec<(u32, u32)>) {
-        open_by(|k| self.right[k as usize], split, pair, stack);
+    pub fn right(&self, k: u32) -> u32 {
+        self.right[k as usize]
     }
 }
 
