@@ -48,6 +48,12 @@ impl<'a, T> DisjointSlice<'a, T> {
 /// Entries to a task in the plain loops over every particle.
 pub const CHUNK: usize = 4096;
 
+/// The fewest particles a parallel loop over an active set's list hands to one thread, for
+/// loops that cost tens of nanoseconds a particle: a sparse substep's few hundred particles
+/// take less time on one thread than waking a second one (rayon's sleeping workers are woken
+/// through the kernel) and joining it.
+pub const SMALL_JOB: usize = 1024;
+
 /// `f(range, chunk)` for each [`CHUNK`] entries of `out`, in parallel; `range` is the chunk's
 /// place in `out`, to slice the arrays read beside it (a loop over sliced arrays has no bounds
 /// check per entry, and vectorises).

@@ -13,7 +13,7 @@ use crate::gravity::moments::{self, Moments};
 use crate::hydro::density::{DensityIn, DensityOut, SwitchIn, density};
 use crate::hydro::force::{ForceIn, ForceOpts, ForceOut, force};
 use crate::hydro::switch::{alpha_loc_of, relaxed};
-use crate::parallel::{CHUNK, DisjointSlice, for_chunks};
+use crate::parallel::{CHUNK, DisjointSlice, SMALL_JOB, for_chunks};
 use crate::params::Params;
 use crate::particles::V3;
 use crate::particles::{Particles, Sink};
@@ -506,7 +506,7 @@ impl Engine {
                 self.timers
                     .stop_shared([(Pass::Force, tf), (Pass::Gravity, tg)]);
                 let acc = DisjointSlice::new(&mut fout.acc);
-                set.list.par_iter().with_min_len(256).for_each(|&i| {
+                set.list.par_iter().with_min_len(SMALL_JOB).for_each(|&i| {
                     let i = i as usize;
                     if p.is_live_gas(i) {
                         // SAFETY: the list holds each index once

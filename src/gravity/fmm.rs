@@ -265,13 +265,15 @@ const TASKS: usize = 256;
 const SERIAL: u32 = 4 * crate::tree::LEAF_SIZE as u32;
 
 /// What one target node's walk reuses from the last one on its thread: the pending sources,
-/// its far and near sources, and the near field's partners.
+/// its far and near sources, the near field's partners, and spare lists for the sources
+/// handed to children (taken while a target's children are walked, then given back).
 #[derive(Default)]
 struct NodeScratch {
     stack: Vec<u32>,
     far: Vec<u32>,
     near: Vec<u32>,
     buf: NearBuf,
+    spare: Vec<Vec<u32>>,
 }
 
 thread_local! {
@@ -325,10 +327,20 @@ impl Walker<'_> {
             far,
             near,
             buf,
+            spare,
         } = &mut sc;
         let (c1, c2) = (t + 1, self.tree.nodes[t as usize].right);
         let leaf = c2 == 0;
-        let (mut to1, mut to2) = (Vec::new(), Vec::new());
+        let mut list = || {
+            let mut v = spare.pop().unwrap_or_default();
+            v.clear();
+            v
+        };
+        let (mut to1, mut to2) = if leaf {
+            (Vec::new(), Vec::new())
+        } else {
+            (list(), list())
+        };
         stack.clear();
         stack.extend(handed.iter().rev());
         far.clear();
@@ -400,6 +412,9 @@ impl Walker<'_> {
                 self.node(c2, Some(t), &to2);
             }
         }
+        let mut sc = NODE_SCRATCH.take();
+        sc.spare.extend([to1, to2]);
+        NODE_SCRATCH.set(sc);
     }
 
     /// Leaf k's particles to update: the far field from its expansion, the near field summed

@@ -91,26 +91,34 @@ pub fn build_into(tree: &Tree, p: &Particles, mom: &mut Vec<Moments>) {
     }
 }
 
-/// A leaf's moments from its particles (accreted ones, h ≤ 0, left out). The sums run over
-/// the leaf's slices of the arrays into locals (which stay in registers), and r_max is the
-/// root of the largest squared distance (√ is monotonic and correctly rounded: the same bits
-/// as the largest root, for one root a leaf instead of one a particle).
+/// A leaf's moments from its particles (accreted ones, h ≤ 0, left out). The centre of mass
+/// is summed particle by particle; the second and third moments four particles at a time, one
+/// a lane (each lane's sums in particle order, the lanes added in a fixed order), only their
+/// 6 + 10 distinct entries: with one particle a lane these sums cost a sixth of the
+/// instructions of one particle at a time (the individual integrator builds the moments of all
+/// N particles on every substep). r_max is the root of the largest squared distance (√ is
+/// monotonic and correctly rounded: the same bits as the largest root).
 fn leaf(tree: &Tree, p: &Particles, k: usize) -> Moments {
     let nd = &tree.nodes[k];
     let range = nd.start as usize..(nd.start + nd.count) as usize;
     let o = range.start;
-    let (pos, h) = (&p.pos[range.clone()], &p.h[range]);
-    let mass = |j: usize| p.mass(o + j);
+    let (pos, h, it) = (&p.pos[range.clone()], &p.h[range.clone()], &p.itype[range]);
+    // (accreted: no mass; a leaf of one particle type, the usual case, reads its mass once)
+    let t0 = it.first().copied().unwrap_or(0);
+    let one = it.iter().fold(true, |a, &t| a & (t == t0));
+    let m0 = if it.is_empty() { 0.0 } else { p.mass(o) };
+    let mass = |j: usize| {
+        let m = if one { m0 } else { p.mass(o + j) };
+        if h[j] > 0.0 { m } else { 0.0 }
+    };
+    // (an accreted particle adds +0 to each sum, which leaves it as it was)
     let mut m_sum = 0.0;
     let mut zs = [0.0; 3];
-    for j in 0..pos.len() {
-        if h[j] <= 0.0 {
-            continue;
-        }
+    for (j, x) in pos.iter().enumerate() {
         let m = mass(j);
         m_sum += m;
         for d in 0..3 {
-            zs[d] += m * pos[j][d];
+            zs[d] += m * x[d];
         }
     }
     let z = if m_sum > 0.0 {
@@ -118,47 +126,75 @@ fn leaf(tree: &Tree, p: &Particles, k: usize) -> Moments {
     } else {
         nd.centre()
     };
-    // per row a of the second moment, four lanes (the fourth idle): q_ab, then o_abb, then
-    // (o_a01, o_a02, o_a12), each lane the scalar form's sum (q_ab += (m d_a) d_b,
-    // o_abc += q-term × d_c) in the same order
-    let mut q = [F4::default(); 3];
-    let mut o_diag = [F4::default(); 3];
-    let mut o_off = [F4::default(); 3];
-    let mut r2max: f64 = 0.0;
-    let zl = F4::new([z[0], z[1], z[2], 0.0]);
-    for j in 0..pos.len() {
-        if h[j] <= 0.0 {
-            continue;
+    // Q_ab (ab = xx, xy, xz, yy, yz, zz) and O_abc (xxx, xxy, xxz, xyy, xyz, xzz, yyy, yyz,
+    // yzz, zzz), lane l summing particles l, l + 4, …; the last four padded with massless
+    // particles at the centre
+    let mut q = [F4::default(); 6];
+    let mut t = [F4::default(); 10];
+    let mut r2 = F4::default();
+    for j0 in (0..pos.len()).step_by(4) {
+        let at = |l: usize| pos.get(j0 + l).map_or(z, |x| [x[0], x[1], x[2]]);
+        let x = [0, 1, 2].map(|a| F4::from_fn(|l| at(l)[a] - z[a]));
+        let m = F4::from_fn(|l| {
+            if j0 + l < pos.len() {
+                mass(j0 + l)
+            } else {
+                0.0
+            }
+        });
+        let mx = [m * x[0], m * x[1], m * x[2]];
+        let qq = [
+            mx[0] * x[0],
+            mx[0] * x[1],
+            mx[0] * x[2],
+            mx[1] * x[1],
+            mx[1] * x[2],
+            mx[2] * x[2],
+        ];
+        for (s, v) in q.iter_mut().zip(qq) {
+            *s += v;
         }
-        let m = mass(j);
-        let dl = F4::new([pos[j][0], pos[j][1], pos[j][2], 0.0]) - zl;
-        let d = dl.to_array();
-        // the off-diagonal partners d_b of (o_a01, o_a02, o_a12)
-        let d_off = F4::new([d[1], d[2], d[2], 0.0]);
-        for a in 0..3 {
-            // t_ab = (m d_a) d_b
-            let t = F4::splat(m * d[a]) * dl;
-            q[a] += t;
-            o_diag[a] += t * dl;
-            let ta = t.to_array();
-            o_off[a] += F4::new([ta[0], ta[0], ta[1], 0.0]) * d_off;
-        }
-        r2max = r2max.max(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+        t[0] += qq[0] * x[0];
+        t[1] += qq[0] * x[1];
+        t[2] += qq[0] * x[2];
+        t[3] += qq[1] * x[1];
+        t[4] += qq[1] * x[2];
+        t[5] += qq[2] * x[2];
+        t[6] += qq[3] * x[1];
+        t[7] += qq[3] * x[2];
+        t[8] += qq[4] * x[2];
+        t[9] += qq[5] * x[2];
+        // (the massless lanes, padding or accreted, leave r_max alone)
+        let d2 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2];
+        r2 = F4::splat(0.0).lt(m).select(r2.max(d2), r2);
     }
-    let row = |a: usize| {
-        let (q, dg, of) = (q[a].to_array(), o_diag[a].to_array(), o_off[a].to_array());
-        (
-            [q[0], q[1], q[2]],
-            [dg[0], dg[1], dg[2], of[0], of[1], of[2]],
-        )
+    let q = q.map(F4::sum);
+    let t = t.map(F4::sum);
+    // the symmetric tensors' entries from the distinct ones
+    let qi = |a: usize, b: usize| q[[[0, 1, 2], [1, 3, 4], [2, 4, 5]][a][b]];
+    let ti = |a: usize, b: usize, c: usize| {
+        let mut i = [a, b, c];
+        i.sort_unstable();
+        t[match i {
+            [0, 0, 0] => 0,
+            [0, 0, 1] => 1,
+            [0, 0, 2] => 2,
+            [0, 1, 1] => 3,
+            [0, 1, 2] => 4,
+            [0, 2, 2] => 5,
+            [1, 1, 1] => 6,
+            [1, 1, 2] => 7,
+            [1, 2, 2] => 8,
+            _ => 9,
+        }]
     };
-    let rows = [row(0), row(1), row(2)];
+    let r2 = r2.to_array();
     Moments {
         m: m_sum,
         z,
-        q: rows.map(|r| r.0),
-        o: rows.map(|r| r.1),
-        rmax: r2max.sqrt(),
+        q: std::array::from_fn(|a| std::array::from_fn(|b| qi(a, b))),
+        o: std::array::from_fn(|a| std::array::from_fn(|s| ti(a, JK[s].0, JK[s].1))),
+        rmax: r2[0].max(r2[1]).max(r2[2]).max(r2[3]).sqrt(),
     }
 }
 

@@ -4,6 +4,7 @@
 //! carrying NaN forward. One pass over a few arrays: a fraction of a percent of a step.
 
 use crate::error::{Error, Result};
+use crate::parallel::SMALL_JOB;
 use crate::particles::V3;
 use crate::state::State;
 use crate::tree::active::ActiveSet;
@@ -112,7 +113,15 @@ pub fn check_set(st: &State, stage: Stage, active: Option<&ActiveSet>) -> Result
     // (a plain scan first, without building messages)
     let bad = match active {
         None => first_bad(st, stage, (0..n).into_par_iter()),
-        Some(a) => first_bad(st, stage, a.list.par_iter().map(|&i| i as usize)),
+        // (a few hundred particles are checked faster on one thread than woken on two)
+        Some(a) => first_bad(
+            st,
+            stage,
+            a.list
+                .par_iter()
+                .with_min_len(SMALL_JOB)
+                .map(|&i| i as usize),
+        ),
     };
     let Some(i) = bad else {
         for (k, s) in st.sinks.iter().enumerate() {

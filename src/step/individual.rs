@@ -31,7 +31,7 @@ use super::guard::{self, Stage};
 use crate::domains::comm::as_bytes_mut;
 use crate::error::{Error, Result};
 use crate::hydro::force::Bins;
-use crate::parallel::{CHUNK, DisjointSlice};
+use crate::parallel::{CHUNK, DisjointSlice, SMALL_JOB};
 use crate::params::Params;
 use crate::particles::V3;
 use crate::physics::Physics;
@@ -411,6 +411,7 @@ impl Engine {
             let (itype, h) = (&p.itype, &p.h);
             let ou = ph.energy.then(|| DisjointSlice::new(&mut p.u));
             let dom = &st.domain;
+            let periodic = dom.any_periodic();
             // by chunks, each array sliced to the chunk (no bounds check per particle)
             p.vel
                 .par_chunks_mut(CHUNK)
@@ -431,7 +432,9 @@ impl Engine {
                             if let Some(ds) = drift {
                                 // (as step::drift)
                                 x[j] += vh[j] * ds;
-                                dom.wrap(&mut x[j]);
+                                if periodic {
+                                    dom.wrap(&mut x[j]);
+                                }
                             }
                             v[j] = vh[j] + acc[j] * (t - tw[j]);
                             if let Some(ou) = &ou {
@@ -472,6 +475,7 @@ impl Engine {
             old.par_extend(
                 set.list[mine.clone()]
                     .par_iter()
+                    .with_min_len(SMALL_JOB)
                     .map(|&i| a[i as usize].norm_squared()),
             );
             old
@@ -481,7 +485,12 @@ impl Engine {
             let mut old = std::mem::take(&mut ind.acc_start);
             let a = &st.derived.acc;
             old.clear();
-            old.par_extend(set.list[mine.clone()].par_iter().map(|&i| a[i as usize]));
+            old.par_extend(
+                set.list[mine.clone()]
+                    .par_iter()
+                    .with_min_len(SMALL_JOB)
+                    .map(|&i| a[i as usize]),
+            );
             old
         });
         // h predicted (and ρ from it for those not updated), α relaxed, for every particle
@@ -531,6 +540,7 @@ impl Engine {
             let (p, a, ibin, len) = (&st.parts, &st.derived.acc, &ind.ibin, ind.len);
             let a0 = acc_start.as_deref();
             upd.par_iter()
+                .with_min_len(SMALL_JOB)
                 .zip(c.par_iter_mut())
                 .enumerate()
                 .for_each(|(j, (&i, c))| {
@@ -582,7 +592,7 @@ impl Engine {
         let (shortest, unbinned) = upd
             .par_iter()
             .enumerate()
-            .with_min_len(64)
+            .with_min_len(SMALL_JOB / 4)
             .map(|(j, &i)| {
                 let i = i as usize;
                 // SAFETY: the list holds each index once
@@ -668,7 +678,7 @@ impl Engine {
             let (ovh, ouh) = (DisjointSlice::new(vhalf), DisjointSlice::new(uhalf));
             let otw = DisjointSlice::new(twas);
             let ibin = &*ibin;
-            upd.par_iter().with_min_len(256).for_each(|&i| {
+            upd.par_iter().with_min_len(SMALL_JOB).for_each(|&i| {
                 let i = i as usize;
                 let hdt = 0.5 * bin_dt(len, ibin[i]);
                 // SAFETY: the list holds each index once
