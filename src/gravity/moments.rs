@@ -132,16 +132,23 @@ fn leaf(tree: &Tree, p: &Particles, k: usize) -> Moments {
     let mut q = [F4::default(); 6];
     let mut t = [F4::default(); 10];
     let mut r2 = F4::default();
-    for j0 in (0..pos.len()).step_by(4) {
-        let at = |l: usize| pos.get(j0 + l).map_or(z, |x| [x[0], x[1], x[2]]);
-        let x = [0, 1, 2].map(|a| F4::from_fn(|l| at(l)[a] - z[a]));
-        let m = F4::from_fn(|l| {
-            if j0 + l < pos.len() {
-                mass(j0 + l)
-            } else {
-                0.0
-            }
-        });
+    let n = pos.len();
+    // four particles' offsets and masses, lane l particle j0 + l (a whole four read straight)
+    let four = |j0: usize| -> ([F4; 3], F4) {
+        if j0 + 4 <= n {
+            let g = &pos[j0..j0 + 4];
+            let x = [0, 1, 2].map(|a| F4::new([g[0][a], g[1][a], g[2][a], g[3][a]]) - z[a]);
+            let m = F4::new([mass(j0), mass(j0 + 1), mass(j0 + 2), mass(j0 + 3)]);
+            (x, m)
+        } else {
+            let at = |l: usize| pos.get(j0 + l).map_or(z, |x| [x[0], x[1], x[2]]);
+            let x = [0, 1, 2].map(|a| F4::from_fn(|l| at(l)[a]) - z[a]);
+            let m = F4::from_fn(|l| if j0 + l < n { mass(j0 + l) } else { 0.0 });
+            (x, m)
+        }
+    };
+    for j0 in (0..n).step_by(4) {
+        let (x, m) = four(j0);
         let mx = [m * x[0], m * x[1], m * x[2]];
         let qq = [
             mx[0] * x[0],

@@ -190,13 +190,16 @@ impl Tree {
                 let mut lo = [f64::INFINITY; 3];
                 let mut hi = [f64::NEG_INFINITY; 3];
                 let mut hmax: f64 = 0.0;
+                // (plain comparisons, one instruction each where f64::min costs four; a NaN
+                // is passed over by both alike)
                 for i in nd.start as usize..(nd.start + nd.count) as usize {
                     let p = &pos[i];
                     for d in 0..3 {
-                        lo[d] = lo[d].min(p[d]);
-                        hi[d] = hi[d].max(p[d]);
+                        lo[d] = if p[d] < lo[d] { p[d] } else { lo[d] };
+                        hi[d] = if p[d] > hi[d] { p[d] } else { hi[d] };
                     }
-                    hmax = hmax.max(h[i].abs());
+                    let ha = h[i].abs();
+                    hmax = if ha > hmax { ha } else { hmax };
                 }
                 (lo, hi, hmax)
             })
