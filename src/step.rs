@@ -473,8 +473,8 @@ impl Engine {
         fout.vsigmax = std::mem::take(&mut d.vsigmax);
         match (fin.active, ph.gravity) {
             (Some(set), true) => {
-                // few particles active: neither pass fills both cores alone (the gravity
-                // walk's top is serial, its tasks few), so they run side by side, the
+                // few particles active: neither pass fills both cores alone (few targets,
+                // few leaves), so they run side by side, the
                 // gravity into its own array; the sums are those of the sequential order
                 // (hydro, then + gravity), so the results are the same
                 let n_whole = self.dist.as_ref().map_or(0, |d| d.n_total());
@@ -489,7 +489,8 @@ impl Engine {
                 gacc.resize(p.len(), V3::zeros());
                 phi.resize(p.len(), 0.0);
                 self.timers.start();
-                // (the gravity on this thread at once: its walk's top is serial)
+                // (the gravity on this thread at once: its walk's first targets are one at a
+                // time)
                 let only = Only {
                     active: set,
                     mom: gmom,

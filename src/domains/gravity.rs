@@ -18,9 +18,9 @@
 //!
 //! The walk then runs on the tree so gathered (the nodes in the global order, so that every
 //! tie between equal nodes breaks as on one rank, and unopened remote nodes as empty stubs it
-//! never opens), with the hand-off between its serial top and its tasks chosen from the whole
-//! tree's counts ([`crate::gravity::fmm::Whole`]): every own particle's field is the one-rank
-//! field, bit for bit.
+//! never opens), with the order of each node's sums chosen from the whole tree's counts
+//! ([`crate::gravity::fmm::Whole`]): every own particle's field is the one-rank field, bit for
+//! bit.
 
 use super::comm::{Collective, all_gather, as_bytes, from_bytes};
 use super::local::Local;

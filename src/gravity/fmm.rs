@@ -527,10 +527,9 @@ pub struct Only<'a> {
 
 /// The particle counts of the whole tree, where the tree walked holds only part of it (the
 /// locally essential tree of a distributed run, src/domains/gravity.rs): per node of the tree
-/// walked, its count in the whole tree, and the whole tree's particles. The walk's top — the
-/// targets it sums serially rather than in tasks — is chosen from them, as on one rank: where
-/// a node's expansion starts (from its parent's, or from its own far pairs) sets the order of
-/// its sums, and so their bits.
+/// walked, its count in the whole tree, and the whole tree's particles. Where a node's
+/// expansion starts (from its parent's, or from its own far pairs: see the walk) is chosen
+/// from them, as on one rank: it sets the order of the node's sums, and so their bits.
 pub struct Whole<'a> {
     pub n: usize,
     pub count: &'a [u32],
