@@ -177,51 +177,58 @@ impl Tree {
     }
 
     /// Recompute every node's bounding box and h_max from the (reordered) particles, keeping the
-    /// topology: children have larger indices than parents, so one backward sweep suffices.
+    /// topology. A node's subtree is the run of nodes from it to its rightmost leaf (pre-order),
+    /// so the two children's subtrees are disjoint slices, fitted in parallel above a few
+    /// thousand particles and then joined at their parent (min and max: the same boxes
+    /// whatever the split).
     pub fn refit(&mut self, pos: &[V3], h: &[f64]) {
-        use rayon::prelude::*;
-        let nodes = &mut self.nodes;
-        // leaves in parallel
-        let leaf_data: Vec<([f64; 3], [f64; 3], f64)> = self
-            .leaves
-            .par_iter()
-            .map(|&k| {
-                let nd = &nodes[k as usize];
-                let mut lo = [f64::INFINITY; 3];
-                let mut hi = [f64::NEG_INFINITY; 3];
-                let mut hmax: f64 = 0.0;
-                // (plain comparisons, one instruction each where f64::min costs four; a NaN
-                // is passed over by both alike)
-                for i in nd.start as usize..(nd.start + nd.count) as usize {
-                    let p = &pos[i];
-                    for d in 0..3 {
-                        lo[d] = if p[d] < lo[d] { p[d] } else { lo[d] };
-                        hi[d] = if p[d] > hi[d] { p[d] } else { hi[d] };
-                    }
-                    let ha = h[i].abs();
-                    hmax = if ha > hmax { ha } else { hmax };
-                }
-                (lo, hi, hmax)
-            })
-            .collect();
-        for (&k, (lo, hi, hm)) in self.leaves.iter().zip(leaf_data) {
-            let nd = &mut nodes[k as usize];
-            nd.lo = lo;
-            nd.hi = hi;
-            nd.hmax = hm;
-        }
-        for k in (0..nodes.len()).rev() {
-            if nodes[k].is_leaf() {
-                continue;
-            }
-            let l = nodes[k + 1];
-            let r = nodes[nodes[k].right as usize];
-            let nd = &mut nodes[k];
-            for d in 0..3 {
-                nd.lo[d] = l.lo[d].min(r.lo[d]);
-                nd.hi[d] = l.hi[d].max(r.hi[d]);
-            }
-            nd.hmax = l.hmax.max(r.hmax);
+        if !self.nodes.is_empty() {
+            fit_subtree(&mut self.nodes, 0, pos, h);
         }
     }
+}
+
+/// Particles above which a subtree's two halves are refitted in parallel.
+const REFIT_SPLIT: u32 = 4096;
+
+/// [`Tree::refit`] of the subtree whose nodes are `sub` (its root first, at index `base` of the
+/// whole array).
+fn fit_subtree(sub: &mut [Node], base: usize, pos: &[V3], h: &[f64]) {
+    let (root, rest) = sub.split_first_mut().expect("a subtree holds its root");
+    if root.is_leaf() {
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        let mut hmax: f64 = 0.0;
+        // (plain comparisons, one instruction each where f64::min costs four; a NaN is
+        // passed over by both alike)
+        for i in root.start as usize..(root.start + root.count) as usize {
+            let p = &pos[i];
+            for d in 0..3 {
+                lo[d] = if p[d] < lo[d] { p[d] } else { lo[d] };
+                hi[d] = if p[d] > hi[d] { p[d] } else { hi[d] };
+            }
+            let ha = h[i].abs();
+            hmax = if ha > hmax { ha } else { hmax };
+        }
+        (root.lo, root.hi, root.hmax) = (lo, hi, hmax);
+        return;
+    }
+    // the left subtree is base + 1 .. right, the right one right ..
+    let right = root.right as usize;
+    let (l, r) = rest.split_at_mut(right - base - 1);
+    if root.count > REFIT_SPLIT {
+        rayon::join(
+            || fit_subtree(l, base + 1, pos, h),
+            || fit_subtree(r, right, pos, h),
+        );
+    } else {
+        fit_subtree(l, base + 1, pos, h);
+        fit_subtree(r, right, pos, h);
+    }
+    let (l, r) = (&l[0], &r[0]);
+    for d in 0..3 {
+        root.lo[d] = l.lo[d].min(r.lo[d]);
+        root.hi[d] = l.hi[d].max(r.hi[d]);
+    }
+    root.hmax = l.hmax.max(r.hmax);
 }
