@@ -484,6 +484,7 @@ struct Scratch {
 thread_local! {
     static SCRATCH: std::cell::Cell<Scratch> = std::cell::Cell::new(Scratch::default());
 }
+
 /// Unsoftened (1/r²) gravitational acceleration and potential Φ (per unit mass) of every
 /// particle, plus the self term m_a φ(0, h_a) of the potential, with opening parameter θ
 /// (`tree_accuracy`). Kernel softening enters as a correction over neighbour pairs

@@ -94,10 +94,10 @@ pub fn build_into(tree: &Tree, p: &Particles, mom: &mut Vec<Moments>) {
 /// A leaf's moments from its particles (accreted ones, h ≤ 0, left out). The centre of mass
 /// is summed particle by particle; the second and third moments four particles at a time, one
 /// a lane (each lane's sums in particle order, the lanes added in a fixed order), only their
-/// 6 + 10 distinct entries: with one particle a lane these sums cost a sixth of the
-/// instructions of one particle at a time (the individual integrator builds the moments of all
-/// N particles on every substep). r_max is the root of the largest squared distance (√ is
-/// monotonic and correctly rounded: the same bits as the largest root).
+/// 6 + 10 distinct entries. The individual integrator builds the moments of all N particles on
+/// every substep, the largest O(N) item of a sparse one. r_max is the root of the largest
+/// squared distance (√ is monotonic and correctly rounded: the same bits as the largest
+/// root).
 fn leaf(tree: &Tree, p: &Particles, k: usize) -> Moments {
     let nd = &tree.nodes[k];
     let range = nd.start as usize..(nd.start + nd.count) as usize;
