@@ -918,6 +918,62 @@ mod tests {
     use super::*;
     use crate::gravity::poly::{AXES, NMONO};
 
+    /// The walk for a few active particles gives each of them the field of the all-active walk,
+    /// bit for bit, on any thread count, and leaves the others' entries alone: a target's
+    /// sources depend on the tree alone, not on which other targets are walked.
+    #[test]
+    fn sparse_walk_gives_the_all_active_field() {
+        use crate::rng::XorShift;
+        let mut rng = XorShift(11);
+        let n = 5000;
+        let mut p = Particles::default();
+        for _ in 0..n {
+            // a centrally condensed cloud: the walk's targets at all depths
+            let r = rng.next_f64().powi(2);
+            let x = V3::new(
+                rng.next_f64() - 0.5,
+                rng.next_f64() - 0.5,
+                rng.next_f64() - 0.5,
+            );
+            p.push(x * r, Default::default(), 0.02, 1);
+        }
+        p.massoftype[0] = 1.0 / n as f64;
+        let (mut tree, order) = Tree::build(&p.pos);
+        p.permute(&order);
+        tree.refit(&p.pos, &p.h);
+        let (mut acc, mut pot) = (Vec::new(), Vec::new());
+        gravity(&p, &tree, 0.5, 1.0, &mut acc, &mut pot);
+        let mom = moments::build(&tree, &p);
+        for every in [7, 97, 1301] {
+            let mut set = ActiveSet::default();
+            set.mask = (0..n).map(|i| i % every == 3).collect();
+            set.mark_nodes(&tree);
+            for threads in [1, 3] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                let (mut a, mut ph) = (vec![V3::new(9.0, 9.0, 9.0); n], vec![9.0; n]);
+                let only = Only {
+                    active: &set,
+                    mom: &mom,
+                };
+                pool.install(|| gravity_of(&p, &tree, 0.5, 1.0, &mut a, &mut ph, only, None));
+                for i in 0..n {
+                    if set.mask[i] {
+                        assert_eq!(
+                            a[i], acc[i],
+                            "particle {i}, every {every}, {threads} threads"
+                        );
+                        assert_eq!(ph[i], pot[i], "particle {i}, every {every}");
+                    } else {
+                        assert_eq!((a[i], ph[i]), (V3::new(9.0, 9.0, 9.0), 9.0));
+                    }
+                }
+            }
+        }
+    }
+
     /// The written-out monomials of add_sources follow poly's ordering: each coefficient equals
     /// the one built from the table of tensor indices.
     #[test]
