@@ -945,8 +945,10 @@ mod tests {
         gravity(&p, &tree, 0.5, 1.0, &mut acc, &mut pot);
         let mom = moments::build(&tree, &p);
         for every in [7, 97, 1301] {
-            let mut set = ActiveSet::default();
-            set.mask = (0..n).map(|i| i % every == 3).collect();
+            let mut set = ActiveSet {
+                mask: (0..n).map(|i| i % every == 3).collect(),
+                ..Default::default()
+            };
             set.mark_nodes(&tree);
             for threads in [1, 3] {
                 let pool = rayon::ThreadPoolBuilder::new()
