@@ -122,34 +122,6 @@ fn take_entries(arrays: &mut [(&mut [u8], usize)], k: usize, entry: &[u8]) {
     }
 }
 
-/// Boxes and h_max of a subtree's `nodes` (global node `base` first; particle k of the
-/// rank at global `first + k`): a backward sweep, children after parents.
-fn refit_subtree(nodes: &mut [Node], base: u32, first: u64, pos: &[V3], h: &[f64]) {
-    for k in (0..nodes.len()).rev() {
-        let nd = nodes[k];
-        if nd.is_leaf() {
-            let a = nd.start as usize - first as usize;
-            let (mut lo, mut hi, mut hm) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3], 0.0f64);
-            for i in a..a + nd.count as usize {
-                for d in 0..3 {
-                    lo[d] = lo[d].min(pos[i][d]);
-                    hi[d] = hi[d].max(pos[i][d]);
-                }
-                hm = hm.max(h[i].abs());
-            }
-            (nodes[k].lo, nodes[k].hi, nodes[k].hmax) = (lo, hi, hm);
-        } else {
-            let (l, r) = (nodes[k + 1], nodes[(nd.right - base) as usize]);
-            let nd = &mut nodes[k];
-            for d in 0..3 {
-                nd.lo[d] = l.lo[d].min(r.lo[d]);
-                nd.hi[d] = l.hi[d].max(r.hi[d]);
-            }
-            nd.hmax = l.hmax.max(r.hmax);
-        }
-    }
-}
-
 impl Local {
     /// Build this rank's local tree from the distributed build `d`, its own particles'
     /// positions and smoothing lengths (in `d`'s order), for a kernel of support `radkern` h
@@ -170,7 +142,7 @@ impl Local {
         for u in &mine {
             let k = (u.node - d.node_lo) as usize;
             let sub = &mut nodes[k..k + node_count(u.count as usize)];
-            refit_subtree(sub, u.node, d.first, pos, h);
+            crate::tree::fit_subtree(sub, u.node as usize, d.first as usize, pos, h);
         }
         let own_node = |g: u32| nodes[(g - d.node_lo) as usize];
         let owner = |g: u32| {

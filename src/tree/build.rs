@@ -183,7 +183,7 @@ impl Tree {
     /// whatever the split).
     pub fn refit(&mut self, pos: &[V3], h: &[f64]) {
         if !self.nodes.is_empty() {
-            fit_subtree(&mut self.nodes, 0, pos, h);
+            fit_subtree(&mut self.nodes, 0, 0, pos, h);
         }
     }
 }
@@ -192,8 +192,9 @@ impl Tree {
 const REFIT_SPLIT: u32 = 4096;
 
 /// [`Tree::refit`] of the subtree whose nodes are `sub` (its root first, at index `base` of the
-/// whole array).
-fn fit_subtree(sub: &mut [Node], base: usize, pos: &[V3], h: &[f64]) {
+/// whole array; its particle `k` at `pos[k - first]`, `h[k - first]`: a rank's own subtree of
+/// the distributed tree, src/domains/local.rs).
+pub(crate) fn fit_subtree(sub: &mut [Node], base: usize, first: usize, pos: &[V3], h: &[f64]) {
     let (root, rest) = sub.split_first_mut().expect("a subtree holds its root");
     if root.is_leaf() {
         let mut lo = [f64::INFINITY; 3];
@@ -201,7 +202,8 @@ fn fit_subtree(sub: &mut [Node], base: usize, pos: &[V3], h: &[f64]) {
         let mut hmax: f64 = 0.0;
         // (plain comparisons, one instruction each where f64::min costs four; a NaN is
         // passed over by both alike)
-        for i in root.start as usize..(root.start + root.count) as usize {
+        let a = root.start as usize - first;
+        for i in a..a + root.count as usize {
             let p = &pos[i];
             for d in 0..3 {
                 lo[d] = if p[d] < lo[d] { p[d] } else { lo[d] };
@@ -218,12 +220,12 @@ fn fit_subtree(sub: &mut [Node], base: usize, pos: &[V3], h: &[f64]) {
     let (l, r) = rest.split_at_mut(right - base - 1);
     if root.count > REFIT_SPLIT {
         rayon::join(
-            || fit_subtree(l, base + 1, pos, h),
-            || fit_subtree(r, right, pos, h),
+            || fit_subtree(l, base + 1, first, pos, h),
+            || fit_subtree(r, right, first, pos, h),
         );
     } else {
-        fit_subtree(l, base + 1, pos, h);
-        fit_subtree(r, right, pos, h);
+        fit_subtree(l, base + 1, first, pos, h);
+        fit_subtree(r, right, first, pos, h);
     }
     let (l, r) = (&l[0], &r[0]);
     for d in 0..3 {

@@ -7,5 +7,5 @@ pub mod query;
 
 pub use active::ActiveSet;
 pub use build::{LEAF_SIZE, Node, Tree};
-pub(crate) use build::{build_rec, node_count};
+pub(crate) use build::{build_rec, fit_subtree, node_count};
 pub use query::{box_gap2, candidates, point_box_gap2};
