@@ -748,10 +748,10 @@ impl Run {
             }
         }
         println!("{}", eng.timers.table(s.wall));
-        if let Some(d) = &eng.dist {
+        if eng.dist.is_some() {
             println!(
                 "distributed memory: each rank read its share of the dump and held its own particles and the halo its kernels reach ({} halo choices redone for h grown past them or particles drifted out of them)",
-                d.rechosen
+                eng.halo_rechosen
             );
         }
         if peaks.iter().all(|&b| b > 0.0) {

@@ -89,6 +89,9 @@ pub struct Engine {
     pub dist: Option<distributed::Dist>,
     /// The state just loaded is this rank's share of the dump: these particles of the file.
     pub loaded: Option<std::ops::Range<u64>>,
+    /// Halo choices redone in the run (distributed; every rank counts alike), kept across
+    /// the states read anew after each dump.
+    pub halo_rechosen: u64,
 }
 
 /// Largest leading-order energy error allowed per step, relative to the total energy (adiabatic

@@ -52,8 +52,6 @@ pub struct Dist {
     h_chosen: Vec<f64>,
     /// The local tree's stubs (index, node): kept through refits, which know nothing of them.
     stubs: Vec<(u32, crate::tree::Node)>,
-    /// Halo choices redone after a density pass (h grown past the halo).
-    pub rechosen: u64,
     /// Where each rank's particles are among the local ones.
     blocks: Vec<Range<usize>>,
     /// The own particles' positions at the halo's choice.
@@ -88,9 +86,10 @@ impl Dist {
     fn lists_out_of_reach(&self, h: &[f64]) -> bool {
         let (kern, slack) = (self.radkern, self.drift);
         let enlarge = crate::hydro::density::ENLARGE;
-        self.own()
-            .zip(&self.h_chosen)
-            .any(|(i, &h0)| kern * enlarge * h[i].abs() + 2.0 * slack > kern * GROW * h0.abs())
+        // (an accreted particle, h < 0, neither searches nor is found)
+        self.own().zip(&self.h_chosen).any(|(i, &h0)| {
+            h[i] > 0.0 && kern * enlarge * h[i] + 2.0 * slack > kern * GROW * h0.abs()
+        })
     }
 
     /// The halo's entries of these arrays (as [`Engine::refresh_halo`]'s, every rank passing
@@ -275,7 +274,6 @@ impl Engine {
         let b = build(c, &st.parts.pos, &gidx, &w, &cuts);
         OnUsed::new(&used, Op::Migrate(&b)).state(st);
         self.each_carried(&mut OnUsed::new(&carry, Op::Migrate(&b)));
-        let rechosen = self.dist.as_ref().map_or(0, |d| d.rechosen);
         if self.ind.is_none() {
             self.dens = Default::default();
         } else {
@@ -284,9 +282,6 @@ impl Engine {
             self.dens.searched.clear();
         }
         self.choose_halo(st, b, &used, &carry, &st.parts.h.clone(), radkern);
-        if let Some(d) = &mut self.dist {
-            d.rechosen = rechosen;
-        }
     }
 
     /// Make the local tree and halo of the own particles (`st` and the carried arrays holding
@@ -333,7 +328,6 @@ impl Engine {
             ranges,
             h_chosen: h_reach.to_vec(),
             stubs,
-            rechosen: 0,
             radkern,
             blocks,
             x_chosen,
@@ -372,10 +366,15 @@ impl Engine {
         let Some(d) = &mut self.dist else { return };
         let sep = st.domain.separator();
         let own = d.own();
-        let moved2 = st.parts.pos[own]
+        // (an accreted particle, h < 0, is nobody's neighbour: how far it goes is no matter)
+        let moved2 = st.parts.pos[own.clone()]
             .par_iter()
+            .zip(&st.parts.h[own])
             .zip(&d.x_chosen)
-            .map(|(x, x0)| {
+            .map(|((x, &h), x0)| {
+                if h <= 0.0 {
+                    return 0.0;
+                }
                 let s = sep.sep(x, x0);
                 s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
             })
@@ -534,6 +533,10 @@ impl Engine {
         // (the force pass's reach, R max(h_a, h_b), against the choice's R GROW h_chosen of
         // both: each rank tests its own)
         let grown = own.clone().zip(&d.h_chosen).any(|(i, &h0)| {
+            if st.parts.h[i] <= 0.0 {
+                // (accreted: no longer a partner)
+                return false;
+            }
             let h = if updated.is_none_or(|u| u.has(i)) {
                 h_new[i]
             } else {
@@ -594,7 +597,7 @@ impl Engine {
         let carried = self.carried_used(n_old);
         OnUsed::new(&used, Op::Keep(own.clone())).state(st);
         self.each_carried(&mut OnUsed::new(&carried, Op::Keep(own)));
-        let rechosen = d.rechosen + 1;
+        self.halo_rechosen += 1;
         self.choose_halo(st, d.build, &used, &carried, &reach, d.radkern);
         // (individual timesteps: the substep's active set over the new local particles)
         if let (Some(ind), Some(set)) = (&self.ind, &mut self.active) {
@@ -602,7 +605,6 @@ impl Engine {
             set.mark_nodes(&self.tree);
         }
         if let Some(d) = &mut self.dist {
-            d.rechosen = rechosen;
             let c = ranks();
             if let Some(v) = vhalf {
                 self.vhalf = d.local.halo(c, &v);
