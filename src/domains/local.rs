@@ -99,6 +99,9 @@ pub struct Local {
     pub own: Range<usize>,
     /// Per rank: this rank's own particles (from its first) that rank imports, ascending.
     exports: Vec<Vec<u32>>,
+    /// Each own particle's fine node's h_max (the node its reach was judged from): every
+    /// particle not imported lay at least R × grow × that from the node's box.
+    pub fine_hmax: Vec<f64>,
 }
 
 /// The bytes of one particle's entries of every array (bytes, entry size).
@@ -162,12 +165,15 @@ impl Local {
         // it (or its leaves above that), so that the reach is judged from boxes and h_max
         // of about 1/2^REACH_DEPTH of a unit (a unit's h_max may be many times its typical h)
         let mut fine = Vec::new();
+        let mut fine_hmax = vec![0.0; d.n_local];
         let mut stack = Vec::new();
         for u in &mine {
             stack.push((u.node, 0));
             while let Some((g, depth)) = stack.pop() {
                 let nd = own_node(g);
                 if depth == REACH_DEPTH || nd.is_leaf() {
+                    let a = (nd.start as u64 - d.first) as usize;
+                    fine_hmax[a..a + nd.count as usize].fill(nd.hmax);
                     fine.push(Rec::of(g, &nd, STUB));
                 } else {
                     stack.push((nd.right, depth + 1));
@@ -338,6 +344,7 @@ impl Local {
             gidx,
             own,
             exports,
+            fine_hmax,
         }
     }
 
@@ -696,6 +703,53 @@ mod tests {
                 assert_eq!(&f[loc.own.clone()], &want[..]);
                 assert!(want.iter().any(|&w| w > 0));
             });
+        }
+    }
+
+    /// The bound the halo's drift check rests on (src/step/distributed.rs): every particle
+    /// not imported lies at least R × grow × its fine node's h_max from each own particle,
+    /// and that h_max is at least the particle's own h (2 and 3 thread-ranks, open and
+    /// periodic).
+    #[test]
+    fn particles_not_imported_lie_beyond_the_fine_reach() {
+        let (pos, h) = cloud(5_000, 0x7D_19E4_0B3A_55C2);
+        let (_, order) = Tree::build(&pos);
+        let sp: Vec<V3> = order.iter().map(|&k| pos[k as usize]).collect();
+        let periodic = Domain {
+            min: V3::zeros(),
+            max: V3::new(1.0, 1.0, 1.0),
+            periodic: [true; 3],
+        };
+        let (radkern, grow) = (2.0, 1.3);
+        for dom in [&Domain::open(), &periodic] {
+            for r in [2, 3] {
+                let closest = on_threads(r, |c| {
+                    let (d, p, hh) = dealt_round(c, &pos, &h);
+                    let loc = Local::build(c, &d, &p, &hh, dom, radkern, grow);
+                    assert_eq!(loc.fine_hmax.len(), p.len());
+                    let mut held = vec![false; sp.len()];
+                    for &g in &loc.gidx {
+                        held[g as usize] = true;
+                    }
+                    let mut closest = f64::INFINITY;
+                    for (k, x) in p.iter().enumerate() {
+                        let reach = radkern * grow * loc.fine_hmax[k];
+                        assert!(loc.fine_hmax[k] >= hh[k]);
+                        for (b, y) in sp.iter().enumerate().filter(|(b, _)| !held[*b]) {
+                            let dist = dom.sep(x, y).norm();
+                            assert!(dist >= reach, "rank {}: {k} and {b}", c.rank());
+                            closest = closest.min(dist / reach);
+                        }
+                    }
+                    closest
+                });
+                // (and the bound is not idle: some pair comes near it; in the periodic box
+                // on 2 ranks all is imported)
+                let nearest = closest.iter().fold(f64::INFINITY, |m: f64, &x| m.min(x));
+                if !dom.any_periodic() {
+                    assert!(nearest < 1.5, "{r} ranks: {nearest}");
+                }
+            }
         }
     }
 

@@ -16,10 +16,13 @@
 //!
 //! Between the halo's choice and a density pass the particles drift (within a global step;
 //! over many substeps of individual timesteps, whose tree is rebuilt only where every
-//! particle is synchronised). The check allows for it: with D the largest distance any
-//! particle has moved since the choice (every rank's, [`Engine::note_drift`]), a stub's
-//! particles lie within D of its box as chosen, and a pair's separation differs from the
-//! one at the choice by at most 2 D, so every reach is tested with that slack.
+//! particle is synchronised). The check allows for it ([`Engine::note_drift`]): with d_i the
+//! distance an own particle i has moved since the choice and D the largest distance any live
+//! particle of another rank has, a stub's particles lie within D of its box as chosen, and
+//! the separation of i from a particle not imported has shrunk by at most d_i + D since the
+//! choice, so every reach is tested with that slack. (Before 2026-12-22 the slack was 2 D'
+//! for every particle, D' the largest distance any particle on any rank had moved: one fast
+//! particle anywhere made every small-h particle's margin too thin.)
 //!
 //! It serves both integrators, every scene (on individual timesteps when asked:
 //! src/simulation.rs). With individual timesteps the integrator's own per-particle arrays
@@ -56,7 +59,9 @@ pub struct Dist {
     blocks: Vec<Range<usize>>,
     /// The own particles' positions at the halo's choice.
     x_chosen: Vec<V3>,
-    /// The largest distance any particle (on any rank) has moved since the halo's choice.
+    /// How far each own particle has moved since the halo's choice (0 where accreted).
+    moved: Vec<f64>,
+    /// The largest distance a live particle of another rank has moved since the choice.
     drift: f64,
     /// The kernel's support radius in h.
     radkern: f64,
@@ -81,15 +86,26 @@ impl Dist {
     }
 
     /// Whether a density pass starting from the local particles' `h` would search past the
-    /// halo from some own leaf: its list, R × ENLARGE × h, beyond R × GROW × the chosen h less
-    /// twice the drift (the own particles and those not imported may each have moved by it).
+    /// halo from some own leaf: its list, R × ENLARGE × h, beyond R × GROW × the chosen h_max
+    /// of the particle's fine node less the drift (the particle's own, and that of the
+    /// particles not imported).
     fn lists_out_of_reach(&self, h: &[f64]) -> bool {
-        let (kern, slack) = (self.radkern, self.drift);
         let enlarge = crate::hydro::density::ENLARGE;
-        // (an accreted particle, h < 0, neither searches nor is found)
-        self.own().zip(&self.h_chosen).any(|(i, &h0)| {
-            h[i] > 0.0 && kern * enlarge * h[i] + 2.0 * slack > kern * GROW * h0.abs()
-        })
+        // (an accreted particle, h < 0, neither searches nor is found; the reach of its
+        // search was judged from its fine node's h_max, at least its own h)
+        self.own()
+            .zip(&self.local.fine_hmax)
+            .zip(&self.moved)
+            .any(|((i, &h0), &di)| {
+                h[i] > 0.0 && self.short_by(self.radkern * enlarge * h[i], di, h0)
+            })
+    }
+
+    /// Whether a reach `r` around an own particle that has moved by `moved` since the
+    /// choice, with h `h0` then, may come within reach of a particle not imported: beyond
+    /// R × GROW × h0 less the slack of both.
+    fn short_by(&self, r: f64, moved: f64, h0: f64) -> bool {
+        r + moved + self.drift > self.radkern * GROW * h0.abs()
     }
 
     /// The halo's entries of these arrays (as [`Engine::refresh_halo`]'s, every rank passing
@@ -331,6 +347,7 @@ impl Engine {
             radkern,
             blocks,
             x_chosen,
+            moved: vec![0.0; n_own],
             drift: 0.0,
         });
     }
@@ -359,29 +376,37 @@ impl Engine {
         on_every_rank(probe.0.iter().map(|&l| l == n_loc as u64))
     }
 
-    /// The largest distance any particle has moved since the halo's choice, over every
-    /// rank's own particles (collective), for [`Engine::halo_held`]'s slack.
+    /// How far each own particle has moved since the halo's choice, and the largest distance
+    /// a live particle of each other rank has (collective), for [`Engine::halo_held`]'s slack.
     pub(super) fn note_drift(&mut self, st: &State) {
         use rayon::prelude::*;
         let Some(d) = &mut self.dist else { return };
         let sep = st.domain.separator();
         let own = d.own();
         // (an accreted particle, h < 0, is nobody's neighbour: how far it goes is no matter)
-        let moved2 = st.parts.pos[own.clone()]
-            .par_iter()
+        d.moved
+            .par_iter_mut()
+            .zip(&st.parts.pos[own.clone()])
             .zip(&st.parts.h[own])
             .zip(&d.x_chosen)
-            .map(|((x, &h), x0)| {
-                if h <= 0.0 {
-                    return 0.0;
-                }
+            .with_min_len(crate::parallel::SMALL_JOB)
+            .for_each(|(((m, x), &h), x0)| {
                 let s = sep.sep(x, x0);
-                s[0] * s[0] + s[1] * s[1] + s[2] * s[2]
-            })
-            .reduce(|| 0.0, f64::max);
-        let mut m = [-moved2.sqrt()];
-        crate::domains::comm::Collective::min_f64(ranks(), &mut m);
-        d.drift = -m[0];
+                *m = if h > 0.0 {
+                    (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt()
+                } else {
+                    0.0
+                };
+            });
+        let mine = d.moved.par_iter().copied().reduce(|| 0.0, f64::max);
+        // (every rank's largest, by one minimum-reduction of the negated values)
+        let c = ranks();
+        let mut each = vec![0.0; c.size()];
+        each[c.rank()] = -mine;
+        crate::domains::comm::Collective::min_f64(c, &mut each);
+        d.drift = (0..c.size())
+            .filter(|&q| q != c.rank())
+            .fold(0.0, |m: f64, q| m.max(-each[q]));
     }
 
     /// The tree refitted to the local particles, its stubs kept as they came.
@@ -504,21 +529,20 @@ impl Engine {
         // the leaves' lists lie within the reach the halo was chosen for (R × GROW × the
         // chosen h_max of the fine node around them, src/domains/local.rs) while the pass
         // started from h within GROW / ENLARGE of the chosen h (it starts from the chosen h)
-        // (less twice the drift: the own particles and those not imported may each have moved
-        // by it)
+        // (less the drift of the particle and of those not imported)
         short |= d.lists_out_of_reach(&st.parts.h);
         if !short {
-            for (i, &h0) in own.clone().zip(&d.h_chosen) {
+            for ((i, &h0), &di) in own.clone().zip(&d.local.fine_hmax).zip(&d.moved) {
                 let r = searched.get(i).copied().unwrap_or(0.0);
                 if r <= 0.0 {
                     // (no search of its own)
                     continue;
                 }
                 let x = [st.parts.pos[i][0], st.parts.pos[i][1], st.parts.pos[i][2]];
-                // (within R × GROW × its chosen h of a particle, less twice the drift,
+                // (within R × GROW × the chosen h_max of its fine node, less the drift,
                 // everything was imported; a wider search may reach the unimported part of
                 // a leaf imported in part)
-                let held = if r + 2.0 * slack <= kern * GROW * h0.abs() {
+                let held = if !d.short_by(r, di, h0) {
                     !d.local
                         .reaches_stub(tree, dom, &x, &[0.0; 3], r + slack, 0.0, &mut stack)
                 } else {
@@ -531,19 +555,24 @@ impl Engine {
             }
         }
         // (the force pass's reach, R max(h_a, h_b), against the choice's R GROW h_chosen of
-        // both: each rank tests its own)
-        let grown = own.clone().zip(&d.h_chosen).any(|(i, &h0)| {
-            if st.parts.h[i] <= 0.0 {
-                // (accreted: no longer a partner)
-                return false;
-            }
-            let h = if updated.is_none_or(|u| u.has(i)) {
-                h_new[i]
-            } else {
-                st.parts.h[i]
-            };
-            kern * h.abs() + 2.0 * slack > kern * GROW * h0.abs()
-        });
+        // both: each rank tests its own, as the partner a search from another rank must
+        // find, whose bound is its own chosen h)
+        let grown = own
+            .clone()
+            .zip(&d.h_chosen)
+            .zip(&d.moved)
+            .any(|((i, &h0), &di)| {
+                if st.parts.h[i] <= 0.0 {
+                    // (accreted: no longer a partner)
+                    return false;
+                }
+                let h = if updated.is_none_or(|u| u.has(i)) {
+                    h_new[i]
+                } else {
+                    st.parts.h[i]
+                };
+                d.short_by(kern * h.abs(), di, h0)
+            });
         let mut bad = [u64::from(short || grown || forced_failure())];
         crate::domains::comm::Collective::sum_u64(ranks(), &mut bad);
         bad[0] == 0
@@ -555,7 +584,7 @@ impl Engine {
     /// then chosen again first, and the pass made once.
     pub(super) fn halo_drifted_out(&self, st: &State) -> bool {
         let Some(d) = &self.dist else { return false };
-        let out = d.drift > 0.0 && d.lists_out_of_reach(&st.parts.h);
+        let out = d.lists_out_of_reach(&st.parts.h);
         let mut bad = [u64::from(out)];
         crate::domains::comm::Collective::sum_u64(ranks(), &mut bad);
         bad[0] > 0
