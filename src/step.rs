@@ -439,6 +439,16 @@ impl Engine {
             None => self.tree.refit(&st.parts.pos, &st.parts.h),
         }
         self.timers.stop(Pass::Tree);
+        let theta = prm.tree_accuracy;
+        // (distributed: the other ranks' nodes and particles the gravity walk needs, first)
+        let essential = if ph.gravity && self.dist.is_some() {
+            self.timers.start();
+            let e = self.essential_gravity(&st.parts, theta);
+            self.timers.stop(Pass::Gravity);
+            e
+        } else {
+            None
+        };
         let fin = ForceIn {
             rho: &d.rho,
             omega: &d.omega,
@@ -458,16 +468,6 @@ impl Engine {
             kernel: prm.kernel,
             gravity_g: ph.gravity.then_some(g),
             reconstruct: prm.av_reconstruct.then_some(1.0 / st.hfact),
-        };
-        let theta = prm.tree_accuracy;
-        // (distributed: the other ranks' nodes and particles the gravity walk needs, first)
-        let essential = if ph.gravity && self.dist.is_some() {
-            self.timers.start();
-            let e = self.essential_gravity(&st.parts, theta);
-            self.timers.stop(Pass::Gravity);
-            e
-        } else {
-            None
         };
         // as the density pass, the force pass writes into the state's arrays lent to it
         let fout = &mut self.fout;

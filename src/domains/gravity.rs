@@ -107,6 +107,8 @@ struct Known {
     /// Its children (internal) or particles (leaf) are held.
     opened: bool,
     requested: bool,
+    /// The dry walk opened it or summed its particles (its request is worth making again).
+    used: bool,
     /// A node of the top over some own particles: a target of this rank's walk.
     wanted: bool,
     parts: Parts,
@@ -122,6 +124,7 @@ impl Known {
             kids: [Ref(0); 2],
             opened: false,
             requested: false,
+            used: false,
             wanted: false,
             parts: Parts::None,
         }
@@ -146,6 +149,9 @@ pub struct Essential {
     pub rounds: u32,
     pub nodes_in: u64,
     pub particles_in: u64,
+    /// Per rank: the requests made of it that the walk used, in the order made — a hint
+    /// for the next evaluation of the same targets ([`essential`]'s `hint`).
+    pub asked: Vec<Vec<u32>>,
 }
 
 impl Essential {
@@ -219,6 +225,10 @@ fn owner(d: &Distributed, g: u32) -> usize {
 /// `lt` (those of the own subtrees are used), `theta` the walk's opening angle. `targets`
 /// (over `lt`: own particles alone), where the walk is for a substep's active particles:
 /// the dry walk then follows only the target nodes holding one, as the one-rank walk does.
+/// `hint` (every rank passing one, or none): per rank, requests to make of it at once
+/// before the dry walk — an earlier evaluation's [`Essential::asked`] over the same tree —
+/// so that the walk finds most of what it needs in one exchange instead of a round a
+/// level. What was asked and not needed changes nothing but the bytes sent.
 pub fn essential<C: Collective>(
     c: &C,
     (d, local, lt): (&Distributed, &Local, &Tree),
@@ -226,6 +236,7 @@ pub fn essential<C: Collective>(
     mom: &[Moments],
     theta: f64,
     targets: Option<&ActiveSet>,
+    hint: Option<&[Vec<u32>]>,
 ) -> Essential {
     let me = c.rank();
     let theta2 = theta * theta;
@@ -274,7 +285,7 @@ pub fn essential<C: Collective>(
             ..Default::default()
         }));
     }
-    let at: HashMap<u32, usize> = known.iter().enumerate().map(|(i, k)| (k.g, i)).collect();
+    let mut at: HashMap<u32, usize> = known.iter().enumerate().map(|(i, k)| (k.g, i)).collect();
     let resolve = |g: u32| match at.get(&g) {
         Some(&i) => Ref::known(i),
         None => Ref::own(
@@ -336,6 +347,57 @@ pub fn essential<C: Collective>(
     let mut stack: Vec<(Ref, Ref)> = root.map(|r| (r, r)).into_iter().collect();
     let mut got_parts: Vec<PartRec> = Vec::new();
     let (mut rounds, mut nodes_in) = (0u32, 0u64);
+    // every request made, per rank, with the known node it was for
+    let mut made: Vec<Vec<(u32, usize)>> = vec![Vec::new(); nr];
+    // a reply's entry for request `x` of the known node `i`, from `bytes` at `*at_b`
+    let mut take = |known: &mut Vec<Known>,
+                    at: &mut HashMap<u32, usize>,
+                    x: u32,
+                    i: usize,
+                    bytes: &[u8],
+                    at_b: &mut usize| {
+        if x & LEAF != 0 {
+            let n = known[i].count as usize;
+            let sz = std::mem::size_of::<PartRec>();
+            let parts = from_bytes::<PartRec>(&bytes[*at_b..*at_b + n * sz]);
+            *at_b += n * sz;
+            known[i].parts = Parts::Got(got_parts.len() as u32);
+            got_parts.extend(parts);
+        } else {
+            let sz = std::mem::size_of::<NodeRec>();
+            let kids = from_bytes::<NodeRec>(&bytes[*at_b..*at_b + 2 * sz]);
+            *at_b += 2 * sz;
+            known[i].kids = [Ref::known(known.len()), Ref::known(known.len() + 1)];
+            for kid in &kids {
+                at.insert(kid.g, known.len());
+                known.push(Known::of(kid));
+            }
+            nodes_in += 2;
+        }
+        known[i].opened = true;
+    };
+    if let Some(hint) = hint {
+        // (in the order first made: a node's parent was opened before it was asked for)
+        let none = Vec::new();
+        let ask: Vec<&Vec<u32>> = (0..nr).map(|q| hint.get(q).unwrap_or(&none)).collect();
+        let send: Vec<Vec<u8>> = ask.iter().map(|q| as_bytes(q).to_vec()).collect();
+        let asks = c.all_to_all(&send);
+        let replies: Vec<Vec<u8>> = asks
+            .iter()
+            .map(|b| reply(d, lt, &own, p, mom, &from_bytes::<u32>(b)))
+            .collect();
+        let got = c.all_to_all(&replies);
+        for (q, bytes) in got.iter().enumerate() {
+            let mut at_b = 0;
+            for &x in ask[q] {
+                let i = at[&(x & !LEAF)];
+                known[i].requested = true;
+                made[q].push((x, i));
+                take(&mut known, &mut at, x, i, bytes, &mut at_b);
+            }
+            debug_assert_eq!(at_b, bytes.len());
+        }
+    }
     loop {
         let mut req: Vec<Vec<u32>> = vec![Vec::new(); nr];
         let mut req_at: Vec<Vec<usize>> = vec![Vec::new(); nr];
@@ -353,6 +415,9 @@ pub fn essential<C: Collective>(
             let (gb, mb, lb, kb) = node(held, &known, b);
             let visit = decide_on(theta2, (ga, &Reach::of(ma), la), (gb, &Reach::of(mb), lb));
             let (opened, requested) = (known[b.index()].opened, known[b.index()].requested);
+            if matches!(visit, Visit::Near | Visit::SplitB) {
+                known[b.index()].used = true;
+            }
             match visit {
                 Visit::Skip | Visit::Far => {}
                 Visit::Near | Visit::SplitB if !opened => {
@@ -368,8 +433,10 @@ pub fn essential<C: Collective>(
                     if !requested {
                         known[i].requested = true;
                         let q = owner(d, gb);
-                        req[q].push(if lb { gb | LEAF } else { gb });
+                        let x = if lb { gb | LEAF } else { gb };
+                        req[q].push(x);
                         req_at[q].push(i);
+                        made[q].push((x, i));
                     }
                     parked.push((a, b));
                 }
@@ -408,29 +475,23 @@ pub fn essential<C: Collective>(
             .collect();
         let got = c.all_to_all(&replies);
         for (q, bytes) in got.iter().enumerate() {
-            let mut at = 0;
+            let mut at_b = 0;
             for (&x, &i) in req[q].iter().zip(&req_at[q]) {
-                if x & LEAF != 0 {
-                    let n = known[i].count as usize;
-                    let sz = std::mem::size_of::<PartRec>();
-                    let parts = from_bytes::<PartRec>(&bytes[at..at + n * sz]);
-                    at += n * sz;
-                    known[i].parts = Parts::Got(got_parts.len() as u32);
-                    got_parts.extend(parts);
-                } else {
-                    let sz = std::mem::size_of::<NodeRec>();
-                    let kids = from_bytes::<NodeRec>(&bytes[at..at + 2 * sz]);
-                    at += 2 * sz;
-                    known[i].kids = [Ref::known(known.len()), Ref::known(known.len() + 1)];
-                    known.extend(kids.iter().map(Known::of));
-                    nodes_in += 2;
-                }
-                known[i].opened = true;
+                take(&mut known, &mut at, x, i, bytes, &mut at_b);
             }
-            debug_assert_eq!(at, bytes.len());
+            debug_assert_eq!(at_b, bytes.len());
         }
         stack = parked;
     }
+    let asked = made
+        .iter()
+        .map(|m| {
+            m.iter()
+                .filter(|&&(_, i)| known[i].used)
+                .map(|&(x, _)| x)
+                .collect()
+        })
+        .collect();
     assemble(
         (d, local, lt),
         p,
@@ -440,6 +501,7 @@ pub fn essential<C: Collective>(
         &got_parts,
         (rounds, nodes_in),
         targets,
+        asked,
     )
 }
 
@@ -501,6 +563,7 @@ fn assemble(
     got: &[PartRec],
     (rounds, nodes_in): (u32, u64),
     targets: Option<&ActiveSet>,
+    asked: Vec<Vec<u32>>,
 ) -> Essential {
     // every node, by global index: the known ones, and the own ones that are not of the top
     let mut top_here = vec![false; own.n as usize];
@@ -619,6 +682,7 @@ fn assemble(
         sparse: targets.is_some(),
         rounds,
         nodes_in,
+        asked,
     }
 }
 
@@ -682,7 +746,7 @@ mod tests {
                 lp.itype = vec![1; lp.pos.len()];
                 lp.massoftype = whole.massoftype;
                 let mom = moments::build(&loc.tree, &lp);
-                let e = essential(c, (&d, &loc, &loc.tree), &lp, &mom, theta, None);
+                let e = essential(c, (&d, &loc, &loc.tree), &lp, &mom, theta, None, None);
                 let ne = e.parts.len();
                 let (mut a, mut ph) = (vec![V3::zeros(); ne], Vec::new());
                 let only = Only {
@@ -723,6 +787,84 @@ mod tests {
                 }
             }
             assert_eq!(seen, n, "{r} ranks");
+        }
+    }
+
+    /// A hint (the requests an earlier evaluation used) changes nothing but the exchanges:
+    /// for a few targets, the walk with the hint of the same targets asks nothing more, and
+    /// with that of every own particle (more than needed) the field is the same, bit for bit,
+    /// as without one (2 and 3 thread-ranks).
+    #[test]
+    fn a_hint_saves_rounds_and_changes_no_bit() {
+        let n = 6_000;
+        let (pos, h) = cloud(n, 0x2545_F491_4F6C_DD1D);
+        let theta = 0.5;
+        let dom = Domain::open();
+        for r in [2, 3] {
+            on_threads(r, |c| {
+                let (d, p, hh) = dealt_round(c, &pos, &h);
+                let loc = Local::build(c, &d, &p, &hh, &dom, 2.0, 1.0);
+                let mut lp = Particles {
+                    pos: loc.halo(c, &p),
+                    h: loc.halo(c, &hh),
+                    ..Default::default()
+                };
+                lp.itype = vec![1; lp.pos.len()];
+                lp.massoftype[0] = 1.0 / n as f64;
+                let mom = moments::build(&loc.tree, &lp);
+                // (every 13th own particle a target)
+                let mut few = ActiveSet {
+                    mask: vec![false; lp.pos.len()],
+                    ..Default::default()
+                };
+                for k in loc.own.clone().step_by(13) {
+                    few.mask[k] = true;
+                }
+                few.mark_nodes(&loc.tree);
+                let field = |e: &Essential| {
+                    let ne = e.parts.len();
+                    let (mut a, mut ph) = (vec![V3::zeros(); ne], vec![0.0; ne]);
+                    let only = Only {
+                        active: &e.active,
+                        mom: &e.mom,
+                    };
+                    let w = Whole { n, count: &e.count };
+                    gravity_of(
+                        &e.parts,
+                        &e.tree,
+                        theta,
+                        1.0,
+                        &mut a,
+                        &mut ph,
+                        only,
+                        Some(w),
+                    );
+                    e.active
+                        .list
+                        .iter()
+                        .map(|&i| (a[i as usize], ph[i as usize].to_bits()))
+                        .collect::<Vec<_>>()
+                };
+                let tree = (&d, &loc, &loc.tree);
+                let all = essential(c, tree, &lp, &mom, theta, None, None);
+                let plain = essential(c, tree, &lp, &mom, theta, Some(&few), None);
+                let again = essential(c, tree, &lp, &mom, theta, Some(&few), Some(&plain.asked));
+                let more = essential(c, tree, &lp, &mom, theta, Some(&few), Some(&all.asked));
+                assert!(plain.rounds > 0);
+                assert_eq!(
+                    again.rounds,
+                    0,
+                    "rank {}: the same targets' hint asked more",
+                    c.rank()
+                );
+                assert_eq!(more.rounds, 0);
+                let want = field(&plain);
+                assert!(!want.is_empty());
+                assert_eq!(field(&again), want);
+                assert_eq!(field(&more), want);
+                // (what the hint asked and the walk used is what it asked again)
+                assert_eq!(again.asked, plain.asked);
+            });
         }
     }
 }

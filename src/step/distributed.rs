@@ -65,6 +65,10 @@ pub struct Dist {
     drift: f64,
     /// The kernel's support radius in h.
     radkern: f64,
+    /// Individual timesteps: what each substep's essential tree asked of each rank, by the
+    /// substep's shortest bin ending ([`crate::domains::gravity::Essential::asked`]); kept
+    /// until the tree is built again.
+    asked: std::collections::HashMap<u32, Vec<Vec<u32>>>,
 }
 
 impl Dist {
@@ -349,6 +353,7 @@ impl Engine {
             x_chosen,
             moved: vec![0.0; n_own],
             drift: 0.0,
+            asked: Default::default(),
         });
     }
 
@@ -628,6 +633,10 @@ impl Engine {
         self.each_carried(&mut OnUsed::new(&carried, Op::Keep(own)));
         self.halo_rechosen += 1;
         self.choose_halo(st, d.build, &used, &carried, &reach, d.radkern);
+        if let Some(n) = &mut self.dist {
+            // (the same tree: its requests stand)
+            n.asked = d.asked;
+        }
         // (individual timesteps: the substep's active set over the new local particles)
         if let (Some(ind), Some(set)) = (&self.ind, &mut self.active) {
             ind.mark_active(&st.parts, set);
@@ -663,15 +672,35 @@ impl Engine {
     /// The gravity walk's locally essential tree at the present positions, from the moments
     /// the density pass built over the local tree (src/domains/gravity.rs; collective).
     pub(super) fn essential_gravity(
-        &self,
+        &mut self,
         p: &crate::particles::Particles,
         theta: f64,
     ) -> Option<crate::domains::gravity::Essential> {
-        let d = self.dist.as_ref()?;
+        let d = self.dist.as_mut()?;
         let parts = (&d.build, &d.local, &self.tree);
-        // (individual timesteps: for the own particles on this substep alone)
+        // (individual timesteps: for the own particles on this substep alone, with what the
+        // last substep of the same bins asked for, over the same tree, asked for at once;
+        // every rank's substep is of the same bins)
         let targets = self.active.as_ref().and(self.owned[1].as_ref());
-        let e = crate::domains::gravity::essential(ranks(), parts, p, &self.gmom, theta, targets);
+        let level = self
+            .ind
+            .as_ref()
+            .filter(|_| targets.is_some())
+            .map(|i| i.level());
+        let hint = level.map(|l| d.asked.remove(&l).unwrap_or_default());
+        let c = ranks();
+        let e = crate::domains::gravity::essential(
+            c,
+            parts,
+            p,
+            &self.gmom,
+            theta,
+            targets,
+            hint.as_deref(),
+        );
+        if let Some(l) = level {
+            d.asked.insert(l, e.asked.clone());
+        }
         Some(e)
     }
 

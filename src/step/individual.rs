@@ -163,6 +163,12 @@ pub struct IndSteps {
 }
 
 impl IndSteps {
+    /// The longest bin whose steps end at the current tick: the substep's bins are it and
+    /// the shorter ones in use.
+    pub fn level(&self) -> u32 {
+        u32::from(MAX_BIN) - self.tick.trailing_zeros().min(u32::from(MAX_BIN))
+    }
+
     pub fn new(limiter: bool) -> Self {
         IndSteps {
             limiter,
