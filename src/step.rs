@@ -330,6 +330,7 @@ impl Engine {
             }),
             active: self.owned[0].as_ref().or(self.active.as_ref()),
         };
+        let with_moments = din.active.is_some() && ph.gravity;
         let res = match (din.active, ph.gravity) {
             (Some(_), true) => {
                 // few particles active: the gravity's node moments (positions alone) are
@@ -354,14 +355,24 @@ impl Engine {
         // (this rank's share of the pass is done: what follows waits for the others)
         self.balance.clock_out();
         crate::ranks::world().agree(res)?;
-        if self.dist.is_some() {
-            let (h, searched) = (&self.dens.h, &self.dens.searched);
-            if !self.halo_held(st, h, searched) {
-                let h = std::mem::take(&mut self.dens.h);
-                self.rechoose_halo(st, &h);
-                self.timers.stop(Pass::Density);
-                return Ok(false);
+        let halo = match self.dist.is_some() {
+            true => {
+                let (h, searched) = (&self.dens.h, &self.dens.searched);
+                self.halo_held(st, h, searched)
             }
+            false => distributed::Halo::Held,
+        };
+        // (a global step's pass leaves what it made but h — ∇v, the switch's source — to be
+        // read in this step alone, not carried to a new halo: its pass is redone instead)
+        let halo = match halo {
+            distributed::Halo::Narrow if self.ind.is_none() => distributed::Halo::Short,
+            h => h,
+        };
+        if halo == distributed::Halo::Short {
+            let h = std::mem::take(&mut self.dens.h);
+            self.rechoose_halo(st, &h);
+            self.timers.stop(Pass::Density);
+            return Ok(false);
         }
         let dens = &self.dens;
         match self.owned[0].as_ref().or(self.active.as_ref()) {
@@ -370,6 +381,20 @@ impl Engine {
                 for &i in &a.list {
                     st.parts.h[i as usize] = dens.h[i as usize];
                 }
+            }
+        }
+        if halo == distributed::Halo::Narrow {
+            // (every search was held: the results stand, in the state; the halo is chosen
+            // again for the new h, importing them, and the passes' shares made anew)
+            let h = std::mem::take(&mut self.dens.h);
+            self.rechoose_halo(st, &h);
+            self.refit(st);
+            self.share_out(st);
+            if with_moments {
+                // (made beside the pass over the old local tree)
+                self.timers.start();
+                moments::build_into(&self.tree, &st.parts, &mut self.gmom);
+                self.timers.stop(Pass::Gravity);
             }
         }
         self.share_density(st)?;

@@ -174,12 +174,18 @@ fn distributed_sod_and_sedov_same_on_two_and_four_ranks() {
 #[test]
 fn distributed_halo_chosen_again_mid_step_same_as_one_rank() {
     let sedov = [("nx", "16"), ("tmax", "0.02"), ("dtmax", "0.01")];
-    // (a failure twice in a row, and one every few checks to the end: the count the run
-    // reports starts again after each full dump)
-    let calls: Vec<String> = [3, 7, 8]
+    // (a failure twice in a row, and one every few checks to the end, every other one of
+    // the forces' reach alone: the pass kept, the halo chosen again after it)
+    let calls: Vec<String> = [3, 5, 7, 8, 10]
         .into_iter()
         .chain((12..400).step_by(4))
-        .map(|k| k.to_string())
+        .map(|k| {
+            if k % 8 == 0 || k % 5 == 0 {
+                format!("n{k}")
+            } else {
+                k.to_string()
+            }
+        })
         .collect();
     let calls = calls.join(",");
     let at = [("SPH_TEST_RECHOOSE", calls.as_str())];
@@ -195,6 +201,9 @@ fn distributed_halo_chosen_again_mid_step_same_as_one_rank() {
     // what the particles not updated keep, over the new local particles)
     let ind = ["ind_timesteps = T"];
     same_on_ranks_with("direchoose", "sedov", (&sedov, &ind), &[2, 3], true, &at);
+    // (and with self-gravity: the moments made beside a pass that is kept are made again
+    // over the new local tree)
+    same_on_ranks_with("direchoose2", "r2sphere", (&r2, &ind), &[2], true, &at);
 }
 
 /// Self-gravity distributed: each rank's locally essential tree gathered for its walk

@@ -45,6 +45,19 @@ use std::ops::Range;
 /// Margin for h to grow, between a halo's choice and the forces, that the halo covers.
 const GROW: f64 = 1.3;
 
+/// What [`Engine::halo_held`] found of a density pass, on every rank alike.
+#[derive(Clone, Copy, PartialEq, Debug)]
+pub enum Halo {
+    /// Every search was held, and the new h's reach too.
+    Held,
+    /// Every search was held (the pass's results stand), but the forces' reach from the new
+    /// h passes the halo: to be chosen again from it, the pass kept.
+    Narrow,
+    /// Some search may have missed a particle: the halo to be chosen again and the pass
+    /// redone.
+    Short,
+}
+
 /// A rank's part of a distributed run.
 pub struct Dist {
     build: Distributed,
@@ -203,19 +216,32 @@ enum Op<'a> {
 }
 
 /// For the tests: the halo checks (counted from 0 in the process) listed in
-/// `SPH_TEST_RECHOOSE` (e.g. "3,7") fail as if h had grown past the halo, so that a halo
-/// chosen again in the middle of a step can be tested against the one-rank bits.
-fn forced_failure() -> bool {
+/// `SPH_TEST_RECHOOSE` (e.g. "3,7,n9") fail as if h had grown past the halo — a search
+/// short, the pass to be redone, or with `n` the forces' reach alone, the pass kept — so
+/// that a halo chosen again in the middle of a step can be tested against the one-rank bits.
+fn forced_failure() -> Halo {
     use std::sync::OnceLock;
     use std::sync::atomic::{AtomicUsize, Ordering};
-    static AT: OnceLock<Vec<usize>> = OnceLock::new();
+    static AT: OnceLock<Vec<(usize, Halo)>> = OnceLock::new();
     static CALLS: AtomicUsize = AtomicUsize::new(0);
     let at = AT.get_or_init(|| {
         std::env::var("SPH_TEST_RECHOOSE").map_or(Vec::new(), |v| {
-            v.split(',').filter_map(|x| x.trim().parse().ok()).collect()
+            v.split(',')
+                .filter_map(|x| {
+                    let x = x.trim();
+                    match x.strip_prefix('n') {
+                        Some(k) => k.parse().ok().map(|k| (k, Halo::Narrow)),
+                        None => x.parse().ok().map(|k| (k, Halo::Short)),
+                    }
+                })
+                .collect()
         })
     });
-    !at.is_empty() && at.contains(&CALLS.fetch_add(1, Ordering::Relaxed))
+    if at.is_empty() {
+        return Halo::Held;
+    }
+    let k = CALLS.fetch_add(1, Ordering::Relaxed);
+    at.iter().find(|a| a.0 == k).map_or(Halo::Held, |a| a.1)
 }
 
 /// [`Op`] on each array the run uses (`used`, in [`EachArray`] order: Particles then
@@ -485,8 +511,10 @@ impl Engine {
     /// it updated; the others keep theirs), `searched` each particle's own search radius.
     /// Every reach is tested with the slack of the drift since the choice (the module's
     /// comment).
-    pub(super) fn halo_held(&self, st: &State, h_new: &[f64], searched: &[f64]) -> bool {
-        let Some(d) = &self.dist else { return true };
+    pub(super) fn halo_held(&self, st: &State, h_new: &[f64], searched: &[f64]) -> Halo {
+        let Some(d) = &self.dist else {
+            return Halo::Held;
+        };
         let own = d.own();
         let dom = &st.domain;
         let kern = d.radkern;
@@ -578,9 +606,17 @@ impl Engine {
                 };
                 d.short_by(kern * h.abs(), di, h0)
             });
-        let mut bad = [u64::from(short || grown || forced_failure())];
+        let forced = forced_failure();
+        let mut bad = [
+            u64::from(short || forced == Halo::Short),
+            u64::from(grown || forced == Halo::Narrow),
+        ];
         crate::domains::comm::Collective::sum_u64(ranks(), &mut bad);
-        bad[0] == 0
+        match bad {
+            [0, 0] => Halo::Held,
+            [0, _] => Halo::Narrow,
+            _ => Halo::Short,
+        }
     }
 
     /// Before a density pass: whether the particles have drifted so far since the halo's
