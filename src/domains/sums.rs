@@ -88,6 +88,58 @@ pub fn sums_across<C: Collective>(
     all_gather(c, &mine.concat())
 }
 
+/// [`sums_across`] where the caller has summed the own particles of each run that starts
+/// among them already (`runs`, in order, each the sum of its own particles' values added one
+/// after another from zero): `head(k, out)` gives the values of own particles k before the
+/// first such run (for the previous rank's run), and the values the next ranks send for
+/// this rank's last run are added to it after its own, one by one. The same bits as
+/// [`sums_across`]. Collective.
+pub fn sums_across_runs<C: Collective>(
+    c: &C,
+    ranges: &[Range<u64>],
+    width: usize,
+    head: impl Fn(usize, &mut [f64]),
+    mut runs: Vec<Vec<f64>>,
+) -> Vec<f64> {
+    let me = c.rank();
+    let own = ranges[me].clone();
+    let chunk = SUM_CHUNK as u64;
+    let owner = |g: u64| ranges.partition_point(|r| r.end <= g);
+    let head_end = own.start.next_multiple_of(chunk).min(own.end);
+    let mut send = vec![Vec::new(); c.size()];
+    if head_end > own.start && !own.start.is_multiple_of(chunk) {
+        let to = owner(own.start - own.start % chunk);
+        let mut v = vec![0.0; (head_end - own.start) as usize * width];
+        for (k, out) in v.chunks_exact_mut(width.max(1)).enumerate() {
+            out.fill(0.0);
+            head(k, out);
+        }
+        send[to] = as_bytes(&v).to_vec();
+    }
+    let got = c.all_to_all(&send);
+    let first_run = own.start.next_multiple_of(chunk);
+    assert_eq!(
+        runs.len(),
+        (first_run..own.end).step_by(SUM_CHUNK).count(),
+        "a partial sum for each run that starts here"
+    );
+    if let Some(last) = runs.last_mut() {
+        for b in got
+            .iter()
+            .enumerate()
+            .filter(|&(q, _)| q != me)
+            .map(|(_, b)| b)
+        {
+            for t in from_bytes::<f64>(b).chunks_exact(width.max(1)) {
+                for k in 0..width {
+                    last[k] += t[k];
+                }
+            }
+        }
+    }
+    all_gather(c, &runs.concat())
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::comm::on_threads;
@@ -116,6 +168,31 @@ mod tests {
                 let first = ranges[c.rank()].start as usize;
                 chunk_sums_across(c, &ranges, |k| f(first + k))
             });
+            // and with the runs' own parts summed by the caller: the same partial sums
+            let runs_out = on_threads(ranges.len(), |c| {
+                let own = ranges[c.rank()].clone();
+                let chunk = SUM_CHUNK as u64;
+                let runs: Vec<Vec<f64>> = (own.start.next_multiple_of(chunk)..own.end)
+                    .step_by(SUM_CHUNK)
+                    .map(|s| {
+                        let mut acc = vec![0.0; 3];
+                        for g in s..(s + chunk).min(own.end) {
+                            for (a, v) in acc.iter_mut().zip(f(g as usize)) {
+                                *a += v;
+                            }
+                        }
+                        acc
+                    })
+                    .collect();
+                let first = own.start as usize;
+                let head = |k: usize, out: &mut [f64]| out.copy_from_slice(&f(first + k));
+                sums_across_runs(c, &ranges, 3, head, runs)
+            });
+            for (parts, flat) in out.iter().zip(&runs_out) {
+                let got: Vec<u64> = flat.iter().map(|x| x.to_bits()).collect();
+                let want: Vec<u64> = parts.iter().flatten().map(|x| x.to_bits()).collect();
+                assert_eq!(got, want, "{cut:?}");
+            }
             for parts in out {
                 assert_eq!(parts.len(), chunk_sums(n, f).len());
                 let one: Vec<[f64; 1]> = parts.iter().map(|p| [p[0]]).collect();

@@ -36,12 +36,20 @@ pub struct SinkField {
 }
 
 /// Sums over the gas of every rank, where the particles are held distributed: the own
-/// particles' place among the local ones, and the one-rank partial sums (over the fixed runs
-/// of [`crate::parallel::SUM_CHUNK`] particles, in order) of `width` values a particle,
-/// `f(k, out)` writing own particle k's (collective; src/domains/sums.rs).
+/// particles' place among the local ones and the first one's in the global order, and the
+/// one-rank partial sums (over the fixed runs of [`crate::parallel::SUM_CHUNK`] particles, in
+/// order) of `width` values a particle, from the own parts of the runs that start here
+/// (`runs`) and `head(k, out)` writing own particle k's values before the first of them
+/// (collective; src/domains/sums.rs, `sums_across_runs`).
 pub trait GasSums: Sync {
     fn own(&self) -> std::ops::Range<usize>;
-    fn sums(&self, width: usize, f: &(dyn Fn(usize, &mut [f64]) + Sync)) -> Vec<f64>;
+    fn first(&self) -> u64;
+    fn run_sums(
+        &self,
+        width: usize,
+        head: &dyn Fn(usize, &mut [f64]),
+        runs: Vec<Vec<f64>>,
+    ) -> Vec<f64>;
 }
 
 /// Add the sinks' pull to the gas accelerations `acc` and their potential per unit mass to
@@ -74,16 +82,43 @@ pub fn sink_gravity(
     out.fonr.resize(n, 0.0);
     // one pass over the gas in fixed chunks: each chunk updates its particles and returns its
     // part of the reaction on every sink; the parts are added in chunk order, so the sum is the
-    // same for any thread count
-    const CHUNK: usize = 4096;
-    let parts: Vec<Vec<V3>> = acc
-        .par_chunks_mut(CHUNK)
-        .zip(phi.par_chunks_mut(CHUNK))
-        .zip(out.fonr.par_chunks_mut(CHUNK))
-        .enumerate()
-        .map(|(c, ((ac, pc), fc))| {
+    // same for any thread count. (Distributed, the own particles are cut where the one-rank
+    // sum's runs start in the global order, so that each own chunk from such a start is its
+    // run's own part, summed as one rank sums it.)
+    const CHUNK: usize = crate::parallel::SUM_CHUNK;
+    let (starts, run_chunk): (Vec<usize>, Vec<usize>) = match across {
+        None => ((0..n).step_by(CHUNK).collect(), Vec::new()),
+        Some(x) => {
+            let own = x.own();
+            let head = (x.first().next_multiple_of(CHUNK as u64) - x.first()) as usize;
+            let runs = (own.start + head..own.end).step_by(CHUNK);
+            let mut starts: Vec<usize> = (0..own.start).step_by(CHUNK).collect();
+            if head > 0 && !own.is_empty() {
+                starts.push(own.start);
+            }
+            let first_run = starts.len();
+            starts.extend(runs.clone());
+            let run_chunk = (first_run..starts.len()).collect();
+            starts.extend((own.end..n).step_by(CHUNK));
+            (starts, run_chunk)
+        }
+    };
+    let mut pieces = Vec::with_capacity(starts.len());
+    {
+        let (mut ac, mut pc, mut fc) = (&mut acc[..], &mut phi[..], &mut out.fonr[..]);
+        for (k, &s) in starts.iter().enumerate() {
+            let e = starts.get(k + 1).copied().unwrap_or(n);
+            let (a, ar) = ac.split_at_mut(e - s);
+            let (p_, pr) = pc.split_at_mut(e - s);
+            let (f_, fr) = fc.split_at_mut(e - s);
+            pieces.push((s, a, p_, f_));
+            (ac, pc, fc) = (ar, pr, fr);
+        }
+    }
+    let parts: Vec<Vec<V3>> = pieces
+        .into_par_iter()
+        .map(|(i0, ac, pc, fc)| {
             let mut react = vec![V3::zeros(); ns];
-            let i0 = c * CHUNK;
             let len = ac.len();
             let full = len - len % LANES;
             for j in (0..full).step_by(LANES) {
@@ -119,22 +154,30 @@ pub fn sink_gravity(
             }
         }
         Some(x) => {
-            // (each own particle's pull on every sink, as gas_one adds it: the lanes give
-            // the same bits)
+            // the runs' own parts from the chunks; a head's particles one by one, each
+            // particle's pull on every sink as gas_one adds it (the lanes give the same bits)
+            let runs: Vec<Vec<f64>> = run_chunk
+                .iter()
+                .map(|&c| parts[c].iter().flat_map(|r| [r[0], r[1], r[2]]).collect())
+                .collect();
             let first = x.own().start;
-            let flat = x.sums(3 * ns, &|k, v| {
-                let i = first + k;
-                if !p.is_live_gas(i) {
-                    return;
-                }
-                let gm = g * p.mass(i);
-                for (s, v) in sinks.iter().zip(v.chunks_exact_mut(3)) {
-                    let dx = p.pos[i] - s.pos;
-                    let (f, _) = kernel(dx.norm(), s.h_soft);
-                    let r = dx * (gm * f);
-                    v.copy_from_slice(&[r[0], r[1], r[2]]);
-                }
-            });
+            let flat = x.run_sums(
+                3 * ns,
+                &|k, v| {
+                    let i = first + k;
+                    if !p.is_live_gas(i) {
+                        return;
+                    }
+                    let gm = g * p.mass(i);
+                    for (s, v) in sinks.iter().zip(v.chunks_exact_mut(3)) {
+                        let dx = p.pos[i] - s.pos;
+                        let (f, _) = kernel(dx.norm(), s.h_soft);
+                        let r = dx * (gm * f);
+                        v.copy_from_slice(&[r[0], r[1], r[2]]);
+                    }
+                },
+                runs,
+            );
             for part in flat.chunks_exact(3 * ns) {
                 for (a, r) in out.acc.iter_mut().zip(part.chunks_exact(3)) {
                     *a += V3::new(r[0], r[1], r[2]);

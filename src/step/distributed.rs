@@ -772,8 +772,16 @@ impl crate::sinks::gravity::GasSums for Across<'_> {
     fn own(&self) -> Range<usize> {
         self.0.own()
     }
-    fn sums(&self, width: usize, f: &(dyn Fn(usize, &mut [f64]) + Sync)) -> Vec<f64> {
-        crate::domains::sums::sums_across(ranks(), &self.0.ranges, width, f)
+    fn first(&self) -> u64 {
+        self.0.ranges[ranks().rank()].start
+    }
+    fn run_sums(
+        &self,
+        width: usize,
+        head: &dyn Fn(usize, &mut [f64]),
+        runs: Vec<Vec<f64>>,
+    ) -> Vec<f64> {
+        crate::domains::sums::sums_across_runs(ranks(), &self.0.ranges, width, head, runs)
     }
 }
 
