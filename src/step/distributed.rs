@@ -42,8 +42,18 @@ use crate::state::{EachArray, State};
 use crate::tree::Tree;
 use std::ops::Range;
 
-/// Margin for h to grow, between a halo's choice and the forces, that the halo covers.
+/// Margin for h to grow, between a halo's choice and the forces, that the halo covers (and,
+/// between the choices, for the particles to drift), on the global step: its halo is chosen
+/// anew at every step's rebuild.
 const GROW: f64 = 1.3;
+
+/// [`GROW`] with individual timesteps, whose halo must last from one rebuild (where every
+/// particle is synchronised) over many substeps of drift: a wider margin imports more but is
+/// chosen again less often. On 2 ranks, 1.3 against 1.5: the lab run from Phantom's dump 358
+/// against 155 choices and 7.4 against 6.1×10⁵ bytes a substep; Sedov at 98 400 particles 41
+/// against 26 (3.7–3.9 against 3.7×10⁵ bytes); Evrard at 30 025 65 against 43 (1.77 against
+/// 1.66×10⁶); the wall times alike within the VM's noise.
+const GROW_IND: f64 = 1.5;
 
 /// What [`Engine::halo_held`] found of a density pass, on every rank alike.
 #[derive(Clone, Copy, PartialEq, Debug)]
@@ -78,6 +88,8 @@ pub struct Dist {
     drift: f64,
     /// The kernel's support radius in h.
     radkern: f64,
+    /// The margin the halo was chosen with ([`GROW`], [`GROW_IND`]).
+    grow: f64,
     /// Individual timesteps: what each substep's essential tree asked of each rank, by the
     /// substep's shortest bin ending ([`crate::domains::gravity::Essential::asked`]); kept
     /// until the tree is built again.
@@ -122,7 +134,7 @@ impl Dist {
     /// choice, with h `h0` then, may come within reach of a particle not imported: beyond
     /// R × GROW × h0 less the slack of both.
     fn short_by(&self, r: f64, moved: f64, h0: f64) -> bool {
-        r + moved + self.drift > self.radkern * GROW * h0.abs()
+        r + moved + self.drift > self.radkern * self.grow * h0.abs()
     }
 
     /// The halo's entries of these arrays (as [`Engine::refresh_halo`]'s, every rank passing
@@ -345,7 +357,8 @@ impl Engine {
         let c = ranks();
         let n_own = b.n_local;
         let x_chosen = st.parts.pos.clone();
-        let local = Local::build(c, &b, &st.parts.pos, h_reach, &st.domain, radkern, GROW);
+        let grow = if self.ind.is_some() { GROW_IND } else { GROW };
+        let local = Local::build(c, &b, &st.parts.pos, h_reach, &st.domain, radkern, grow);
         OnUsed::new(used, Op::Halo(&local, 0..n_own)).state(st);
         self.each_carried(&mut OnUsed::new(carry, Op::Halo(&local, 0..n_own)));
         if let Some(ind) = &mut self.ind {
@@ -375,6 +388,7 @@ impl Engine {
             h_chosen: h_reach.to_vec(),
             stubs,
             radkern,
+            grow,
             blocks,
             x_chosen,
             moved: vec![0.0; n_own],
