@@ -380,13 +380,7 @@ pub fn essential<C: Collective>(
         // (in the order first made: a node's parent was opened before it was asked for)
         let none = Vec::new();
         let ask: Vec<&Vec<u32>> = (0..nr).map(|q| hint.get(q).unwrap_or(&none)).collect();
-        let send: Vec<Vec<u8>> = ask.iter().map(|q| as_bytes(q).to_vec()).collect();
-        let asks = c.all_to_all(&send);
-        let replies: Vec<Vec<u8>> = asks
-            .iter()
-            .map(|b| reply(d, lt, &own, p, mom, &from_bytes::<u32>(b)))
-            .collect();
-        let got = c.all_to_all(&replies);
+        let got = exchange(c, (d, lt, &own, p, mom), &ask);
         for (q, bytes) in got.iter().enumerate() {
             let mut at_b = 0;
             for &x in ask[q] {
@@ -467,13 +461,7 @@ pub fn essential<C: Collective>(
         );
         // the requests, and the replies to them: an internal node's two children, a leaf's
         // particles, in the order asked
-        let send: Vec<Vec<u8>> = req.iter().map(|q| as_bytes(q).to_vec()).collect();
-        let asks = c.all_to_all(&send);
-        let replies: Vec<Vec<u8>> = asks
-            .iter()
-            .map(|b| reply(d, lt, &own, p, mom, &from_bytes::<u32>(b)))
-            .collect();
-        let got = c.all_to_all(&replies);
+        let got = exchange(c, (d, lt, &own, p, mom), &req);
         for (q, bytes) in got.iter().enumerate() {
             let mut at_b = 0;
             for (&x, &i) in req[q].iter().zip(&req_at[q]) {
@@ -503,6 +491,22 @@ pub fn essential<C: Collective>(
         targets,
         asked,
     )
+}
+
+/// Requests `req` (per rank) sent, every rank's requests of this one answered, and the
+/// answers to this one's returned, per rank (collective).
+fn exchange<C: Collective, Q: AsRef<[u32]>>(
+    c: &C,
+    (d, lt, own, p, mom): (&Distributed, &Tree, &OwnNodes, &Particles, &[Moments]),
+    req: &[Q],
+) -> Vec<Vec<u8>> {
+    let send: Vec<Vec<u8>> = req.iter().map(|q| as_bytes(q.as_ref()).to_vec()).collect();
+    let asks = c.all_to_all(&send);
+    let replies: Vec<Vec<u8>> = asks
+        .iter()
+        .map(|b| reply(d, lt, own, p, mom, &from_bytes::<u32>(b)))
+        .collect();
+    c.all_to_all(&replies)
 }
 
 /// The reply to another rank's requests `asks` (global node indices of this rank's subtrees;
@@ -714,6 +718,41 @@ mod tests {
         (pos, h)
     }
 
+    /// A rank's local particles (own and halo) of `n` of unit total mass, as gas.
+    fn local_gas<C: Collective>(c: &C, loc: &Local, p: &[V3], h: &[f64], n: usize) -> Particles {
+        let mut lp = Particles {
+            pos: loc.halo(c, p),
+            h: loc.halo(c, h),
+            ..Default::default()
+        };
+        lp.itype = vec![1; lp.pos.len()];
+        lp.massoftype[0] = 1.0 / n as f64;
+        lp
+    }
+
+    /// The walk over an essential tree (of `n` particles in the whole tree): every entry's
+    /// acceleration and potential (the targets' set).
+    fn walk(e: &Essential, n: usize, theta: f64) -> (Vec<V3>, Vec<f64>) {
+        let ne = e.parts.len();
+        let (mut a, mut ph) = (vec![V3::zeros(); ne], vec![0.0; ne]);
+        let only = Only {
+            active: &e.active,
+            mom: &e.mom,
+        };
+        let w = Whole { n, count: &e.count };
+        gravity_of(
+            &e.parts,
+            &e.tree,
+            theta,
+            1.0,
+            &mut a,
+            &mut ph,
+            only,
+            Some(w),
+        );
+        (a, ph)
+    }
+
     #[test]
     fn every_own_particle_gets_the_one_rank_field_bit_for_bit() {
         let n = 9_000;
@@ -738,32 +777,10 @@ mod tests {
             let out = on_threads(r, |c| {
                 let (d, p, hh) = dealt_round(c, &pos, &h);
                 let loc = Local::build(c, &d, &p, &hh, &dom, 2.0, 1.0);
-                let mut lp = Particles {
-                    pos: loc.halo(c, &p),
-                    h: loc.halo(c, &hh),
-                    ..Default::default()
-                };
-                lp.itype = vec![1; lp.pos.len()];
-                lp.massoftype = whole.massoftype;
+                let lp = local_gas(c, &loc, &p, &hh, n);
                 let mom = moments::build(&loc.tree, &lp);
                 let e = essential(c, (&d, &loc, &loc.tree), &lp, &mom, theta, None, None);
-                let ne = e.parts.len();
-                let (mut a, mut ph) = (vec![V3::zeros(); ne], Vec::new());
-                let only = Only {
-                    active: &e.active,
-                    mom: &e.mom,
-                };
-                let w = Whole { n, count: &e.count };
-                gravity_of(
-                    &e.parts,
-                    &e.tree,
-                    theta,
-                    1.0,
-                    &mut a,
-                    &mut ph,
-                    only,
-                    Some(w),
-                );
+                let (a, ph) = walk(&e, n, theta);
                 let own: Vec<(u64, V3, f64)> = e
                     .own
                     .clone()
@@ -804,13 +821,7 @@ mod tests {
             on_threads(r, |c| {
                 let (d, p, hh) = dealt_round(c, &pos, &h);
                 let loc = Local::build(c, &d, &p, &hh, &dom, 2.0, 1.0);
-                let mut lp = Particles {
-                    pos: loc.halo(c, &p),
-                    h: loc.halo(c, &hh),
-                    ..Default::default()
-                };
-                lp.itype = vec![1; lp.pos.len()];
-                lp.massoftype[0] = 1.0 / n as f64;
+                let lp = local_gas(c, &loc, &p, &hh, n);
                 let mom = moments::build(&loc.tree, &lp);
                 // (every 13th own particle a target)
                 let mut few = ActiveSet {
@@ -822,23 +833,7 @@ mod tests {
                 }
                 few.mark_nodes(&loc.tree);
                 let field = |e: &Essential| {
-                    let ne = e.parts.len();
-                    let (mut a, mut ph) = (vec![V3::zeros(); ne], vec![0.0; ne]);
-                    let only = Only {
-                        active: &e.active,
-                        mom: &e.mom,
-                    };
-                    let w = Whole { n, count: &e.count };
-                    gravity_of(
-                        &e.parts,
-                        &e.tree,
-                        theta,
-                        1.0,
-                        &mut a,
-                        &mut ph,
-                        only,
-                        Some(w),
-                    );
+                    let (a, ph) = walk(e, n, theta);
                     e.active
                         .list
                         .iter()

@@ -32,51 +32,23 @@ pub fn sums_across<C: Collective>(
     width: usize,
     f: impl Fn(usize, &mut [f64]) + Sync,
 ) -> Vec<f64> {
-    let me = c.rank();
-    let own = ranges[me].clone();
+    let own = ranges[c.rank()].clone();
     let chunk = SUM_CHUNK as u64;
     let values = |k: usize, out: &mut [f64]| {
         out.fill(0.0);
         f(k, out);
     };
-    // the rank holding a global index
-    let owner = |g: u64| ranges.partition_point(|r| r.end <= g);
-    // own particles in a run that starts before this rank's first: to that run's rank
-    let head_end = own.start.next_multiple_of(chunk).min(own.end);
-    let mut send = vec![Vec::new(); c.size()];
-    if head_end > own.start && !own.start.is_multiple_of(chunk) {
-        let to = owner(own.start - own.start % chunk);
-        let mut v = vec![0.0; (head_end - own.start) as usize * width];
-        for (k, out) in v.chunks_exact_mut(width.max(1)).enumerate() {
-            values(k, out);
-        }
-        send[to] = as_bytes(&v).to_vec();
-    }
-    let got = c.all_to_all(&send);
-    // what the next ranks sent: the tail of this rank's last run, in global order
-    let tail: Vec<f64> = got
-        .iter()
-        .enumerate()
-        .filter(|&(q, _)| q != me)
-        .flat_map(|(_, b)| from_bytes::<f64>(b))
+    // the own part of each run that starts here, its particles' values added in order
+    let starts: Vec<u64> = (own.start.next_multiple_of(chunk)..own.end)
+        .step_by(SUM_CHUNK)
         .collect();
-    let n_tail = tail.len().checked_div(width).unwrap_or(0) as u64;
-    // the runs that start here
-    let first_run = own.start.next_multiple_of(chunk);
-    let runs: Vec<u64> = (first_run..own.end).step_by(SUM_CHUNK).collect();
-    let mine: Vec<Vec<f64>> = runs
+    let runs: Vec<Vec<f64>> = starts
         .par_iter()
         .map(|&s| {
             let mut acc = vec![0.0; width];
             let mut v = vec![0.0; width];
-            for g in s..(s + chunk).min(own.end + n_tail) {
-                let v: &[f64] = if g < own.end {
-                    values((g - own.start) as usize, &mut v);
-                    &v
-                } else {
-                    let t = (g - own.end) as usize * width;
-                    &tail[t..t + width]
-                };
+            for g in s..(s + chunk).min(own.end) {
+                values((g - own.start) as usize, &mut v);
                 for k in 0..width {
                     acc[k] += v[k];
                 }
@@ -84,8 +56,7 @@ pub fn sums_across<C: Collective>(
             acc
         })
         .collect();
-    // every rank's, to every rank, in rank (and so global) order
-    all_gather(c, &mine.concat())
+    sums_across_runs(c, ranges, width, values, runs)
 }
 
 /// [`sums_across`] where the caller has summed the own particles of each run that starts
@@ -117,6 +88,7 @@ pub fn sums_across_runs<C: Collective>(
         send[to] = as_bytes(&v).to_vec();
     }
     let got = c.all_to_all(&send);
+    // what the next ranks sent (the tail of this rank's last run, in global order), added
     let first_run = own.start.next_multiple_of(chunk);
     assert_eq!(
         runs.len(),
@@ -137,6 +109,7 @@ pub fn sums_across_runs<C: Collective>(
             }
         }
     }
+    // every rank's, to every rank, in rank (and so global) order
     all_gather(c, &runs.concat())
 }
 
