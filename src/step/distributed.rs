@@ -576,8 +576,10 @@ impl Engine {
         // the leaves' lists lie within the reach the halo was chosen for (R × GROW × the
         // chosen h_max of the fine node around them, src/domains/local.rs) while the pass
         // started from h within GROW / ENLARGE of the chosen h (it starts from the chosen h)
-        // (less the drift of the particle and of those not imported)
-        short |= d.lists_out_of_reach(&st.parts.h);
+        // (less the drift of the particle and of those not imported: tested before the
+        // pass, by halo_drifted_out, from the same h and drift; the halo was chosen again
+        // there if it failed)
+        debug_assert!(!d.lists_out_of_reach(&st.parts.h));
         if !short {
             for ((i, &h0), &di) in own.clone().zip(&d.local.fine_hmax).zip(&d.moved) {
                 let r = searched.get(i).copied().unwrap_or(0.0);
